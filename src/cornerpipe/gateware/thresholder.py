@@ -44,7 +44,8 @@ class Thresholder(wiring.Component):
                 lower = beat.lower[index // share]     # I_p - t
                 # One subtractor per term. A term is its difference where that is not negative
                 # (a difference of 0 is a term of 0 either way), which waits for the sign bit
-                # only; the flag also needs a zero test, but no term waits for that.
+                # only. A flag also needs the difference to be non-zero: that is tested on the
+                # operands, beside the subtractor, so that it too waits for the sign bit only.
                 above = pixel - upper      # > 0: bright, and the bright term
                 below = lower - pixel      # > 0: dark, and the dark term
                 above_sign, below_sign = above[-1], below[-1]
@@ -53,7 +54,7 @@ class Thresholder(wiring.Component):
                         above[:PIXEL_BITS] & (~above_sign).replicate(PIXEL_BITS)),
                     self.o.payload.dark[index].eq(
                         below[:PIXEL_BITS] & (~below_sign).replicate(PIXEL_BITS)),
-                    self.o.payload.is_bright[index].eq(~above_sign & above[:-1].any()),
-                    self.o.payload.is_dark[index].eq(~below_sign & below[:-1].any()),
+                    self.o.payload.is_bright[index].eq(~above_sign & (pixel != upper)),
+                    self.o.payload.is_dark[index].eq(~below_sign & (pixel != lower)),
                 ]
         return m
