@@ -291,7 +291,9 @@ def _cmd_verilog(args):
     options = options_from_args(args)
     try:
         processor = FastProcessor(max_width=args.max_width, max_height=args.max_height,
-                                  lanes=args.lanes, registered_rams=args.registered_rams,
+                                  lanes=args.lanes,
+                                  registered_rams=args.registered_rams or args.ecp5_block_rams,
+                                  ecp5_block_rams=args.ecp5_block_rams,
                                   keypoints=args.keypoints, **options.to_dict())
     except ValueError as problem:
         raise UsageError(_option_names(str(problem))) from None
@@ -461,6 +463,9 @@ def build_parser():
     _add_lanes_option(verilog)
     verilog.add_argument("--registered-rams", action="store_true",
                          help="a register behind every block RAM read (for ECP5)")
+    verilog.add_argument("--ecp5-block-rams", action="store_true",
+                         help="the line buffers in ECP5 DP16KD blocks, instantiated with their "
+                              "output register (implies --registered-rams)")
     _add_keypoints_option(verilog)
     verilog.add_argument("--name", default="cornerpipe_fast", help="Verilog module name")
     verilog.add_argument("-o", "--output", required=True, metavar="FILE.v")
@@ -482,7 +487,8 @@ def build_parser():
     _add_keypoints_option(synth)
     synth.add_argument("--registered-rams", action=argparse.BooleanOptionalAction,
                        help="a register behind every block RAM read (default: on for the ECP5 "
-                            "targets, off for the others)")
+                            "targets, where it is the DP16KD blocks' output register; off for "
+                            "the others)")
     group = synth.add_argument_group("tools")
     group.add_argument("--seeds", type=_seed_list, default=(1, 2, 3), metavar="S,S,...",
                        help="nextpnr placement seeds; Fmax is their median (default 1,2,3)")

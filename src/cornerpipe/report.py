@@ -207,9 +207,10 @@ def render_markdown(outcomes, *, command, seeds, versions, date, lane_outcomes=N
         "- Fmax: nextpnr's achieved frequency for each placement seed, with its `--freq` goal "
         f"({', '.join(f'{name} {mhz:g} MHz' for name, mhz in goals.items()) or '-'}); the "
         "median is over the seeds. Mpixel/s is the median Fmax times the pixels per clock.",
-        "- ECP5 rows are generated with `registered_rams` (a register behind every block RAM "
-        "read; the ECP5's block RAMs deliver their data over 4 ns after the clock), the others "
-        "without.",
+        "- ECP5 rows are generated with `registered_rams`: a register behind every block RAM "
+        "read, there the output register of the DP16KD blocks, instantiated by the processor "
+        "(without it an ECP5 block RAM delivers its data over 4 ns after the clock). The other "
+        "rows are without.",
         f"- frames/s: median Fmax over the cycles one {size} frame (scikit-image's `camera`, "
         "t = 35) takes in the Verilator simulation of the same processor, keypoint list "
         "included: " + ", ".join(f"{preset} {count} cycles" for preset, count in cycles) + ".",

@@ -410,7 +410,9 @@ def synthesize(target, *, max_width=512, max_height=None, preset=spec.DEFAULT_PR
 
     ``max_height`` defaults to ``max_width``. ``lanes`` is the pixels per clock;
     ``registered_rams`` (default: on for the ECP5 targets, whose block RAMs are slow to
-    output, off elsewhere) puts a register behind every block RAM read; ``keypoints`` False
+    output, off elsewhere) puts a register behind every block RAM read, on ECP5 the DP16KD
+    blocks' own output registers (instantiated, see :mod:`.gateware.line_memory`);
+    ``keypoints`` False
     leaves out the keypoint-list output (the paper's interface). ``speed`` is the ECP5
     speed grade (6, 7 or 8;
     default 8, the fastest; ignored elsewhere). ``goal_mhz`` is nextpnr's ``--freq`` (default:
@@ -443,10 +445,13 @@ def synthesize(target, *, max_width=512, max_height=None, preset=spec.DEFAULT_PR
         max_height = max_width
     if registered_rams is None:
         registered_rams = target.nextpnr == "ecp5"
+    # On ECP5 the register behind each read is the DP16KD's own output register: Yosys does
+    # not put a fabric register into the block, and the block's data arrive too late for one.
     config = ProcessorConfig.create(max_width=max_width, max_height=max_height, preset=preset,
                                     arc_length=arc_length, score=score, nms=nms,
                                     nms_ties=nms_ties, lanes=lanes,
-                                    registered_rams=registered_rams, keypoints=keypoints)
+                                    registered_rams=registered_rams, keypoints=keypoints,
+                                    ecp5_block_rams=registered_rams and target.family == "ecp5")
     versions = tool_versions()
 
     start = time.perf_counter()

@@ -26,6 +26,8 @@ import numpy as np
 __all__ = ["ToolError", "VerilatorRun", "run_verilator", "build", "cache_dir"]
 
 HARNESS = "verilator_harness.cpp"
+#: A model of the ECP5 block RAM, for processors built with ecp5_block_rams.
+DP16KD_MODEL = "dp16kd_model.v"
 TOP = "cornerpipe_fast"
 
 
@@ -86,9 +88,10 @@ def _source_digest():
     digest = hashlib.sha256()
     package = resources.files("cornerpipe")
     for path in sorted([package / "spec.py", package / HARNESS, package / "verilator.py",
+                        package / DP16KD_MODEL,
                         *sorted((package / "gateware").iterdir(), key=lambda p: p.name)],
                        key=str):
-        if path.name.endswith((".py", ".cpp")):
+        if path.name.endswith((".py", ".cpp", ".v")):
             digest.update(path.name.encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()
@@ -111,7 +114,7 @@ def _build_key(config, trace):
     description = {
         "max_width": config.max_width, "max_height": config.max_height,
         "lanes": config.lanes, "registered_rams": config.registered_rams,
-        "keypoints": config.keypoints,
+        "keypoints": config.keypoints, "ecp5_block_rams": config.ecp5_block_rams,
         "options": config.options.to_dict(), "trace": trace,
         "amaranth": amaranth.__version__, "sources": _source_digest(), "cpu": _host_cpu(),
         "verilator": (_verilator_root() / "include" / "verilated_config.h").read_text()[-400:],
@@ -188,11 +191,15 @@ def build(config, *, trace=False, progress=None):
         top, ports = _harness_top(config)
         (scratch / f"{TOP}.v").write_text(verilog.convert(top, name=TOP, ports=ports,
                                                           emit_src=False))
-        (scratch / HARNESS).write_bytes((resources.files("cornerpipe") / HARNESS).read_bytes())
+        sources = [f"{TOP}.v", HARNESS]
+        if config.ecp5_block_rams:
+            sources.insert(1, DP16KD_MODEL)
+        for name in sources[1:]:
+            (scratch / name).write_bytes((resources.files("cornerpipe") / name).read_bytes())
         environment = dict(os.environ, VERILATOR_ROOT=str(root), CXX=compiler,
                            PATH=f"{root / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}")
         command = [
-            sys.executable, "-m", "verilator", "--cc", "--exe", "--build", f"{TOP}.v", HARNESS,
+            sys.executable, "-m", "verilator", "--cc", "--exe", "--build", *sources,
             "--top-module", TOP, "--prefix", "Vtop", "-o", "harness", "--Mdir", "obj",
             "-O3", "--x-assign", "fast", "--x-initial", "fast", "--noassert", "-Wno-fatal",
             "-Wno-lint", "-Wno-style", "-j", "2", "-CFLAGS", "-std=c++17",

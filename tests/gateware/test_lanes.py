@@ -56,7 +56,7 @@ def test_lanes_match_the_model(lanes, preset, registered_rams, stalls):
     rng = np.random.default_rng(lanes)
     config = ProcessorConfig.create(max_width=48, max_height=24, preset=preset, lanes=lanes,
                                     registered_rams=registered_rams)
-    frames = [(pattern("blocks", 48, 14, rng), 20), (pattern("grid", 16, 11, rng), 15),
+    frames = [(pattern("blocks", 48, 14, rng), 20), (pattern("grid", 24, 11, rng), 15),
               (pattern("noise", 24, 9, rng), 40)]
     outputs, listed, _, errors = run_lanes(config, frames, STALLS[stalls], seed=lanes)
     assert errors == 0
@@ -93,12 +93,12 @@ def test_keypoints_with_nms_off(lanes):
                                                     (1, True), (8, True)])
 def test_cycles_per_frame(lanes, registered_rams):
     """Without stalls, and with no corners to list (see test_processor for those), a frame takes
-    config.cycles_per_frame cycles: W/lanes beats per line (and 2 more cycles of latency with
-    registered block RAM outputs)."""
+    config.cycles_per_frame cycles: W/lanes beats per line (and a cycle more of latency with
+    registered block RAM outputs, in the window; the NMS's are registered always)."""
     config = ProcessorConfig.create(max_width=32, max_height=16, lanes=lanes,
                                     registered_rams=registered_rams)
     plain = ProcessorConfig.create(max_width=32, max_height=16, lanes=lanes)
-    assert config.latency == plain.latency + 2 * registered_rams
+    assert config.latency == plain.latency + registered_rams
     image = np.full((12, 32), 100, dtype=np.uint8)
     _, _, cycles, _ = run_lanes(config, [(image, 20)], 0.0, seed=0)
     assert cycles == config.cycles_per_frame(32, 12)
@@ -124,7 +124,7 @@ def test_width_not_a_multiple_of_lanes_is_counted():
 @pytest.mark.parametrize("options, message", [
     (dict(lanes=3), "lanes must be one of 1, 2, 4, 8, not 3"),
     (dict(lanes=True), "lanes must be one of 1, 2, 4, 8, not True"),
-    (dict(lanes=8, max_width=12), "max_width must be an integer of at least 16, not 12"),
+    (dict(lanes=8, max_width=16), "max_width must be an integer of at least 24, not 16"),
     (dict(lanes=4, max_width=30), "max_width must be a multiple of lanes (4), not 30"),
     (dict(registered_rams=1), "registered_rams must be True or False, not 1"),
     (dict(keypoints="yes"), "keypoints must be True or False, not 'yes'"),

@@ -205,7 +205,7 @@ def test_frame_sync_tags_and_padding(sizes, lag, traffic):
 
 @pytest.mark.parametrize("value_shape, count, depth, width, registered", [
     (8, 6, 16, 16, False), (8, 2, 24, 9, False), (candidate_layout("sad"), 4, 12, 7, False),
-    (8, 1, 2, 2, False), (8, 6, 16, 16, True), (8, 1, 2, 2, True),
+    (8, 1, 2, 2, False), (8, 6, 16, 16, True), (8, 1, 3, 3, True),
 ])
 def test_line_buffers_columns(value_shape, count, depth, width, registered, traffic):
     """With lines of one width, column element k is the value k lines up (numpy reference);
@@ -237,12 +237,15 @@ def test_line_buffers_columns(value_shape, count, depth, width, registered, traf
 @given(lengths=st.lists(st.integers(2, 10), min_size=4, max_size=14),
        seed=st.integers(0, 2**16))
 @settings(max_examples=8, deadline=None)
-def test_line_buffers_any_line_length(lengths, seed):
+@pytest.mark.parametrize("registered", [False, True])
+def test_line_buffers_any_line_length(registered, lengths, seed):
     """Lines of changing length up to the depth: element k is the value written k lines ago at
-    the same column, whatever the lengths of the lines in between (a history per address)."""
+    the same column, whatever the lengths of the lines in between (a history per address).
+    Lines are at least latency + 1 beats long (see LineBuffers)."""
     count, depth = 3, 10
     rng = np.random.default_rng(seed)
-    dut = LineBuffers(8, count=count, depth=depth, rest_shape=1)
+    dut = LineBuffers(8, count=count, depth=depth, rest_shape=1, registered=registered)
+    lengths = [max(length, dut.latency + 1) for length in lengths]
     layout, out_layout = dut.i.payload.shape(), dut.o.payload.shape()
     values = [int(v) for v in rng.integers(0, 256, sum(lengths))]
     beats, addresses = [], []

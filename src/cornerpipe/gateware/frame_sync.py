@@ -1,6 +1,6 @@
 """The front end: frame checking, padding at the end of a frame, and per-beat tags."""
 
-from amaranth.hdl import Cat, Const, Module, Mux, Signal
+from amaranth.hdl import Cat, Module, Mux, Signal
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -18,9 +18,10 @@ def beats_behind(pixels, lanes):
 
 
 def min_width(lanes):
-    """The narrowest frame: 7 pixels, and at least two beats per line (the line buffers read
-    and write back one address per beat, never the same one twice in a row)."""
-    return max(MIN_SIZE, 2 * lanes)
+    """The narrowest frame: 7 pixels, and at least three beats per line (the line buffers
+    write a column back up to two cycles after reading it, and must not meet the read of the
+    same address on the next line; see LineBuffers)."""
+    return max(MIN_SIZE, 3 * lanes)
 
 
 class FrameSync(wiring.Component):
@@ -72,18 +73,27 @@ class FrameSync(wiring.Component):
         lag, lanes = self.lag, self.lanes
         lane_bits = (lanes - 1).bit_length()
 
-        # Geometry and threshold are sampled with the SOF and held for the whole frame.
-        width = Signal.like(self.width)
-        height = Signal.like(self.height)
+        # The threshold and what the geometry decides are sampled with the SOF and held for
+        # the whole frame.
         threshold = Signal.like(self.threshold)
         beats_per_line = self.width >> lane_bits
-        line_beats = Signal(range(self.max_width // lanes + 1))
+        # The beat and the line before the last ones: a position steps onto its line's last
+        # beat from the one, onto the frame's last line from the other (equality tests only).
+        beat_before_last = Signal(range(-1, self.max_width // lanes))   # line_beats - 2
+        line_before_last = Signal(range(-2, self.max_height))           # height - 2
+        # Where the interior ends, worked out with the SOF too, for the tags' equality tests.
+        interior_last_row = Signal.like(self.height)          # height - BORDER - 1
+        # For lane L the interior ends before beat line_beats - stop_k(L), see _Columns.
+        column_stops = _Columns(lanes, self.max_width // lanes)
 
         y_range = range(-(lag + 2), self.max_height + lag + 2)
         x_range = range(self.max_width // lanes)
         newest = _Position("newest", x_range, y_range)
-        centre = _Position("centre", x_range, y_range)
-        out = _Position("out", x_range, y_range)
+        # The tags' range tests are flags that the positions update as they step, so that no
+        # tag waits for a magnitude comparison (a carry chain) of a position.
+        centre = _Position("centre", x_range, y_range, rows=(BORDER, interior_last_row),
+                           columns=column_stops)
+        out = _Position("out", x_range, y_range, rows=(0, None))
 
         advance = self.o.ready
         beat_out = Signal()        # emit a beat this cycle
@@ -93,14 +103,11 @@ class FrameSync(wiring.Component):
         quiet = Signal()           # the current run of stray beats has been counted already
         count_error = Signal()
 
-        centre_rows = (centre.y >= BORDER) & (centre.y < height - BORDER)
         for lane in range(lanes):
-            centre_x = Cat(Const(lane, lane_bits), centre.x)
             m.d.comb += [
                 tags[lane].line_start.eq(newest.x == 0),
-                tags[lane].interior.eq(centre_rows & (centre_x >= BORDER)
-                                       & (centre_x < width - BORDER)),
-                tags[lane].emit.eq((out.y >= 0) & (out.y < height)),
+                tags[lane].interior.eq(centre.inside_rows & centre.inside_columns[lane]),
+                tags[lane].emit.eq(out.inside_rows),
             ]
         m.d.comb += [
             tags[0].sof.eq((out.x == 0) & (out.y == 0)),
@@ -138,10 +145,13 @@ class FrameSync(wiring.Component):
                 sof_tags = Tags.const({"line_start": 1})
                 m.d.comb += [tags.eq(Cat([sof_tags] * lanes)), count_error.eq(~geometry_ok)]
                 m.d.sync += [
-                    width.eq(self.width), height.eq(self.height), threshold.eq(self.threshold),
-                    line_beats.eq(beats_per_line),
+                    threshold.eq(self.threshold),
+                    interior_last_row.eq(self.height - (BORDER + 1)),
+                    beat_before_last.eq(beats_per_line - 2),
+                    line_before_last.eq(self.height - 2),
                     waiting.eq(~geometry_ok), in_frame.eq(geometry_ok), quiet.eq(~geometry_ok),
                 ]
+                column_stops.start(m, beats_per_line)
                 newest.start(m, 0, 0, beats_per_line, self.height)
                 centre.start(m, self.centre_lag_beats, RADIUS, beats_per_line, self.height)
                 out.start(m, self.lag_beats, lag, beats_per_line, self.height)
@@ -167,7 +177,7 @@ class FrameSync(wiring.Component):
 
         with m.If(step):
             for position in (newest, centre, out):
-                position.step(m, line_beats, height)
+                position.step(m, beat_before_last, line_before_last)
 
         with m.If(advance):
             m.d.sync += [
@@ -179,15 +189,46 @@ class FrameSync(wiring.Component):
         return m
 
 
+class _Columns:
+    """Where the interior's columns end, per lane, in beats of a line.
+
+    Lane L's pixel in beat x is x * lanes + L. It lies in the interior, BORDER <= pixel <
+    width - BORDER, for first(L) <= x < line_beats - stop(L), where first(L) =
+    ceil((BORDER - L) / lanes) and stop(L) = floor((BORDER + L) / lanes) (the width is a
+    multiple of lanes). The last beats before each distinct stop are registers set with the
+    SOF, so that the column flags need equality tests only.
+    """
+
+    def __init__(self, lanes, max_beats):
+        self.lanes = lanes
+        self.first = [max(0, -(-(BORDER - lane) // lanes)) for lane in range(lanes)]
+        self.stop = [(BORDER + lane) // lanes for lane in range(lanes)]
+        # The beat a lane's flag falls after; a stop of 0 is the line's end itself.
+        self.last_beat = {stop: Signal(range(max_beats), name=f"interior_last_beat_{stop}")
+                          for stop in set(self.stop) if stop}
+
+    def start(self, m, line_beats):
+        m.d.sync += [last.eq(line_beats - (stop + 1)) for stop, last in self.last_beat.items()]
+
+
 class _Position:
     """A raster position that steps along the frame, with its two end tests kept in registers
     so that the control logic, which decides every clock enable, does not wait for them."""
 
-    def __init__(self, name, x_range, y_range):
+    def __init__(self, name, x_range, y_range, rows=None, columns=None):
         self.x = Signal(x_range, name=f"{name}_x")
         self.y = Signal(y_range, name=f"{name}_y")
         self.line_end = Signal(name=f"{name}_line_end")      # x == width - 1
         self.last_line = Signal(name=f"{name}_last_line")    # y == height - 1
+        # rows = (first, last): ``inside_rows`` is high while first <= y <= last, where last
+        # is a register, or None for the frame's last line. columns: a _Columns, whose range
+        # ``inside_columns`` follows per lane. Both start low: they are set at the start of
+        # a line, so the first line they matter on is the one after a start.
+        self.rows = rows
+        self.columns = columns
+        self.inside_rows = Signal(name=f"{name}_inside_rows")
+        lanes = columns.lanes if columns else 0
+        self.inside_columns = Signal(lanes, name=f"{name}_inside_columns")
 
     def start(self, m, beats_behind, lines_behind, width, height):
         """Set up the position of the beat after the SOF beat, for a position ``lines_behind``
@@ -200,11 +241,35 @@ class _Position:
         else:
             x, y = 1 - beats_behind, -lines_behind
         m.d.sync += [self.x.eq(x), self.y.eq(y),
-                     self.line_end.eq(x == width - 1), self.last_line.eq(y == height - 1)]
+                     self.line_end.eq(x == width - 1), self.last_line.eq(y == height - 1),
+                     self.inside_rows.eq(0), self.inside_columns.eq(0)]
 
-    def step(self, m, width, height):
+    def step(self, m, beat_before_last, line_before_last):
         with m.If(self.line_end):
             m.d.sync += [self.x.eq(0), self.y.eq(self.y + 1), self.line_end.eq(0),
-                         self.last_line.eq(self.y + 2 == height)]
+                         self.last_line.eq(self.y == line_before_last)]
+            if self.rows is not None:
+                # The row after y is inside from first on, and no longer after last.
+                first, last = self.rows
+                with m.If(self.last_line if last is None else self.y == last):
+                    m.d.sync += self.inside_rows.eq(0)
+                with m.Elif(self.y == first - 1):
+                    m.d.sync += self.inside_rows.eq(1)
+            if self.columns is not None:
+                m.d.sync += self.inside_columns.eq(Cat(
+                    first == 0 for first in self.columns.first))
         with m.Else():
-            m.d.sync += [self.x.eq(self.x + 1), self.line_end.eq(self.x + 2 == width)]
+            m.d.sync += [self.x.eq(self.x + 1), self.line_end.eq(self.x == beat_before_last)]
+            if self.columns is not None:
+                # Beat x + 1 is inside from first on, and no longer after the last beat. Both
+                # can hold at once only for a lane with no interior pixels: it stays outside.
+                columns = self.columns
+                for lane in range(columns.lanes):
+                    first, stop = columns.first[lane], columns.stop[lane]
+                    flag = self.inside_columns[lane]
+                    if first:       # else the flag was set at the line's start
+                        with m.If(self.x == first - 1):
+                            m.d.sync += flag.eq(1)
+                    if stop:        # else the flag stays up to the line's end
+                        with m.If(self.x == columns.last_beat[stop]):
+                            m.d.sync += flag.eq(0)   # the later statement wins

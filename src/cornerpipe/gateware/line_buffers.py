@@ -2,9 +2,9 @@
 
 from amaranth.hdl import Module, Mux, Signal
 from amaranth.lib import data, stream, wiring
-from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
+from .line_memory import DP16KDLineMemory, LineMemory
 from .pipeline import delayed
 
 __all__ = ["LineBuffers"]
@@ -22,27 +22,34 @@ class LineBuffers(wiring.Component):
 
     ``rest`` is carried along unchanged, so that the caller's tags stay with their column.
 
-    With ``registered``, the column goes through one more register before it leaves: on FPGAs
-    whose block RAMs are slow to deliver their data (ECP5: over 4 ns) nothing then waits for
-    the memory but that register.
+    With ``registered``, the memory's read port has a register behind it (see
+    :mod:`.line_memory`): on FPGAs whose block RAMs are slow to deliver their data (ECP5: over
+    4 ns) nothing then waits for the memory but that register. ``ecp5`` puts it in ECP5
+    ``DP16KD`` blocks (``registered`` is then implied).
 
     Latency: 1 cycle (the memory's synchronous read), 2 with ``registered``. Stall rule:
     ``i.ready`` follows ``o.ready``; the read port is enabled only while the pipeline
     advances, which holds the column in place during a stall.
+
+    A column is written back when it leaves, ``latency`` cycles after its address was read,
+    while the beat then arriving reads its own address. That is another address as long as a
+    line has more than ``latency`` beats (:func:`~.frame_sync.min_width` sees to it), so a
+    port never reads a word in the cycle it is written.
     """
 
     @staticmethod
     def latency_for(registered):
         return 2 if registered else 1
 
-    def __init__(self, value_shape, *, count, depth, rest_shape, registered=False):
+    def __init__(self, value_shape, *, count, depth, rest_shape, registered=False, ecp5=False):
         if not isinstance(count, int) or count < 1:
             raise ValueError(f"count must be a positive integer, not {count!r}")
         if not isinstance(depth, int) or depth < 2:
             raise ValueError(f"depth must be an integer of at least 2, not {depth!r}")
         self.count = count
         self.depth = depth
-        self.registered = registered
+        self.ecp5 = ecp5
+        self.registered = registered = registered or ecp5
         self.latency = self.latency_for(registered)
         self._value_shape = value_shape
         super().__init__({
@@ -54,16 +61,12 @@ class LineBuffers(wiring.Component):
 
     def elaborate(self, platform):
         m = Module()
-        # A beat reads the column at its own address while the beat before it writes back the
-        # previous address, so the two ports never meet on one address: except for a read
-        # whose column no window uses (a pipeline bubble, or the first line of a frame after a
-        # frame of zero lines). no_rw_check tells Yosys so, instead of letting it build
-        # collision logic around the block RAM (about 100 flip-flops per memory on iCE40).
-        m.submodules.memory = memory = Memory(
-            shape=data.ArrayLayout(self._value_shape, self.count), depth=self.depth, init=[],
-            attrs={"no_rw_check": 1})
-        read = memory.read_port()
-        write = memory.write_port()
+        stored = data.ArrayLayout(self._value_shape, self.count)
+        if self.ecp5:
+            memory = DP16KDLineMemory(stored.size, self.depth)
+        else:
+            memory = LineMemory(stored.size, self.depth, registered=self.registered)
+        m.submodules.memory = memory
 
         advance = self.o.ready
         m.d.comb += self.i.ready.eq(advance)
@@ -71,7 +74,7 @@ class LineBuffers(wiring.Component):
         address = Signal(range(self.depth))      # of the beat now read
         next_address = Mux(self.i.payload.line_start, 0, address + 1)
         value = Signal(self._value_shape)
-        m.d.comb += [read.addr.eq(next_address), read.en.eq(advance)]
+        m.d.comb += [memory.read_addr.eq(next_address), memory.read_en.eq(advance)]
         valid = Signal()                          # of the beat now read
         rest = Signal.like(self.o.payload.rest)
         with m.If(advance):
@@ -82,27 +85,30 @@ class LineBuffers(wiring.Component):
             ]
             with m.If(self.i.valid):
                 m.d.sync += address.eq(next_address)
-        m.d.comb += [self.o.valid.eq(delayed(m, valid, 1, self.latency - 1, advance, "valid")),
-                     self.o.payload.rest.eq(delayed(m, rest, rest.shape(), self.latency - 1,
-                                                    advance, "rest"))]
 
-        column = Signal.like(self.o.payload.column)
-        m.d.comb += column[0].eq(value)
+        # The beat whose column the memory delivers now, and so leaves now.
+        wait = self.latency - 1
+        leaving_valid = delayed(m, valid, 1, wait, advance, "valid")
+        leaving_value = delayed(m, value, value.shape(), wait, advance, "value")
+        leaving_address = delayed(m, address, address.shape(), wait, advance, "address")
+        m.d.comb += [self.o.valid.eq(leaving_valid),
+                     self.o.payload.rest.eq(delayed(m, rest, rest.shape(), wait, advance,
+                                                    "rest"))]
+        older = Signal(stored)
+        m.d.comb += older.eq(memory.read_data)
+        column = self.o.payload.column
+        m.d.comb += column[0].eq(leaving_value)
         for age in range(self.count):
-            m.d.comb += column[age + 1].eq(read.data[age])
-        if self.registered:
-            with m.If(advance):
-                m.d.sync += self.o.payload.column.eq(column)
-        else:
-            m.d.comb += self.o.payload.column.eq(column)
+            m.d.comb += column[age + 1].eq(older[age])
 
-        # The beat leaving now writes its column back, one line older. The next beat reads
-        # another address (lines are at least 2 long), so the write never races a read.
+        # The leaving column is written back one line older, with the new value in front.
+        newer = Signal(stored)
         m.d.comb += [
-            write.addr.eq(address),
-            write.en.eq(advance & valid),
-            write.data[0].eq(value),
+            memory.write_addr.eq(leaving_address),
+            memory.write_en.eq(advance & leaving_valid),
+            memory.write_data.eq(newer),
+            newer[0].eq(leaving_value),
         ]
         for age in range(1, self.count):
-            m.d.comb += write.data[age].eq(read.data[age - 1])
+            m.d.comb += newer[age].eq(older[age - 1])
         return m

@@ -31,26 +31,29 @@ class NonMaxSuppression(wiring.Component):
     The centres are ``size // 2`` lines and ``beats_behind(size // 2, lanes)`` beats behind
     the newest beat.
 
-    Latency: 1 cycle for size 0; 7 cycles for 3 x 3 and 9 cycles for 5 x 5 (line buffers,
-    column maxima, shift register, the maximum over the columns, the comparison), one more
-    with ``registered_rams`` (see :class:`LineBuffers`). Stall rule: ``i.ready`` follows
-    ``o.ready``.
+    The line buffers' reads always have a register behind them: the column maxima start with
+    comparisons, which would otherwise wait for the block RAM (``ecp5_block_rams``: in ECP5
+    DP16KD blocks, see :class:`LineBuffers`).
+
+    Latency: 1 cycle for size 0; 7 cycles for 3 x 3 and 8 cycles for 5 x 5 (line buffers 2,
+    column maxima 2 or 3, shift register, the comparisons with the centre, the outcome).
+    Stall rule: ``i.ready`` follows ``o.ready``.
     """
 
     @staticmethod
-    def latency_for(size, registered_rams=False):
+    def latency_for(size):
         if size == 0:
             return 1
-        return {3: 6, 5: 8}[size] + LineBuffers.latency_for(registered_rams)
+        return {3: 5, 5: 6}[size] + LineBuffers.latency_for(registered=True)
 
-    def __init__(self, *, size, ties, score, max_width, lanes=1, registered_rams=False):
+    def __init__(self, *, size, ties, score, max_width, lanes=1, ecp5_block_rams=False):
         self.size = size
         self.ties = ties
         self.max_width = max_width
         self.lanes = lanes
-        self.registered_rams = registered_rams
+        self.ecp5_block_rams = ecp5_block_rams
         self._score = score
-        self.latency = self.latency_for(size, registered_rams)
+        self.latency = self.latency_for(size)
         super().__init__({
             "i": In(stream.Signature(data.ArrayLayout(nms_input_layout(score), lanes))),
             "o": Out(stream.Signature(data.ArrayLayout(nms_output_layout(score), lanes))),
@@ -89,7 +92,7 @@ class NonMaxSuppression(wiring.Component):
         m.submodules.line_buffers = lines = LineBuffers(
             data.ArrayLayout(candidate, lanes), count=size - 1,
             depth=self.max_width // lanes, rest_shape=lane_tags,
-            registered=self.registered_rams)
+            registered=True, ecp5=self.ecp5_block_rams)
         m.d.comb += [
             lines.i.valid.eq(self.i.valid),
             lines.i.payload.line_start.eq(self.i.payload[0].tags.line_start),
@@ -153,19 +156,23 @@ class NonMaxSuppression(wiring.Component):
         valid = delayed(m, valid, 1, 1, advance, "window_valid")
         tags = delayed(m, tags, lane_tags, 1, advance, "window_tags")
 
-        survivors, centres, window_latency = [], [], 0
+        # The centre meets the column maxima of its window all at once, one comparison each,
+        # rather than their maximum: no tree of maxima, and no copies of the centre waiting
+        # beside one. Only the outcomes are registered.
+        survivors, centres, window_latency = [], [], 1
         for lane, age in enumerate(centre_ages):
             neighbours = [shifted["column_max"][age - dx] for dx in range(-half, half + 1)
                           if keep or dx != 0]
             if not keep:
                 neighbours.append(shifted["other_max"][age])
-            strongest, window_latency = pipelined_tree(m, neighbours, maximum, advance,
-                                                       f"window_max_{lane}")
             lane_centre = delayed(m, shifted["centre"][age], candidate, window_latency,
                                   advance, f"window_centre_{lane}")
-            beats = (lane_centre.score >= strongest if keep
-                     else lane_centre.score > strongest)
-            survivors.append(lane_centre.corner & beats)
+            beats = Signal(len(neighbours), name=f"beats_{lane}")   # each neighbour
+            score = shifted["centre"][age].score
+            with m.If(advance):
+                m.d.sync += [beats[index].eq(score >= neighbour if keep else score > neighbour)
+                             for index, neighbour in enumerate(neighbours)]
+            survivors.append(lane_centre.corner & beats.all())
             centres.append(lane_centre)
         valid = delayed(m, valid, 1, window_latency, advance, "neighbours_valid")
         tags = delayed(m, tags, lane_tags, window_latency, advance, "neighbours_tags")

@@ -32,17 +32,22 @@ class ProcessorConfig:
     max_height: int
     options: spec.DetectorOptions
     lanes: int = 1
-    #: A register behind every block RAM read: a cycle more in the window and in the NMS, for
-    #: FPGAs whose block RAMs deliver their data late (ECP5). See LineBuffers.
+    #: A register behind the window's block RAM reads too (the NMS's always have one): a
+    #: cycle more in the window, for FPGAs whose block RAMs deliver their data late (ECP5).
+    #: See LineBuffers.
     registered_rams: bool = False
     #: The keypoint-list output. Without it the processor has the paper's interface, the dense
     #: stream only, and saves the list's counters and the frame-end flag it needs.
     keypoints: bool = True
+    #: The line buffers in ECP5 DP16KD blocks instantiated with their output register, which
+    #: is then the register of ``registered_rams``. For ECP5 synthesis; simulators need a model
+    #: of the primitive (the Verilator builds include one).
+    ecp5_block_rams: bool = False
 
     @classmethod
     def create(cls, *, max_width=512, max_height=4096, preset=spec.DEFAULT_PRESET,
                arc_length=None, score=None, nms=None, nms_ties=None, lanes=1,
-               registered_rams=False, keypoints=True):
+               registered_rams=False, keypoints=True, ecp5_block_rams=False):
         if isinstance(lanes, bool) or lanes not in LANES:
             raise ValueError(f"lanes must be one of {', '.join(map(str, LANES))}, "
                              f"not {lanes!r}")
@@ -56,10 +61,15 @@ class ProcessorConfig:
                              f"not {max_width}")
         options = spec.resolve_options(preset, arc_length=arc_length, score=score, nms=nms,
                                        nms_ties=nms_ties)
-        for name, value in (("registered_rams", registered_rams), ("keypoints", keypoints)):
+        for name, value in (("registered_rams", registered_rams), ("keypoints", keypoints),
+                            ("ecp5_block_rams", ecp5_block_rams)):
             if not isinstance(value, bool):
                 raise ValueError(f"{name} must be True or False, not {value!r}")
-        return cls(max_width, max_height, options, lanes, registered_rams, keypoints)
+        if ecp5_block_rams and not registered_rams:
+            raise ValueError("ecp5_block_rams needs registered_rams: the DP16KD output "
+                             "register is the register behind each read")
+        return cls(max_width, max_height, options, lanes, registered_rams, keypoints,
+                   ecp5_block_rams)
 
     @property
     def lag(self):
@@ -86,7 +96,7 @@ class ProcessorConfig:
         the ``lag`` lines and pixels: the stages' latencies and 2 for the output queue."""
         return (FrameSync.latency + Window.latency_for(self.registered_rams)
                 + Thresholder.latency + SCORE_STAGES[self.options.score].latency
-                + NonMaxSuppression.latency_for(self.options.nms, self.registered_rams) + 2)
+                + NonMaxSuppression.latency_for(self.options.nms) + 2)
 
 
 class FastProcessor(wiring.Component):
@@ -139,13 +149,14 @@ class FastProcessor(wiring.Component):
             "framesync": FrameSync(max_width=self.max_width, max_height=self.max_height,
                                    lag=self.lag, lanes=lanes),
             "window": Window(max_width=self.max_width, lanes=lanes,
-                             registered_rams=self.config.registered_rams),
+                             registered_rams=self.config.registered_rams,
+                             ecp5_block_rams=self.config.ecp5_block_rams),
             "thresholder": PerLane(Thresholder, lanes=lanes),
             "candidate": PerLane(lambda: Candidate(score=options.score,
                                                    arc_length=options.arc_length), lanes=lanes),
             "nms": NonMaxSuppression(size=options.nms, ties=options.nms_ties,
                                      score=options.score, max_width=self.max_width,
-                                     lanes=lanes, registered_rams=self.config.registered_rams),
+                                     lanes=lanes, ecp5_block_rams=self.config.ecp5_block_rams),
         }
 
     def elaborate(self, platform):

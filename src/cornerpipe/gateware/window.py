@@ -38,10 +38,11 @@ class Window(wiring.Component):
     def latency_for(registered_rams):
         return LineBuffers.latency_for(registered_rams) + 1
 
-    def __init__(self, *, max_width, lanes=1, registered_rams=False):
+    def __init__(self, *, max_width, lanes=1, registered_rams=False, ecp5_block_rams=False):
         self.max_width = max_width
         self.lanes = lanes
         self.registered_rams = registered_rams
+        self.ecp5_block_rams = ecp5_block_rams
         self.latency = self.latency_for(registered_rams)
         super().__init__({
             "i": In(stream.Signature(beat_layout(lanes))),
@@ -55,7 +56,8 @@ class Window(wiring.Component):
                                   "tags": data.ArrayLayout(Tags, lanes)})
         m.submodules.line_buffers = lines = LineBuffers(
             data.ArrayLayout(PIXEL_BITS, lanes), count=SIZE - 1,
-            depth=self.max_width // lanes, rest_shape=rest, registered=self.registered_rams)
+            depth=self.max_width // lanes, rest_shape=rest, registered=self.registered_rams,
+            ecp5=self.ecp5_block_rams)
         m.d.comb += [
             lines.i.valid.eq(self.i.valid),
             lines.i.payload.value.eq(self.i.payload.pixels),
