@@ -1,6 +1,6 @@
 """The front end: frame checking, padding at the end of a frame, and per-beat tags."""
 
-from amaranth.hdl import Cat, Module, Mux, Signal
+from amaranth.hdl import C, Cat, Module, Mux, Signal
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -75,14 +75,15 @@ class FrameSync(wiring.Component):
 
         # The threshold and what the geometry decides are sampled with the SOF and held for
         # the whole frame.
-        threshold = Signal.like(self.threshold)
+        threshold = Signal.like(self.threshold, reset_less=True)
         beats_per_line = self.width >> lane_bits
         # The beat and the line before the last ones: a position steps onto its line's last
         # beat from the one, onto the frame's last line from the other (equality tests only).
-        beat_before_last = Signal(range(-1, self.max_width // lanes))   # line_beats - 2
-        line_before_last = Signal(range(-2, self.max_height))           # height - 2
+        beat_before_last = Signal(range(-1, self.max_width // lanes),   # line_beats - 2
+                                  reset_less=True)
+        line_before_last = Signal(range(-2, self.max_height), reset_less=True)  # height - 2
         # Where the interior ends, worked out with the SOF too, for the tags' equality tests.
-        interior_last_row = Signal.like(self.height)          # height - BORDER - 1
+        interior_last_row = Signal.like(self.height, reset_less=True)   # height - BORDER - 1
         # For lane L the interior ends before beat line_beats - stop_k(L), see _Columns.
         column_stops = _Columns(lanes, self.max_width // lanes)
 
@@ -96,8 +97,7 @@ class FrameSync(wiring.Component):
         out = _Position("out", x_range, y_range, rows=(0, None))
 
         advance = self.o.ready
-        beat_out = Signal()        # emit a beat this cycle
-        step = Signal()            # ... and move the three positions one beat on
+        beat_out = Signal()        # emit a beat, when the pipeline advances
         pixels_out = Signal(data.ArrayLayout(PIXEL_BITS, lanes))
         tags = Signal(data.ArrayLayout(Tags, lanes))
         quiet = Signal()           # the current run of stray beats has been counted already
@@ -129,14 +129,19 @@ class FrameSync(wiring.Component):
         frame_beat = in_frame & self.i.valid   # a pixel, or an SOF that ends the frame early
         m.d.comb += [
             self.i.ready.eq(advance & (waiting | in_frame & ~sof)),
-            beat_out.eq(advance & (accept_sof | frame_beat | padding)),
-            step.eq(advance & (frame_beat | padding)),
+            beat_out.eq(accept_sof | frame_beat | padding),
             # The SOF pixels go in with it; a padding beat (including the one an SOF inside
             # a frame produces) carries 0.
             pixels_out.eq(Mux(accept_sof | frame_beat & ~sof, self.i.payload.pixels, 0)),
         ]
 
         with m.If(advance):
+            # Under the If of ``advance``, so that the positions' next values are chosen by the
+            # state alone: ``advance``, wired to half the design, only enables them. (A start,
+            # below, is never also a step.)
+            with m.If(frame_beat | padding):
+                for position in (newest, centre, out):
+                    position.step(m, beat_before_last, line_before_last)
             with m.If(accept_sof):
                 # The SOF pixel's own window and output position lie before the frame, so its
                 # tags are constant; the positions after it are set up from the width being
@@ -145,13 +150,8 @@ class FrameSync(wiring.Component):
                 sof_tags = Tags.const({"line_start": 1})
                 m.d.comb += [tags.eq(Cat([sof_tags] * lanes)), count_error.eq(~geometry_ok)]
                 m.d.sync += [
-                    threshold.eq(self.threshold),
-                    interior_last_row.eq(self.height - (BORDER + 1)),
-                    beat_before_last.eq(beats_per_line - 2),
-                    line_before_last.eq(self.height - 2),
                     waiting.eq(~geometry_ok), in_frame.eq(geometry_ok), quiet.eq(~geometry_ok),
                 ]
-                column_stops.start(m, beats_per_line)
                 newest.start(m, 0, 0, beats_per_line, self.height)
                 centre.start(m, self.centre_lag_beats, RADIUS, beats_per_line, self.height)
                 out.start(m, self.lag_beats, lag, beats_per_line, self.height)
@@ -169,15 +169,23 @@ class FrameSync(wiring.Component):
             with m.If(padding & out.line_end & out.last_line):
                 m.d.sync += [padding.eq(0), waiting.eq(1)]
 
+        # What the frame's threshold and geometry decide follows the inputs while waiting for
+        # an SOF, and is held from the SOF on: enabled by a register, not by a decoded SOF
+        # (nothing reads these while waiting; they need no reset).
+        with m.If(waiting):
+            m.d.sync += [
+                threshold.eq(self.threshold),
+                interior_last_row.eq(self.height - (BORDER + 1)),
+                beat_before_last.eq(beats_per_line - 2),
+                line_before_last.eq(self.height - 2),
+            ]
+            column_stops.start(m, beats_per_line)
+
         # The count lags a cycle behind the error, off the enables' critical path.
         error_seen = Signal()
         m.d.sync += error_seen.eq(count_error)
         with m.If(error_seen):
             m.d.sync += self.errors.eq(self.errors + 1)
-
-        with m.If(step):
-            for position in (newest, centre, out):
-                position.step(m, beat_before_last, line_before_last)
 
         with m.If(advance):
             m.d.sync += [
@@ -204,7 +212,8 @@ class _Columns:
         self.first = [max(0, -(-(BORDER - lane) // lanes)) for lane in range(lanes)]
         self.stop = [(BORDER + lane) // lanes for lane in range(lanes)]
         # The beat a lane's flag falls after; a stop of 0 is the line's end itself.
-        self.last_beat = {stop: Signal(range(max_beats), name=f"interior_last_beat_{stop}")
+        self.last_beat = {stop: Signal(range(max_beats), name=f"interior_last_beat_{stop}",
+                                       reset_less=True)
                           for stop in set(self.stop) if stop}
 
     def start(self, m, line_beats):
@@ -245,16 +254,22 @@ class _Position:
                      self.inside_rows.eq(0), self.inside_columns.eq(0)]
 
     def step(self, m, beat_before_last, line_before_last):
+        # The flags are written on every step as set/clear logic, not under Ifs of their own:
+        # Yosys would turn those Ifs into the flip-flops' enables, a chain of gates in front of
+        # every enable of the position; this way all its registers load on one enable.
+        def kept(flag, set_when, clear_when):
+            """flag after a step: set, then cleared (a clear wins)."""
+            return (flag | set_when) & ~clear_when
+
         with m.If(self.line_end):
             m.d.sync += [self.x.eq(0), self.y.eq(self.y + 1), self.line_end.eq(0),
                          self.last_line.eq(self.y == line_before_last)]
             if self.rows is not None:
                 # The row after y is inside from first on, and no longer after last.
                 first, last = self.rows
-                with m.If(self.last_line if last is None else self.y == last):
-                    m.d.sync += self.inside_rows.eq(0)
-                with m.Elif(self.y == first - 1):
-                    m.d.sync += self.inside_rows.eq(1)
+                m.d.sync += self.inside_rows.eq(kept(
+                    self.inside_rows, self.y == first - 1,
+                    self.last_line if last is None else self.y == last))
             if self.columns is not None:
                 m.d.sync += self.inside_columns.eq(Cat(
                     first == 0 for first in self.columns.first))
@@ -266,10 +281,8 @@ class _Position:
                 columns = self.columns
                 for lane in range(columns.lanes):
                     first, stop = columns.first[lane], columns.stop[lane]
-                    flag = self.inside_columns[lane]
-                    if first:       # else the flag was set at the line's start
-                        with m.If(self.x == first - 1):
-                            m.d.sync += flag.eq(1)
-                    if stop:        # else the flag stays up to the line's end
-                        with m.If(self.x == columns.last_beat[stop]):
-                            m.d.sync += flag.eq(0)   # the later statement wins
+                    # first 0: the flag was set at the line's start; stop 0: it stays up to
+                    # the line's end.
+                    m.d.sync += self.inside_columns[lane].eq(kept(
+                        self.inside_columns[lane], self.x == first - 1 if first else C(0, 1),
+                        self.x == columns.last_beat[stop] if stop else C(0, 1)))

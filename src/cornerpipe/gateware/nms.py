@@ -74,7 +74,9 @@ class NonMaxSuppression(wiring.Component):
             m.d.sync += self.o.valid.eq(valid)
             for lane, out in enumerate(self.o.payload):
                 m.d.sync += [
-                    out.emit.eq(tags[lane].emit),
+                    # With the beat's valid in it: the output queue's write enable is then
+                    # this register and ``advance``, one gate.
+                    out.emit.eq(valid & tags[lane].emit),
                     out.eof.eq(tags[lane].eof),
                     out.pixel.corner.eq(survivors[lane]),
                     out.pixel.candidate.eq(candidates[lane].corner),

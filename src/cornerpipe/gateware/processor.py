@@ -191,7 +191,7 @@ class FastProcessor(wiring.Component):
         m.d.comb += [
             queued.eof.eq(nms.o.payload[lanes - 1].eof),
             queue.w_data.eq(queued),
-            queue.w_en.eq(nms.o.valid & nms.o.payload[0].emit & advance),
+            queue.w_en.eq(nms.o.payload[0].emit & advance),     # emit: valid and inside
             nms.o.ready.eq(advance),
         ]
         for lane in range(lanes):

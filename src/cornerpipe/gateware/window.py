@@ -85,7 +85,10 @@ class Window(wiring.Component):
         taps = {}
         for line, oldest in oldest_age.items():
             for age in range(oldest + 1):
-                taps[line, age] = Signal(PIXEL_BITS, name=f"tap_l{line}_p{age}")
+                # Without a reset, as no pixel needs one: a reset would take a gate in front
+                # of the enable (on iCE40 a flip-flop's reset acts only while it is enabled).
+                taps[line, age] = Signal(PIXEL_BITS, name=f"tap_l{line}_p{age}",
+                                         reset_less=True)
         with m.If(advance & lines.o.valid):
             m.d.sync += [tap.eq(source(*key)) for key, tap in taps.items()]
 
@@ -104,11 +107,14 @@ class Window(wiring.Component):
             next_centre = source(RADIUS, centre_age)
             for copy, enable in enumerate([advance & lines.o.valid, advance]):
                 assert copy < BOUND_COPIES
+                upper = Signal.like(window.upper[copy], name=f"upper_{lane}_{copy}",
+                                    reset_less=True)
+                lower = Signal.like(window.lower[copy], name=f"lower_{lane}_{copy}",
+                                    reset_less=True)
                 with m.If(enable):
-                    m.d.sync += [
-                        window.upper[copy].eq(next_centre + threshold),
-                        window.lower[copy].eq(next_centre - threshold),
-                    ]
+                    m.d.sync += [upper.eq(next_centre + threshold),
+                                 lower.eq(next_centre - threshold)]
+                m.d.comb += [window.upper[copy].eq(upper), window.lower[copy].eq(lower)]
             with m.If(advance):
                 m.d.sync += [
                     window.threshold.eq(threshold),
