@@ -352,14 +352,17 @@ def run_thresholder(cases, traffic, seed):
     for (centre, circle, threshold), tag, word in zip(cases, tags, run.outputs):
         beat = decode(terms_layout, word)
         bright, dark = reference_terms(centre, circle, threshold)
-        assert (beat["bright"], beat["dark"]) == (bright, dark), (centre, circle, threshold)
         ring = np.array(circle, dtype=np.int16)
         is_bright = list(spec.is_bright(ring, centre, threshold))
         is_dark = list(spec.is_dark(ring, centre, threshold))
-        assert [b != 0 for b in beat["bright"]] == is_bright
-        assert [d != 0 for d in beat["dark"]] == is_dark
         assert [bool(beat["is_bright"] >> i & 1) for i in range(16)] == is_bright
         assert [bool(beat["is_dark"] >> i & 1) for i in range(16)] == is_dark
+        # The margins, masked by the flags as the scores mask them (layouts.term), are the
+        # reference terms.
+        assert [margin if flag else 0 for margin, flag in zip(beat["margin"], is_bright)] \
+            == bright, (centre, circle, threshold)
+        assert [margin if flag else 0 for margin, flag in zip(beat["margin"], is_dark)] \
+            == dark, (centre, circle, threshold)
         assert beat["threshold"] == threshold and beat["tags"] == tag
 
 
@@ -388,18 +391,25 @@ def corner_rings(rng, count, arc_length):
     return ring, centre, threshold
 
 
+def terms_beat(circle, centre, threshold, tags, rng):
+    """A thresholder output beat from the reference terms: each pixel's margin, its flags,
+    and a random margin where the pixel is neither bright nor dark (no meaning there)."""
+    bright, dark = reference_terms(centre, circle, threshold)
+    margins = [b or d or int(rng.integers(256)) for b, d in zip(bright, dark)]
+    return {"margin": margins,
+            "is_bright": sum(int(b != 0) << i for i, b in enumerate(bright)),
+            "is_dark": sum(int(d != 0) << i for i, d in enumerate(dark)),
+            "threshold": threshold, "tags": tags}
+
+
 def run_score(dut, ring, centre, threshold, traffic, seed):
     rng = np.random.default_rng(seed)
     count = ring.shape[1]
     tags = random_tags(rng, count)
     beats = []
     for k in range(count):
-        bright, dark = reference_terms(int(centre[k]), ring[:, k].tolist(), int(threshold[k]))
-        # The flags are the contiguity test's; the score must not depend on them.
-        beats.append(encode(terms_layout, {"bright": bright, "dark": dark,
-                                           "is_bright": int(rng.integers(1 << 16)),
-                                           "is_dark": int(rng.integers(1 << 16)),
-                                           "threshold": threshold[k], "tags": tags[k]}))
+        beats.append(encode(terms_layout, terms_beat(ring[:, k].tolist(), int(centre[k]),
+                                                     int(threshold[k]), tags[k], rng)))
     run = run_stage(dut, beats, traffic, seed=seed)
     assert len(run.outputs) == count
     beats = [decode(score_layout(dut.score), word) for word in run.outputs]
@@ -480,12 +490,8 @@ def test_candidate_joins_score_and_segment_test(traffic):
     dut = Candidate(score="sad", arc_length=9)
     beats = []
     for k in range(ring.shape[1]):
-        bright, dark = reference_terms(int(centre[k]), ring[:, k].tolist(), int(threshold[k]))
-        beats.append(encode(terms_layout, {
-            "bright": bright, "dark": dark,
-            "is_bright": sum(int(b != 0) << i for i, b in enumerate(bright)),
-            "is_dark": sum(int(d != 0) << i for i, d in enumerate(dark)),
-            "threshold": threshold[k], "tags": tags[k]}))
+        beats.append(encode(terms_layout, terms_beat(ring[:, k].tolist(), int(centre[k]),
+                                                     int(threshold[k]), tags[k], rng)))
     run = run_stage(dut, beats, traffic, seed=11)
     interior = np.array([tag["interior"] for tag in tags], dtype=bool)
     corner = interior & (spec.arc_test(spec.is_bright(ring, centre, threshold), 9)

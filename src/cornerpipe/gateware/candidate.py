@@ -21,7 +21,7 @@ class Candidate(wiring.Component):
     flags need not be delayed along the score tree, only the single corner flag. Both follow
     the stall rule on the one ``o.ready``, so they stay in step.
 
-    Latency: the score tree's (``SadScore`` 4, ``MaxThresholdScore`` 5 cycles). Stall rule:
+    Latency: the score tree's (``SadScore`` and ``MaxThresholdScore`` 5 cycles). Stall rule:
     ``i.ready`` follows ``o.ready``.
     """
 

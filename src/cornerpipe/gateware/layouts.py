@@ -10,8 +10,9 @@ from amaranth.lib import data
 from ..spec import CIRCLE, SCORE_BITS
 
 __all__ = ["PIXEL_BITS", "LANES", "BOUND_COPIES", "input_layout", "Tags", "beat_layout",
-           "window_layout", "terms_layout", "flags_layout", "score_layout", "candidate_layout",
-           "nms_input_layout", "output_layout", "dense_layout", "keypoint_layout"]
+           "window_layout", "terms_layout", "term", "flags_layout", "score_layout",
+           "candidate_layout", "nms_input_layout", "output_layout", "dense_layout",
+           "keypoint_layout"]
 
 PIXEL_BITS = 8
 THRESHOLD_BITS = 8
@@ -56,17 +57,25 @@ window_layout = data.StructLayout({
     "tags": Tags,
 })
 
-#: Per circle pixel: I_x - I_p - t where bright, I_p - I_x - t where dark, else 0; and the
-#: bright and dark flags themselves (a flag is its term being non-zero, but the contiguity test
-#: should not have to wait for an 8-input OR to find that out).
+#: Per circle pixel: its margin, I_x - I_p - t where it is bright and I_p - I_x - t where it
+#: is dark (else of no meaning), and the bright and dark flags (the paper's 16 + 16 bits). A
+#: pixel is never both, so one margin serves both polarities: :func:`term` masks it with the
+#: flag into that polarity's term (0 where the pixel is not of it).
 terms_layout = data.StructLayout({
-    "bright": data.ArrayLayout(PIXEL_BITS, CIRCLE_SIZE),
-    "dark": data.ArrayLayout(PIXEL_BITS, CIRCLE_SIZE),
+    "margin": data.ArrayLayout(PIXEL_BITS, CIRCLE_SIZE),
     "is_bright": CIRCLE_SIZE,
     "is_dark": CIRCLE_SIZE,
     "threshold": THRESHOLD_BITS,
     "tags": Tags,
 })
+
+
+def term(beat, polarity, index):
+    """Circle pixel ``index``'s ``"bright"`` or ``"dark"`` term, from a beat of
+    ``terms_layout``: its margin where it is of that polarity, else 0."""
+    flag = (beat.is_bright if polarity == "bright" else beat.is_dark)[index]
+    return beat.margin[index] & flag.replicate(PIXEL_BITS)
+
 
 #: What the contiguity test looks at: the flags, and whether the pixel may be a corner at all.
 flags_layout = data.StructLayout({"bright": CIRCLE_SIZE, "dark": CIRCLE_SIZE, "interior": 1})

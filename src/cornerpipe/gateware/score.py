@@ -6,7 +6,7 @@ from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from ..spec import SCORE_BITS
-from .layouts import CIRCLE_SIZE, PIXEL_BITS, Tags, score_layout, terms_layout
+from .layouts import CIRCLE_SIZE, PIXEL_BITS, Tags, score_layout, term, terms_layout
 from .pipeline import delayed, maximum, minimum, pipelined_tree
 
 __all__ = ["SadScore", "MaxThresholdScore", "score_tree"]
@@ -40,24 +40,24 @@ class _ScoreStage(wiring.Component):
 
 
 class SadScore(_ScoreStage):
-    """``V = max(sum of bright terms, sum of dark terms)``: two 16-input adder trees masked by
-    the thresholder (its terms are already 0 where a pixel is not bright or dark), then the
-    larger sum.
+    """``V = max(sum of bright terms, sum of dark terms)``: two 16-input adder trees over the
+    thresholder's margins, each masked by its flags into the terms, then the larger sum.
 
-    Latency: 4 cycles (the first two adder levels, 16 -> 8 -> 4 sums of up to 10 bits, in
-    one cycle; the two wider levels one cycle each; then the comparison). Stall rule:
-    ``i.ready`` follows ``o.ready``.
+    Latency: 5 cycles (one per adder level, 16 -> 8 -> 4 -> 2 -> 1 sums, the first with the
+    masks in front; then the comparison). Stall rule: ``i.ready`` follows ``o.ready``.
     """
 
     score = "sad"
-    latency = 4
+    latency = 5
 
     def tree(self, m, beat, advance):
         sums = []
         for polarity in ("bright", "dark"):
-            terms = [getattr(beat, polarity)[k] for k in range(CIRCLE_SIZE)]
+            terms = [term(beat, polarity, k) for k in range(CIRCLE_SIZE)]
+            # A register after every level: two levels in one cycle become a carry-save
+            # tree in LUTs in front of a carry chain, too slow on iCE40.
             total, latency = pipelined_tree(m, terms, lambda a, b: a + b, advance,
-                                            f"{polarity}_sum", register_after={2, 3})
+                                            f"{polarity}_sum")
             sums.append(total)
         best, compare_latency = pipelined_tree(m, sums, maximum, advance, "sad")
         return best[:SCORE_BITS[self.score]], latency + compare_latency
@@ -85,7 +85,7 @@ class MaxThresholdScore(_ScoreStage):
     def tree(self, m, beat, advance):
         arc_minima = []
         for polarity in ("bright", "dark"):
-            runs = [getattr(beat, polarity)[k] for k in range(CIRCLE_SIZE)]
+            runs = [term(beat, polarity, k) for k in range(CIRCLE_SIZE)]
             for span in (1, 2, 4):  # runs of 2, 4, 8
                 runs = [minimum(runs[k], runs[(k + span) % CIRCLE_SIZE])
                         for k in range(CIRCLE_SIZE)]

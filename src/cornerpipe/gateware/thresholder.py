@@ -1,6 +1,6 @@
 """The thresholder: 16 bright and 16 dark comparisons against the centre (Kraft 2008)."""
 
-from amaranth.hdl import Module
+from amaranth.hdl import Module, Mux
 from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -10,12 +10,12 @@ __all__ = ["Thresholder"]
 
 
 class Thresholder(wiring.Component):
-    """For each circle pixel: ``I_x - I_p - t`` if it is bright, ``I_p - I_x - t`` if it is
-    dark, else 0; and the bright and dark flags (the paper's 16 + 16 bits).
+    """For each circle pixel: its margin, ``I_x - I_p - t`` if it is bright and
+    ``I_p - I_x - t`` if it is dark; and the bright and dark flags (the paper's 16 + 16 bits).
 
-    The terms are exactly the terms of the ``sad`` score, and what the ``max-threshold``
-    score's minima are taken over; the flags feed the contiguity test. ``I_p + t`` and
-    ``I_p - t`` come ready-made from the window.
+    The margins masked by the flags (:func:`~.layouts.term`) are exactly the terms of the
+    ``sad`` score, and what the ``max-threshold`` score's minima are taken over; the flags
+    feed the contiguity test. ``I_p + t`` and ``I_p - t`` come ready-made from the window.
 
     Latency: 1 cycle. Stall rule: ``i.ready`` follows ``o.ready``.
     """
@@ -42,18 +42,17 @@ class Thresholder(wiring.Component):
                 pixel = beat.circle[index]
                 upper = beat.upper[index // share]     # I_p + t, from the window
                 lower = beat.lower[index // share]     # I_p - t
-                # One subtractor per term. A term is its difference where that is not negative
-                # (a difference of 0 is a term of 0 either way), which waits for the sign bit
-                # only. A flag also needs the difference to be non-zero: that is tested on the
+                # One subtractor per polarity. A pixel is bright where its difference above
+                # the upper bound is positive, dark where the one below the lower bound is,
+                # and the margin is whichever is not negative: that waits for a sign bit only.
+                # A flag also needs its difference to be non-zero: that is tested on the
                 # operands, beside the subtractor, so that it too waits for the sign bit only.
-                above = pixel - upper      # > 0: bright, and the bright term
-                below = lower - pixel      # > 0: dark, and the dark term
+                above = pixel - upper      # > 0: bright, and the margin
+                below = lower - pixel      # > 0: dark, and the margin
                 above_sign, below_sign = above[-1], below[-1]
                 m.d.sync += [
-                    self.o.payload.bright[index].eq(
-                        above[:PIXEL_BITS] & (~above_sign).replicate(PIXEL_BITS)),
-                    self.o.payload.dark[index].eq(
-                        below[:PIXEL_BITS] & (~below_sign).replicate(PIXEL_BITS)),
+                    self.o.payload.margin[index].eq(
+                        Mux(above_sign, below[:PIXEL_BITS], above[:PIXEL_BITS])),
                     self.o.payload.is_bright[index].eq(~above_sign & (pixel != upper)),
                     self.o.payload.is_dark[index].eq(~below_sign & (pixel != lower)),
                 ]
