@@ -1,6 +1,6 @@
 """The contiguity test: n contiguous bright or dark pixels out of 16 (Kraft 2008)."""
 
-from amaranth.hdl import Cat, Module
+from amaranth.hdl import Cat, Module, Signal
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -10,14 +10,23 @@ from .layouts import flags_layout
 __all__ = ["SegmentTest"]
 
 
+#: Arcs whose results the first cycle ORs together: four neighbouring arcs of 9 span 12 flags.
+ARCS_PER_GROUP = 4
+
+
 class SegmentTest(wiring.Component):
     """A pixel is a corner if one of the 16 arcs of ``arc_length`` pixels is all bright or all
     dark, and it is an interior pixel.
 
-    Latency: 1 cycle. Stall rule: ``i.ready`` follows ``o.ready``.
+    The first cycle finds, per polarity, whether one of each group of ``ARCS_PER_GROUP``
+    neighbouring arcs is complete (8 bits in all); the second ORs those. Done in one cycle, the
+    test is three to four levels of logic deep, as many as the carry chains of the score beside
+    it.
+
+    Latency: 2 cycles. Stall rule: ``i.ready`` follows ``o.ready``.
     """
 
-    latency = 1
+    latency = 2
 
     def __init__(self, *, arc_length):
         self.arc_length = arc_length
@@ -32,10 +41,21 @@ class SegmentTest(wiring.Component):
         m.d.comb += self.i.ready.eq(advance)
         beat = self.i.payload
 
-        def has_arc(flags):
-            return Cat(Cat(flags[k] for k in arc).all() for arc in arcs(self.arc_length)).any()
+        all_arcs = arcs(self.arc_length)
+        groups = [all_arcs[start:start + ARCS_PER_GROUP]
+                  for start in range(0, len(all_arcs), ARCS_PER_GROUP)]
 
-        corner = beat.interior & (has_arc(beat.bright) | has_arc(beat.dark))
+        def found(flags, group):
+            return Cat(Cat(flags[k] for k in arc).all() for arc in group).any()
+
+        partial = Signal(2 * len(groups))     # an arc in the group, bright then dark
+        interior = Signal()
+        valid = Signal()
         with m.If(advance):
-            m.d.sync += [self.o.valid.eq(self.i.valid), self.o.payload.corner.eq(corner)]
+            m.d.sync += [partial[index].eq(found(flags, group))
+                         for index, (flags, group) in enumerate(
+                             (flags, group) for flags in (beat.bright, beat.dark)
+                             for group in groups)]
+            m.d.sync += [interior.eq(beat.interior), valid.eq(self.i.valid),
+                         self.o.valid.eq(valid), self.o.payload.corner.eq(interior & partial.any())]
         return m
