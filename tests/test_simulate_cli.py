@@ -181,6 +181,23 @@ def test_verilog_lanes_and_no_keypoints(capsys, tmp_path):
     assert ports["o__payload"][1] == 4 * (4 + 12)
 
 
+@pytest.mark.parametrize("max_width, blocks", [(512, 3 + 3), (16, 0)])
+def test_verilog_ecp5_block_rams(capsys, tmp_path, max_width, blocks):
+    """--ecp5-block-rams instantiates the line buffers as DP16KD blocks, 18 bits wide, with
+    port B's output register: 48 bits of window lines and 52 of NMS lines, 3 blocks each.
+    Lines short enough for LUT RAM stay inferred memories."""
+    target = tmp_path / "fast.v"
+    status, out, err = run(capsys, "verilog", "--max-width", str(max_width), "--no-keypoints",
+                           "--ecp5-block-rams", "-o", target)
+    assert status == 0, err
+    text = target.read_text()
+    instances = re.findall(r"^\s*DP16KD\s+#\((.*?)\)\s*\w+\s*\(", text, re.M | re.S)
+    assert len(instances) == blocks
+    for parameters in instances:
+        assert re.search(r'\.REGMODE_B\("OUTREG"\)', parameters)
+        assert re.search(r"\.DATA_WIDTH_B\(32'd18\)", parameters)
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--max-width", "3"], "--max-width must be an integer of at least 7, not 3"),
     (["--max-height", "6"], "--max-height must be an integer of at least 7, not 6"),

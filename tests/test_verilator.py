@@ -10,7 +10,7 @@ from PIL import Image
 
 from cornerpipe import corner_maps, simulate
 from cornerpipe.gateware import ProcessorConfig
-from cornerpipe.simulation import frame_beats
+from cornerpipe.simulation import decode_frame, frame_beats
 from cornerpipe.verilator import ToolError, build, run_verilator
 from real_images import GRAY_IMAGES, gray_image
 
@@ -70,6 +70,24 @@ def test_lanes_on_real_images(lanes, preset):
             ours = list(zip(result.corners.y.tolist(), result.corners.x.tolist(),
                             result.corners.score.tolist()))
             assert ours == opencv_corners(image, 35)
+
+
+@pytest.mark.parametrize("lanes", [1, 4])
+def test_ecp5_block_rams_on_real_images(lanes):
+    """The processor with its line buffers in ECP5 DP16KD blocks (output registers on), as
+    synthesised for the ECP5 targets, simulated with the DP16KD model in the Verilator build:
+    bit-exact on real frames, with gaps and stalls, like the inferred memories it replaces."""
+    config = ProcessorConfig.create(max_width=MAX_WIDTH, max_height=MAX_WIDTH, lanes=lanes,
+                                    registered_rams=True, ecp5_block_rams=True)
+    for name in ("camera", "coins"):
+        image = gray_image(name)
+        height, width = image.shape
+        model = corner_maps(image, 35, backend="reference")
+        run = run_verilator(config, frame_beats(image, lanes), {0: (35, width, height)},
+                            stalls=0.3, seed=lanes, expected=width * height // lanes)
+        maps = decode_frame(run.outputs, image.shape, model.params, lanes)
+        assert maps.equals(model), (name, lanes)
+        assert run.errors == 0 and model.survivor.sum() > 50
 
 
 def test_stalls_stretch_the_frame():

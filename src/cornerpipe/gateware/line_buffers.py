@@ -4,7 +4,7 @@ from amaranth.hdl import Module, Mux, Signal
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
-from .line_memory import DP16KDLineMemory, LineMemory
+from .line_memory import ECP5_LUT_RAM_DEPTH, DP16KDLineMemory, LineMemory
 from .pipeline import delayed
 
 __all__ = ["LineBuffers"]
@@ -25,7 +25,8 @@ class LineBuffers(wiring.Component):
     With ``registered``, the memory's read port has a register behind it (see
     :mod:`.line_memory`): on FPGAs whose block RAMs are slow to deliver their data (ECP5: over
     4 ns) nothing then waits for the memory but that register. ``ecp5`` puts it in ECP5
-    ``DP16KD`` blocks (``registered`` is then implied).
+    ``DP16KD`` blocks (``registered`` is then implied), unless the lines are short enough for
+    LUT RAM (``ECP5_LUT_RAM_DEPTH``).
 
     Latency: 1 cycle (the memory's synchronous read), 2 with ``registered``. Stall rule:
     ``i.ready`` follows ``o.ready``; the read port is enabled only while the pipeline
@@ -62,7 +63,7 @@ class LineBuffers(wiring.Component):
     def elaborate(self, platform):
         m = Module()
         stored = data.ArrayLayout(self._value_shape, self.count)
-        if self.ecp5:
+        if self.ecp5 and self.depth > ECP5_LUT_RAM_DEPTH:
             memory = DP16KDLineMemory(stored.size, self.depth)
         else:
             memory = LineMemory(stored.size, self.depth, registered=self.registered)

@@ -14,7 +14,11 @@ from amaranth.lib import wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
-__all__ = ["LineMemory", "DP16KDLineMemory", "dp16kd_data_width"]
+__all__ = ["LineMemory", "DP16KDLineMemory", "dp16kd_data_width", "ECP5_LUT_RAM_DEPTH"]
+
+#: The words of an ECP5 LUT RAM (TRELLIS_DPR16X4). Yosys puts a memory no deeper in LUT RAM,
+#: which reads fast, rather than in an 18 kbit block; it stays inferred.
+ECP5_LUT_RAM_DEPTH = 16
 
 
 def _signature(width, depth):
