@@ -68,11 +68,16 @@ class MaxThresholdScore(_ScoreStage):
 
     On an all-bright arc every margin I_x - I_p is the thresholder's term plus t, and any arc
     that is not all bright holds a zero term; so for a corner the score is
-    ``max over arcs of (min term on the arc) + t - 1``, over both polarities. The arc minima
-    come from minima over 2, 4 and 8 neighbours (doubling), and an arc of n = 8 + k is the
-    minimum of the two 8-runs starting at its first and at its (n - 8)th pixel.
+    ``max over arcs of (min term on the arc) + t - 1``, over both polarities. A pixel is never
+    both bright and dark, so an arc is all bright, all dark or neither, and its best term is
+    the minimum of its margins where it is all of one polarity, else 0: the minima run over
+    the margins once for both polarities, beside the ANDs of each polarity's flags, which mask
+    them at the end. The arc minima come from minima over 2, 4 and 8 neighbours (doubling),
+    and an arc of n = 8 + k is the minimum of the two 8-runs starting at its first and at its
+    (n - 8)th pixel.
 
-    Latency: 5 cycles. Stall rule: ``i.ready`` follows ``o.ready``.
+    Latency: 5 cycles (runs of 2 and 4; runs of 8 and the 16 masked arc minima; the maximum
+    over the arcs, 4 levels in 3 cycles). Stall rule: ``i.ready`` follows ``o.ready``.
     """
 
     score = "max-threshold"
@@ -83,23 +88,32 @@ class MaxThresholdScore(_ScoreStage):
         super().__init__()
 
     def tree(self, m, beat, advance):
+        size = CIRCLE_SIZE
+        # (the minimum margin, and per polarity whether all flags are set) of each run
+        runs = [beat.margin[k] for k in range(size)]
+        complete = {"bright": [beat.is_bright[k] for k in range(size)],
+                    "dark": [beat.is_dark[k] for k in range(size)]}
+        for span in (1, 2, 4):  # runs of 2, 4, 8
+            runs = [minimum(runs[k], runs[(k + span) % size]) for k in range(size)]
+            for polarity, flags in complete.items():
+                complete[polarity] = [flags[k] & flags[(k + span) % size] for k in range(size)]
+            if span == 2:
+                runs = [_register(m, run, advance, f"run4_{k}") for k, run in enumerate(runs)]
+                for polarity, flags in complete.items():
+                    complete[polarity] = [_register(m, flag, advance, f"{polarity}_run4_{k}")
+                                          for k, flag in enumerate(flags)]
+        shift = self.arc_length - 8
         arc_minima = []
-        for polarity in ("bright", "dark"):
-            runs = [term(beat, polarity, k) for k in range(CIRCLE_SIZE)]
-            for span in (1, 2, 4):  # runs of 2, 4, 8
-                runs = [minimum(runs[k], runs[(k + span) % CIRCLE_SIZE])
-                        for k in range(CIRCLE_SIZE)]
-                if span == 2:
-                    runs = [_register(m, run, advance, f"{polarity}_run4_{k}")
-                            for k, run in enumerate(runs)]
-            shift = self.arc_length - 8
-            for start in range(CIRCLE_SIZE):
-                arc_minima.append(_register(m, minimum(runs[start],
-                                                       runs[(start + shift) % CIRCLE_SIZE]),
-                                            advance, f"{polarity}_arc_{start}"))
+        for start in range(size):
+            other = (start + shift) % size
+            one_polarity = ((complete["bright"][start] & complete["bright"][other])
+                            | (complete["dark"][start] & complete["dark"][other]))
+            arc_minima.append(_register(
+                m, minimum(runs[start], runs[other]) & one_polarity.replicate(PIXEL_BITS),
+                advance, f"arc_{start}"))
         latency = 2  # the two registered doubling steps above
         best, tree_latency = pipelined_tree(m, arc_minima, maximum, advance, "best_arc",
-                                            levels_per_stage=2)
+                                            register_after={1, 3})
         threshold = delayed(m, beat.threshold, PIXEL_BITS, latency + tree_latency, advance,
                             "threshold")
         score = Signal(SCORE_BITS[self.score])
