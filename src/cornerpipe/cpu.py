@@ -320,31 +320,25 @@ def _sum(m):
                           _add(_widen(m[14]), _widen(m[15])))))
 
 
-# Windows of circle pixels by doubling: _join_k(a)[i] = min(a[i], a[i + k]) (indices mod 16)
+# Windows of circle pixels by doubling: _join(a, k)[i] = min(a[i], a[i + k]) (indices mod 16)
 # turns the minima of the windows of length k starting at each i into those of length 2k.
 
-@njit(cache=True)
-def _join1(a):
-    return (_umin(a[0], a[1]), _umin(a[1], a[2]), _umin(a[2], a[3]), _umin(a[3], a[4]),
-            _umin(a[4], a[5]), _umin(a[5], a[6]), _umin(a[6], a[7]), _umin(a[7], a[8]),
-            _umin(a[8], a[9]), _umin(a[9], a[10]), _umin(a[10], a[11]), _umin(a[11], a[12]),
-            _umin(a[12], a[13]), _umin(a[13], a[14]), _umin(a[14], a[15]), _umin(a[15], a[0]))
+@njit(cache=True, inline="always")
+def _join(a, k):
+    return (_umin(a[0], a[k & 15]), _umin(a[1], a[(1 + k) & 15]),
+            _umin(a[2], a[(2 + k) & 15]), _umin(a[3], a[(3 + k) & 15]),
+            _umin(a[4], a[(4 + k) & 15]), _umin(a[5], a[(5 + k) & 15]),
+            _umin(a[6], a[(6 + k) & 15]), _umin(a[7], a[(7 + k) & 15]),
+            _umin(a[8], a[(8 + k) & 15]), _umin(a[9], a[(9 + k) & 15]),
+            _umin(a[10], a[(10 + k) & 15]), _umin(a[11], a[(11 + k) & 15]),
+            _umin(a[12], a[(12 + k) & 15]), _umin(a[13], a[(13 + k) & 15]),
+            _umin(a[14], a[(14 + k) & 15]), _umin(a[15], a[(15 + k) & 15]))
 
 
-@njit(cache=True)
-def _join2(a):
-    return (_umin(a[0], a[2]), _umin(a[1], a[3]), _umin(a[2], a[4]), _umin(a[3], a[5]),
-            _umin(a[4], a[6]), _umin(a[5], a[7]), _umin(a[6], a[8]), _umin(a[7], a[9]),
-            _umin(a[8], a[10]), _umin(a[9], a[11]), _umin(a[10], a[12]), _umin(a[11], a[13]),
-            _umin(a[12], a[14]), _umin(a[13], a[15]), _umin(a[14], a[0]), _umin(a[15], a[1]))
-
-
-@njit(cache=True)
-def _join4(a):
-    return (_umin(a[0], a[4]), _umin(a[1], a[5]), _umin(a[2], a[6]), _umin(a[3], a[7]),
-            _umin(a[4], a[8]), _umin(a[5], a[9]), _umin(a[6], a[10]), _umin(a[7], a[11]),
-            _umin(a[8], a[12]), _umin(a[9], a[13]), _umin(a[10], a[14]), _umin(a[11], a[15]),
-            _umin(a[12], a[0]), _umin(a[13], a[1]), _umin(a[14], a[2]), _umin(a[15], a[3]))
+@njit(cache=True, inline="always")
+def _windows_of_8(m):
+    """The minima of the 8 circularly consecutive values from each index."""
+    return _join(_join(_join(m, 1), 2), 4)
 
 
 @njit(cache=True)
@@ -381,8 +375,7 @@ def _best_margin(v, w, p, flag):
     every other arc at most t.
     """
     flip = np.uint8(255) if flag == 2 else np.uint8(0)
-    return _best_union(_join4(_join2(_join1(_margins(v, p, flip)))),
-                       _join4(_join2(_join1(_margins(w, p, flip)))))
+    return _best_union(_windows_of_8(_margins(v, p, flip)), _windows_of_8(_margins(w, p, flip)))
 
 
 @njit(cache=True, inline="always")
@@ -392,7 +385,7 @@ def _best_margin_9(v, p, flag):
     m = _margins(v, p, flip)
     after = (m[8], m[9], m[10], m[11], m[12], m[13], m[14], m[15],
              m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7])
-    return _best_union(_join4(_join2(_join1(m))), after)
+    return _best_union(_windows_of_8(m), after)
 
 
 @njit(cache=True)
