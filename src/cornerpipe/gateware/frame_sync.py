@@ -73,8 +73,8 @@ class FrameSync(wiring.Component):
         lag, lanes = self.lag, self.lanes
         lane_bits = (lanes - 1).bit_length()
 
-        # The threshold and what the geometry decides are sampled with the SOF and held for
-        # the whole frame.
+        # The threshold and what the geometry decides: they follow the inputs until the SOF
+        # is taken and hold for the whole frame (see below, "while waiting").
         threshold = Signal.like(self.threshold, reset_less=True)
         beats_per_line = self.width >> lane_bits
         # The beat and the line before the last ones: a position steps onto its line's last

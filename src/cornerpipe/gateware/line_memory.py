@@ -6,7 +6,8 @@ register. On ECP5 a block RAM delivers its data over 4 ns after the clock edge w
 register and 0.7 ns with it (nextpnr's timing database, speed grade 8), and Yosys does not map
 a register behind a memory into the block, so the primitive is placed by hand. Both have the
 same ports and cycle behaviour: ``read_data`` is the word at the ``read_addr`` of one enabled
-cycle (``read_en``) ``read_latency`` enabled cycles later, with ``registered``.
+cycle (``read_en``) on the next enabled cycle, or with ``registered`` on the one after that
+(:meth:`.LineBuffers.latency_for` is that count).
 """
 
 from amaranth.hdl import ClockSignal, Const, Instance, Module, Signal
@@ -34,7 +35,6 @@ class LineMemory(wiring.Component):
 
     def __init__(self, width, depth, *, registered=False):
         self.width, self.depth, self.registered = width, depth, registered
-        self.read_latency = 2 if registered else 1
         super().__init__(_signature(width, depth))
 
     def elaborate(self, platform):
@@ -78,9 +78,6 @@ class DP16KDLineMemory(wiring.Component):
     For synthesis only: simulators need a model of the primitive (``dp16kd_model.v`` in this
     package is one, used by the Verilator builds).
     """
-
-    registered = True
-    read_latency = 2
 
     def __init__(self, width, depth):
         self.width, self.depth = width, depth

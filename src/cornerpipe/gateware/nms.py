@@ -1,6 +1,6 @@
 """Non-maximum suppression over a 3 x 3 or 5 x 5 window, fed by its own score line buffers."""
 
-from amaranth.hdl import Module, Signal
+from amaranth.hdl import Cat, Module, Signal
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -169,11 +169,10 @@ class NonMaxSuppression(wiring.Component):
                 neighbours.append(shifted["other_max"][age])
             lane_centre = delayed(m, shifted["centre"][age], candidate, window_latency,
                                   advance, f"window_centre_{lane}")
-            beats = Signal(len(neighbours), name=f"beats_{lane}")   # each neighbour
             score = shifted["centre"][age].score
-            with m.If(advance):
-                m.d.sync += [beats[index].eq(score >= neighbour if keep else score > neighbour)
-                             for index, neighbour in enumerate(neighbours)]
+            beats = delayed(m, Cat(score >= neighbour if keep else score > neighbour
+                                   for neighbour in neighbours),
+                            len(neighbours), window_latency, advance, f"beats_{lane}")
             survivors.append(lane_centre.corner & beats.all())
             centres.append(lane_centre)
         valid = delayed(m, valid, 1, window_latency, advance, "neighbours_valid")

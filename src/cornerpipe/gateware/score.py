@@ -98,9 +98,11 @@ class MaxThresholdScore(_ScoreStage):
             for polarity, flags in complete.items():
                 complete[polarity] = [flags[k] & flags[(k + span) % size] for k in range(size)]
             if span == 2:
-                runs = [_register(m, run, advance, f"run4_{k}") for k, run in enumerate(runs)]
+                runs = [delayed(m, run, run.shape(), 1, advance, f"run4_{k}")
+                        for k, run in enumerate(runs)]
                 for polarity, flags in complete.items():
-                    complete[polarity] = [_register(m, flag, advance, f"{polarity}_run4_{k}")
+                    complete[polarity] = [delayed(m, flag, 1, 1, advance,
+                                                  f"{polarity}_run4_{k}")
                                           for k, flag in enumerate(flags)]
         shift = self.arc_length - 8
         arc_minima = []
@@ -108,9 +110,8 @@ class MaxThresholdScore(_ScoreStage):
             other = (start + shift) % size
             one_polarity = ((complete["bright"][start] & complete["bright"][other])
                             | (complete["dark"][start] & complete["dark"][other]))
-            arc_minima.append(_register(
-                m, minimum(runs[start], runs[other]) & one_polarity.replicate(PIXEL_BITS),
-                advance, f"arc_{start}"))
+            arc_minimum = minimum(runs[start], runs[other]) & one_polarity.replicate(PIXEL_BITS)
+            arc_minima.append(delayed(m, arc_minimum, PIXEL_BITS, 1, advance, f"arc_{start}"))
         latency = 2  # the two registered doubling steps above
         best, tree_latency = pipelined_tree(m, arc_minima, maximum, advance, "best_arc",
                                             register_after={1, 3})
@@ -119,13 +120,6 @@ class MaxThresholdScore(_ScoreStage):
         score = Signal(SCORE_BITS[self.score])
         m.d.comb += score.eq(best + threshold - 1)
         return score, latency + tree_latency
-
-
-def _register(m, value, enable, name):
-    register = Signal(value.shape(), name=name)
-    with m.If(enable):
-        m.d.sync += register.eq(value)
-    return register
 
 
 SCORE_STAGES = {"sad": SadScore, "max-threshold": MaxThresholdScore}
