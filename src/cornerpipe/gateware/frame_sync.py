@@ -137,8 +137,8 @@ class FrameSync(wiring.Component):
 
         with m.If(advance):
             # Under the If of ``advance``, so that the positions' next values are chosen by the
-            # state alone: ``advance``, wired to half the design, only enables them. (A start,
-            # below, is never also a step.)
+            # state alone: ``advance``, wired to half the design, only enables them. (A step
+            # never comes while waiting, when the positions are set up, below.)
             with m.If(frame_beat | padding):
                 for position in (newest, centre, out):
                     position.step(m, beat_before_last, line_before_last)
@@ -152,9 +152,6 @@ class FrameSync(wiring.Component):
                 m.d.sync += [
                     waiting.eq(~geometry_ok), in_frame.eq(geometry_ok), quiet.eq(~geometry_ok),
                 ]
-                newest.start(m, 0, 0, beats_per_line, self.height)
-                centre.start(m, self.centre_lag_beats, RADIUS, beats_per_line, self.height)
-                out.start(m, self.lag_beats, lag, beats_per_line, self.height)
             with m.Elif(waiting & self.i.valid & ~quiet):
                 m.d.comb += count_error.eq(1)      # the first of a run of stray beats
                 m.d.sync += quiet.eq(1)
@@ -180,6 +177,11 @@ class FrameSync(wiring.Component):
                 line_before_last.eq(self.height - 2),
             ]
             column_stops.start(m, beats_per_line)
+            # So do the positions' starting points: the enable of every position register is
+            # then this register or a step, not a decoded SOF as well.
+            newest.start(m, 0, 0, beats_per_line, self.height)
+            centre.start(m, self.centre_lag_beats, RADIUS, beats_per_line, self.height)
+            out.start(m, self.lag_beats, lag, beats_per_line, self.height)
 
         # The count lags a cycle behind the error, off the enables' critical path.
         error_seen = Signal()
