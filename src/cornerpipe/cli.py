@@ -462,7 +462,8 @@ def build_parser():
                          help="the tallest frame (default 4096)")
     _add_lanes_option(verilog)
     verilog.add_argument("--registered-rams", action="store_true",
-                         help="a register behind every block RAM read (for ECP5)")
+                         help="a register behind the window's block RAM reads too (the "
+                              "NMS's always have one), for ECP5")
     verilog.add_argument("--ecp5-block-rams", action="store_true",
                          help="the line buffers in ECP5 DP16KD blocks, instantiated with their "
                               "output register (implies --registered-rams)")
@@ -486,9 +487,9 @@ def build_parser():
     _add_lanes_option(synth)
     _add_keypoints_option(synth)
     synth.add_argument("--registered-rams", action=argparse.BooleanOptionalAction,
-                       help="a register behind every block RAM read (default: on for the ECP5 "
-                            "targets, where it is the DP16KD blocks' output register; off for "
-                            "the others)")
+                       help="a register behind the window's block RAM reads too, the NMS's "
+                            "always have one (default: on for the ECP5 targets, where it is "
+                            "the DP16KD blocks' output register; off for the others)")
     group = synth.add_argument_group("tools")
     group.add_argument("--seeds", type=_seed_list, default=(1, 2, 3), metavar="S,S,...",
                        help="nextpnr placement seeds; Fmax is their median (default 1,2,3)")

@@ -410,12 +410,11 @@ def synthesize(target, *, max_width=512, max_height=None, preset=spec.DEFAULT_PR
 
     ``max_height`` defaults to ``max_width``. ``lanes`` is the pixels per clock;
     ``registered_rams`` (default: on for the ECP5 targets, whose block RAMs are slow to
-    output, off elsewhere) puts a register behind every block RAM read, on ECP5 the DP16KD
-    blocks' own output registers (instantiated, see :mod:`.gateware.line_memory`);
-    ``keypoints`` False
-    leaves out the keypoint-list output (the paper's interface). ``speed`` is the ECP5
-    speed grade (6, 7 or 8;
-    default 8, the fastest; ignored elsewhere). ``goal_mhz`` is nextpnr's ``--freq`` (default:
+    output, off elsewhere) puts a register behind the window's block RAM reads too (the NMS's
+    always have one), on ECP5 the DP16KD blocks' own output registers (instantiated, see
+    :mod:`.gateware.line_memory`); ``keypoints`` False leaves out the keypoint-list output
+    (the paper's interface). ``speed`` is the ECP5 speed grade (6, 7 or 8; default 8, the
+    fastest; ignored elsewhere). ``goal_mhz`` is nextpnr's ``--freq`` (default:
     the target's). The tools run in ``work_dir`` (default: a directory per design under the
     cornerpipe cache); outputs of unchanged steps are reused. ``progress`` (a callable taking
     a message) hears about each step.
