@@ -26,12 +26,14 @@ import tempfile
 import time
 
 import cv2
+import numba
 import numpy as np
 import skimage.data
 from PIL import Image
 
 import cornerpipe
 from cornerpipe import cpu
+from cornerpipe.cpu import driver
 
 IMAGES = ("camera", "astronaut", "grass")
 THRESHOLDS = (20, 35)
@@ -60,11 +62,11 @@ def opencv_points(image, threshold):
 
 def one_thread(function):
     def run():
-        threads, cpu.THREADS = cpu.THREADS, 1
+        threads, driver.THREADS = driver.THREADS, 1  # where the driver reads it
         try:
             return function()
         finally:
-            cpu.THREADS = threads
+            driver.THREADS = threads
     return run
 
 
@@ -122,8 +124,8 @@ def main():
     assert not cold_loaded and warm_loaded
     print(f"first call in a new process with an empty cache: {cold:.2f} s (compiling); "
           f"in the next process: {warm:.2f} s (loading)")
-    print(f"numba {cpu.numba.__version__}: {cpu.THREADS} threads for frames of "
-          f"{cpu.PARALLEL_MIN_PIXELS / 1e6:.2f} Mpx or more, else 1; OpenCV {cv2.__version__} "
+    print(f"numba {numba.__version__}: {driver.THREADS} threads for frames of "
+          f"{driver.PARALLEL_MIN_PIXELS / 1e6:.2f} Mpx or more, else 1; OpenCV {cv2.__version__} "
           f"(cv2.getNumThreads() {cv2.getNumThreads()}; its FAST runs on one); "
           f"{platform.machine()}, {os.cpu_count()} CPUs")
     print()

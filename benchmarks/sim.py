@@ -22,9 +22,9 @@ import time
 import skimage.data
 
 from cornerpipe.gateware import FastProcessor, ProcessorConfig
-from cornerpipe.gateware.stream_sim import run_amaranth
-from cornerpipe.simulation import frame_beats
-from cornerpipe.verilator import build, run_verilator
+from cornerpipe.sim.amaranth import run_amaranth
+from cornerpipe.sim.codec import frame_beats
+from cornerpipe.sim.verilator import build, run_verilator
 
 STALLS = (0.0, 0.3)
 

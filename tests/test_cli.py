@@ -14,6 +14,7 @@ from PIL import Image
 import cornerpipe
 from cornerpipe.cli import main
 from naive import PRESETS, naive_corners, naive_maps
+from pictures import picture
 
 ERROR = "cornerpipe: error: "
 
@@ -22,17 +23,6 @@ def run(capsys, *argv):
     status = main(["detect", *map(str, argv)])
     captured = capsys.readouterr()
     return status, captured.out, captured.err.splitlines()
-
-
-def sample(height, width, seed):
-    """A gray test picture with plenty of corners: noise plus bright and dark squares."""
-    rng = np.random.default_rng(seed)
-    image = rng.integers(90, 110, (height, width)).astype(np.uint8)
-    for _ in range(12):
-        y, x = rng.integers(0, height - 4), rng.integers(0, width - 4)
-        size = rng.integers(2, 9)
-        image[y:y + size, x:x + size] = rng.choice([10, 240])
-    return image
 
 
 def save(path, pixels, mode=None):
@@ -53,7 +43,7 @@ def expected_corners(pixels, threshold=35, preset="kraft2008", **options):
 @pytest.fixture
 def good(tmp_path):
     """Two 8-bit gray PNGs of different sizes, with their pixels."""
-    first, second = sample(40, 56, 1), sample(48, 36, 2)
+    first, second = picture(56, 40, 1), picture(36, 48, 2)
     return [(save(tmp_path / "first.png", first), first),
             (save(tmp_path / "second.png", second), second)]
 
@@ -202,7 +192,7 @@ def test_overlay_images_with_the_same_name_do_not_overwrite_each_other(capsys, t
     images = []
     for index, folder in enumerate(["a", "b", "c"]):
         (tmp_path / folder).mkdir()
-        pixels = sample(30 + index, 40, index)
+        pixels = picture(40, 30 + index, index)
         images.append((save(tmp_path / folder / "img.png", pixels), pixels))
     overlay = tmp_path / "marks" / "o.png"
     status, _, _ = run(capsys, *[path for path, _ in images], "--overlay", overlay)
@@ -249,15 +239,15 @@ def make_bad(kind, folder):
         path.write_text("this is not a picture\n")
         return path, "not an image Pillow can read"
     if kind == "truncated":
-        path = save(folder / "truncated.png", sample(64, 64, 9))
+        path = save(folder / "truncated.png", picture(64, 64, 9))
         data = path.read_bytes()
         path.write_bytes(data[:len(data) // 2])
         return path, "cannot decode image"
     if kind == "16-bit gray":
         path = save(folder / "deep.png", (np.arange(40 * 40).reshape(40, 40) * 37 % 65536)
                     .astype(np.uint16))
-        with Image.open(path) as picture:
-            assert picture.mode == "I;16"
+        with Image.open(path) as opened:
+            assert opened.mode == "I;16"
         return path, "more than 8 bits"
     if kind == "16-bit RGB":  # Pillow opens this as 8-bit RGB, dropping the low bytes
         return write_png16(folder / "deep-rgb.png", 20, 20, 2, 3), "more than 8 bits"

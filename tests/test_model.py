@@ -339,7 +339,8 @@ def test_corner_maps_by_hand():
     # but it is no corner, so its score is 0.
     assert maps.score[5, 8] == 0 and not maps.corner[5, 8]
     assert positions(maps.survivor) == [(5, 5)]
-    assert maps.params == cornerpipe.DetectorParams(20, 9, "sad", 5, "keep", "kraft2008")
+    assert maps.params == cornerpipe.DetectorParams(
+        20, cornerpipe.DetectorOptions(9, "sad", 5, "keep", "kraft2008"))
     # detect() is the survivor list of the same maps.
     corners = cornerpipe.detect(image, 20)
     assert corners == maps.corners()

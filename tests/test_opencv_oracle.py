@@ -1,27 +1,11 @@
 """The `opencv` preset against OpenCV itself (SPEC.md, "Presets"): same points, same response."""
 
-import cv2
 import pytest
 
 import cornerpipe
+from oracles import opencv_keypoints, points
 
 THRESHOLDS = (5, 20, 35, 80)
-
-
-def opencv_keypoints(image, threshold, nonmax):
-    detector = cv2.FastFeatureDetector_create(threshold, nonmax,
-                                              cv2.FastFeatureDetector_TYPE_9_16)
-    found = []
-    for point in detector.detect(image):
-        x, y = point.pt
-        # OpenCV reports FAST corners at pixel centres with an integer score.
-        assert x == int(x) and y == int(y) and point.response == int(point.response)
-        found.append((int(y), int(x), int(point.response)))
-    return sorted(found)
-
-
-def cornerpipe_points(corners):
-    return sorted(zip(corners.y.tolist(), corners.x.tolist(), corners.score.tolist()))
 
 
 def test_all_real_images_are_present_and_not_vacuous(real_images):
@@ -37,7 +21,7 @@ def test_all_real_images_are_present_and_not_vacuous(real_images):
 def test_opencv_preset_equals_opencv(real_image, threshold):
     name, pixels = real_image
     expected = opencv_keypoints(pixels, threshold, nonmax=True)
-    got = cornerpipe_points(cornerpipe.detect(pixels, threshold, preset="opencv"))
+    got = points(cornerpipe.detect(pixels, threshold, preset="opencv"))
     # (brick, whose contrast is low, has no corner at all at t=80: both must then be empty.)
     assert got == expected, name
 

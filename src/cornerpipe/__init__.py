@@ -2,7 +2,7 @@
 
 from .detect import corner_maps, detect
 from .results import CornerMaps, Corners
-from .simulation import SimulationResult, simulate
+from .sim import SimulationResult, simulate
 from .spec import PRESETS, DetectorOptions, DetectorParams
 
 __all__ = ["PRESETS", "CornerMaps", "Corners", "DetectorOptions", "DetectorParams",

@@ -2,11 +2,14 @@
 
 Every failure the user can cause (a bad option, a bad file, a tool that is missing) ends as one
 line on stderr and exit status 2; a bad file does not stop the other files of the same call.
+The parameters are checked where the library checks them (:func:`cornerpipe.spec.resolve_params`,
+:meth:`cornerpipe.gateware.ProcessorConfig.create`); this module only words their messages
+in the command line's option names.
 """
 
 import argparse
 import csv
-import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -14,10 +17,13 @@ from pathlib import Path
 import numpy as np
 
 from . import spec
+from .files import json_text, write_json, write_text
 from .images import ImageError, default_image, load_image, write_overlay
-from .verilator import ToolError
+from .tools import ToolError
 
 EXIT_USAGE = 2
+#: A Verilog (and SystemVerilog) simple identifier.
+VERILOG_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_$]*")
 
 
 class UsageError(Exception):
@@ -29,28 +35,15 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def _add_detection_options(parser, threshold=True):
-    group = parser.add_argument_group("detection")
-    if threshold:
-        group.add_argument("--threshold", "-t", type=int, default=35, metavar="T",
-                           help="intensity threshold 0..255 (default 35)")
-    group.add_argument("--preset", default=spec.DEFAULT_PRESET, metavar="P",
-                       help=f"{' or '.join(spec.PRESETS)} (default {spec.DEFAULT_PRESET}); "
-                            "the options below override it")
-    group.add_argument("--arc-length", type=int, metavar="N", help="contiguous pixels, 9..16")
-    group.add_argument("--score", metavar="S", help=" or ".join(spec.SCORES))
-    group.add_argument("--nms", type=int, metavar="K", help="NMS window: 0 (off), 3 or 5")
-    group.add_argument("--nms-ties", metavar="T", help=" or ".join(spec.NMS_TIES))
+#: The library's parameter names and the options that set them.
+_OPTION_NAMES = {"arc_length": "--arc-length", "nms_ties": "--nms-ties",
+                 "max_width": "--max-width", "max_height": "--max-height", "lanes": "--lanes"}
 
 
-def _add_image_options(parser):
-    parser.add_argument("images", nargs="*", metavar="IMAGE",
-                        help="image files (default: scikit-image's 512 x 512 camera)")
-    group = parser.add_argument_group("output")
-    group.add_argument("--json", metavar="FILE", help="write corners as JSON ('-' for stdout)")
-    group.add_argument("--csv", metavar="FILE", help="write corners as CSV (image,x,y,score)")
-    group.add_argument("--overlay", metavar="FILE.png",
-                       help="write the image with its corners marked (one file per image)")
+def _option_names(message):
+    """A message of the library's checks in the words of the command line."""
+    return re.sub(r"\b(" + "|".join(_OPTION_NAMES) + r")\b",
+                  lambda match: _OPTION_NAMES[match[1]], message)
 
 
 def params_from_args(args):
@@ -66,8 +59,17 @@ def options_from_args(args):
         return spec.resolve_options(args.preset, arc_length=args.arc_length, score=args.score,
                                     nms=args.nms, nms_ties=args.nms_ties)
     except (TypeError, ValueError) as error:
-        raise UsageError(str(error).replace("arc_length", "--arc-length")
-                         .replace("nms_ties", "--nms-ties")) from None
+        raise UsageError(_option_names(str(error))) from None
+
+
+def processor_config(options, **parameters):
+    """The :class:`~cornerpipe.gateware.ProcessorConfig` for the options given, or a
+    UsageError in the command line's words."""
+    from .gateware import ProcessorConfig
+    try:
+        return ProcessorConfig.create(**parameters, **options.to_dict())
+    except ValueError as problem:
+        raise UsageError(_option_names(str(problem))) from None
 
 
 def _positive_int(text):
@@ -169,11 +171,10 @@ def run_on_images(args, job, summary_lines):
             _say(line, to_stderr=stdout_busy)
     if args.json is not None and records:
         document = records[0] if len(names) == 1 else records
-        text = json.dumps(document, indent=1)
         if args.json == "-":
-            print(text)
+            print(json_text(document), end="")
         else:
-            _write_text(args.json, text + "\n")
+            write_json(args.json, document)
     if args.csv is not None and records:
         Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
         with open(args.csv, "w", newline="") as file:
@@ -181,12 +182,6 @@ def run_on_images(args, job, summary_lines):
             writer.writerow(["image", "x", "y", "score"])
             writer.writerows(rows)
     return status
-
-
-def _write_text(path, text):
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text)
 
 
 def _cmd_detect(args):
@@ -213,32 +208,25 @@ def _cmd_detect(args):
 
 def _cmd_simulate(args):
     from .detect import corner_maps
-    from .gateware.frame_sync import min_width
-    from .simulation import simulate
+    from .sim import HardwareError, simulate
     params = params_from_args(args)
-    if args.max_width is not None and args.max_width < 7:
-        raise UsageError(f"--max-width must be at least 7, not {args.max_width}")
-
+    if args.max_width is not None:
+        # The processor's own checks, before any image is read.
+        processor_config(params.options, max_width=args.max_width, lanes=args.lanes)
     vcds = per_image_paths(args.vcd, args.images or ["camera"]) if args.vcd else None
 
-    if args.max_width is not None and args.max_width % args.lanes:
-        raise UsageError(f"--max-width must be a multiple of --lanes {args.lanes}, "
-                         f"not {args.max_width}")
-
     def job(image, index):
-        width = image.pixels.shape[1]
-        if args.max_width is not None and args.max_width < width:
-            raise ImageError(f"{image.name}: the image is {width} pixels wide, more than "
-                             f"--max-width {args.max_width}")
-        if width % args.lanes or width < min_width(args.lanes):
-            raise ImageError(f"{image.name}: the image is {width} pixels wide; --lanes "
-                             f"{args.lanes} needs a multiple of {args.lanes}, at least "
-                             f"{min_width(args.lanes)}")
-        result = simulate(image.pixels, params.threshold, **params.options.to_dict(),
-                          simulator=args.simulator, stalls=args.stalls, seed=args.seed,
-                          max_width=args.max_width, lanes=args.lanes,
-                          vcd=vcds[index] if vcds else None,
-                          progress=lambda message: _say(message, to_stderr=True))
+        try:
+            result = simulate(image.pixels, params.threshold, **params.options.to_dict(),
+                              simulator=args.simulator, stalls=args.stalls, seed=args.seed,
+                              max_width=args.max_width, lanes=args.lanes,
+                              vcd=vcds[index] if vcds else None,
+                              progress=lambda message: _say(message, to_stderr=True))
+        except ValueError as problem:
+            raise ImageError(f"{image.name}: {_option_names(str(problem))}") from None
+        except HardwareError as problem:
+            error(f"{image.name}: the processor broke the stream contract: {problem}")
+            return _no_corners(image, params), {"failed": True, "broken": True}
         model = corner_maps(image.pixels, params.threshold, **params.options.to_dict())
         mismatches = int(np.count_nonzero((result.maps.survivor != model.survivor)
                                           | (result.maps.score != model.score)
@@ -249,6 +237,8 @@ def _cmd_simulate(args):
                                 "failed": mismatches > 0 or not keypoints_match}
 
     def summary(image, corners, info):
+        if info.get("broken"):
+            return
         result = info["result"]
         height, width = image.pixels.shape
         verdict = ("matches the golden model on every pixel" if not info["mismatches"]
@@ -265,23 +255,11 @@ def _cmd_simulate(args):
     return run_on_images(args, job, summary)
 
 
-def _option_names(message):
-    """A generation-time error in the words of the command line."""
-    for name in ("max_width", "max_height", "lanes"):
-        message = message.replace(name, "--" + name.replace("_", "-"))
-    return message
-
-
-def _add_lanes_option(parser):
-    from .gateware.layouts import LANES
-    parser.add_argument("--lanes", type=int, choices=LANES, default=1, metavar="N",
-                        help=f"pixels per clock: {', '.join(map(str, LANES))} (default 1)")
-
-
-def _add_keypoints_option(parser):
-    parser.add_argument("--keypoints", action=argparse.BooleanOptionalAction, default=True,
-                        help="the keypoint-list output stream (default: on; --no-keypoints "
-                             "gives the paper's interface, the dense stream only)")
+def _no_corners(image, params):
+    from .results import Corners
+    height, width = image.pixels.shape
+    empty = np.zeros(0, dtype=np.int32)
+    return Corners(x=empty, y=empty, score=empty, width=width, height=height, params=params)
 
 
 def _cmd_verilog(args):
@@ -289,19 +267,17 @@ def _cmd_verilog(args):
 
     from .gateware import FastProcessor
     options = options_from_args(args)
-    try:
-        processor = FastProcessor(max_width=args.max_width, max_height=args.max_height,
-                                  lanes=args.lanes,
-                                  registered_rams=args.registered_rams or args.ecp5_block_rams,
-                                  ecp5_block_rams=args.ecp5_block_rams,
-                                  keypoints=args.keypoints, **options.to_dict())
-    except ValueError as problem:
-        raise UsageError(_option_names(str(problem))) from None
-    text = verilog.convert(processor, name=args.name)
-    _write_text(args.output, text)
+    if not VERILOG_IDENTIFIER.fullmatch(args.name):
+        raise UsageError(f"--name must be a Verilog identifier (a letter or _, then letters, "
+                         f"digits, _ or $), not {args.name!r}")
+    config = processor_config(options, max_width=args.max_width, max_height=args.max_height,
+                              lanes=args.lanes,
+                              registered_rams=args.registered_rams or args.ecp5_block_rams,
+                              ecp5_block_rams=args.ecp5_block_rams, keypoints=args.keypoints)
+    text = verilog.convert(FastProcessor(config), name=args.name)
+    write_text(args.output, text)
     _say(f"wrote {args.output}: module {args.name}, max_width {args.max_width}, "
-         f"{args.lanes} pixel(s) per clock, {options.score} score, n={options.arc_length}, "
-         f"nms {options.nms}", to_stderr=True)
+         f"{args.lanes} pixel(s) per clock, {options.describe()}", to_stderr=True)
     return 0
 
 
@@ -326,18 +302,8 @@ def _target_list(text):
     return names
 
 
-def _check_size(max_width, max_height, options, lanes=1):
-    """Reject a processor size the gateware does not take, naming the option."""
-    from .gateware import ProcessorConfig
-    try:
-        ProcessorConfig.create(max_width=max_width, max_height=max_height, lanes=lanes,
-                               **options.to_dict())
-    except ValueError as problem:
-        raise UsageError(_option_names(str(problem))) from None
-
-
 def _lane_runs(text):
-    from .gateware.layouts import LANES
+    """target:lanes:max_width,... (or 'none'): the syntax here, the values in _cmd_report."""
     from .synth import TARGETS
     if text == "none":
         return ()
@@ -352,9 +318,6 @@ def _lane_runs(text):
         if target not in TARGETS:
             raise argparse.ArgumentTypeError(f"unknown target {target!r} (choose from "
                                              f"{', '.join(TARGETS)})")
-        if lanes not in LANES:
-            raise argparse.ArgumentTypeError(f"lanes must be one of "
-                                             f"{', '.join(map(str, LANES))}, not {lanes}")
         runs.append(("kraft2008", target, lanes, width))
     return tuple(runs)
 
@@ -368,28 +331,35 @@ def _cmd_synth(args):
         raise UsageError(f"--freq applies to the placed targets only (iCE40, ECP5), not "
                          f"{args.target}")
     max_height = args.max_width if args.max_height is None else args.max_height
-    _check_size(args.max_width, max_height, options, args.lanes)
+    processor_config(options, max_width=args.max_width, max_height=max_height,
+                     lanes=args.lanes)
     result = synthesize(args.target, max_width=args.max_width, max_height=max_height,
                         **options.to_dict(), lanes=args.lanes,
                         registered_rams=args.registered_rams, keypoints=args.keypoints,
-                        seeds=args.seeds,
-                        speed=args.speed, goal_mhz=args.freq,
+                        seeds=args.seeds, speed=args.speed, goal_mhz=args.freq,
                         work_dir=args.work_dir,
                         progress=lambda message: _say(message, to_stderr=True))
     for line in format_result(result):
         _say(line, to_stderr=args.json == "-")
     if args.json == "-":
-        print(json.dumps(result.to_dict(), indent=1))
+        print(json_text(result.to_dict()), end="")
     elif args.json is not None:
-        _write_text(args.json, json.dumps(result.to_dict(), indent=1) + "\n")
+        write_json(args.json, result.to_dict())
     return 0
 
 
 def _cmd_report(args):
-    from .report import run_lane_report, run_report, write_report
-    _check_size(args.max_width, args.max_width, spec.resolve_options(spec.DEFAULT_PRESET))
-    for preset, _, lanes, width in args.lane_runs:
-        _check_size(width, width, spec.resolve_options(preset), lanes)
+    from .synth.report import run_lane_report, run_report, write_report
+    processor_config(spec.resolve_options(spec.DEFAULT_PRESET), max_width=args.max_width,
+                     max_height=args.max_width)
+    from .gateware import ProcessorConfig
+    for preset, target, lanes, width in args.lane_runs:
+        try:
+            ProcessorConfig.create(max_width=width, max_height=width, lanes=lanes,
+                                   **spec.resolve_options(preset).to_dict())
+        except ValueError as problem:
+            raise UsageError(f"argument --lane-runs: {target}:{lanes}:{width}: "
+                             f"{problem}") from None
     runs = ",".join(f"{target}:{lanes}:{width}" for _, target, lanes, width in args.lane_runs)
     command = (f"cornerpipe report --seeds {','.join(map(str, args.seeds))} --targets "
                f"{','.join(args.targets)} --max-width {args.max_width} --lane-runs "
@@ -418,12 +388,54 @@ def _cmd_report(args):
     return 1 if any(isinstance(result, str) for result in outcomes.values()) else 0
 
 
+def _add_detection_options(parser, threshold=True):
+    group = parser.add_argument_group("detection")
+    if threshold:
+        group.add_argument("--threshold", "-t", type=int, default=35, metavar="T",
+                           help="intensity threshold 0..255 (default 35)")
+    group.add_argument("--preset", default=spec.DEFAULT_PRESET, metavar="P",
+                       help=f"{' or '.join(spec.PRESETS)} (default {spec.DEFAULT_PRESET}); "
+                            "the options below override it")
+    group.add_argument("--arc-length", type=int, metavar="N", help="contiguous pixels, 9..16")
+    group.add_argument("--score", metavar="S", help=" or ".join(spec.SCORES))
+    group.add_argument("--nms", type=int, metavar="K", help="NMS window: 0 (off), 3 or 5")
+    group.add_argument("--nms-ties", metavar="T", help=" or ".join(spec.NMS_TIES))
+
+
+def _add_image_options(parser):
+    parser.add_argument("images", nargs="*", metavar="IMAGE",
+                        help="image files (default: scikit-image's 512 x 512 camera)")
+    group = parser.add_argument_group("output")
+    group.add_argument("--json", metavar="FILE", help="write corners as JSON ('-' for stdout)")
+    group.add_argument("--csv", metavar="FILE", help="write corners as CSV (image,x,y,score)")
+    group.add_argument("--overlay", metavar="FILE.png",
+                       help="write the image with its corners marked (one file per image)")
+
+
+def _add_lanes_option(parser):
+    from .gateware.layouts import LANES
+    parser.add_argument("--lanes", type=int, choices=LANES, default=1, metavar="N",
+                        help=f"pixels per clock: {', '.join(map(str, LANES))} (default 1)")
+
+
+def _add_keypoints_option(parser):
+    parser.add_argument("--keypoints", action=argparse.BooleanOptionalAction, default=True,
+                        help="the keypoint-list output stream (default: on; --no-keypoints "
+                             "gives the paper's interface, the dense stream only)")
+
+
 def build_parser():
     parser = _Parser(prog="cornerpipe",
                      description="FAST corner detection: golden model, CPU path and FPGA "
                                  "processor (Kraft, Schmidt, Kasinski 2008).")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
                                      parser_class=_Parser)
+    for add_command in (_add_detect, _add_simulate, _add_verilog, _add_synth, _add_report):
+        add_command(commands)
+    return parser
+
+
+def _add_detect(commands):
     detect = commands.add_parser("detect", help="detect corners in images on the CPU")
     _add_image_options(detect)
     _add_detection_options(detect)
@@ -433,13 +445,15 @@ def build_parser():
                              "both give the same corners")
     detect.set_defaults(run=_cmd_detect)
 
+
+def _add_simulate(commands):
+    from .sim import SIMULATORS
     simulate = commands.add_parser(
         "simulate", help="stream images through the FPGA processor in a simulator and check "
                          "it against the golden model")
     _add_image_options(simulate)
     _add_detection_options(simulate)
     group = simulate.add_argument_group("simulation")
-    from .simulation import SIMULATORS
     group.add_argument("--simulator", choices=SIMULATORS, default=SIMULATORS[0],
                        help=f"default {SIMULATORS[0]}")
     group.add_argument("--stalls", type=_probability, default=0.0, metavar="P",
@@ -454,6 +468,9 @@ def build_parser():
                        help="write a waveform of the simulation (one file per image)")
     simulate.set_defaults(run=_cmd_simulate)
 
+
+def _add_verilog(commands):
+    from .gateware import TOP_NAME
     verilog = commands.add_parser("verilog", help="write the processor as Verilog")
     _add_detection_options(verilog, threshold=False)
     verilog.add_argument("--max-width", type=_positive_int, default=512, metavar="W",
@@ -468,10 +485,13 @@ def build_parser():
                          help="the line buffers in ECP5 DP16KD blocks, instantiated with their "
                               "output register (implies --registered-rams)")
     _add_keypoints_option(verilog)
-    verilog.add_argument("--name", default="cornerpipe_fast", help="Verilog module name")
+    verilog.add_argument("--name", default=TOP_NAME,
+                         help=f"Verilog module name (default {TOP_NAME})")
     verilog.add_argument("-o", "--output", required=True, metavar="FILE.v")
     verilog.set_defaults(run=_cmd_verilog)
 
+
+def _add_synth(commands):
     from .synth import ECP5_SPEEDS, TARGETS
     synth = commands.add_parser(
         "synth", help="synthesise (and place and route) the processor for an FPGA and report "
@@ -504,6 +524,10 @@ def build_parser():
                                                       "stdout)")
     synth.set_defaults(run=_cmd_synth)
 
+
+def _add_report(commands):
+    from .synth import TARGETS
+    from .synth.report import LANE_RUNS
     report = commands.add_parser(
         "report", help="synthesise both presets for every target and write docs/results.md "
                        "and docs/results.json")
@@ -513,7 +537,6 @@ def build_parser():
                         metavar="T,T,...", help=f"default {','.join(TARGETS)}")
     report.add_argument("--max-width", type=_positive_int, default=512, metavar="W",
                         help="line buffer depth and frame size W x W (default 512)")
-    from .report import LANE_RUNS
     report.add_argument("--lane-runs", type=_lane_runs,
                         default=LANE_RUNS, metavar="T:N:W,...",
                         help="the several-pixels-per-clock runs, target:lanes:max_width, of the "
@@ -523,7 +546,6 @@ def build_parser():
                         help="the Markdown report; the JSON goes beside it (default "
                              "docs/results.md)")
     report.set_defaults(run=_cmd_report)
-    return parser
 
 
 def main(argv=None):

@@ -14,9 +14,10 @@ from pathlib import Path
 
 from . import spec
 from .detect import corner_maps
+from .files import write_json
 from .images import default_image, write_overlay
-from .simulation import simulate
-from .verilator import ToolError
+from .sim import simulate
+from .tools import ToolError
 
 OUT = Path("out")
 RESULTS = Path("docs/results.json")
@@ -59,7 +60,7 @@ def main():
     corners = model.corners()
     OUT.mkdir(exist_ok=True)
     write_overlay(OUT / "camera-corners.png", image.pixels, corners)
-    (OUT / "camera-corners.json").write_text(json.dumps(corners.to_dict(image.name), indent=1))
+    write_json(OUT / "camera-corners.json", corners.to_dict(image.name))
 
     mhz, clock_source = synthesised_clock()
     rows = [

@@ -11,7 +11,7 @@ the gateware uses the same tables (:data:`CIRCLE`, :func:`arcs`) to wire its tre
 """
 
 import numbers
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
@@ -66,28 +66,40 @@ class DetectorOptions:
     def to_dict(self):
         return asdict(self)
 
+    def describe(self, threshold=None, *, preset=True):
+        """The options in words, as every message and report gives them: "preset kraft2008,
+        t=35, n=9, score sad, nms 5x5 keep ties" (the threshold only when given)."""
+        nms = "off" if self.nms == 0 else f"{self.nms}x{self.nms} {self.nms_ties} ties"
+        parts = [f"preset {self.preset}"] if preset else []
+        if threshold is not None:
+            parts.append(f"t={threshold}")
+        parts += [f"n={self.arc_length}", f"score {self.score}", f"nms {nms}"]
+        return ", ".join(parts)
+
+
+_OPTION_NAMES = frozenset(field.name for field in fields(DetectorOptions))
+
 
 @dataclass(frozen=True)
 class DetectorParams:
-    """A complete, checked set of detection parameters."""
+    """A complete, checked set of detection parameters: the threshold and the
+    :class:`DetectorOptions`, whose fields read through (``params.score`` is
+    ``params.options.score``)."""
     threshold: int
-    arc_length: int
-    score: str
-    nms: int
-    nms_ties: str
-    preset: str
+    options: DetectorOptions
+
+    def __getattr__(self, name):
+        # Only called for names the instance does not have: the options' fields.
+        if name in _OPTION_NAMES:
+            return getattr(self.options, name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def to_dict(self):
-        return asdict(self)
-
-    @property
-    def options(self):
-        return DetectorOptions(self.arc_length, self.score, self.nms, self.nms_ties, self.preset)
+        """Flat: the threshold, then the options' fields."""
+        return {"threshold": self.threshold, **self.options.to_dict()}
 
     def describe(self):
-        nms = "off" if self.nms == 0 else f"{self.nms}x{self.nms} {self.nms_ties} ties"
-        return (f"preset {self.preset}, t={self.threshold}, n={self.arc_length}, "
-                f"score {self.score}, nms {nms}")
+        return self.options.describe(self.threshold)
 
 
 def _check_int(name, value, allowed):
@@ -129,7 +141,7 @@ def resolve_params(threshold, preset=DEFAULT_PRESET, *, arc_length=None, score=N
     threshold = _check_int("threshold", threshold, THRESHOLDS)
     options = resolve_options(preset, arc_length=arc_length, score=score, nms=nms,
                               nms_ties=nms_ties)
-    return DetectorParams(threshold, **options.to_dict())
+    return DetectorParams(threshold, options)
 
 
 def check_image(image, name="image"):

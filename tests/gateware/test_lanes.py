@@ -8,29 +8,25 @@ order, with one end beat per frame that counts them.
 
 import numpy as np
 import pytest
-from processor_frames import pattern
 
 import cornerpipe
 from cornerpipe.gateware import FastProcessor, ProcessorConfig
-from cornerpipe.gateware.stream_sim import run_amaranth
-from cornerpipe.simulation import decode_frame, decode_keypoints, frame_beats
+from cornerpipe.sim.amaranth import run_amaranth
+from cornerpipe.sim.codec import (
+    decode_frame,
+    decode_keypoints,
+    frame_beats,
+    split_keypoint_frames,
+)
+from pictures import pattern
 from real_images import gray_image
 from unused_elaboratables import construction_error
+
+pytestmark = pytest.mark.amaranth_sim
 
 STALLS = {"steady": 0.0, "stalls": 0.35}
 CASES = [(2, "kraft2008"), (2, "opencv"), (4, "kraft2008"), (4, "opencv"), (8, "kraft2008"),
          (8, "opencv")]
-
-
-def split_frames(keypoints, end_bit):
-    frames, current = [], []
-    for word in keypoints:
-        current.append(word)
-        if (word >> end_bit) & 1:
-            frames.append(current)
-            current = []
-    assert current == [], "keypoints after the last end beat"
-    return frames
 
 
 def run_lanes(config, frames, stalls, seed):
@@ -42,8 +38,7 @@ def run_lanes(config, frames, stalls, seed):
     keypoints = []
     outputs, cycles, errors = run_amaranth(processor, beats, settings, stalls=stalls,
                                            seed=seed, keypoints=keypoints)
-    end_bit = processor.keypoints.payload.shape()["end"].offset
-    return outputs, split_frames(keypoints, end_bit), cycles, errors
+    return outputs, split_keypoint_frames(keypoints, config), cycles, errors
 
 
 @pytest.mark.parametrize("stalls", sorted(STALLS))

@@ -9,18 +9,14 @@ height out of range, and beats outside any frame, give no output at all.
 import numpy as np
 import pytest
 from amaranth.hdl import ResetInserter, Signal
-from processor_frames import (
-    check_flags,
-    check_frame,
-    frame_beats,
-    line_beats,
-    output_fields,
-    pattern,
-    settings_hook,
-)
-from stage_bench import RESET, run_stream_bench
 
 from cornerpipe.gateware import FastProcessor
+from cornerpipe.sim.amaranth import RESET, run_stream_bench, settings_hook
+from cornerpipe.sim.codec import decode_frame, frame_beats, line_beats
+from oracles import check_frame
+from pictures import pattern
+
+pytestmark = pytest.mark.amaranth_sim
 
 MAX_WIDTH, MAX_HEIGHT = 20, 16
 STALLS = {"steady": 0.0, "stalls": 0.35}
@@ -89,7 +85,8 @@ def run_segments(segments, stalls, seed, preset="kraft2008"):
         if segment.output == "exact":
             check_frame(words, segment.image, segment.threshold, config)
         else:
-            check_flags(output_fields(words, (height, width), processor.options.score))
+            # A well-formed frame of the announced size: decode_frame checks the flags.
+            decode_frame(words, (height, width), processor.config.options)
         start += width * height
     assert run.final == [sum(segment.errors for segment in segments)]
 

@@ -11,14 +11,17 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from processor_frames import KINDS, check_frame, frame_beats, pattern, settings_hook
-from stage_bench import run_stream_bench
 
 import cornerpipe
 from cornerpipe import spec
 from cornerpipe.gateware import FastProcessor
-from cornerpipe.gateware.stream_sim import run_amaranth
+from cornerpipe.sim.amaranth import run_amaranth, run_stream_bench, settings_hook
+from cornerpipe.sim.codec import frame_beats
+from oracles import check_frame
+from pictures import KINDS, pattern
 from unused_elaboratables import attributes
+
+pytestmark = pytest.mark.amaranth_sim
 
 #: Generation-time options: both presets, arc length 12, and every NMS size and tie rule.
 CONFIGS = {

@@ -12,11 +12,8 @@ import pytest
 from amaranth.lib import data
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from stage_bench import decode, encode, run_stream_bench
 
 from cornerpipe import spec
-from cornerpipe.gateware.candidate import Candidate
-from cornerpipe.gateware.frame_sync import FrameSync
 from cornerpipe.gateware.layouts import (
     BOUND_COPIES,
     Tags,
@@ -29,13 +26,17 @@ from cornerpipe.gateware.layouts import (
     terms_layout,
     window_layout,
 )
-from cornerpipe.gateware.line_buffers import LineBuffers
-from cornerpipe.gateware.nms import NonMaxSuppression, nms_output_layout
 from cornerpipe.gateware.processor import FastProcessor
-from cornerpipe.gateware.score import MaxThresholdScore, SadScore
-from cornerpipe.gateware.segment_test import SegmentTest
-from cornerpipe.gateware.thresholder import Thresholder
-from cornerpipe.gateware.window import Window
+from cornerpipe.gateware.stages.candidate import Candidate
+from cornerpipe.gateware.stages.frame_sync import FrameSync
+from cornerpipe.gateware.stages.line_buffers import LineBuffers
+from cornerpipe.gateware.stages.nms import NonMaxSuppression, nms_output_layout
+from cornerpipe.gateware.stages.score import MaxThresholdScore, SadScore
+from cornerpipe.gateware.stages.segment_test import SegmentTest
+from cornerpipe.gateware.stages.thresholder import Thresholder
+from cornerpipe.gateware.stages.window import Window
+from cornerpipe.sim.amaranth import run_stream_bench
+from cornerpipe.sim.codec import decode, encode
 from unused_elaboratables import attributes, construction_error
 
 #: (gaps, stalls): steady traffic, where latency is measured, and heavy random backpressure.
@@ -424,7 +425,7 @@ def test_sad_score(traffic):
     # The largest sums, 16 x 255 bright and 16 x 255 dark: they must fit in 12 bits.
     ring[:, 0], centre[0], threshold[0] = 255, 0, 0
     ring[:, 1], centre[1], threshold[1] = 0, 255, 0
-    scores = run_score(SadScore(), ring, centre, threshold, traffic, seed=5)
+    scores = run_score(SadScore(arc_length=9), ring, centre, threshold, traffic, seed=5)
     expected = spec.score_sad(ring, centre, threshold)
     assert expected.max() == 16 * 255
     np.testing.assert_array_equal(scores, expected)

@@ -1,22 +1,70 @@
-"""Helpers for stages that stall as a whole.
+"""The stall rule, written once, and the register helpers the stages describe their logic with.
 
-Every stage of the processor follows one stall rule: ``i.ready`` is ``o.ready``, and all of its
-registers load only while ``o.ready`` is high. A stalled pipeline then holds every beat where it
-is, nothing is lost or duplicated, and the ready path is a wire through the stages, not a chain
-of logic. Pipeline bubbles (``valid`` low) travel like beats and change no state.
+Every stage between the front end and the output queue follows one stall rule: ``i.ready`` is
+``o.ready``, and all of its registers load only while ``o.ready`` is high. A stalled pipeline
+then holds every beat where it is, nothing is lost or duplicated, and the ready path is a wire
+through the stages, not a chain of logic. Pipeline bubbles (``valid`` low) travel like beats
+and change no state.
+
+A :class:`Stage` describes its logic as if the pipeline never stalled; :meth:`Stage.elaborate`
+applies the rule to all of its registers, and those of its submodules, with Amaranth's
+``EnableInserter``. Memory ports are the one exception: the line buffers enable theirs with the
+stall themselves (a read enabled only while the pipeline advances is what holds a column in
+place), so the enables reach the block RAMs as one gate, not as a mux per enclosing stage.
 """
 
-from amaranth.hdl import Mux, Signal
+from amaranth.hdl import EnableInserter, Module, Mux, Signal
+from amaranth.lib import wiring
 
-__all__ = ["delayed", "pipelined_tree", "maximum", "minimum"]
+__all__ = ["Stage", "delayed", "pipelined_tree", "maximum", "minimum"]
 
 
-def delayed(m, value, shape, cycles, enable, name):
-    """``value`` after ``cycles`` pipeline advances."""
+class _RegisterEnable(EnableInserter):
+    """``EnableInserter`` for the registers only: memory ports keep the enables they are
+    given (see the module's docstring)."""
+
+    def on_fragment(self, fragment):
+        # EnableInserter's own on_fragment also rewrites memory port enables; its base
+        # class's gates the registers (the statements of the domain) alone.
+        return super(EnableInserter, self).on_fragment(fragment)
+
+
+class Stage(wiring.Component):
+    """A pipeline stage under the stall rule, with ``i`` and ``o`` stream ports.
+
+    A subclass writes its registers as plain ``m.d.sync`` assignments in :meth:`logic`; they
+    and those of its submodules load only while ``o.ready`` is high. Its latency, the cycles
+    from a beat entering to its result leaving with no stalls, is declared one way: the static
+    :meth:`latency_for` of the constructor's parameters, so that a processor's latency is known
+    without building its stages. ``self.latency`` is that figure for this instance, and
+    tests/gateware/test_stages.py measures it for every stage.
+    """
+
+    def __init__(self, signature, **parameters):
+        self.latency = self.latency_for(**parameters)
+        super().__init__(signature)
+
+    @staticmethod
+    def latency_for(**parameters):
+        raise NotImplementedError
+
+    def logic(self, m):
+        """Add the stage's logic to the module ``m``."""
+        raise NotImplementedError
+
+    def elaborate(self, platform):
+        m = Module()
+        self.logic(m)
+        m.d.comb += self.i.ready.eq(self.o.ready)
+        return _RegisterEnable(self.o.ready)(m)
+
+
+def delayed(m, value, cycles, name, shape=None):
+    """``value`` after ``cycles`` clock cycles (of a stage: pipeline advances)."""
+    shape = value.shape() if shape is None else shape
     for stage in range(cycles):
         register = Signal(shape, name=f"{name}_d{stage + 1}")
-        with m.If(enable):
-            m.d.sync += register.eq(value)
+        m.d.sync += register.eq(value)
         value = register
     return value
 
@@ -29,7 +77,7 @@ def minimum(a, b):
     return Mux(a < b, a, b)
 
 
-def pipelined_tree(m, values, combine, enable, name, levels_per_stage=1, register_after=None):
+def pipelined_tree(m, values, combine, name, levels_per_stage=1, register_after=None):
     """Reduce ``values`` with a balanced tree of ``combine``, with a register after every
     ``levels_per_stage`` levels (or after the levels in ``register_after``, counted from 1) and
     after the last. Returns (result, latency in cycles)."""
@@ -45,8 +93,7 @@ def pipelined_tree(m, values, combine, enable, name, levels_per_stage=1, registe
             registered = []
             for index, value in enumerate(values):
                 register = Signal(value.shape(), name=f"{name}_l{level}_{index}")
-                with m.If(enable):
-                    m.d.sync += register.eq(value)
+                m.d.sync += register.eq(value)
                 registered.append(register)
             values = registered
             latency += 1

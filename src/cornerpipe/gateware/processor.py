@@ -8,26 +8,49 @@ from amaranth.lib.fifo import SyncFIFOBuffered
 from amaranth.lib.wiring import In, Out
 
 from .. import spec
-from .candidate import Candidate
-from .frame_sync import MIN_SIZE, FrameSync, beats_behind, min_width
-from .keypoints import KeypointList, queued_layout
-from .lanes import PerLane
 from .layouts import LANES, THRESHOLD_BITS, dense_layout, input_layout, keypoint_layout
-from .nms import NonMaxSuppression
-from .score import SCORE_STAGES
-from .thresholder import Thresholder
-from .window import Window
+from .stages.candidate import Candidate
+from .stages.frame_sync import MIN_SIZE, FrameSync, beats_behind, min_width
+from .stages.keypoints import KeypointList, queued_layout
+from .stages.line_memory import DP16KD_MAX_DEPTH
+from .stages.nms import NonMaxSuppression
+from .stages.thresholder import Thresholder
+from .stages.window import Window
+from .streams import Fork, PerLane
 
-__all__ = ["FastProcessor", "ProcessorConfig"]
+__all__ = ["FastProcessor", "ProcessorConfig", "MAX_WIDTH_LIMIT", "MAX_HEIGHT_LIMIT",
+           "TOP_NAME"]
+
+#: The Verilog module name the processor is generated under unless told otherwise.
+TOP_NAME = "cornerpipe_fast"
 
 #: Output queue depth: the pipeline stalls as a whole when it is nearly full.
 OUTPUT_QUEUE_DEPTH = 4
+#: The widest line the line buffers may be generated for: the deepest an ECP5 DP16KD block
+#: holds, and far more block RAM per line buffer than the iCE40 parts have. A bound checked
+#: before anything is elaborated, so that a mistyped width cannot take all memory.
+MAX_WIDTH_LIMIT = DP16KD_MAX_DEPTH
+#: The tallest frame: the height costs only counter bits, but the bound keeps them sane.
+MAX_HEIGHT_LIMIT = 1 << 16
+
+
+def _check_size(name, value, least, most):
+    if isinstance(value, bool) or not isinstance(value, int) or value < least:
+        raise ValueError(f"{name} must be an integer of at least {least}, not {value!r}")
+    if value > most:
+        raise ValueError(f"{name} must be at most {most}, not {value}")
+    return value
 
 
 @dataclass(frozen=True)
 class ProcessorConfig:
     """Everything fixed when a processor is generated. Cheap to make: a Verilator build is
-    looked up by it without elaborating any gateware."""
+    looked up by it without elaborating any gateware.
+
+    :meth:`create` is the one place where the processor's parameters are checked; the CLI,
+    :func:`cornerpipe.simulate` and :func:`cornerpipe.synth.synthesize` call it (and
+    :meth:`check_frame` for a frame's size) and at most reword its messages.
+    """
     max_width: int
     max_height: int
     options: spec.DetectorOptions
@@ -51,11 +74,8 @@ class ProcessorConfig:
         if isinstance(lanes, bool) or lanes not in LANES:
             raise ValueError(f"lanes must be one of {', '.join(map(str, LANES))}, "
                              f"not {lanes!r}")
-        for name, value, least in (("max_width", max_width, min_width(lanes)),
-                                   ("max_height", max_height, MIN_SIZE)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < least:
-                raise ValueError(f"{name} must be an integer of at least {least}, "
-                                 f"not {value!r}")
+        _check_size("max_width", max_width, min_width(lanes), MAX_WIDTH_LIMIT)
+        _check_size("max_height", max_height, MIN_SIZE, MAX_HEIGHT_LIMIT)
         if max_width % lanes:
             raise ValueError(f"max_width must be a multiple of lanes ({lanes}), "
                              f"not {max_width}")
@@ -70,6 +90,21 @@ class ProcessorConfig:
                              "register is the register behind each read")
         return cls(max_width, max_height, options, lanes, registered_rams, keypoints,
                    ecp5_block_rams)
+
+    def check_frame(self, width, height):
+        """Reject a frame size this processor does not take (it would count the frame as
+        malformed): a width that is not a multiple of ``lanes`` or is below
+        ``min_width(lanes)``, and a width or height above ``max_width`` / ``max_height``."""
+        least = min_width(self.lanes)
+        if width % self.lanes or width < least:
+            raise ValueError(f"the frame width {width} must be a multiple of lanes "
+                             f"({self.lanes}) and at least {least}")
+        if width > self.max_width:
+            raise ValueError(f"the frame is {width} pixels wide, more than max_width "
+                             f"{self.max_width}")
+        if not MIN_SIZE <= height <= self.max_height:
+            raise ValueError(f"the frame is {height} pixels high; it must be at least "
+                             f"{MIN_SIZE} and at most max_height {self.max_height}")
 
     @property
     def lag(self):
@@ -90,13 +125,30 @@ class ProcessorConfig:
         line = width // self.lanes
         return line * height + self.lag * line + self.lag_beats + self.latency
 
+    def stages(self):
+        """The pipeline in order: {name: (stage class, its parameters)}, from which
+        FastProcessor builds it and its latency is summed."""
+        options, lanes = self.options, self.lanes
+        return {
+            "framesync": (FrameSync, dict(max_width=self.max_width, max_height=self.max_height,
+                                          lag=self.lag, lanes=lanes)),
+            "window": (Window, dict(max_width=self.max_width, lanes=lanes,
+                                    registered_rams=self.registered_rams,
+                                    ecp5_block_rams=self.ecp5_block_rams)),
+            "thresholder": (PerLane, dict(stage=Thresholder, lanes=lanes)),
+            "candidate": (PerLane, dict(stage=Candidate, lanes=lanes, score=options.score,
+                                        arc_length=options.arc_length)),
+            "nms": (NonMaxSuppression, dict(size=options.nms, ties=options.nms_ties,
+                                            score=options.score, max_width=self.max_width,
+                                            lanes=lanes, ecp5_block_rams=self.ecp5_block_rams)),
+        }
+
     @property
     def latency(self):
         """Clock cycles from a pixel entering to its beat leaving with no stalls, on top of
         the ``lag`` lines and pixels: the stages' latencies and 2 for the output queue."""
-        return (FrameSync.latency + Window.latency_for(self.registered_rams)
-                + Thresholder.latency + SCORE_STAGES[self.options.score].latency
-                + NonMaxSuppression.latency_for(self.options.nms) + 2)
+        return sum(stage.latency_for(**parameters)
+                   for stage, parameters in self.stages().values()) + 2
 
 
 class FastProcessor(wiring.Component):
@@ -143,25 +195,10 @@ class FastProcessor(wiring.Component):
             "errors": Out(16),
         })
 
-    def _make_stages(self):
-        options, lanes = self.options, self.lanes
-        return {
-            "framesync": FrameSync(max_width=self.max_width, max_height=self.max_height,
-                                   lag=self.lag, lanes=lanes),
-            "window": Window(max_width=self.max_width, lanes=lanes,
-                             registered_rams=self.config.registered_rams,
-                             ecp5_block_rams=self.config.ecp5_block_rams),
-            "thresholder": PerLane(Thresholder, lanes=lanes),
-            "candidate": PerLane(lambda: Candidate(score=options.score,
-                                                   arc_length=options.arc_length), lanes=lanes),
-            "nms": NonMaxSuppression(size=options.nms, ties=options.nms_ties,
-                                     score=options.score, max_width=self.max_width,
-                                     lanes=lanes, ecp5_block_rams=self.config.ecp5_block_rams),
-        }
-
     def elaborate(self, platform):
         m = Module()
-        stages = self._make_stages()
+        stages = {name: stage(**parameters)
+                  for name, (stage, parameters) in self.config.stages().items()}
         for name, stage in stages.items():
             m.submodules[name] = stage
         stages = list(stages.values())
@@ -207,19 +244,15 @@ class FastProcessor(wiring.Component):
         # leaves the queue once both have taken it, in the same cycle or not.
         m.submodules.keypoint_list = keypoints = KeypointList(
             score=score, lanes=lanes, max_width=self.max_width, max_height=self.max_height)
-        wiring.connect(m, keypoints.o, wiring.flipped(self.keypoints))
-        dense_taken = Signal()
-        listed = Signal()
-        dense_done = dense_taken | self.o.valid & self.o.ready
-        list_done = listed | keypoints.i.valid & keypoints.i.ready
+        m.submodules.fork = fork = Fork(queued_layout(score, lanes), ("dense", "keypoints"))
         m.d.comb += [
-            self.o.valid.eq(queue.r_rdy & ~dense_taken),
-            self.o.payload.eq(head.pixels),
-            keypoints.i.valid.eq(queue.r_rdy & ~listed),
-            keypoints.i.payload.eq(head),
-            queue.r_en.eq(dense_done & list_done),
+            fork.i.valid.eq(queue.r_rdy),
+            fork.i.payload.eq(head),
+            queue.r_en.eq(fork.i.ready),
+            self.o.valid.eq(fork.dense.valid),
+            self.o.payload.eq(fork.dense.payload.pixels),
+            fork.dense.ready.eq(self.o.ready),
         ]
-        with m.If(queue.r_rdy):
-            m.d.sync += [dense_taken.eq(dense_done & ~queue.r_en),
-                         listed.eq(list_done & ~queue.r_en)]
+        wiring.connect(m, fork.keypoints, keypoints.i)
+        wiring.connect(m, keypoints.o, wiring.flipped(self.keypoints))
         return m

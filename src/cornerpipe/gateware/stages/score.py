@@ -1,42 +1,39 @@
 """The corner score trees, chosen at generation time: ``sad`` (Kraft 2008 eq. 1) or
 ``max-threshold`` (OpenCV's)."""
 
-from amaranth.hdl import Module, Signal
-from amaranth.lib import stream, wiring
+from amaranth.hdl import Signal
+from amaranth.lib import stream
 from amaranth.lib.wiring import In, Out
 
-from ..spec import SCORE_BITS
-from .layouts import CIRCLE_SIZE, PIXEL_BITS, Tags, score_layout, term, terms_layout
-from .pipeline import delayed, maximum, minimum, pipelined_tree
+from ...spec import SCORE_BITS, SCORES
+from ..layouts import CIRCLE_SIZE, PIXEL_BITS, score_layout, term, terms_layout
+from ..pipeline import Stage, delayed, maximum, minimum, pipelined_tree
 
-__all__ = ["SadScore", "MaxThresholdScore", "score_tree"]
+__all__ = ["SadScore", "MaxThresholdScore", "SCORE_STAGES", "score_stage"]
 
 
-class _ScoreStage(wiring.Component):
-    """Common ports: terms in; score and tags out."""
+class _ScoreStage(Stage):
+    """Common ports: terms in; score and tags out. A score stage builds its tree in
+    :meth:`tree`, which returns the score and the cycles the tree took: the valid flag and
+    the tags wait as long beside it."""
 
     score = None
 
-    def __init__(self):
+    def __init__(self, *, arc_length):
+        self.arc_length = arc_length
         super().__init__({
             "i": In(stream.Signature(terms_layout)),
             "o": Out(stream.Signature(score_layout(self.score))),
-        })
+        }, arc_length=arc_length)
 
-    def elaborate(self, platform):
-        m = Module()
-        advance = self.o.ready
-        m.d.comb += self.i.ready.eq(advance)
+    def logic(self, m):
         beat = self.i.payload
-        score, latency = self.tree(m, beat, advance)
-        assert latency == self.latency, "the docstring's latency is out of date"
-
+        score, latency = self.tree(m, beat)
         m.d.comb += [
-            self.o.valid.eq(delayed(m, self.i.valid, 1, latency, advance, "valid")),
+            self.o.valid.eq(delayed(m, self.i.valid, latency, "valid")),
             self.o.payload.score.eq(score),
-            self.o.payload.tags.eq(delayed(m, beat.tags, Tags, latency, advance, "tags")),
+            self.o.payload.tags.eq(delayed(m, beat.tags, latency, "tags")),
         ]
-        return m
 
 
 class SadScore(_ScoreStage):
@@ -48,18 +45,20 @@ class SadScore(_ScoreStage):
     """
 
     score = "sad"
-    latency = 5
 
-    def tree(self, m, beat, advance):
+    @staticmethod
+    def latency_for(**_):
+        return 5
+
+    def tree(self, m, beat):
         sums = []
         for polarity in ("bright", "dark"):
             terms = [term(beat, polarity, k) for k in range(CIRCLE_SIZE)]
             # A register after every level: two levels in one cycle become a carry-save
             # tree in LUTs in front of a carry chain, too slow on iCE40.
-            total, latency = pipelined_tree(m, terms, lambda a, b: a + b, advance,
-                                            f"{polarity}_sum")
+            total, latency = pipelined_tree(m, terms, lambda a, b: a + b, f"{polarity}_sum")
             sums.append(total)
-        best, compare_latency = pipelined_tree(m, sums, maximum, advance, "sad")
+        best, compare_latency = pipelined_tree(m, sums, maximum, "sad")
         return best[:SCORE_BITS[self.score]], latency + compare_latency
 
 
@@ -81,13 +80,12 @@ class MaxThresholdScore(_ScoreStage):
     """
 
     score = "max-threshold"
-    latency = 5
 
-    def __init__(self, *, arc_length):
-        self.arc_length = arc_length
-        super().__init__()
+    @staticmethod
+    def latency_for(**_):
+        return 5
 
-    def tree(self, m, beat, advance):
+    def tree(self, m, beat):
         size = CIRCLE_SIZE
         # (the minimum margin, and per polarity whether all flags are set) of each run
         runs = [beat.margin[k] for k in range(size)]
@@ -98,11 +96,9 @@ class MaxThresholdScore(_ScoreStage):
             for polarity, flags in complete.items():
                 complete[polarity] = [flags[k] & flags[(k + span) % size] for k in range(size)]
             if span == 2:
-                runs = [delayed(m, run, run.shape(), 1, advance, f"run4_{k}")
-                        for k, run in enumerate(runs)]
+                runs = [delayed(m, run, 1, f"run4_{k}") for k, run in enumerate(runs)]
                 for polarity, flags in complete.items():
-                    complete[polarity] = [delayed(m, flag, 1, 1, advance,
-                                                  f"{polarity}_run4_{k}")
+                    complete[polarity] = [delayed(m, flag, 1, f"{polarity}_run4_{k}", shape=1)
                                           for k, flag in enumerate(flags)]
         shift = self.arc_length - 8
         arc_minima = []
@@ -111,22 +107,24 @@ class MaxThresholdScore(_ScoreStage):
             one_polarity = ((complete["bright"][start] & complete["bright"][other])
                             | (complete["dark"][start] & complete["dark"][other]))
             arc_minimum = minimum(runs[start], runs[other]) & one_polarity.replicate(PIXEL_BITS)
-            arc_minima.append(delayed(m, arc_minimum, PIXEL_BITS, 1, advance, f"arc_{start}"))
+            arc_minima.append(delayed(m, arc_minimum, 1, f"arc_{start}", shape=PIXEL_BITS))
         latency = 2  # the two registered doubling steps above
-        best, tree_latency = pipelined_tree(m, arc_minima, maximum, advance, "best_arc",
+        best, tree_latency = pipelined_tree(m, arc_minima, maximum, "best_arc",
                                             register_after={1, 3})
-        threshold = delayed(m, beat.threshold, PIXEL_BITS, latency + tree_latency, advance,
-                            "threshold")
+        threshold = delayed(m, beat.threshold, latency + tree_latency, "threshold",
+                            shape=PIXEL_BITS)
         score = Signal(SCORE_BITS[self.score])
         m.d.comb += score.eq(best + threshold - 1)
         return score, latency + tree_latency
 
 
-SCORE_STAGES = {"sad": SadScore, "max-threshold": MaxThresholdScore}
+#: The score stage for each score name of the spec.
+SCORE_STAGES = {stage.score: stage for stage in (SadScore, MaxThresholdScore)}
+assert set(SCORE_STAGES) == set(SCORES)
 
 
-def score_tree(score, *, arc_length):
-    """The score stage for a score name from the spec."""
-    if score == "sad":
-        return SadScore()
-    return MaxThresholdScore(arc_length=arc_length)
+def score_stage(score):
+    """The score stage class for a score name from the spec."""
+    if score not in SCORE_STAGES:
+        raise ValueError(f"score must be one of {', '.join(SCORE_STAGES)}, not {score!r}")
+    return SCORE_STAGES[score]

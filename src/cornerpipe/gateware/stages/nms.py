@@ -1,13 +1,13 @@
 """Non-maximum suppression over a 3 x 3 or 5 x 5 window, fed by its own score line buffers."""
 
-from amaranth.hdl import Cat, Module, Signal
-from amaranth.lib import data, stream, wiring
+from amaranth.hdl import Cat, Signal
+from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
+from ..layouts import Tags, candidate_layout, nms_input_layout, output_layout
+from ..pipeline import Stage, delayed, maximum, pipelined_tree
 from .frame_sync import beats_behind
-from .layouts import Tags, candidate_layout, nms_input_layout, output_layout
 from .line_buffers import LineBuffers
-from .pipeline import delayed, maximum, pipelined_tree
 from .window import pixel_age
 
 __all__ = ["NonMaxSuppression", "nms_output_layout"]
@@ -17,7 +17,7 @@ def nms_output_layout(score):
     return data.StructLayout({"pixel": output_layout(score), "emit": 1, "eof": 1})
 
 
-class NonMaxSuppression(wiring.Component):
+class NonMaxSuppression(Stage):
     """Keeps a corner only if its score beats every other score in the ``size`` x ``size``
     window centred on it (``ties="keep"``: ``>=``, ``"suppress"``: ``>``). ``size`` 0 passes
     the segment test through. Works on beats of ``lanes`` pixels.
@@ -37,11 +37,11 @@ class NonMaxSuppression(wiring.Component):
 
     Latency: 1 cycle for size 0; 7 cycles for 3 x 3 and 8 cycles for 5 x 5 (line buffers 2,
     column maxima 2 or 3, shift register, the comparisons with the centre, the outcome).
-    Stall rule: ``i.ready`` follows ``o.ready``.
+    Stall rule: the :class:`~..pipeline.Stage`'s.
     """
 
     @staticmethod
-    def latency_for(size):
+    def latency_for(*, size, **_):
         if size == 0:
             return 1
         return {3: 5, 5: 6}[size] + LineBuffers.latency_for(registered=True)
@@ -53,41 +53,34 @@ class NonMaxSuppression(wiring.Component):
         self.lanes = lanes
         self.ecp5_block_rams = ecp5_block_rams
         self._score = score
-        self.latency = self.latency_for(size)
         super().__init__({
             "i": In(stream.Signature(data.ArrayLayout(nms_input_layout(score), lanes))),
             "o": Out(stream.Signature(data.ArrayLayout(nms_output_layout(score), lanes))),
-        })
+        }, size=size)
 
-    def elaborate(self, platform):
-        m = Module()
-        advance = self.o.ready
+    def logic(self, m):
         if self.size == 0:
-            m.d.comb += self.i.ready.eq(advance)
             candidates = [beat.candidate for beat in self.i.payload]
             tags = [beat.tags for beat in self.i.payload]
             survivors = [candidate.corner for candidate in candidates]
-            valid, latency = self.i.valid, 0
+            valid = self.i.valid
         else:
-            survivors, candidates, tags, valid, latency = self._suppress(m, advance)
-        with m.If(advance):
-            m.d.sync += self.o.valid.eq(valid)
-            for lane, out in enumerate(self.o.payload):
-                m.d.sync += [
-                    # With the beat's valid in it: the output queue's write enable is then
-                    # this register and ``advance``, one gate.
-                    out.emit.eq(valid & tags[lane].emit),
-                    out.eof.eq(tags[lane].eof),
-                    out.pixel.corner.eq(survivors[lane]),
-                    out.pixel.candidate.eq(candidates[lane].corner),
-                    out.pixel.score.eq(candidates[lane].score),
-                    out.pixel.sof.eq(tags[lane].sof),
-                    out.pixel.eol.eq(tags[lane].eol),
-                ]
-        assert latency + 1 == self.latency, "the docstring's latency is out of date"
-        return m
+            survivors, candidates, tags, valid = self._suppress(m)
+        m.d.sync += self.o.valid.eq(valid)
+        for lane, out in enumerate(self.o.payload):
+            m.d.sync += [
+                # With the beat's valid in it: the output queue's write enable is then this
+                # register and the pipeline's advance, one gate.
+                out.emit.eq(valid & tags[lane].emit),
+                out.eof.eq(tags[lane].eof),
+                out.pixel.corner.eq(survivors[lane]),
+                out.pixel.candidate.eq(candidates[lane].corner),
+                out.pixel.score.eq(candidates[lane].score),
+                out.pixel.sof.eq(tags[lane].sof),
+                out.pixel.eol.eq(tags[lane].eol),
+            ]
 
-    def _suppress(self, m, advance):
+    def _suppress(self, m):
         size, half, lanes = self.size, self.size // 2, self.lanes
         candidate = candidate_layout(self._score)
         lane_tags = data.ArrayLayout(Tags, lanes)
@@ -98,8 +91,7 @@ class NonMaxSuppression(wiring.Component):
         m.d.comb += [
             lines.i.valid.eq(self.i.valid),
             lines.i.payload.line_start.eq(self.i.payload[0].tags.line_start),
-            self.i.ready.eq(lines.i.ready),
-            lines.o.ready.eq(advance),
+            lines.o.ready.eq(self.o.ready),
         ]
         for lane in range(lanes):
             m.d.comb += [
@@ -107,7 +99,6 @@ class NonMaxSuppression(wiring.Component):
                 lines.i.payload.rest[lane].eq(self.i.payload[lane].tags),
             ]
         column = lines.o.payload.column
-        latency = lines.latency
 
         # Column maxima, per lane. With ties kept, p survives when V_p >= the maximum of the
         # whole window, p included, so one maximum per column is all that travels. With ties
@@ -118,23 +109,19 @@ class NonMaxSuppression(wiring.Component):
         column_max, without_centre, centre = [], [], []
         for lane in range(lanes):
             lane_max, column_latency = pipelined_tree(
-                m, [column[age][lane].score for age in rows], maximum, advance,
-                f"column_max_{lane}")
+                m, [column[age][lane].score for age in rows], maximum, f"column_max_{lane}")
             if not keep:
-                centre_score = delayed(m, column[half][lane].score, lane_max.shape(),
-                                       column_latency, advance, f"centre_score_{lane}")
-                without_centre.append(delayed(m, lane_max, lane_max.shape(), 1, advance,
-                                              f"column_max_other_{lane}"))
-                lane_max = delayed(m, maximum(lane_max, centre_score), lane_max.shape(), 1,
-                                   advance, f"column_max_all_{lane}")
+                centre_score = delayed(m, column[half][lane].score, column_latency,
+                                       f"centre_score_{lane}", shape=lane_max.shape())
+                without_centre.append(delayed(m, lane_max, 1, f"column_max_other_{lane}"))
+                lane_max = delayed(m, maximum(lane_max, centre_score), 1,
+                                   f"column_max_all_{lane}", shape=lane_max.shape())
                 column_latency += 1
             column_max.append(lane_max)
-            centre.append(delayed(m, column[half][lane], candidate, column_latency, advance,
-                                  f"centre_{lane}"))
-        latency += column_latency
-        valid = delayed(m, lines.o.valid, 1, column_latency, advance, "column_valid")
-        tags = delayed(m, lines.o.payload.rest, lane_tags, column_latency, advance,
-                       "column_tags")
+            centre.append(delayed(m, column[half][lane], column_latency, f"centre_{lane}",
+                                  shape=candidate))
+        valid = delayed(m, lines.o.valid, column_latency, "column_valid")
+        tags = delayed(m, lines.o.payload.rest, column_latency, "column_tags", shape=lane_tags)
 
         # The shift registers, ``lanes`` columns per beat: ``maxima[age]`` is the column
         # ``age`` pixels behind the newest one of the beat. The centres and (ties suppressed)
@@ -146,7 +133,7 @@ class NonMaxSuppression(wiring.Component):
         if not keep:
             chains.append(("other_max", without_centre, max(centre_ages)))
         shifted = {}
-        with m.If(advance & valid):
+        with m.If(valid):
             for name, newest, oldest in chains:
                 chain = [Signal.like(newest[0], name=f"{name}_p{age}")
                          for age in range(oldest + 1)]
@@ -154,9 +141,8 @@ class NonMaxSuppression(wiring.Component):
                     source = newest[lanes - 1 - age] if age < lanes else chain[age - lanes]
                     m.d.sync += register.eq(source)
                 shifted[name] = chain
-        latency += 1
-        valid = delayed(m, valid, 1, 1, advance, "window_valid")
-        tags = delayed(m, tags, lane_tags, 1, advance, "window_tags")
+        valid = delayed(m, valid, 1, "window_valid")
+        tags = delayed(m, tags, 1, "window_tags", shape=lane_tags)
 
         # The centre meets the column maxima of its window all at once, one comparison each,
         # rather than their maximum: no tree of maxima, and no copies of the centre waiting
@@ -167,15 +153,14 @@ class NonMaxSuppression(wiring.Component):
                           if keep or dx != 0]
             if not keep:
                 neighbours.append(shifted["other_max"][age])
-            lane_centre = delayed(m, shifted["centre"][age], candidate, window_latency,
-                                  advance, f"window_centre_{lane}")
+            lane_centre = delayed(m, shifted["centre"][age], window_latency,
+                                  f"window_centre_{lane}", shape=candidate)
             score = shifted["centre"][age].score
             beats = delayed(m, Cat(score >= neighbour if keep else score > neighbour
                                    for neighbour in neighbours),
-                            len(neighbours), window_latency, advance, f"beats_{lane}")
+                            window_latency, f"beats_{lane}", shape=len(neighbours))
             survivors.append(lane_centre.corner & beats.all())
             centres.append(lane_centre)
-        valid = delayed(m, valid, 1, window_latency, advance, "neighbours_valid")
-        tags = delayed(m, tags, lane_tags, window_latency, advance, "neighbours_tags")
-        latency += window_latency
-        return survivors, centres, list(tags), valid, latency
+        valid = delayed(m, valid, window_latency, "neighbours_valid")
+        tags = delayed(m, tags, window_latency, "neighbours_tags", shape=lane_tags)
+        return survivors, centres, list(tags), valid

@@ -4,7 +4,7 @@ from amaranth.hdl import Cat, Module, Mux, Signal
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
-from .layouts import dense_layout, keypoint_layout
+from ..layouts import dense_layout, keypoint_layout
 
 __all__ = ["KeypointList", "queued_layout"]
 

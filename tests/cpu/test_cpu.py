@@ -1,13 +1,18 @@
 """The cpu backend (cornerpipe.cpu) against the golden model, bit for bit: every map (corner
 flag before NMS, score, survivor after NMS) and the corner list, on random images with random
-parameters and on every gray image scikit-image ships, on one thread and cut into bands."""
+parameters and on every gray image scikit-image ships, on one thread and cut into bands.
 
+The tunables are set where they are read, in cornerpipe.cpu.driver (see patched)."""
+
+import ast
 import contextlib
 import dataclasses
 import functools
+import importlib.util
 import inspect
 import json
 import multiprocessing
+import os
 import subprocess
 import sys
 import threading
@@ -21,6 +26,7 @@ from hypothesis import strategies as st
 import cornerpipe
 from cornerpipe import cpu, spec
 from cornerpipe.cli import main
+from cornerpipe.cpu import driver, kernel
 from cornerpipe.model import reference_maps
 from real_images import GRAY_IMAGES, gray_image
 
@@ -35,18 +41,19 @@ real_image = gray_image
 
 @contextlib.contextmanager
 def patched(**settings):
-    """cornerpipe.cpu's module settings changed for the duration."""
-    saved = {name: getattr(cpu, name) for name in settings}
+    """cornerpipe.cpu.driver's tunables changed for the duration (it reads them at every call;
+    cornerpipe.cpu only re-exports their values)."""
+    saved = {name: getattr(driver, name) for name in settings}
     for name, value in settings.items():
-        setattr(cpu, name, value)
+        setattr(driver, name, value)
     try:
         yield
     finally:
         for name, value in saved.items():
-            setattr(cpu, name, value)
+            setattr(driver, name, value)
 
 
-def bands(threads, per_thread=cpu.BANDS_PER_THREAD, min_rows=cpu.MIN_BAND_ROWS):
+def bands(threads, per_thread=driver.BANDS_PER_THREAD, min_rows=driver.MIN_BAND_ROWS):
     """Run every image, however small, on ``threads`` threads, cut into ``threads *
     per_thread`` bands of at least ``min_rows`` rows."""
     return patched(THREADS=threads, PARALLEL_MIN_PIXELS=0, BANDS_PER_THREAD=per_thread,
@@ -147,7 +154,7 @@ def test_more_corners_than_the_first_output_room(threads):
     # for them (OUTPUT_SHARE): the kernel runs again with room for a corner at every pixel.
     image = np.random.default_rng(5).integers(0, 256, (120, 90)).astype(np.uint8)
     params = spec.resolve_params(0, "opencv", nms=0)
-    assert reference_maps(image, params).corner.mean() > 1 / cpu.OUTPUT_SHARE
+    assert reference_maps(image, params).corner.mean() > 1 / driver.OUTPUT_SHARE
     with bands(threads, per_thread=2, min_rows=4):
         assert_same(image, params)
     # And with hardly any room first, for ordinary images and parameters too.
@@ -206,7 +213,7 @@ def test_real_images(name, preset, arc_length):
         assert (base.corner.any() or threshold > 5
                 or (name, arc_length) == ("checkerboard", 12)), "a vacuous comparison"
         for nms in spec.NMS_SIZES:
-            params = dataclasses.replace(base.params, nms=nms)
+            params = spec.resolve_params(threshold, preset, arc_length=arc_length, nms=nms)
             survivor = spec.non_max_suppression(base.score, base.corner, nms, params.nms_ties)
             reference = dataclasses.replace(base, survivor=survivor, params=params)
             assert_same(image, params, reference)
@@ -223,7 +230,7 @@ def test_real_images_on_many_threads(preset):
 @pytest.mark.parametrize("preset", sorted(spec.PRESETS))
 def test_full_hd_frame(preset):
     # By default a 1920 x 1080 frame runs on every core (when there are several).
-    assert cpu.PARALLEL_MIN_PIXELS <= 1920 * 1080
+    assert driver.PARALLEL_MIN_PIXELS <= 1920 * 1080
     tiles = [real_image(name) for name in ("camera", "astronaut", "grass", "brick")]
     frame = np.vstack([np.hstack(tiles)[:, :1920]] * 3)[:1080]
     assert_same(frame, spec.resolve_params(25, preset))
@@ -298,12 +305,69 @@ def test_forked_child_detects():
     assert count == expected
 
 
+# --- the package -----------------------------------------------------------------------------
+
+def test_the_tunables_take_effect(monkeypatch):
+    # What patched() sets is what the driver reads: the bands an image is cut into, and the
+    # room first made for its corners, follow.
+    runs = []
+
+    def detect_bands(*args):
+        runs.append(args[10:12])  # n_bands, share
+        return kernel.detect_bands(*args)
+
+    monkeypatch.setattr(driver, "detect_bands", detect_bands)
+    image = real_image("camera")
+    params = spec.resolve_params(20, "opencv")
+    expected = reference_maps(image, params).corners()
+
+    def runs_with(**settings):
+        runs.clear()
+        with patched(**settings):
+            assert cpu.cpu_corners(image, params) == expected
+        return sorted(set(runs))
+
+    share = driver.OUTPUT_SHARE
+    assert runs_with(THREADS=1, PARALLEL_MIN_PIXELS=0) == [(1, share)]
+    assert runs_with(THREADS=3, PARALLEL_MIN_PIXELS=image.size + 1) == [(1, share)]
+    assert runs_with(THREADS=3, PARALLEL_MIN_PIXELS=0, BANDS_PER_THREAD=2,
+                     MIN_BAND_ROWS=4) == [(6, share)]
+    # (512 - 6) // 200 rows: 2 bands.
+    assert runs_with(THREADS=3, PARALLEL_MIN_PIXELS=0, BANDS_PER_THREAD=2,
+                     MIN_BAND_ROWS=200) == [(2, share)]
+    # Room for hardly any corners: a second run with room for all.
+    assert runs_with(THREADS=1, OUTPUT_SHARE=100000) == [(1, 1), (1, 100000)]
+
+
+def test_imports_only_run_downwards():
+    # The cpu package builds on the spec and the result types, and on nothing else of
+    # cornerpipe's (not on detect, the command line, the gateware or the simulators).
+    allowed = {"cornerpipe.spec", "cornerpipe.results", "cornerpipe.cpu.driver",
+               "cornerpipe.cpu.kernel"}
+    for module in (cpu, driver, kernel):
+        imported = set()
+        for node in ast.walk(ast.parse(inspect.getsource(module))):
+            if isinstance(node, ast.Import):
+                imported |= {alias.name for alias in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                base = importlib.util.resolve_name("." * node.level + (node.module or ""),
+                                                   module.__package__)
+                imported |= ({f"{base}.{alias.name}" for alias in node.names}
+                             if node.module is None else {base})
+        ours = {name for name in imported if name.split(".")[0] == "cornerpipe"}
+        assert ours and ours <= allowed, (module.__name__, ours - allowed)
+
+
 # --- compilation -------------------------------------------------------------------------------
 
 def test_warm_up_and_the_disk_cache():
-    assert cpu.warm_up() >= 0
-    path, loaded = cpu.cache_state()
-    assert isinstance(loaded, bool)
+    cpu.warm_up()
+    # Once the kernels are in the process, a warm-up only detects the corners of a 7 x 7 image.
+    assert cpu.warm_up() < 1
+    # They are on disk where cache_state says.
+    path, _ = cpu.cache_state()
+    assert any(name.startswith("kernel.detect_bands") and name.endswith(".nbi")
+               for name in os.listdir(path)), path
     # A second process finds the kernels on disk and does not compile them.
     script = ("from cornerpipe import cpu; import json; seconds = cpu.warm_up(); "
               "print(json.dumps([seconds, cpu.cache_state()]))")

@@ -1,12 +1,13 @@
 """The 7 x 7 window: six line buffers and seven shift registers (Kraft 2008 fig. 2)."""
 
-from amaranth.hdl import Module, Signal
-from amaranth.lib import data, stream, wiring
+from amaranth.hdl import Signal
+from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
-from ..spec import CIRCLE, RADIUS
+from ...spec import CIRCLE, RADIUS
+from ..layouts import BOUND_COPIES, PIXEL_BITS, THRESHOLD_BITS, Tags, beat_layout, window_layout
+from ..pipeline import Stage
 from .frame_sync import beats_behind
-from .layouts import BOUND_COPIES, PIXEL_BITS, THRESHOLD_BITS, Tags, beat_layout, window_layout
 from .line_buffers import LineBuffers
 
 __all__ = ["Window", "pixel_age"]
@@ -20,7 +21,7 @@ def pixel_age(lanes, lag_beats, lane, dx):
     return lag_beats * lanes + (lanes - 1 - lane) - dx
 
 
-class Window(wiring.Component):
+class Window(Stage):
     """Presents, for each lane of a beat, the 16 circle pixels and the centre of its window.
     The centres are ``RADIUS`` lines and ``beats_behind(RADIUS, lanes)`` beats behind the
     newest beat, so that the pixels right of every centre have arrived.
@@ -31,26 +32,24 @@ class Window(wiring.Component):
     ``lower`` = I_p - t for the thresholder.
 
     Latency: 2 cycles (line buffers, shift registers); 3 with ``registered_rams`` (see
-    :class:`LineBuffers`). Stall rule: ``i.ready`` follows ``o.ready``.
+    :class:`LineBuffers`). Stall rule: the :class:`~..pipeline.Stage`'s.
     """
 
     @staticmethod
-    def latency_for(registered_rams):
-        return LineBuffers.latency_for(registered_rams) + 1
+    def latency_for(*, registered_rams=False, ecp5_block_rams=False, **_):
+        return LineBuffers.latency_for(registered=registered_rams, ecp5=ecp5_block_rams) + 1
 
     def __init__(self, *, max_width, lanes=1, registered_rams=False, ecp5_block_rams=False):
         self.max_width = max_width
         self.lanes = lanes
         self.registered_rams = registered_rams
         self.ecp5_block_rams = ecp5_block_rams
-        self.latency = self.latency_for(registered_rams)
         super().__init__({
             "i": In(stream.Signature(beat_layout(lanes))),
             "o": Out(stream.Signature(data.ArrayLayout(window_layout, lanes))),
-        })
+        }, registered_rams=registered_rams, ecp5_block_rams=ecp5_block_rams)
 
-    def elaborate(self, platform):
-        m = Module()
+    def logic(self, m):
         lanes = self.lanes
         rest = data.StructLayout({"threshold": THRESHOLD_BITS,
                                   "tags": data.ArrayLayout(Tags, lanes)})
@@ -64,11 +63,8 @@ class Window(wiring.Component):
             lines.i.payload.line_start.eq(self.i.payload.tags[0].line_start),
             lines.i.payload.rest.threshold.eq(self.i.payload.threshold),
             lines.i.payload.rest.tags.eq(self.i.payload.tags),
-            self.i.ready.eq(lines.i.ready),
+            lines.o.ready.eq(self.o.ready),
         ]
-
-        advance = self.o.ready
-        m.d.comb += lines.o.ready.eq(advance)
         column = lines.o.payload.column
         lag_beats = beats_behind(RADIUS, lanes)
 
@@ -89,7 +85,7 @@ class Window(wiring.Component):
                 # of the enable (on iCE40 a flip-flop's reset acts only while it is enabled).
                 taps[line, age] = Signal(PIXEL_BITS, name=f"tap_l{line}_p{age}",
                                          reset_less=True)
-        with m.If(advance & lines.o.valid):
+        with m.If(lines.o.valid):
             m.d.sync += [tap.eq(source(*key)) for key, tap in taps.items()]
 
         threshold = lines.o.payload.rest.threshold
@@ -105,25 +101,25 @@ class Window(wiring.Component):
             # on a bubble it takes a value nothing uses (the bubble's own window), and the
             # next valid beat loads it again.
             next_centre = source(RADIUS, centre_age)
-            for copy, enable in enumerate([advance & lines.o.valid, advance]):
-                assert copy < BOUND_COPIES
+            assert BOUND_COPIES == 2
+            for copy in range(BOUND_COPIES):
                 upper = Signal.like(window.upper[copy], name=f"upper_{lane}_{copy}",
                                     reset_less=True)
                 lower = Signal.like(window.lower[copy], name=f"lower_{lane}_{copy}",
                                     reset_less=True)
-                with m.If(enable):
-                    m.d.sync += [upper.eq(next_centre + threshold),
-                                 lower.eq(next_centre - threshold)]
+                bounds = [upper.eq(next_centre + threshold), lower.eq(next_centre - threshold)]
+                if copy == 0:
+                    with m.If(lines.o.valid):
+                        m.d.sync += bounds
+                else:
+                    m.d.sync += bounds
                 m.d.comb += [window.upper[copy].eq(upper), window.lower[copy].eq(lower)]
-            with m.If(advance):
-                m.d.sync += [
-                    window.threshold.eq(threshold),
-                    window.tags.eq(lines.o.payload.rest.tags[lane]),
-                ]
+            m.d.sync += [
+                window.threshold.eq(threshold),
+                window.tags.eq(lines.o.payload.rest.tags[lane]),
+            ]
             m.d.comb += window.centre.eq(taps[RADIUS, centre_age])
             for index, (dx, dy) in enumerate(CIRCLE):
                 m.d.comb += window.circle[index].eq(
                     taps[RADIUS - dy, pixel_age(lanes, lag_beats, lane, dx)])
-        with m.If(advance):
-            m.d.sync += self.o.valid.eq(lines.o.valid)
-        return m
+        m.d.sync += self.o.valid.eq(lines.o.valid)

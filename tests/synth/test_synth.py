@@ -12,8 +12,10 @@ import statistics
 import pytest
 
 from cornerpipe.cli import main
-from cornerpipe.report import PAPER, PRESETS
 from cornerpipe.synth import TARGETS
+from cornerpipe.synth.report import PAPER, PRESETS
+
+pytestmark = pytest.mark.synth
 
 ERROR = "cornerpipe: error: "
 WIDTH = 16  # the smallest line buffers keep every tool run to seconds
@@ -198,9 +200,13 @@ def test_bad_synth_option_is_one_error_line(capsys, argv, message):
     (["--seeds", "a"], "argument --seeds: expected comma-separated"),
     (["--max-width", "-3"], "argument --max-width: expected a positive integer"),
     (["--max-width", "6"], "--max-width must be an integer of at least 7"),
-    (["--lane-runs", "ecp5-85k:3:1024"], "argument --lane-runs: lanes must be one of 1, 2, 4, 8"),
+    (["--lane-runs", "ecp5-85k:3:1024"],
+     "argument --lane-runs: ecp5-85k:3:1024: lanes must be one of 1, 2, 4, 8, not 3"),
     (["--lane-runs", "ecp5-85k:8"], "argument --lane-runs: expected target:lanes:max_width"),
-    (["--lane-runs", "ecp5-85k:8:100"], "--max-width must be a multiple of --lanes (8), not 100"),
+    (["--lane-runs", "ecp5-85k:8:100"],
+     "argument --lane-runs: ecp5-85k:8:100: max_width must be a multiple of lanes (8), not 100"),
+    (["--lane-runs", "ecp5-85k:8:100000"],
+     "argument --lane-runs: ecp5-85k:8:100000: max_width must be at most 16384, not 100000"),
 ])
 def test_bad_report_option_is_one_error_line(capsys, argv, message):
     assert main(["report", *argv]) == 2
@@ -211,8 +217,8 @@ def test_bad_report_option_is_one_error_line(capsys, argv, message):
 
 def test_tool_failure_is_one_error_line(capsys, tmp_path, monkeypatch):
     """What a failing tool said, in one line that points at its log."""
-    import cornerpipe.synth
-    monkeypatch.setattr(cornerpipe.synth, "_synth_commands",
+    import cornerpipe.synth.runs
+    monkeypatch.setattr(cornerpipe.synth.runs, "_synth_commands",
                         lambda target: ["synth_xilinx -family nonsense"])
     work = tmp_path / "work"
     assert main(["synth", "--target", "xc7", "--max-width", str(WIDTH),

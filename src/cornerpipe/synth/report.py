@@ -6,12 +6,14 @@ from the JSON.
 """
 
 import datetime
-import json
 from pathlib import Path
 
-from . import spec
-from .synth import ECP5_SPEEDS, FAMILIES, LABELS, TARGETS, synthesize, tool_versions
-from .verilator import ToolError
+from .. import spec
+from ..files import write_json, write_text
+from ..tools import ToolError
+from . import synthesize
+from .runs import tool_versions
+from .targets import ECP5_SPEEDS, FAMILIES, LABELS, TARGETS
 
 __all__ = ["PAPER", "PRESETS", "XFOPENCV", "LANE_RUNS", "run_report", "run_lane_report",
            "render_markdown", "render_json", "write_report"]
@@ -109,13 +111,6 @@ def _fmt(value, digits=0):
     return f"{value:.{digits}f}" if isinstance(value, float) else str(value)
 
 
-def _describe(preset):
-    options = spec.resolve_options(preset)
-    nms = "no NMS" if options.nms == 0 else \
-        f"{options.nms} x {options.nms} NMS, {options.nms_ties} ties"
-    return f"n = {options.arc_length}, {options.score} score, {nms}"
-
-
 def _frame(outcomes):
     results = [result for result in outcomes.values() if not isinstance(result, str)]
     return results[0].frame if results else None
@@ -162,7 +157,7 @@ def render_markdown(outcomes, *, command, seeds, versions, date, lane_outcomes=N
         if not rows:
             continue
         lines += [
-            f"### {preset} ({_describe(preset)})",
+            f"### {preset} ({spec.resolve_options(preset).describe(preset=False)})",
             "",
             "| target | LUTs | logic cells | flip-flops | carry cells | block RAMs | "
             "block RAM kbit | LUT RAMs | DSPs | Fmax per seed (MHz) | median Fmax (MHz) | "
@@ -266,12 +261,9 @@ def write_report(output, outcomes, *, command, seeds, lane_outcomes=None):
     output = Path(output)
     versions = tool_versions()
     date = datetime.datetime.now(datetime.UTC).date().isoformat()
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(render_markdown(outcomes, command=command, seeds=seeds,
-                                      versions=versions, date=date,
-                                      lane_outcomes=lane_outcomes))
-    path = output.with_suffix(".json")
-    document = render_json(outcomes, command=command, seeds=seeds, versions=versions,
-                           date=date, lane_outcomes=lane_outcomes)
-    path.write_text(json.dumps(document, indent=1) + "\n")
-    return path
+    write_text(output, render_markdown(outcomes, command=command, seeds=seeds,
+                                       versions=versions, date=date,
+                                       lane_outcomes=lane_outcomes))
+    return write_json(output.with_suffix(".json"),
+                      render_json(outcomes, command=command, seeds=seeds, versions=versions,
+                                  date=date, lane_outcomes=lane_outcomes))

@@ -1,16 +1,16 @@
 """Line buffers: the last ``count`` lines of a stream, one column at a time."""
 
-from amaranth.hdl import Module, Mux, Signal
-from amaranth.lib import data, stream, wiring
+from amaranth.hdl import Mux, Signal
+from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
+from ..pipeline import Stage, delayed
 from .line_memory import ECP5_LUT_RAM_DEPTH, DP16KDLineMemory, LineMemory
-from .pipeline import delayed
 
 __all__ = ["LineBuffers"]
 
 
-class LineBuffers(wiring.Component):
+class LineBuffers(Stage):
     """``count`` line buffers of ``depth`` entries, cascaded in one block-RAM memory.
 
     For each input beat the output beat carries the *column*: the beat's ``value`` (element 0)
@@ -28,9 +28,9 @@ class LineBuffers(wiring.Component):
     ``DP16KD`` blocks (``registered`` is then implied), unless the lines are short enough for
     LUT RAM (``ECP5_LUT_RAM_DEPTH``).
 
-    Latency: 1 cycle (the memory's synchronous read), 2 with ``registered``. Stall rule:
-    ``i.ready`` follows ``o.ready``; the read port is enabled only while the pipeline
-    advances, which holds the column in place during a stall.
+    Latency: 1 cycle (the memory's synchronous read), 2 with ``registered``. Stall rule: the
+    :class:`~..pipeline.Stage`'s; the read port is enabled only while the pipeline advances,
+    which holds the column in place during a stall.
 
     A column is written back when it leaves, ``latency`` cycles after its address was read,
     while the beat then arriving reads its own address. That is another address as long as a
@@ -39,8 +39,8 @@ class LineBuffers(wiring.Component):
     """
 
     @staticmethod
-    def latency_for(registered):
-        return 2 if registered else 1
+    def latency_for(*, registered=False, ecp5=False, **_):
+        return 2 if registered or ecp5 else 1
 
     def __init__(self, value_shape, *, count, depth, rest_shape, registered=False, ecp5=False):
         if not isinstance(count, int) or count < 1:
@@ -50,18 +50,16 @@ class LineBuffers(wiring.Component):
         self.count = count
         self.depth = depth
         self.ecp5 = ecp5
-        self.registered = registered = registered or ecp5
-        self.latency = self.latency_for(registered)
+        self.registered = registered or ecp5
         self._value_shape = value_shape
         super().__init__({
             "i": In(stream.Signature(data.StructLayout(
                 {"value": value_shape, "line_start": 1, "rest": rest_shape}))),
             "o": Out(stream.Signature(data.StructLayout(
                 {"column": data.ArrayLayout(value_shape, count + 1), "rest": rest_shape}))),
-        })
+        }, registered=registered, ecp5=ecp5)
 
-    def elaborate(self, platform):
-        m = Module()
+    def logic(self, m):
         stored = data.ArrayLayout(self._value_shape, self.count)
         if self.ecp5 and self.depth > ECP5_LUT_RAM_DEPTH:
             memory = DP16KDLineMemory(stored.size, self.depth)
@@ -69,32 +67,28 @@ class LineBuffers(wiring.Component):
             memory = LineMemory(stored.size, self.depth, registered=self.registered)
         m.submodules.memory = memory
 
-        advance = self.o.ready
-        m.d.comb += self.i.ready.eq(advance)
-
         address = Signal(range(self.depth))      # of the beat now read
         next_address = Mux(self.i.payload.line_start, 0, address + 1)
         value = Signal(self._value_shape)
-        m.d.comb += [memory.read_addr.eq(next_address), memory.read_en.eq(advance)]
+        # The read port is enabled as the stage is: a stall holds the column being read.
+        m.d.comb += [memory.read_addr.eq(next_address), memory.read_en.eq(self.o.ready)]
         valid = Signal()                          # of the beat now read
         rest = Signal.like(self.o.payload.rest)
-        with m.If(advance):
-            m.d.sync += [
-                valid.eq(self.i.valid),
-                value.eq(self.i.payload.value),
-                rest.eq(self.i.payload.rest),
-            ]
-            with m.If(self.i.valid):
-                m.d.sync += address.eq(next_address)
+        m.d.sync += [
+            valid.eq(self.i.valid),
+            value.eq(self.i.payload.value),
+            rest.eq(self.i.payload.rest),
+        ]
+        with m.If(self.i.valid):
+            m.d.sync += address.eq(next_address)
 
         # The beat whose column the memory delivers now, and so leaves now.
         wait = self.latency - 1
-        leaving_valid = delayed(m, valid, 1, wait, advance, "valid")
-        leaving_value = delayed(m, value, value.shape(), wait, advance, "value")
-        leaving_address = delayed(m, address, address.shape(), wait, advance, "address")
+        leaving_valid = delayed(m, valid, wait, "valid")
+        leaving_value = delayed(m, value, wait, "value")
+        leaving_address = delayed(m, address, wait, "address")
         m.d.comb += [self.o.valid.eq(leaving_valid),
-                     self.o.payload.rest.eq(delayed(m, rest, rest.shape(), wait, advance,
-                                                    "rest"))]
+                     self.o.payload.rest.eq(delayed(m, rest, wait, "rest"))]
         older = Signal(stored)
         m.d.comb += older.eq(memory.read_data)
         column = self.o.payload.column
@@ -106,10 +100,9 @@ class LineBuffers(wiring.Component):
         newer = Signal(stored)
         m.d.comb += [
             memory.write_addr.eq(leaving_address),
-            memory.write_en.eq(advance & leaving_valid),
+            memory.write_en.eq(self.o.ready & leaving_valid),
             memory.write_data.eq(newer),
             newer[0].eq(leaving_value),
         ]
         for age in range(1, self.count):
             m.d.comb += newer[age].eq(older[age - 1])
-        return m

@@ -15,7 +15,8 @@ from amaranth.lib import wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
-__all__ = ["LineMemory", "DP16KDLineMemory", "dp16kd_data_width", "ECP5_LUT_RAM_DEPTH"]
+__all__ = ["LineMemory", "DP16KDLineMemory", "dp16kd_data_width", "ECP5_LUT_RAM_DEPTH",
+           "DP16KD_MAX_DEPTH"]
 
 #: The words of an ECP5 LUT RAM (TRELLIS_DPR16X4). Yosys puts a memory no deeper in LUT RAM,
 #: which reads fast, rather than in an 18 kbit block; it stays inferred.
@@ -59,6 +60,8 @@ class LineMemory(wiring.Component):
 
 #: DP16KD port widths by the depth they allow (Lattice TN1264): 1024 x 18 ... 16384 x 1.
 _DP16KD_MODES = ((1024, 18), (2048, 9), (4096, 4), (8192, 2), (16384, 1))
+#: The most words a DP16KD port holds.
+DP16KD_MAX_DEPTH = _DP16KD_MODES[-1][0]
 
 
 def dp16kd_data_width(depth):

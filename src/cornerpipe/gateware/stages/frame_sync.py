@@ -4,8 +4,8 @@ from amaranth.hdl import C, Cat, Module, Mux, Signal
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
-from ..spec import BORDER, RADIUS
-from .layouts import PIXEL_BITS, THRESHOLD_BITS, Tags, beat_layout, input_layout
+from ...spec import BORDER, RADIUS
+from ..layouts import PIXEL_BITS, THRESHOLD_BITS, Tags, beat_layout, input_layout
 
 __all__ = ["FrameSync", "MIN_SIZE", "beats_behind", "min_width"]
 
@@ -47,10 +47,15 @@ class FrameSync(wiring.Component):
     ``width``/``height`` are out of range (or ``width`` is not a multiple of ``lanes``), and a
     run of beats outside any frame.
 
-    Latency: 1 cycle. Stall rule: ``i.ready`` follows ``o.ready`` (and is low while padding).
+    Latency: 1 cycle. Stall rule: not a :class:`~..pipeline.Stage`'s, as this stage is where
+    beats come from: ``i.ready`` follows ``o.ready`` only while a frame is taken or an SOF
+    awaited (it is low while padding), and the registers that follow the runtime inputs while
+    waiting load on every cycle (see ``elaborate``).
     """
 
-    latency = 1
+    @staticmethod
+    def latency_for(**_):
+        return 1
 
     def __init__(self, *, max_width, max_height, lag, lanes=1):
         self.max_width = max_width
@@ -59,6 +64,7 @@ class FrameSync(wiring.Component):
         self.lag = lag
         self.centre_lag_beats = beats_behind(RADIUS, lanes)
         self.lag_beats = self.centre_lag_beats + beats_behind(lag - RADIUS, lanes)
+        self.latency = self.latency_for()
         super().__init__({
             "i": In(stream.Signature(input_layout(lanes))),
             "o": Out(stream.Signature(beat_layout(lanes))),

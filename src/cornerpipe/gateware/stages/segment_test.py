@@ -1,11 +1,12 @@
 """The contiguity test: n contiguous bright or dark pixels out of 16 (Kraft 2008)."""
 
-from amaranth.hdl import Cat, Module, Signal
-from amaranth.lib import data, stream, wiring
+from amaranth.hdl import Cat, Signal
+from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
-from ..spec import arcs
-from .layouts import flags_layout
+from ...spec import arcs
+from ..layouts import flags_layout
+from ..pipeline import Stage
 
 __all__ = ["SegmentTest"]
 
@@ -14,7 +15,7 @@ __all__ = ["SegmentTest"]
 ARCS_PER_GROUP = 4
 
 
-class SegmentTest(wiring.Component):
+class SegmentTest(Stage):
     """A pixel is a corner if one of the 16 arcs of ``arc_length`` pixels is all bright or all
     dark, and it is an interior pixel.
 
@@ -23,10 +24,8 @@ class SegmentTest(wiring.Component):
     test is three to four levels of logic deep, as many as the carry chains of the score beside
     it.
 
-    Latency: 2 cycles. Stall rule: ``i.ready`` follows ``o.ready``.
+    Latency: 2 cycles. Stall rule: the :class:`~..pipeline.Stage`'s.
     """
-
-    latency = 2
 
     def __init__(self, *, arc_length):
         self.arc_length = arc_length
@@ -35,12 +34,12 @@ class SegmentTest(wiring.Component):
             "o": Out(stream.Signature(data.StructLayout({"corner": 1}))),
         })
 
-    def elaborate(self, platform):
-        m = Module()
-        advance = self.o.ready
-        m.d.comb += self.i.ready.eq(advance)
-        beat = self.i.payload
+    @staticmethod
+    def latency_for(**_):
+        return 2
 
+    def logic(self, m):
+        beat = self.i.payload
         all_arcs = arcs(self.arc_length)
         groups = [all_arcs[start:start + ARCS_PER_GROUP]
                   for start in range(0, len(all_arcs), ARCS_PER_GROUP)]
@@ -51,11 +50,9 @@ class SegmentTest(wiring.Component):
         partial = Signal(2 * len(groups))     # an arc in the group, bright then dark
         interior = Signal()
         valid = Signal()
-        with m.If(advance):
-            m.d.sync += [partial[index].eq(found(flags, group))
-                         for index, (flags, group) in enumerate(
-                             (flags, group) for flags in (beat.bright, beat.dark)
-                             for group in groups)]
-            m.d.sync += [interior.eq(beat.interior), valid.eq(self.i.valid),
-                         self.o.valid.eq(valid), self.o.payload.corner.eq(interior & partial.any())]
-        return m
+        m.d.sync += [partial[index].eq(found(flags, group))
+                     for index, (flags, group) in enumerate(
+                         (flags, group) for flags in (beat.bright, beat.dark)
+                         for group in groups)]
+        m.d.sync += [interior.eq(beat.interior), valid.eq(self.i.valid),
+                     self.o.valid.eq(valid), self.o.payload.corner.eq(interior & partial.any())]

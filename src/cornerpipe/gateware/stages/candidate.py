@@ -1,18 +1,17 @@
 """The corner score and the contiguity test side by side."""
 
-from amaranth.hdl import Module
-from amaranth.lib import stream, wiring
+from amaranth.lib import stream
 from amaranth.lib.wiring import In, Out
 
-from .layouts import nms_input_layout, terms_layout
-from .pipeline import delayed
-from .score import score_tree
+from ..layouts import nms_input_layout, terms_layout
+from ..pipeline import Stage, delayed
+from .score import score_stage
 from .segment_test import SegmentTest
 
 __all__ = ["Candidate"]
 
 
-class Candidate(wiring.Component):
+class Candidate(Stage):
     """Forks each beat of terms into the score tree and the contiguity test, and joins their
     results into a candidate for the NMS: the corner flag, and the score where it is set
     (non-corners leave with score 0, which is what the NMS must see for them).
@@ -22,38 +21,38 @@ class Candidate(wiring.Component):
     the stall rule on the one ``o.ready``, so they stay in step.
 
     Latency: the score tree's (``SadScore`` and ``MaxThresholdScore`` 5 cycles). Stall rule:
-    ``i.ready`` follows ``o.ready``.
+    the :class:`~..pipeline.Stage`'s.
     """
 
     def __init__(self, *, score, arc_length):
-        self.score_stage = score_tree(score, arc_length=arc_length)
+        self.score_stage = score_stage(score)(arc_length=arc_length)
         self.segment_test = SegmentTest(arc_length=arc_length)
-        self.latency = self.score_stage.latency
-        assert self.latency > self.segment_test.latency
+        assert self.score_stage.latency > self.segment_test.latency
         super().__init__({
             "i": In(stream.Signature(terms_layout)),
             "o": Out(stream.Signature(nms_input_layout(score))),
-        })
+        }, score=score, arc_length=arc_length)
 
-    def elaborate(self, platform):
-        m = Module()
+    @staticmethod
+    def latency_for(*, score, arc_length):
+        return score_stage(score).latency_for(arc_length=arc_length)
+
+    def logic(self, m):
         m.submodules.score = scorer = self.score_stage
         m.submodules.segment_test = segment = self.segment_test
-        advance = self.o.ready
         beat = self.i.payload
         m.d.comb += [
-            self.i.ready.eq(advance),
             scorer.i.valid.eq(self.i.valid),
             scorer.i.payload.eq(beat),
-            scorer.o.ready.eq(advance),
+            scorer.o.ready.eq(self.o.ready),
             segment.i.valid.eq(self.i.valid),
             segment.i.payload.bright.eq(beat.is_bright),
             segment.i.payload.dark.eq(beat.is_dark),
             segment.i.payload.interior.eq(beat.tags.interior),
-            segment.o.ready.eq(advance),
+            segment.o.ready.eq(self.o.ready),
         ]
-        corner = delayed(m, segment.o.payload.corner, 1,
-                         self.latency - segment.latency, advance, "corner")
+        corner = delayed(m, segment.o.payload.corner, self.latency - segment.latency, "corner",
+                         shape=1)
         score = scorer.o.payload.score
         m.d.comb += [
             self.o.valid.eq(scorer.o.valid),
@@ -61,4 +60,3 @@ class Candidate(wiring.Component):
             self.o.payload.candidate.score.eq(score & corner.replicate(len(score))),
             self.o.payload.tags.eq(scorer.o.payload.tags),
         ]
-        return m

@@ -3,25 +3,22 @@
 import subprocess
 import sys
 
-import cv2
 import numpy as np
 import pytest
 from PIL import Image
 
 from cornerpipe import corner_maps, simulate
 from cornerpipe.gateware import ProcessorConfig
-from cornerpipe.simulation import decode_frame, frame_beats
-from cornerpipe.verilator import ToolError, build, run_verilator
+from cornerpipe.sim.codec import decode_frame, frame_beats
+from cornerpipe.sim.verilator import build, run_verilator
+from cornerpipe.tools import ToolError
+from oracles import opencv_keypoints, points
 from real_images import GRAY_IMAGES, gray_image
+
+pytestmark = pytest.mark.verilator
 
 #: One generated width for all of them: one build per preset, and a runtime width below it.
 MAX_WIDTH = 1024
-
-
-def opencv_corners(image, threshold):
-    detector = cv2.FastFeatureDetector_create(threshold, True,
-                                              cv2.FastFeatureDetector_TYPE_9_16)
-    return sorted((int(k.pt[1]), int(k.pt[0]), int(k.response)) for k in detector.detect(image))
 
 
 @pytest.mark.parametrize("preset", ["kraft2008", "opencv"])
@@ -43,9 +40,7 @@ def test_real_image_is_bit_exact(name, preset):
             if stalls == 0.0:
                 assert result.cycles <= width * height + result.maps.score.shape[1] * 5 + 64
         if preset == "opencv":
-            ours = list(zip(result.corners.y.tolist(), result.corners.x.tolist(),
-                            result.corners.score.tolist()))
-            assert ours == opencv_corners(image, threshold)
+            assert points(result.corners) == opencv_keypoints(image, threshold)
 
 
 #: (lanes, preset) builds for the multi-lane regression: every lane count, both presets at 8.
@@ -67,9 +62,7 @@ def test_lanes_on_real_images(lanes, preset):
         assert result.corners == model.corners(), (name, lanes, preset)
         assert len(result.corners) > 50
         if preset == "opencv":
-            ours = list(zip(result.corners.y.tolist(), result.corners.x.tolist(),
-                            result.corners.score.tolist()))
-            assert ours == opencv_corners(image, 35)
+            assert points(result.corners) == opencv_keypoints(image, 35)
 
 
 @pytest.mark.parametrize("lanes", [1, 4])

@@ -11,21 +11,13 @@ from PIL import Image
 import cornerpipe
 from cornerpipe.cli import main
 from cornerpipe.gateware import FastProcessor
+from pictures import picture
 from unused_elaboratables import attributes, never_elaborated
+
+pytestmark = pytest.mark.verilator
 
 ERROR = "cornerpipe: error: "
 MATCHES = "matches the golden model on every pixel"
-
-
-def picture(width, height, seed):
-    """Gray blocks on noise: plenty of corners in a small frame."""
-    rng = np.random.default_rng(seed)
-    image = rng.integers(90, 110, (height, width)).astype(np.uint8)
-    for _ in range(width * height // 30):
-        y, x = rng.integers(0, height - 3), rng.integers(0, width - 3)
-        size = rng.integers(2, 6)
-        image[y:y + size, x:x + size] = rng.choice([15, 235])
-    return image
 
 
 def save(path, pixels):
@@ -123,7 +115,7 @@ def test_image_wider_than_max_width_is_skipped(capsys, tmp_path, small):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--max-width", "3"], "--max-width must be at least 7, not 3"),
+    (["--max-width", "3"], "--max-width must be an integer of at least 7, not 3"),
     (["--max-width", "0"], "argument --max-width: expected a positive integer, not '0'"),
     (["--preset", "fast"], "preset must be one of kraft2008, opencv, not 'fast'"),
     (["--simulator", "icarus"], "argument --simulator: invalid choice: 'icarus'"),

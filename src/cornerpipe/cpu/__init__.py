@@ -1,0 +1,28 @@
+"""The fast CPU path: the spec as a numba kernel, bit-exact with :mod:`cornerpipe.model`.
+
+:mod:`cornerpipe.cpu.kernel` is the compiled kernel (how it works is said there),
+:mod:`cornerpipe.cpu.driver` the Python around it: threads, bands, and the functions below.
+
+numba compiles the kernel once and keeps it on disk (``cache=True``); :func:`warm_up` loads
+or compiles it and says how long that took.
+
+The tunables (THREADS, PARALLEL_MIN_PIXELS, BANDS_PER_THREAD, MIN_BAND_ROWS, OUTPUT_SHARE) are
+re-exported here for reading; the kernel's driver reads them from :mod:`cornerpipe.cpu.driver`,
+so that is where to change them.
+"""
+
+from .driver import (
+    BANDS_PER_THREAD,
+    MIN_BAND_ROWS,
+    OUTPUT_SHARE,
+    PARALLEL_MIN_PIXELS,
+    THREADS,
+    cache_state,
+    cpu_corners,
+    cpu_maps,
+    warm_up,
+)
+from .kernel import BLOCK
+
+__all__ = ["cpu_corners", "cpu_maps", "warm_up", "cache_state", "BLOCK", "THREADS",
+           "PARALLEL_MIN_PIXELS", "BANDS_PER_THREAD", "MIN_BAND_ROWS", "OUTPUT_SHARE"]

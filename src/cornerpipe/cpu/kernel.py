@@ -1,0 +1,633 @@
+"""The CPU path's numba kernel: the spec, bit-exact with :mod:`cornerpipe.model`.
+
+The image is processed row by row, in blocks of :data:`BLOCK` neighbouring pixels that LLVM
+turns into vector instructions, in four phases:
+
+1. *Screening* (:func:`_screen`): circle pixels 0, 4, 8 and 12 (the compass points). An arc of
+   9 or more contiguous circle pixels holds two neighbouring compass points, so a pixel without
+   a bright (or dark) neighbouring pair is no corner for any arc length 9..16. The test only
+   skips work; it never changes a result.
+2. *Segment test* (:func:`_test_block`) of the blocks that hold a screened pixel: the longest
+   circular run of bright (dark) circle pixels (:func:`cornerpipe.spec.arc_test`).
+3. *Scores* (:func:`_score_block`) of the blocks that hold a corner, into a ring of score rows,
+   and the corners' columns (:func:`_list_corners`).
+4. *Non-maximum suppression* (:func:`_suppress_row`) of each corner of a row once the rows
+   below it are scored.
+
+Arcs of 9 pixels, those of both presets, have a shorter score of their own.
+
+:func:`detect_bands` cuts the image into bands of rows that every thread working on it claims
+one by one (:mod:`cornerpipe.cpu.driver` starts the threads); a band also scores the
+``nms // 2`` rows beyond its edges, so that it needs nothing from the others.
+"""
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from .. import spec
+
+__all__ = ["BLOCK", "RADIUS", "WINDOW", "SAD", "MAX_THRESHOLD", "SCORE_KINDS", "detect_bands",
+           "overflowed", "unpack"]
+
+#: Pixels per segment-test block: one 256-bit vector of bytes.
+BLOCK = 32
+RADIUS = spec.RADIUS
+#: The side of a pixel's window, the square that holds its circle.
+WINDOW = 2 * RADIUS + 1
+#: The score as the kernel takes it: its index in spec.SCORES.
+SCORE_KINDS = {name: kind for kind, name in enumerate(spec.SCORES)}
+SAD = SCORE_KINDS["sad"]
+MAX_THRESHOLD = SCORE_KINDS["max-threshold"]
+
+# The kernel unrolls the 16 circle pixels by hand and keeps the score rows padded by the
+# widest NMS half-window.
+assert len(spec.CIRCLE) == 16 and spec.RADIUS == 3
+assert max(max(abs(dx), abs(dy)) for dx, dy in spec.CIRCLE) == spec.RADIUS
+# Screening uses the compass points; an arc is a run of circularly contiguous circle indices.
+assert [spec.CIRCLE[k] for k in (0, 4, 8, 12)] == [(0, -3), (3, 0), (0, 3), (-3, 0)]
+assert all(arc == tuple((arc[0] + k) % 16 for k in range(len(arc))) for arc in spec.arcs(9))
+_PAD = max(spec.NMS_SIZES) // 2
+# Circle pixel k is row _ROW[k], column _COL[k] of its pixel's WINDOW x WINDOW window.
+_ROW = tuple(np.uint64(dy + RADIUS) for _, dy in spec.CIRCLE)
+_COL = tuple(np.uint64(dx + RADIUS) for dx, _ in spec.CIRCLE)
+# A corner leaves the kernel as one int64: flat pixel index, survivor flag, score.
+_SCORE_BITS = max(spec.SCORE_BITS.values())
+_INDEX_SHIFT = _SCORE_BITS + 1
+
+
+# --- integer lanes -------------------------------------------------------------------------
+# numba widens arithmetic on small integers to 64 bits; LLVM would then put 4 pixels in a
+# 256-bit register instead of 32. These keep same-type arithmetic at its own width.
+
+def _same_type_operation(llvm_name):
+    @intrinsic
+    def operation(typingctx, a, b):
+        if not (isinstance(a, types.Integer) and a == b):
+            return None
+
+        def codegen(context, builder, signature, args):
+            if llvm_name in ("add", "xor"):
+                return getattr(builder, llvm_name)(*args)
+            kind = args[0].type
+            function = cgutils.get_or_insert_function(
+                builder.module, ir.FunctionType(kind, [kind, kind]),
+                f"{llvm_name}.i{kind.width}")
+            return builder.call(function, args)
+
+        return a(a, b), codegen
+
+    return operation
+
+
+_add = _same_type_operation("add")  # wraps around
+_xor = _same_type_operation("xor")
+_umin = _same_type_operation("llvm.umin")
+_umax = _same_type_operation("llvm.umax")
+_adds = _same_type_operation("llvm.uadd.sat")  # saturates at the type's maximum
+_subs = _same_type_operation("llvm.usub.sat")  # saturates at 0
+
+
+@intrinsic
+def _widen(typingctx, value):
+    if value != types.uint8:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.zext(args[0], ir.IntType(16))
+
+    return types.uint16(value), codegen
+
+
+@intrinsic
+def _on_stack(typingctx, length, dtype):
+    """An uninitialised 1-D array of a constant ``length`` in the caller's stack frame: LLVM
+    then knows that it overlaps no other array, and checks no overlap at run time. Never let
+    it outlive the function."""
+    if not (isinstance(length, types.IntegerLiteral) and isinstance(dtype, types.NumberClass)):
+        return None
+    array_type = types.Array(dtype.dtype, 1, "C")
+
+    def codegen(context, builder, signature, args):
+        element = context.get_data_type(dtype.dtype)
+        intp = context.get_value_type(types.intp)
+        with builder.goto_entry_block():
+            data = builder.alloca(element, size=ir.Constant(intp, length.literal_value))
+            data.align = 64
+        array = context.make_array(array_type)(context, builder)
+        itemsize = ir.Constant(intp, context.get_abi_sizeof(element))
+        context.populate_array(array, data=data, shape=[ir.Constant(intp, length.literal_value)],
+                               strides=[itemsize], itemsize=itemsize, meminfo=None)
+        return array._getvalue()
+
+    return array_type(length, dtype), codegen
+
+
+@intrinsic
+def _trailing_zeros(typingctx, word):
+    if word != types.uint64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        kind = args[0].type
+        function = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(kind, [kind, ir.IntType(1)]), "llvm.cttz.i64")
+        return builder.call(function, [args[0], ir.Constant(ir.IntType(1), 0)])
+
+    return types.uint64(word), codegen
+
+
+@intrinsic
+def _uncounted(typingctx, array):
+    """``array`` with no reference count (a null meminfo, as _on_stack's arrays have): numba
+    then adds no atomic operations where it passes it on (see _band). Only for an array that
+    something else keeps alive while the result is in use."""
+    if not isinstance(array, types.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        uncounted = context.make_array(signature.args[0])(context, builder, args[0])
+        uncounted.meminfo = cgutils.get_null_value(uncounted.meminfo.type)
+        return uncounted._getvalue()
+
+    return array(array), codegen
+
+
+@intrinsic
+def _claim(typingctx, counter):
+    """Atomically counter[0] += 1; returns the value before."""
+    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+        return None
+
+    def codegen(context, builder, signature, args):
+        array = context.make_array(signature.args[0])(context, builder, args[0])
+        return builder.atomic_rmw("add", array.data, ir.Constant(ir.IntType(64), 1), "seq_cst")
+
+    return types.int64(counter), codegen
+
+
+# --- one pixel -----------------------------------------------------------------------------
+# A pixel is addressed in the flattened image by the flat index of the top-left corner of its
+# window. Indices are unsigned so that numba adds no negative-index test and LLVM vectorises
+# the loops over a block.
+#
+# The helpers that take a pixel's 16 circle values (a tuple) spell out all 16 by hand, on
+# purpose: numba indexes a tuple with a loop's counter through a switch over the elements,
+# after which LLVM neither unrolls that loop nor vectorises the loop over a block's pixels
+# around it (a loop over the 16 steps of _segment_test made the kernel 13 times slower).
+
+@njit(cache=True, inline="always")
+def _rotate(a, k):
+    """The 16 values a[k], a[k + 1], ..., a[k + 15] (indices mod 16)."""
+    return (a[k & 15], a[(k + 1) & 15], a[(k + 2) & 15], a[(k + 3) & 15], a[(k + 4) & 15],
+            a[(k + 5) & 15], a[(k + 6) & 15], a[(k + 7) & 15], a[(k + 8) & 15],
+            a[(k + 9) & 15], a[(k + 10) & 15], a[(k + 11) & 15], a[(k + 12) & 15],
+            a[(k + 13) & 15], a[(k + 14) & 15], a[(k + 15) & 15])
+
+
+@njit(cache=True, inline="always")
+def _gather(flat, i, width, rows, columns):
+    """The 16 circle pixels of the pixel whose window starts at flat index i: pixel k is in
+    row rows[k] and column columns[k] of the window. With the constant _ROW and _COL the
+    columns become address displacements, and the 16 loads need only 7 row registers."""
+    return (flat[i + rows[0] * width + columns[0]], flat[i + rows[1] * width + columns[1]],
+            flat[i + rows[2] * width + columns[2]], flat[i + rows[3] * width + columns[3]],
+            flat[i + rows[4] * width + columns[4]], flat[i + rows[5] * width + columns[5]],
+            flat[i + rows[6] * width + columns[6]], flat[i + rows[7] * width + columns[7]],
+            flat[i + rows[8] * width + columns[8]], flat[i + rows[9] * width + columns[9]],
+            flat[i + rows[10] * width + columns[10]], flat[i + rows[11] * width + columns[11]],
+            flat[i + rows[12] * width + columns[12]], flat[i + rows[13] * width + columns[13]],
+            flat[i + rows[14] * width + columns[14]], flat[i + rows[15] * width + columns[15]])
+
+
+@njit(cache=True)
+def _run_step(v, hi, lo, state):
+    """One circle pixel of the run count: per polarity the current run, the longest run, the
+    leading run and whether every pixel so far qualified."""
+    run_b, long_b, lead_b, all_b, run_d, long_d, lead_d, all_d = state
+    one = np.uint8(1)
+    zero = np.uint8(0)
+    bright = v > hi
+    dark = v < lo
+    run_b = _add(run_b, one) if bright else zero
+    run_d = _add(run_d, one) if dark else zero
+    all_b = all_b & bright
+    all_d = all_d & dark
+    lead_b = _add(lead_b, one) if all_b else lead_b
+    lead_d = _add(lead_d, one) if all_d else lead_d
+    return (run_b, _umax(long_b, run_b), lead_b, all_b,
+            run_d, _umax(long_d, run_d), lead_d, all_d)
+
+
+@njit(cache=True, inline="always")
+def _segment_test(v, p, t8, n8):
+    """1 if the circle values v have a circular run of at least n8 pixels brighter than
+    p + t8, 2 if of pixels darker than p - t8, else 0 (never both: 2 * 9 > 16)."""
+    hi = _adds(p, t8)
+    lo = _subs(p, t8)
+    zero = np.uint8(0)
+    s = (zero, zero, zero, True, zero, zero, zero, True)
+    # Unrolled by hand, so that LLVM vectorises the loop around it (see "one pixel" above).
+    s = _run_step(v[0], hi, lo, s)
+    s = _run_step(v[1], hi, lo, s)
+    s = _run_step(v[2], hi, lo, s)
+    s = _run_step(v[3], hi, lo, s)
+    s = _run_step(v[4], hi, lo, s)
+    s = _run_step(v[5], hi, lo, s)
+    s = _run_step(v[6], hi, lo, s)
+    s = _run_step(v[7], hi, lo, s)
+    s = _run_step(v[8], hi, lo, s)
+    s = _run_step(v[9], hi, lo, s)
+    s = _run_step(v[10], hi, lo, s)
+    s = _run_step(v[11], hi, lo, s)
+    s = _run_step(v[12], hi, lo, s)
+    s = _run_step(v[13], hi, lo, s)
+    s = _run_step(v[14], hi, lo, s)
+    s = _run_step(v[15], hi, lo, s)
+    run_b, long_b, lead_b, _, run_d, long_d, lead_d, _ = s
+    # The run through pixel 15 -> pixel 0 is the last run plus the leading one. (When all 16
+    # qualify, that sum counts them twice; the longest run is 16 anyway.)
+    dark = np.uint8(_umax(long_d, _add(run_d, lead_d)) >= n8)
+    return np.uint8(_umax(long_b, _add(run_b, lead_b)) >= n8) | _add(dark, dark)
+
+
+@njit(cache=True)
+def _margins(v, p, flip):
+    """max(v - p, 0) for the 16 circle values v, on pixels xor-ed with ``flip`` (255 turns
+    p - v into the inverted image's v - p)."""
+    p = _xor(p, flip)
+    return (_subs(_xor(v[0], flip), p), _subs(_xor(v[1], flip), p),
+            _subs(_xor(v[2], flip), p), _subs(_xor(v[3], flip), p),
+            _subs(_xor(v[4], flip), p), _subs(_xor(v[5], flip), p),
+            _subs(_xor(v[6], flip), p), _subs(_xor(v[7], flip), p),
+            _subs(_xor(v[8], flip), p), _subs(_xor(v[9], flip), p),
+            _subs(_xor(v[10], flip), p), _subs(_xor(v[11], flip), p),
+            _subs(_xor(v[12], flip), p), _subs(_xor(v[13], flip), p),
+            _subs(_xor(v[14], flip), p), _subs(_xor(v[15], flip), p))
+
+
+@njit(cache=True)
+def _sum(m):
+    """The 16 uint8 terms summed as uint16."""
+    return _add(_add(_add(_add(_widen(m[0]), _widen(m[1])), _add(_widen(m[2]), _widen(m[3]))),
+                     _add(_add(_widen(m[4]), _widen(m[5])), _add(_widen(m[6]), _widen(m[7])))),
+                _add(_add(_add(_widen(m[8]), _widen(m[9])), _add(_widen(m[10]), _widen(m[11]))),
+                     _add(_add(_widen(m[12]), _widen(m[13])),
+                          _add(_widen(m[14]), _widen(m[15])))))
+
+
+# Windows of circle pixels by doubling: _join(a, k)[i] = min(a[i], a[i + k]) (indices mod 16)
+# turns the minima of the windows of length k starting at each i into those of length 2k.
+
+@njit(cache=True, inline="always")
+def _join(a, k):
+    return (_umin(a[0], a[k & 15]), _umin(a[1], a[(1 + k) & 15]),
+            _umin(a[2], a[(2 + k) & 15]), _umin(a[3], a[(3 + k) & 15]),
+            _umin(a[4], a[(4 + k) & 15]), _umin(a[5], a[(5 + k) & 15]),
+            _umin(a[6], a[(6 + k) & 15]), _umin(a[7], a[(7 + k) & 15]),
+            _umin(a[8], a[(8 + k) & 15]), _umin(a[9], a[(9 + k) & 15]),
+            _umin(a[10], a[(10 + k) & 15]), _umin(a[11], a[(11 + k) & 15]),
+            _umin(a[12], a[(12 + k) & 15]), _umin(a[13], a[(13 + k) & 15]),
+            _umin(a[14], a[(14 + k) & 15]), _umin(a[15], a[(15 + k) & 15]))
+
+
+@njit(cache=True, inline="always")
+def _windows_of_8(m):
+    """The minima of the 8 circularly consecutive values from each index."""
+    return _join(_join(_join(m, 1), 2), 4)
+
+
+@njit(cache=True)
+def _best_union(a, b):
+    """max over i of min(a[i], b[i])."""
+    return _umax(_umax(_umax(_umax(_umin(a[0], b[0]), _umin(a[1], b[1])),
+                             _umax(_umin(a[2], b[2]), _umin(a[3], b[3]))),
+                       _umax(_umax(_umin(a[4], b[4]), _umin(a[5], b[5])),
+                             _umax(_umin(a[6], b[6]), _umin(a[7], b[7])))),
+                 _umax(_umax(_umax(_umin(a[8], b[8]), _umin(a[9], b[9])),
+                             _umax(_umin(a[10], b[10]), _umin(a[11], b[11]))),
+                       _umax(_umax(_umin(a[12], b[12]), _umin(a[13], b[13])),
+                             _umax(_umin(a[14], b[14]), _umin(a[15], b[15])))))
+
+
+@njit(cache=True, inline="always")
+def _score_sad(v, p, t8):
+    """Kraft 2008 eq. 1. Over the bright x, I_x - I_p - t is max(I_x - hi, 0) with
+    hi = I_p + t (saturated: no x is bright when hi passes 255); likewise over the dark x."""
+    bright = _sum(_margins(v, _adds(p, t8), np.uint8(0)))
+    dark = _sum(_margins(v, _subs(p, t8), np.uint8(255)))
+    return _umax(bright, dark)
+
+
+@njit(cache=True, inline="always")
+def _best_margin(v, w, p, flag):
+    """For a corner of polarity ``flag`` (1 bright, 2 dark): its best arc's smallest margin
+    (OpenCV's score is that minus 1).
+
+    An arc of n = 8 + s pixels starting at i is the union of the windows of 8 starting at i
+    and at i + s: w holds the circle values rotated by s, so the same doubling over it gives
+    the second window. Arcs of the other polarity cannot beat the corner's (p would be a corner
+    of both), and margins saturated at 0 leave the best arc (margins > t >= 0) as it is and
+    every other arc at most t.
+    """
+    flip = np.uint8(255) if flag == 2 else np.uint8(0)
+    return _best_union(_windows_of_8(_margins(v, p, flip)), _windows_of_8(_margins(w, p, flip)))
+
+
+@njit(cache=True, inline="always")
+def _best_margin_9(v, p, flag):
+    """_best_margin for arcs of 9: the window of 8 starting at i plus pixel i + 8."""
+    flip = np.uint8(255) if flag == 2 else np.uint8(0)
+    m = _margins(v, p, flip)
+    return _best_union(_windows_of_8(m), _rotate(m, 8))
+
+
+# --- the phases of a row -------------------------------------------------------------------
+# Each loops over the BLOCK pixels of a block whose first window starts at flat index
+# ``first``; ``width`` is the image's (as uint64), ``centre`` the flat offset of a window's
+# centre from its top-left corner. Blocks are as wide as the vectors, and a row's last block
+# ends at the row's end and overlaps the one before it (whose results it recomputes,
+# identically), so that no loop has a scalar remainder.
+
+@njit(cache=True, inline="always")
+def _block_start(block, count):
+    """The first window position of block number ``block`` of a row of ``count``."""
+    return np.uint64(min(block * BLOCK, count - BLOCK))
+
+
+@njit(cache=True, inline="always")
+def _screen(flat, top, count, width, centre, t8, screened_blocks):
+    """Phase 1: the blocks of the row whose windows start at flat index ``top`` that hold a
+    screened pixel, into screened_blocks without a branch (which would be mispredicted
+    often); returns how many there are."""
+    north = _ROW[0] * width + _COL[0]
+    east = _ROW[4] * width + _COL[4]
+    south = _ROW[8] * width + _COL[8]
+    west = _ROW[12] * width + _COL[12]
+    listed = 0
+    for block in range(len(screened_blocks)):
+        first = top + _block_start(block, count)
+        screened = False
+        for j in range(np.uint64(BLOCK)):
+            i = first + j
+            p = flat[i + centre]
+            hi = _adds(p, t8)
+            lo = _subs(p, t8)
+            a, b = flat[i + north], flat[i + east]
+            c, d = flat[i + south], flat[i + west]
+            bright = ((a > hi) | (c > hi)) & ((b > hi) | (d > hi))
+            dark = ((a < lo) | (c < lo)) & ((b < lo) | (d < lo))
+            screened = screened | bright | dark
+        screened_blocks[listed] = block
+        listed += screened
+    return listed
+
+
+@njit(cache=True, inline="always")
+def _test_block(flat, first, width, centre, t8, n8, result):
+    """Phase 2: result[j] = _segment_test of the block's pixel j."""
+    # Arcs of 9, those of both presets, with the length a constant: LLVM simplifies the test
+    # (5% faster).
+    if n8 == 9:
+        for j in range(np.uint64(BLOCK)):
+            i = first + j
+            v = _gather(flat, i, width, _ROW, _COL)
+            result[j] = _segment_test(v, flat[i + centre], t8, np.uint8(9))
+    else:
+        for j in range(np.uint64(BLOCK)):
+            i = first + j
+            v = _gather(flat, i, width, _ROW, _COL)
+            result[j] = _segment_test(v, flat[i + centre], t8, n8)
+
+
+@njit(cache=True, inline="always")
+def _score_block(flat, first, width, centre, rotated_rows, rotated_columns, t8, n, kind, result,
+                 lanes, scores, row, sums, arcs):
+    """Phase 3: the scores of the block's pixels into scores[row:row + lanes], 0 for those that
+    are no corners (result[j] == 0). rotated_rows and rotated_columns place the circle rotated
+    by n - 8 (see _best_margin); sums and arcs hold a block's scores before they go to the
+    score row. (OpenCV's fits 8 bits: its loop keeps 32 pixels a vector if it leaves it so.)"""
+    if kind == SAD:
+        for j in range(np.uint64(BLOCK)):
+            i = first + j
+            v = _gather(flat, i, width, _ROW, _COL)
+            sums[j] = _score_sad(v, flat[i + centre], t8)
+        for j in range(lanes):
+            scores[row + j] = sums[j] if result[j] else np.uint16(0)
+    else:  # MAX_THRESHOLD
+        if n == 9:
+            for j in range(np.uint64(BLOCK)):
+                i = first + j
+                v = _gather(flat, i, width, _ROW, _COL)
+                arcs[j] = _best_margin_9(v, flat[i + centre], result[j])
+        else:
+            for j in range(np.uint64(BLOCK)):
+                i = first + j
+                v = _gather(flat, i, width, _ROW, _COL)
+                w = _gather(flat, i, width, rotated_rows, rotated_columns)
+                arcs[j] = _best_margin(v, w, flat[i + centre], result[j])
+        for j in range(lanes):
+            score = _add(np.uint16(arcs[j]), np.uint16(65535))  # minus 1
+            scores[row + j] = score if result[j] else np.uint16(0)
+
+
+@njit(cache=True, inline="always")
+def _list_corners(result_words, own, x, columns, slot, corners):
+    """Append the columns of the block's corners to columns[slot] (corners[slot] counts them):
+    those of its pixels ``own`` and on (the last block's first pixels are its predecessor's);
+    its pixel 0 is column x."""
+    for q in range(BLOCK // 8):
+        word = result_words[q]
+        while word:
+            j = q * 8 + np.int64(_trailing_zeros(word) >> np.uint64(3))
+            word &= word - np.uint64(1)
+            if j >= own:
+                columns[slot, corners[slot]] = x + j
+                corners[slot] += 1
+
+
+@njit(cache=True, inline="always")
+def _suppress_row(q, width, half, keep, scores, stride, columns, corners, all_corners, out,
+                  written, stop):
+    """Phase 4: the corners of row q (only the survivors of NMS unless ``all_corners``) packed
+    into out[written:stop]; returns the new ``written``, also past ``stop``."""
+    middle = q % (2 * half + 1)
+    row = np.uint64(middle * stride + _PAD)
+    for c in range(corners[middle]):
+        x = columns[middle, c]
+        score = scores[row + np.uint64(x)]
+        # The largest score of the window around (q, x), not counting (q, x), as a tree of
+        # maxima.
+        best = np.uint16(0)
+        if half == 1:
+            above = np.uint64(((q - 1) % 3) * stride + _PAD - 1 + x)
+            level = np.uint64(middle * stride + _PAD - 1 + x)
+            below = np.uint64(((q + 1) % 3) * stride + _PAD - 1 + x)
+            best = _umax(_umax(_umax(scores[above], scores[above + 1]),
+                               _umax(scores[above + 2], scores[level])),
+                         _umax(_umax(scores[level + 2], scores[below]),
+                               _umax(scores[below + 1], scores[below + 2])))
+        elif half == 2:
+            for d in range(5):
+                window = np.uint64(((q - 2 + d) % 5) * stride + _PAD - 2 + x)
+                sides = _umax(_umax(scores[window], scores[window + 1]),
+                              _umax(scores[window + 3], scores[window + 4]))
+                best = _umax(best, sides if d == 2 else _umax(sides, scores[window + 2]))
+        survivor = half == 0 or (score >= best if keep else score > best)
+        # Written whether it is kept or not: a branch on that would be mispredicted often.
+        if written < stop:
+            out[written] = (((np.int64(q) * width + x) << _INDEX_SHIFT)
+                            | (np.int64(survivor) << _SCORE_BITS) | np.int64(score))
+        written += survivor | all_corners
+    return written
+
+
+# --- rows and bands ------------------------------------------------------------------------
+
+@njit(cache=True)
+def _scratch(width, nms):
+    """The arrays that one thread's _band calls work in: the screened blocks of a row, a ring
+    of score rows (0 = no corner) padded so that no NMS window leaves its row, and each of
+    those rows' corner columns in raster order and their number. _band clears a row's part
+    before it uses it."""
+    ring = 2 * (nms // 2) + 1
+    return (np.empty((width - 2 * RADIUS + BLOCK - 1) // BLOCK, dtype=np.int64),
+            np.empty(ring * (width + 2 * _PAD), dtype=np.uint16),
+            np.empty((ring, width), dtype=np.int64),
+            np.empty(ring, dtype=np.int64))
+
+
+@njit(cache=True)
+def _band(flat, height, width, xlim, t, n, kind, nms, keep, y0, y1, all_corners, scratch, out,
+          start, stop):
+    """The corners of rows y0..y1-1 in raster order into out[start:stop] (only the survivors
+    of NMS unless ``all_corners``), each packed into one int64 (see unpack); returns how many
+    there are, also when they did not all fit. Pixels at x >= RADIUS + xlim are never corners
+    (they pad an image narrower than a block). ``scratch`` is from _scratch.
+
+    numba counts the references to the arrays that a call passes (atomic operations, at every
+    call), which costs more than a call for one block does. The phases are therefore inlined
+    into this function at the level of numba's IR (``inline="always"``): compiled, the loops
+    are all in one function, without calls. An inlined phase still gets its arrays as
+    variables of its own, whose references numba counts as well; so the arrays here are all
+    uncounted (_uncounted), which their owners, the caller's, allow as they outlive the call.
+    (Counted, they made the kernel about 10% slower.)
+    """
+    flat = _uncounted(flat)
+    out = _uncounted(out)
+    screened_blocks = _uncounted(scratch[0])
+    scores = _uncounted(scratch[1])
+    columns = _uncounted(scratch[2])
+    corners = _uncounted(scratch[3])
+    half = nms // 2
+    ring = 2 * half + 1
+    stride = len(scores) // ring  # of the score rows (see _scratch)
+    count = width - 2 * RADIUS  # window positions per row
+    w64 = np.uint64(width)
+    centre = np.uint64(RADIUS) * w64 + np.uint64(RADIUS)
+    # The circle rotated by n - 8 (see _best_margin).
+    rotated_rows = _rotate(_ROW, n - 8)
+    rotated_columns = _rotate(_COL, n - 8)
+    t8 = np.uint8(t)
+    n8 = np.uint8(n)
+    # One block's segment test results, and its scores before they go to the score row.
+    result = _on_stack(BLOCK, np.uint8)
+    result_words = result.view(np.uint64)
+    sums = _on_stack(BLOCK, np.uint16)
+    arcs = _on_stack(BLOCK, np.uint8)
+    # BLOCK, but not known to the compiler: it unrolls a loop over a constant 32 pixels into
+    # scalar code before it could vectorise it.
+    lanes = np.uint64(min(BLOCK, count))
+    written = start
+    for r in range(y0 - half, y1 + half):
+        slot = r % ring
+        scores[slot * stride:(slot + 1) * stride] = 0
+        corners[slot] = 0
+        if RADIUS <= r < height - RADIUS:
+            top = np.uint64(r - RADIUS) * w64
+            row = np.uint64(slot * stride + _PAD + RADIUS)  # pixel x's score: row + x - RADIUS
+            listed = _screen(flat, top, count, w64, centre, t8, screened_blocks)
+            for k in range(listed):
+                block = screened_blocks[k]
+                x0 = _block_start(block, count)
+                _test_block(flat, top + x0, w64, centre, t8, n8, result)
+                if xlim < count:
+                    for j in range(max(xlim - np.int64(x0), 0), BLOCK):
+                        result[j] = 0
+                any_corner = np.uint64(0)
+                for q in range(BLOCK // 8):
+                    any_corner |= result_words[q]
+                if any_corner:
+                    _score_block(flat, top + x0, w64, centre, rotated_rows, rotated_columns, t8,
+                                 n, kind, result, lanes, scores, row + x0, sums, arcs)
+                    _list_corners(result_words, block * BLOCK - np.int64(x0),
+                                  RADIUS + np.int64(x0), columns, slot, corners)
+        # Non-maximum suppression of the row whose window is now scored.
+        if r - half >= y0:
+            written = _suppress_row(r - half, width, half, keep, scores, stride, columns,
+                                    corners, all_corners, out, written, stop)
+    return written - start
+
+
+@njit(cache=True)
+def _band_rows(height, n_bands, b):
+    """The first row of band b when the interior rows are cut into n_bands bands."""
+    return RADIUS + (height - 2 * RADIUS) * b // n_bands
+
+
+@njit(cache=True)
+def _band_room(height, width, n_bands, share, b):
+    """Where band b's corners go in the output array: 1 / share of its pixels' worth."""
+    return (_band_rows(height, n_bands, b) - RADIUS) * (width - 2 * RADIUS) // share
+
+
+@njit(cache=True, nogil=True)
+def detect_bands(flat, height, width, xlim, t, n, kind, nms, keep, all_corners, n_bands, share,
+                 counts, out):
+    """Detect the bands of rows not yet claimed, one at a time, until none is left; every
+    thread working on the image runs this. counts[0] counts the claims; band b writes its
+    corners to out[_band_room(.., b):_band_room(.., b + 1)] and their number to counts[1 + b]."""
+    scratch = _scratch(width, nms)
+    while True:
+        b = _claim(counts)
+        if b >= n_bands:
+            return
+        counts[1 + b] = _band(flat, height, width, xlim, t, n, kind, nms, keep,
+                              _band_rows(height, n_bands, b), _band_rows(height, n_bands, b + 1),
+                              all_corners, scratch, out,
+                              _band_room(height, width, n_bands, share, b),
+                              _band_room(height, width, n_bands, share, b + 1))
+
+
+@njit(cache=True)
+def overflowed(height, width, n_bands, share, counts):
+    """Whether a band found more corners than its room in the output array holds."""
+    for b in range(n_bands):
+        room = (_band_room(height, width, n_bands, share, b + 1)
+                - _band_room(height, width, n_bands, share, b))
+        if counts[1 + b] > room:
+            return True
+    return False
+
+
+@njit(cache=True)
+def unpack(height, width, n_bands, share, counts, out):
+    """x, y, score and survivor flag of every corner of every band, in raster order."""
+    total = counts[1:].sum()
+    xs = np.empty(total, dtype=np.int32)
+    ys = np.empty(total, dtype=np.int32)
+    scores = np.empty(total, dtype=np.int32)
+    survivors = np.empty(total, dtype=np.bool_)
+    k = 0
+    for b in range(n_bands):
+        start = _band_room(height, width, n_bands, share, b)
+        for i in range(start, start + counts[1 + b]):
+            index = out[i] >> _INDEX_SHIFT
+            ys[k] = index // width
+            xs[k] = index % width
+            scores[k] = out[i] & ((1 << _SCORE_BITS) - 1)
+            survivors[k] = (out[i] >> _SCORE_BITS) & 1
+            k += 1
+    return xs, ys, scores, survivors

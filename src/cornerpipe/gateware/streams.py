@@ -1,0 +1,76 @@
+"""Small stream pieces the processor is assembled from: a single-pixel stage per lane, and the
+fork of the output stream into the dense stream and the keypoint list."""
+
+from amaranth.hdl import Cat, Module, Signal
+from amaranth.lib import data, stream, wiring
+from amaranth.lib.wiring import In, Out
+
+from .pipeline import Stage
+
+__all__ = ["PerLane", "Fork"]
+
+
+class PerLane(Stage):
+    """``lanes`` copies of the single-pixel ``stage`` (a :class:`~.pipeline.Stage` class, built
+    with ``parameters``), side by side on one beat.
+
+    The stages that look at one pixel at a time (thresholder, score, contiguity test) need
+    nothing from their neighbours, so a beat of ``lanes`` pixels is just ``lanes`` copies fed
+    from the lanes of the beat. All copies follow the stall rule on the one ``o.ready``, so
+    they stay in step and the first copy's ``valid`` stands for all of them.
+
+    Latency: the stage's. Stall rule: the :class:`~.pipeline.Stage`'s.
+    """
+
+    def __init__(self, stage, *, lanes, **parameters):
+        self.stages = [stage(**parameters) for _ in range(lanes)]
+        first = self.stages[0]
+        super().__init__({
+            "i": In(stream.Signature(data.ArrayLayout(first.i.payload.shape(), lanes))),
+            "o": Out(stream.Signature(data.ArrayLayout(first.o.payload.shape(), lanes))),
+        }, stage=stage, **parameters)
+
+    @staticmethod
+    def latency_for(*, stage, lanes=1, **parameters):
+        return stage.latency_for(**parameters)
+
+    def logic(self, m):
+        for lane, stage in enumerate(self.stages):
+            m.submodules[f"lane{lane}"] = stage
+            m.d.comb += [
+                stage.i.valid.eq(self.i.valid),
+                stage.i.payload.eq(self.i.payload[lane]),
+                stage.o.ready.eq(self.o.ready),
+                self.o.payload[lane].eq(stage.o.payload),
+            ]
+        m.d.comb += self.o.valid.eq(self.stages[0].o.valid)
+
+
+class Fork(wiring.Component):
+    """Each beat of ``i`` goes to every output stream named in ``outputs``, and leaves ``i``
+    once all of them have taken it, in the same cycle or not.
+
+    A flag per output remembers that it has taken the current beat, so an output that is
+    ready never waits for a stalled one, and none sees a beat twice.
+
+    Latency: none (a wire while no output stalls). ``i.ready`` depends on the outputs' ready.
+    """
+
+    def __init__(self, shape, outputs):
+        self._outputs = tuple(outputs)
+        super().__init__({"i": In(stream.Signature(shape)),
+                          **{name: Out(stream.Signature(shape)) for name in self._outputs}})
+
+    def elaborate(self, platform):
+        m = Module()
+        flags = []
+        for name in self._outputs:
+            port = getattr(self, name)
+            taken = Signal(name=f"{name}_taken")
+            done = taken | port.valid & port.ready
+            m.d.comb += [port.valid.eq(self.i.valid & ~taken), port.payload.eq(self.i.payload)]
+            flags.append((taken, done))
+        m.d.comb += self.i.ready.eq(Cat(done for _, done in flags).all())
+        with m.If(self.i.valid):
+            m.d.sync += [taken.eq(done & ~self.i.ready) for taken, done in flags]
+        return m
