@@ -1,6 +1,6 @@
 """What a detector returns: the per-pixel maps and the corner list derived from them."""
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -43,7 +43,6 @@ class Corners:
     width: int
     height: int
     params: DetectorParams
-    extra: dict = field(default_factory=dict)
 
     def __len__(self):
         return len(self.x)

@@ -58,7 +58,7 @@ def frames_worth_checking(config, seed):
     """The first random_frames from ``seed`` on which the golden model finds many corners,
     NMS suppresses some of them, and the other tie rule would give other survivors."""
     rng = np.random.default_rng(seed)
-    while True:
+    for _ in range(100):
         frames = random_frames(rng)
         models = [cornerpipe.corner_maps(image, t, **config) for image, t in frames]
         params = models[0].params
@@ -71,6 +71,7 @@ def frames_worth_checking(config, seed):
                              .survivor != model.survivor).any()
                             for (image, t), model in zip(frames, models))))):
             return frames
+    raise AssertionError(f"no frames worth checking in 100 draws from seed {seed}")
 
 
 def run_frames(config, frames, stalls, seed, max_width=MAX_WIDTH, max_height=MAX_HEIGHT):

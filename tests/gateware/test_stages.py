@@ -7,6 +7,8 @@ cycles, where the outputs must be the same. The pure pipeline stages are also ch
 cycle for their stall rule, ``i.ready == o.ready``.
 """
 
+import random
+
 import numpy as np
 import pytest
 from amaranth.lib import data
@@ -26,7 +28,7 @@ from cornerpipe.gateware.layouts import (
     terms_layout,
     window_layout,
 )
-from cornerpipe.gateware.processor import FastProcessor
+from cornerpipe.gateware.processor import FastProcessor, ProcessorConfig
 from cornerpipe.gateware.stages.candidate import Candidate
 from cornerpipe.gateware.stages.frame_sync import FrameSync
 from cornerpipe.gateware.stages.line_buffers import LineBuffers
@@ -546,3 +548,32 @@ def test_non_max_suppression(size, ties, score, traffic):
             assert pixel == {"corner": int(survivor[y, x]), "candidate": int(corner[y, x]),
                              "score": int(scores[y, x]), "sof": pixel["sof"],
                              "eol": pixel["eol"]}, (x, y)
+
+
+# -- every stage's declared latency ---------------------------------------------------------
+
+#: Processors whose stage tables between them hold every stage and every latency rule.
+LATENCY_CONFIGS = [
+    dict(), dict(preset="opencv"), dict(nms=0), dict(nms=3, nms_ties="keep", lanes=2),
+    dict(registered_rams=True, lanes=4), dict(arc_length=12, preset="opencv", lanes=2),
+]
+
+
+@pytest.mark.parametrize("options", LATENCY_CONFIGS, ids=lambda options: str(options) or "{}")
+def test_every_stage_takes_its_declared_latency(options):
+    """Each stage of the processor's stage table (the one FastProcessor is built from and its
+    latency summed from), built alone and fed random beats in steady traffic, delivers every
+    beat exactly ``latency_for(...)`` cycles after taking it, and follows the stall rule. The
+    front end makes its own beats from frames and is measured in test_frame_sync_*."""
+    config = ProcessorConfig.create(max_width=16, max_height=16, **options)
+    rng = random.Random(str(options))
+    for name, (stage, parameters) in config.stages().items():
+        if stage is FrameSync:
+            continue
+        dut = stage(**parameters)
+        assert dut.latency == stage.latency_for(**parameters), name
+        width = len(dut.i.payload.as_value())
+        # Payloads are random: latency does not depend on them (line starts included).
+        beats = [rng.getrandbits(width) for _ in range(48)]
+        run = run_stage(dut, beats, "steady")
+        assert len(run.outputs) == len(beats), name

@@ -46,12 +46,13 @@ def beat_layout(lanes):
 #: How many copies of the bounds the window presents, each for its share of the circle.
 BOUND_COPIES = 2
 
-#: ``upper`` = I_p + t and ``lower`` = I_p - t, the bounds the circle pixels are compared with,
+#: ``upper`` = I_p + t (0..510) and ``lower`` = I_p - t (-255..255), the bounds the circle
+#: pixels are compared with,
 #: in BOUND_COPIES copies: copy k serves circle pixels 16k/BOUND_COPIES on.
 window_layout = data.StructLayout({
     "centre": PIXEL_BITS,
     "upper": data.ArrayLayout(PIXEL_BITS + 1, BOUND_COPIES),
-    "lower": data.ArrayLayout(signed(PIXEL_BITS + 2), BOUND_COPIES),
+    "lower": data.ArrayLayout(signed(PIXEL_BITS + 1), BOUND_COPIES),
     "circle": data.ArrayLayout(PIXEL_BITS, CIRCLE_SIZE),
     "threshold": THRESHOLD_BITS,
     "tags": Tags,

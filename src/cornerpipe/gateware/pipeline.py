@@ -52,11 +52,20 @@ class Stage(wiring.Component):
         """Add the stage's logic to the module ``m``."""
         raise NotImplementedError
 
+    #: Set by :meth:`enclose` for a stage inside another, whose enable then covers it.
+    enclosed = False
+
+    def enclose(self, stage):
+        """``stage``, a part of this one that stalls with it (its ``o.ready`` is this stage's):
+        this stage's enable gates its registers too, so it adds none of its own."""
+        stage.enclosed = True
+        return stage
+
     def elaborate(self, platform):
         m = Module()
         self.logic(m)
         m.d.comb += self.i.ready.eq(self.o.ready)
-        return _RegisterEnable(self.o.ready)(m)
+        return m if self.enclosed else _RegisterEnable(self.o.ready)(m)
 
 
 def delayed(m, value, cycles, name, shape=None):

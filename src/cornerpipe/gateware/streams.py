@@ -36,7 +36,7 @@ class PerLane(Stage):
 
     def logic(self, m):
         for lane, stage in enumerate(self.stages):
-            m.submodules[f"lane{lane}"] = stage
+            m.submodules[f"lane{lane}"] = self.enclose(stage)
             m.d.comb += [
                 stage.i.valid.eq(self.i.valid),
                 stage.i.payload.eq(self.i.payload[lane]),

@@ -47,7 +47,6 @@ class Family:
     cells: dict               # field -> ((cell type pattern, weight), ...) in yosys stat
     block_ram_bits: tuple     # ((pattern, bits per block), ...)
     placed: dict              # field -> nextpnr utilisation key, preferred when placed
-    logic_cell: str = None
 
 
 FAMILIES = {
@@ -57,8 +56,7 @@ FAMILIES = {
                "lut_rams": (), "dsps": (("SB_MAC16", 1),)},
         block_ram_bits=(("SB_RAM40_4K", 4096),),
         placed={"block_rams": "ICESTORM_RAM", "dsps": "ICESTORM_DSP",
-                "logic_cells": "ICESTORM_LC"},
-        logic_cell="ICESTORM_LC"),
+                "logic_cells": "ICESTORM_LC"}),
     "ecp5": Family(
         cells={"luts": (("LUT4", 1), ("CCU2C", 2)), "flip_flops": (("TRELLIS_FF", 1),),
                "carry_cells": (("CCU2C", 1),), "block_rams": (("DP16KD", 1),),
@@ -66,8 +64,7 @@ FAMILIES = {
                "dsps": (("MULT18X18D", 1),)},
         block_ram_bits=(("DP16KD", 18432),),
         placed={"flip_flops": "TRELLIS_FF", "block_rams": "DP16KD", "dsps": "MULT18X18D",
-                "logic_cells": "TRELLIS_COMB"},
-        logic_cell="TRELLIS_COMB"),
+                "logic_cells": "TRELLIS_COMB"}),
     "xilinx": Family(
         cells={"luts": (("LUT[1-6]", 1), ("INV", 1)), "flip_flops": (("FD*", 1),),
                "carry_cells": (("CARRY4", 1), ("CARRY8", 1), ("MUXCY", 1)),

@@ -38,8 +38,8 @@ class Candidate(Stage):
         return score_stage(score).latency_for(arc_length=arc_length)
 
     def logic(self, m):
-        m.submodules.score = scorer = self.score_stage
-        m.submodules.segment_test = segment = self.segment_test
+        m.submodules.score = scorer = self.enclose(self.score_stage)
+        m.submodules.segment_test = segment = self.enclose(self.segment_test)
         beat = self.i.payload
         m.d.comb += [
             scorer.i.valid.eq(self.i.valid),

@@ -84,10 +84,10 @@ class NonMaxSuppression(Stage):
         size, half, lanes = self.size, self.size // 2, self.lanes
         candidate = candidate_layout(self._score)
         lane_tags = data.ArrayLayout(Tags, lanes)
-        m.submodules.line_buffers = lines = LineBuffers(
+        m.submodules.line_buffers = lines = self.enclose(LineBuffers(
             data.ArrayLayout(candidate, lanes), count=size - 1,
             depth=self.max_width // lanes, rest_shape=lane_tags,
-            registered=True, ecp5=self.ecp5_block_rams)
+            registered=True, ecp5=self.ecp5_block_rams))
         m.d.comb += [
             lines.i.valid.eq(self.i.valid),
             lines.i.payload.line_start.eq(self.i.payload[0].tags.line_start),

@@ -41,17 +41,23 @@ class Thresholder(Stage):
             pixel = beat.circle[index]
             upper = beat.upper[index // share]     # I_p + t, from the window
             lower = beat.lower[index // share]     # I_p - t
-            # One subtractor per polarity. A pixel is bright where its difference above
-            # the upper bound is positive, dark where the one below the lower bound is,
-            # and the margin is whichever is not negative: that waits for a sign bit only.
-            # A flag also needs its difference to be non-zero: that is tested on the
-            # operands, beside the subtractor, so that it too waits for the sign bit only.
-            above = pixel - upper      # > 0: bright, and the margin
-            below = lower - pixel      # > 0: dark, and the margin
+            # One 8-bit subtractor per polarity, on the bounds' low bytes: a bound outside
+            # 0..255 (upper >= 256, lower < 0) makes no pixel of its polarity, which its top
+            # bit, a register, says beside the subtractor. A pixel is bright where its
+            # difference above the upper bound is positive, dark where the one below the
+            # lower bound is, and the margin is whichever is not negative: that waits for a
+            # sign bit only. A flag also needs its difference to be non-zero: that is tested
+            # on the operands, beside the subtractor, so that it too waits for the sign only.
+            no_bright, no_dark = upper[PIXEL_BITS], lower[PIXEL_BITS]
+            above = pixel - upper[:PIXEL_BITS]     # > 0: bright, and the margin
+            below = lower[:PIXEL_BITS] - pixel     # > 0: dark, and the margin
             above_sign, below_sign = above[-1], below[-1]
             m.d.sync += [
+                # A dark pixel lies below the upper bound, or no pixel is bright.
                 self.o.payload.margin[index].eq(
-                    Mux(above_sign, below[:PIXEL_BITS], above[:PIXEL_BITS])),
-                self.o.payload.is_bright[index].eq(~above_sign & (pixel != upper)),
-                self.o.payload.is_dark[index].eq(~below_sign & (pixel != lower)),
+                    Mux(above_sign | no_bright, below[:PIXEL_BITS], above[:PIXEL_BITS])),
+                self.o.payload.is_bright[index].eq(
+                    ~no_bright & ~above_sign & (pixel != upper[:PIXEL_BITS])),
+                self.o.payload.is_dark[index].eq(
+                    ~no_dark & ~below_sign & (pixel != lower[:PIXEL_BITS])),
             ]

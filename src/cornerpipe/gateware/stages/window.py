@@ -53,10 +53,10 @@ class Window(Stage):
         lanes = self.lanes
         rest = data.StructLayout({"threshold": THRESHOLD_BITS,
                                   "tags": data.ArrayLayout(Tags, lanes)})
-        m.submodules.line_buffers = lines = LineBuffers(
+        m.submodules.line_buffers = lines = self.enclose(LineBuffers(
             data.ArrayLayout(PIXEL_BITS, lanes), count=SIZE - 1,
             depth=self.max_width // lanes, rest_shape=rest, registered=self.registered_rams,
-            ecp5=self.ecp5_block_rams)
+            ecp5=self.ecp5_block_rams))
         m.d.comb += [
             lines.i.valid.eq(self.i.valid),
             lines.i.payload.value.eq(self.i.payload.pixels),
