@@ -72,34 +72,28 @@ def processor_config(options, **parameters):
         raise UsageError(_option_names(str(problem))) from None
 
 
-def _positive_int(text):
+def _number(text, convert, accept, expected):
+    """An option's number: ``convert(text)`` if ``accept`` takes it, else an argparse error
+    saying what was ``expected``."""
     try:
-        value = int(text)
+        value = convert(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, not {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, not {text!r}")
+        value = None
+    if value is None or not accept(value):
+        raise argparse.ArgumentTypeError(f"expected {expected}, not {text!r}")
     return value
+
+
+def _positive_int(text):
+    return _number(text, int, lambda value: value >= 1, "a positive integer")
 
 
 def _positive_float(text):
-    try:
-        value = float(text)
-    except ValueError:
-        value = 0.0
-    if not value > 0.0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, not {text!r}")
-    return value
+    return _number(text, float, lambda value: value > 0.0, "a positive number")
 
 
 def _probability(text):
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not 0.0 <= value < 1.0:
-        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1), not {text!r}")
-    return value
+    return _number(text, float, lambda value: 0.0 <= value < 1.0, "a probability in [0, 1)")
 
 
 def per_image_paths(template, names):
@@ -435,22 +429,33 @@ def build_parser():
     return parser
 
 
+def _command(commands, name, run, help):
+    """The subcommand ``name``, which ``run(args)`` carries out."""
+    parser = commands.add_parser(name, help=help)
+    parser.set_defaults(run=run)
+    return parser
+
+
+def _add_seeds_option(parser):
+    parser.add_argument("--seeds", type=_seed_list, default=(1, 2, 3), metavar="S,S,...",
+                        help="nextpnr placement seeds; Fmax is their median (default 1,2,3)")
+
+
 def _add_detect(commands):
-    detect = commands.add_parser("detect", help="detect corners in images on the CPU")
+    detect = _command(commands, "detect", _cmd_detect, "detect corners in images on the CPU")
     _add_image_options(detect)
     _add_detection_options(detect)
     from .detect import BACKENDS, DEFAULT_BACKEND
     detect.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
                         help="cpu (numba, the default) or reference (the numpy golden model); "
                              "both give the same corners")
-    detect.set_defaults(run=_cmd_detect)
 
 
 def _add_simulate(commands):
     from .sim import SIMULATORS
-    simulate = commands.add_parser(
-        "simulate", help="stream images through the FPGA processor in a simulator and check "
-                         "it against the golden model")
+    simulate = _command(commands, "simulate", _cmd_simulate,
+                        "stream images through the FPGA processor in a simulator and check it "
+                        "against the golden model")
     _add_image_options(simulate)
     _add_detection_options(simulate)
     group = simulate.add_argument_group("simulation")
@@ -466,12 +471,11 @@ def _add_simulate(commands):
                        help="clock for the frames/s figure (default 130, the paper's)")
     group.add_argument("--vcd", metavar="FILE.vcd",
                        help="write a waveform of the simulation (one file per image)")
-    simulate.set_defaults(run=_cmd_simulate)
 
 
 def _add_verilog(commands):
     from .gateware import TOP_NAME
-    verilog = commands.add_parser("verilog", help="write the processor as Verilog")
+    verilog = _command(commands, "verilog", _cmd_verilog, "write the processor as Verilog")
     _add_detection_options(verilog, threshold=False)
     verilog.add_argument("--max-width", type=_positive_int, default=512, metavar="W",
                          help="line buffer depth, the widest frame (default 512)")
@@ -488,14 +492,13 @@ def _add_verilog(commands):
     verilog.add_argument("--name", default=TOP_NAME,
                          help=f"Verilog module name (default {TOP_NAME})")
     verilog.add_argument("-o", "--output", required=True, metavar="FILE.v")
-    verilog.set_defaults(run=_cmd_verilog)
 
 
 def _add_synth(commands):
     from .synth import ECP5_SPEEDS, TARGETS
-    synth = commands.add_parser(
-        "synth", help="synthesise (and place and route) the processor for an FPGA and report "
-                      "its resources, Fmax and frame rate")
+    synth = _command(commands, "synth", _cmd_synth,
+                     "synthesise (and place and route) the processor for an FPGA and report "
+                     "its resources, Fmax and frame rate")
     synth.add_argument("--target", required=True, choices=TARGETS, metavar="T",
                        help=f"one of {', '.join(TARGETS)}")
     synth.add_argument("--max-width", type=_positive_int, default=512, metavar="W",
@@ -511,8 +514,7 @@ def _add_synth(commands):
                             "always have one (default: on for the ECP5 targets, where it is "
                             "the DP16KD blocks' output register; off for the others)")
     group = synth.add_argument_group("tools")
-    group.add_argument("--seeds", type=_seed_list, default=(1, 2, 3), metavar="S,S,...",
-                       help="nextpnr placement seeds; Fmax is their median (default 1,2,3)")
+    _add_seeds_option(group)
     group.add_argument("--speed", type=int, choices=ECP5_SPEEDS, metavar="G",
                        help=f"ECP5 speed grade, {', '.join(map(str, ECP5_SPEEDS))} (default "
                             f"{max(ECP5_SPEEDS)}, the fastest)")
@@ -522,17 +524,15 @@ def _add_synth(commands):
                        help="run the tools here (default: under the cornerpipe cache)")
     synth.add_argument("--json", metavar="FILE", help="write the results as JSON ('-' for "
                                                       "stdout)")
-    synth.set_defaults(run=_cmd_synth)
 
 
 def _add_report(commands):
     from .synth import TARGETS
     from .synth.report import LANE_RUNS
-    report = commands.add_parser(
-        "report", help="synthesise both presets for every target and write docs/results.md "
-                       "and docs/results.json")
-    report.add_argument("--seeds", type=_seed_list, default=(1, 2, 3), metavar="S,S,...",
-                        help="nextpnr placement seeds (default 1,2,3)")
+    report = _command(commands, "report", _cmd_report,
+                      "synthesise both presets for every target and write docs/results.md "
+                      "and docs/results.json")
+    _add_seeds_option(report)
     report.add_argument("--targets", type=_target_list, default=tuple(TARGETS),
                         metavar="T,T,...", help=f"default {','.join(TARGETS)}")
     report.add_argument("--max-width", type=_positive_int, default=512, metavar="W",
@@ -545,7 +545,6 @@ def _add_report(commands):
     report.add_argument("--output", default="docs/results.md", metavar="FILE.md",
                         help="the Markdown report; the JSON goes beside it (default "
                              "docs/results.md)")
-    report.set_defaults(run=_cmd_report)
 
 
 def main(argv=None):

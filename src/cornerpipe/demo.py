@@ -16,7 +16,7 @@ from . import spec
 from .detect import corner_maps
 from .files import write_json
 from .images import default_image, write_overlay
-from .sim import simulate
+from .sim import HardwareError, simulate
 from .tools import ToolError
 
 OUT = Path("out")
@@ -49,7 +49,7 @@ def main():
     try:
         hardware = simulate(image.pixels, THRESHOLD, max_width=512,
                             progress=lambda message: print(f"  {message}", flush=True))
-    except ToolError as problem:
+    except (ToolError, HardwareError) as problem:
         print(f"cornerpipe: error: {problem}", file=sys.stderr)
         return 2
     hardware_seconds = time.perf_counter() - start

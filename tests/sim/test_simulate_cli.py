@@ -221,3 +221,30 @@ def test_subprocess_exit_status(tmp_path, small):
     assert bad.stdout == ""
     assert bad.stderr.count("\n") == 1 and bad.stderr.startswith(ERROR)
     assert "Traceback" not in bad.stderr
+
+
+def test_broken_stream_contract_is_one_line_and_the_other_images_go_on(capsys, tmp_path, small,
+                                                                     monkeypatch):
+    """A processor that breaks the stream contract (here: a decoder that says so for the first
+    image) fails that image with one line, exit 1, and the next image is still simulated."""
+    import cornerpipe.sim.codec
+    from cornerpipe.sim import HardwareError
+
+    real = cornerpipe.sim.codec.decode_frame
+    calls = []
+
+    def decode_frame(outputs, shape, params, lanes=1):
+        calls.append(shape)
+        if len(calls) == 1:
+            raise HardwareError("expected 308 output beats, got 307")
+        return real(outputs, shape, params, lanes)
+
+    monkeypatch.setattr(cornerpipe.sim.codec, "decode_frame", decode_frame)
+    other = save(tmp_path / "other.png", picture(24, 16, seed=2))
+    status, out, err = run(capsys, "simulate", small[0], other)
+    assert status == 1
+    errors = [line for line in err if line.startswith(ERROR)]
+    assert errors == [f"{ERROR}{small[0]}: the processor broke the stream contract: "
+                      "expected 308 output beats, got 307"]
+    assert not any("Traceback" in line for line in err)
+    assert len(out) == 1 and out[0].startswith(f"{other}: 24 x 16") and MATCHES in out[0]

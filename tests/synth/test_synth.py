@@ -131,7 +131,9 @@ def test_xilinx_resources_only(capsys, tmp_path, target):
         assert resources["block_rams"] == 0 and resources["lut_rams"] > 0
 
 
-def test_report_on_a_small_configuration(capsys, tmp_path):
+def test_report_on_a_small_configuration(capsys, tmp_path, monkeypatch):
+    # Every run of the report is made here, none reused from an earlier one.
+    monkeypatch.setenv("CORNERPIPE_CACHE_DIR", str(tmp_path / "cache"))
     output = tmp_path / "docs" / "results.md"
     status = main(["report", "--targets", "ice40-hx8k,xc3s", "--max-width", str(WIDTH),
                    "--seeds", "1", "--lane-runs", f"ice40-hx8k:2:{WIDTH}",
