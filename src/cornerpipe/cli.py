@@ -555,6 +555,9 @@ def main(argv=None):
     except (UsageError, ToolError) as problem:
         error(str(problem))
         return EXIT_USAGE
+    except ValueError as problem:   # a library check this module did not make first
+        error(_option_names(str(problem)))
+        return EXIT_USAGE
     except OSError as problem:  # an output file that cannot be written, and the like
         error(f"{getattr(problem, 'filename', None) or ''}: {problem.strerror or problem}"
               .lstrip(": "))

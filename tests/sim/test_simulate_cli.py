@@ -248,3 +248,14 @@ def test_broken_stream_contract_is_one_line_and_the_other_images_go_on(capsys, t
                       "expected 308 output beats, got 307"]
     assert not any("Traceback" in line for line in err)
     assert len(out) == 1 and out[0].startswith(f"{other}: 24 x 16") and MATCHES in out[0]
+
+
+@pytest.mark.parametrize("simulator", ["verilator", "amaranth"])
+def test_vcd_into_a_folder_not_there_yet(capsys, tmp_path, simulator):
+    """Both simulators write the waveform, into a folder made for it."""
+    image = save(tmp_path / "tiny.png", picture(12, 9, seed=4))
+    vcd = tmp_path / "waves" / "deep" / "tiny.vcd"
+    status, out, err = run(capsys, "simulate", image, "--simulator", simulator, "--vcd", vcd)
+    assert status == 0, err
+    assert MATCHES in out[0] and f"in {simulator}" in out[0]
+    assert "$enddefinitions" in vcd.read_text()

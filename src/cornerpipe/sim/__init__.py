@@ -4,6 +4,7 @@ beats and beats back into results, for both and for every test."""
 
 import numbers
 from dataclasses import dataclass
+from pathlib import Path
 
 from .. import spec
 from ..results import CornerMaps, Corners
@@ -82,6 +83,8 @@ def simulate(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, s
         config.check_frame(width, height)
     except ValueError as problem:
         raise ValueError(str(problem).replace("the frame", "the image")) from None
+    if vcd is not None:
+        Path(vcd).parent.mkdir(parents=True, exist_ok=True)   # both simulators need it
     keypoints = []
     outputs, cycles, _ = run_stream(simulator, config, frame_beats(image, lanes),
                                     {0: (params.threshold, width, height)}, stalls=stalls,

@@ -146,7 +146,7 @@ def run_stream_bench(dut, beats, *, gaps=0.0, stalls=0.0, seed=0, before=None, i
     if vcd is None:
         simulator.run()
     else:
-        with simulator.write_vcd(vcd):
+        with simulator.write_vcd(str(vcd)):
             simulator.run()
     return run
 
