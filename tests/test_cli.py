@@ -385,3 +385,101 @@ def test_subprocess_bad_option(tmp_path, argv):
     assert result.stdout == ""
     err = result.stderr.splitlines()
     assert len(err) == 1 and err[0].startswith(ERROR)
+
+
+# -- outputs: nothing overwritten, checked before any work ----------------------------------
+
+def only_error(err):
+    [line] = err
+    assert line.startswith(ERROR) and "Traceback" not in line
+    return line[len(ERROR):]
+
+
+@pytest.mark.parametrize("option, several", [("--overlay", False), ("--json", True),
+                                              ("--csv", True), ("--csv", False)])
+def test_an_output_that_is_an_input_is_refused(capsys, good, option, several):
+    (first, pixels), (second, _) = good
+    before = first.read_bytes()
+    status, out, err = run(capsys, *([second] if several else []), first, option, first)
+    assert status == 2 and out == ""
+    assert only_error(err) == f"{option} {first} is an input image: it would be overwritten"
+    assert first.read_bytes() == before
+
+
+def test_two_outputs_to_one_file_are_refused(capsys, tmp_path, good):
+    (first, _), _ = good
+    target = tmp_path / "out.txt"
+    status, out, err = run(capsys, first, "--json", target, "--csv", target)
+    assert status == 2 and out == "" and not target.exists()
+    assert only_error(err) == f"--csv {target} is also written by --json: it would be overwritten"
+
+
+@pytest.mark.parametrize("name, problem", [
+    ("ov", "has no picture extension Pillow can write (none)"),
+    ("ov.txt", "has no picture extension Pillow can write (.txt)"),
+])
+def test_an_overlay_without_a_picture_extension_is_refused_before_any_work(capsys, tmp_path,
+                                                                          good, name, problem):
+    (first, _), _ = good
+    status, out, err = run(capsys, first, "--overlay", tmp_path / name)
+    assert status == 2 and out == ""
+    assert only_error(err).startswith(f"--overlay {tmp_path / name} {problem}; use one of ")
+    assert list(tmp_path.glob("ov*")) == []
+
+
+def test_an_output_that_cannot_be_made_is_refused_before_any_work(capsys, tmp_path, good):
+    (first, _), _ = good
+    target = first / "corners.json"   # first is a file, not a folder
+    status, out, err = run(capsys, first, "--json", target)
+    assert status == 2 and out == ""
+    assert only_error(err) == f"--json {target} cannot be made: {first} is not a directory"
+
+
+def test_csv_to_standard_output(capsys, good):
+    (first, pixels), _ = good
+    status, out, err = run(capsys, first, "--csv", "-")
+    assert status == 0
+    rows = list(csv.reader(out.splitlines()))
+    assert rows[0] == ["image", "x", "y", "score"]
+    assert [{"x": int(x), "y": int(y), "score": int(s)} for _, x, y, s in rows[1:]] == \
+        expected_corners(pixels)
+    assert len(rows) > 3 and {name for name, *_ in rows[1:]} == {str(first)}
+    assert err[-1].startswith(f"{first}: 56 x 40")   # the summary went to stderr
+
+
+def test_two_outputs_to_standard_output_are_refused(capsys, good):
+    (first, _), _ = good
+    status, out, err = run(capsys, first, "--csv", "-", "--json", "-")
+    assert status == 2 and out == ""
+    assert only_error(err) == ("--json and --csv both write to standard output ('-'); give "
+                               "all but one of them a file")
+
+
+def test_version(capsys):
+    from importlib import metadata
+    with pytest.raises(SystemExit) as exit:
+        main(["--version"])
+    assert exit.value.code == 0
+    assert capsys.readouterr().out == f"cornerpipe {metadata.version('cornerpipe')}\n"
+
+
+def test_verilog_to_standard_output(capsys):
+    status = main(["verilog", "--max-width", "16", "--max-height", "16", "-o", "-"])
+    captured = capsys.readouterr()
+    assert status == 0
+    assert "module cornerpipe_fast(" in captured.out and captured.out.rstrip().endswith(
+        "endmodule")
+    assert captured.err.startswith("wrote standard output: module cornerpipe_fast")
+
+
+def test_a_closed_pipe_ends_quietly(tmp_path):
+    noise = np.random.default_rng(5).integers(0, 256, (256, 256), dtype=np.uint8)
+    image = save(tmp_path / "noise.png", noise)   # tens of thousands of corners at t = 5
+    process = subprocess.Popen([sys.executable, "-m", "cornerpipe", "detect", str(image),
+                                "-t", "5", "--nms", "0", "--csv", "-"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert process.stdout.read(20).startswith(b"image,x,y,score")
+    process.stdout.close()            # like `| head`: the reader goes away
+    err = process.stderr.read().decode()
+    assert process.wait(timeout=120) == 141
+    assert "Traceback" not in err and ERROR not in err

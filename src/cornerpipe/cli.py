@@ -9,6 +9,7 @@ in the command line's option names.
 
 import argparse
 import csv
+import os
 import re
 import sys
 import time
@@ -112,6 +113,57 @@ def per_image_paths(template, names):
     return paths
 
 
+def _output_problem(path):
+    """Why ``path`` cannot be written (None if it can): checked before any work, so that a
+    run does not end with results it cannot keep."""
+    if path.is_dir():
+        return "is a directory"
+    if path.exists():
+        return None if os.access(path, os.W_OK) else "is not writable"
+    folder = path.parent
+    while not folder.exists():
+        folder = folder.parent
+    if not folder.is_dir():
+        return f"cannot be made: {folder} is not a directory"
+    return None if os.access(folder, os.W_OK | os.X_OK) else f"cannot be made in {folder}"
+
+
+def _picture_extension_problem(path):
+    from PIL import Image
+    extension = path.suffix.lower()
+    formats = Image.registered_extensions()
+    if extension in formats and formats[extension] in Image.SAVE:
+        return None
+    known = ", ".join(sorted(ext for ext, fmt in formats.items()
+                             if fmt in ("PNG", "JPEG", "TIFF", "BMP", "WEBP")))
+    return (f"has no picture extension Pillow can write ({extension or 'none'}); use one of "
+            f"{known}")
+
+
+def check_outputs(inputs, outputs, pictures=()):
+    """Refuse, before any work: two outputs to standard output, an output that is one of the
+    ``inputs`` or another output, and one that cannot be written. ``outputs`` maps each
+    option (as typed) to its paths; the options in ``pictures`` write pictures."""
+    to_stdout = [option for option, paths in outputs.items() if "-" in map(str, paths)]
+    if len(to_stdout) > 1:
+        raise UsageError(f"{' and '.join(to_stdout)} both write to standard output ('-'); "
+                         "give all but one of them a file")
+    taken = {Path(name).resolve(): "an input image" for name in inputs}
+    for option, paths in outputs.items():
+        for path in map(Path, paths):
+            if str(path) == "-":
+                continue
+            where = path.resolve()
+            if where in taken:
+                raise UsageError(f"{option} {path} is {taken[where]}: it would be "
+                                 "overwritten")
+            taken[where] = f"also written by {option}"
+            problem = _output_problem(path) or (
+                _picture_extension_problem(path) if option in pictures else None)
+            if problem:
+                raise UsageError(f"{option} {path} {problem}")
+
+
 def _say(message, to_stderr=False):
     print(message, file=sys.stderr if to_stderr else sys.stdout, flush=True)
 
@@ -120,7 +172,7 @@ def error(message):
     _say(f"cornerpipe: error: {message}", to_stderr=True)
 
 
-def run_on_images(args, job, summary_lines):
+def run_on_images(args, job, summary_lines, extra_outputs=None):
     """Load each image, run ``job(input_image, index) -> (Corners, info)`` on it and write the
     outputs.
 
@@ -128,7 +180,7 @@ def run_on_images(args, job, summary_lines):
     result is wrong. Returns the exit status: 2 when some image could not be used, else 1 when
     some job failed, else 0.
     """
-    stdout_busy = args.json == "-"
+    stdout_busy = "-" in (args.json, args.csv)
     status = 0
     if args.images:
         names = list(args.images)
@@ -138,6 +190,11 @@ def run_on_images(args, job, summary_lines):
              to_stderr=True)
     overlays = per_image_paths(args.overlay, [n or "camera" for n in names]) if args.overlay \
         else [None] * len(names)
+    outputs = {"--json": [args.json] if args.json else [], "--csv": [args.csv] if args.csv
+               else [], "--overlay": [path for path in overlays if path is not None],
+               **(extra_outputs or {})}
+    check_outputs([name for name in names if name is not None], outputs,
+                  pictures=("--overlay",))
     records, rows = [], []
     for index, (name, overlay) in enumerate(zip(names, overlays)):
         try:
@@ -170,12 +227,19 @@ def run_on_images(args, job, summary_lines):
         else:
             write_json(args.json, document)
     if args.csv is not None and records:
-        Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
-        with open(args.csv, "w", newline="") as file:
-            writer = csv.writer(file)
-            writer.writerow(["image", "x", "y", "score"])
-            writer.writerows(rows)
+        if args.csv == "-":
+            _write_csv(sys.stdout, rows)
+        else:
+            Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
+            with open(args.csv, "w", newline="") as file:
+                _write_csv(file, rows)
     return status
+
+
+def _write_csv(file, rows):
+    writer = csv.writer(file)
+    writer.writerow(["image", "x", "y", "score"])
+    writer.writerows(rows)
 
 
 def _cmd_detect(args):
@@ -208,6 +272,8 @@ def _cmd_simulate(args):
         # The processor's own checks, before any image is read.
         processor_config(params.options, max_width=args.max_width, lanes=args.lanes)
     vcds = per_image_paths(args.vcd, args.images or ["camera"]) if args.vcd else None
+    if vcds and "-" in map(str, vcds):
+        raise UsageError("--vcd needs a file: a waveform does not go to standard output")
 
     def job(image, index):
         try:
@@ -246,7 +312,7 @@ def _cmd_simulate(args):
                f"{result.lanes} pixel(s) per clock); "
                f"{verdict}")
 
-    return run_on_images(args, job, summary)
+    return run_on_images(args, job, summary, extra_outputs={"--vcd": vcds or []})
 
 
 def _no_corners(image, params):
@@ -268,9 +334,14 @@ def _cmd_verilog(args):
                               lanes=args.lanes,
                               registered_rams=args.registered_rams or args.ecp5_block_rams,
                               ecp5_block_rams=args.ecp5_block_rams, keypoints=args.keypoints)
+    check_outputs([], {"--output": [args.output]})
     text = verilog.convert(FastProcessor(config), name=args.name)
-    write_text(args.output, text)
-    _say(f"wrote {args.output}: module {args.name}, max_width {args.max_width}, "
+    if args.output == "-":
+        sys.stdout.write(text)
+    else:
+        write_text(args.output, text)
+    where = "standard output" if args.output == "-" else args.output
+    _say(f"wrote {where}: module {args.name}, max_width {args.max_width}, "
          f"{args.lanes} pixel(s) per clock, {options.describe()}", to_stderr=True)
     return 0
 
@@ -327,6 +398,7 @@ def _cmd_synth(args):
     max_height = args.max_width if args.max_height is None else args.max_height
     processor_config(options, max_width=args.max_width, max_height=max_height,
                      lanes=args.lanes)
+    check_outputs([], {"--json": [args.json] if args.json else []})
     result = synthesize(args.target, max_width=args.max_width, max_height=max_height,
                         **options.to_dict(), lanes=args.lanes,
                         registered_rams=args.registered_rams, keypoints=args.keypoints,
@@ -354,6 +426,8 @@ def _cmd_report(args):
         except ValueError as problem:
             raise UsageError(f"argument --lane-runs: {target}:{lanes}:{width}: "
                              f"{problem}") from None
+    output = Path(args.output)
+    check_outputs([], {"--output": [output, output.with_suffix(".json")]})
     runs = ",".join(f"{target}:{lanes}:{width}" for _, target, lanes, width in args.lane_runs)
     command = (f"cornerpipe report --seeds {','.join(map(str, args.seeds))} --targets "
                f"{','.join(args.targets)} --max-width {args.max_width} --lane-runs "
@@ -401,7 +475,8 @@ def _add_image_options(parser):
                         help="image files (default: scikit-image's 512 x 512 camera)")
     group = parser.add_argument_group("output")
     group.add_argument("--json", metavar="FILE", help="write corners as JSON ('-' for stdout)")
-    group.add_argument("--csv", metavar="FILE", help="write corners as CSV (image,x,y,score)")
+    group.add_argument("--csv", metavar="FILE",
+                       help="write corners as CSV (image,x,y,score; '-' for stdout)")
     group.add_argument("--overlay", metavar="FILE.png",
                        help="write the image with its corners marked (one file per image)")
 
@@ -422,6 +497,9 @@ def build_parser():
     parser = _Parser(prog="cornerpipe",
                      description="FAST corner detection: golden model, CPU path and FPGA "
                                  "processor (Kraft, Schmidt, Kasinski 2008).")
+    from importlib import metadata
+    parser.add_argument("--version", action="version",
+                        version=f"cornerpipe {metadata.version('cornerpipe')}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
                                      parser_class=_Parser)
     for add_command in (_add_detect, _add_simulate, _add_verilog, _add_synth, _add_report):
@@ -491,7 +569,8 @@ def _add_verilog(commands):
     _add_keypoints_option(verilog)
     verilog.add_argument("--name", default=TOP_NAME,
                          help=f"Verilog module name (default {TOP_NAME})")
-    verilog.add_argument("-o", "--output", required=True, metavar="FILE.v")
+    verilog.add_argument("-o", "--output", required=True, metavar="FILE.v",
+                         help="where to write it ('-' for stdout)")
 
 
 def _add_synth(commands):
@@ -558,6 +637,11 @@ def main(argv=None):
     except ValueError as problem:   # a library check this module did not make first
         error(_option_names(str(problem)))
         return EXIT_USAGE
+    except BrokenPipeError:
+        # The reader went away (`cornerpipe ... | head`): end quietly, and let Python's own
+        # flush at exit find nothing to write.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except OSError as problem:  # an output file that cannot be written, and the like
         error(f"{getattr(problem, 'filename', None) or ''}: {problem.strerror or problem}"
               .lstrip(": "))
