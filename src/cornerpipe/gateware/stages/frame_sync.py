@@ -7,7 +7,7 @@ from amaranth.lib.wiring import In, Out
 from ...spec import BORDER, RADIUS
 from ..layouts import PIXEL_BITS, THRESHOLD_BITS, Tags, beat_layout, input_layout
 
-__all__ = ["FrameSync", "MIN_SIZE", "beats_behind", "min_width"]
+__all__ = ["FrameSync", "MIN_SIZE", "beats_behind", "min_width", "width_fits", "height_fits"]
 
 MIN_SIZE = 2 * RADIUS + 1
 
@@ -22,6 +22,18 @@ def min_width(lanes):
     write a column back up to two cycles after reading it, and must not meet the read of the
     same address on the next line; see LineBuffers)."""
     return max(MIN_SIZE, 3 * lanes)
+
+
+def width_fits(width, *, lanes, max_width):
+    """Whether the frame width ``width`` (an Amaranth value) is one the processor takes: the
+    gateware's reading of :meth:`~..processor.ProcessorConfig.check_frame`."""
+    lane_bits = (lanes - 1).bit_length()
+    return (width >= min_width(lanes)) & (width <= max_width) & (width[:lane_bits] == 0)
+
+
+def height_fits(height, *, max_height):
+    """Whether the frame height ``height`` (an Amaranth value) is one the processor takes."""
+    return (height >= MIN_SIZE) & (height <= max_height)
 
 
 class FrameSync(wiring.Component):
@@ -120,9 +132,8 @@ class FrameSync(wiring.Component):
             tags[lanes - 1].eol.eq(out.line_end),
             tags[lanes - 1].eof.eq(out.line_end & out.last_line),
         ]
-        geometry_ok = ((self.width >= min_width(lanes)) & (self.width <= self.max_width)
-                       & (self.width[:lane_bits] == 0)
-                       & (self.height >= MIN_SIZE) & (self.height <= self.max_height))
+        geometry_ok = (width_fits(self.width, lanes=lanes, max_width=self.max_width)
+                       & height_fits(self.height, max_height=self.max_height))
 
         # The state is one-hot in three registers, and every clock enable below is a single
         # gate of registers and ``i.valid``: this stage decides the enables of the counters

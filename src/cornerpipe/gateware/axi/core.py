@@ -1,0 +1,200 @@
+"""The FAST processor as an IP core: AXI4-Stream video in, the dense and keypoint streams
+out, AXI4-Lite registers and an interrupt, with the port names that vendor tools infer
+interfaces from."""
+
+from amaranth.hdl import (
+    C,
+    Cat,
+    ClockDomain,
+    ClockSignal,
+    Elaboratable,
+    Module,
+    ResetInserter,
+    ResetSignal,
+    Signal,
+)
+from amaranth.lib import wiring
+from amaranth.lib.fifo import SyncFIFO
+from amaranth.lib.wiring import In, Out
+
+from ..layouts import PIXEL_BITS
+from ..processor import FastProcessor
+from ..stages.frame_sync import height_fits, width_fits
+from .cap import KeypointCap
+from .lite import AXI_LITE_MEMBERS, AxiLiteRegisters
+from .registers import register_map
+
+__all__ = ["FastIP", "AxiTop", "DENSE_WORD_BITS", "KEYPOINT_BITS", "SCORE_LSB", "IP_NAME"]
+
+#: The Verilog module name of the generated core.
+IP_NAME = "cornerpipe_fast_ip"
+#: Per pixel of the dense stream: bit 0 corner, bit 1 candidate, the score from SCORE_LSB.
+DENSE_WORD_BITS = 16
+SCORE_LSB = 4
+#: A keypoint beat: x [15:0], y [31:16], score [47:32]; the end beat: the count in [31:0].
+KEYPOINT_BITS = 64
+KEYPOINT_FIELD_BITS = 16
+#: Frames whose keypoint cap is kept: one leaving, one entering, and one to spare, so that the
+#: input never waits for the cap's queue.
+FRAMES_IN_FLIGHT = 3
+
+
+class FastIP(wiring.Component):
+    """:class:`~..processor.FastProcessor` (with its keypoint list) behind AXI interfaces.
+
+    Ports (flat, so that the Verilog ports carry the AXI names): ``s_axis_video_*``
+    (``tdata``: ``lanes`` pixels, the leftmost in the low bits; ``tuser``: SOF; ``tlast``:
+    EOL), ``m_axis_dense_*`` (``tdata``: per pixel a 16-bit word, bit 0 corner, bit 1
+    candidate, the score from bit 4; ``tuser``, ``tlast`` as on the input),
+    ``m_axis_keypoints_*`` (``tdata``: x [15:0], y [31:16], score [47:32], or on the frame's
+    end beat the number of keypoints sent in [31:0]; ``tlast`` on the end beat),
+    ``s_axi_ctrl_*`` (AXI4-Lite, the registers of :func:`.registers.register_map`) and
+    ``irq`` (level: IRQ_STATUS & IRQ_ENABLE != 0). It runs in the ``sync`` domain; the
+    generated Verilog makes that from ``aclk`` and ``aresetn`` (:class:`AxiTop`).
+
+    The processor samples THRESHOLD, WIDTH and HEIGHT at each SOF, and MAX_KEYPOINTS is
+    latched then, so a register written during a frame takes effect at the next one.
+    """
+
+    def __init__(self, config):
+        if not config.keypoints:
+            raise ValueError("FastIP needs a ProcessorConfig with keypoints=True: the IP "
+                             "always has its keypoint stream")
+        self.config = config
+        self.registers = register_map(config)
+        lanes = config.lanes
+        super().__init__({
+            "s_axis_video_tdata": In(PIXEL_BITS * lanes), "s_axis_video_tuser": In(1),
+            "s_axis_video_tlast": In(1), "s_axis_video_tvalid": In(1),
+            "s_axis_video_tready": Out(1),
+            "m_axis_dense_tdata": Out(DENSE_WORD_BITS * lanes), "m_axis_dense_tuser": Out(1),
+            "m_axis_dense_tlast": Out(1), "m_axis_dense_tvalid": Out(1),
+            "m_axis_dense_tready": In(1),
+            "m_axis_keypoints_tdata": Out(KEYPOINT_BITS), "m_axis_keypoints_tlast": Out(1),
+            "m_axis_keypoints_tvalid": Out(1), "m_axis_keypoints_tready": In(1),
+            **{f"s_axi_ctrl_{name}": flow(width) for name, flow, width in AXI_LITE_MEMBERS},
+            "irq": Out(1),
+        })
+
+    def elaborate(self, platform):
+        m = Module()
+        config = self.config
+        lanes = config.lanes
+        m.submodules.registers = regs = AxiLiteRegisters(self.registers, checks={
+            "WIDTH": lambda value: width_fits(value, lanes=lanes, max_width=config.max_width),
+            "HEIGHT": lambda value: height_fits(value, max_height=config.max_height),
+        })
+        for name, flow, _ in AXI_LITE_MEMBERS:
+            port, inner = getattr(self, f"s_axi_ctrl_{name}"), getattr(regs, name)
+            m.d.comb += inner.eq(port) if flow == In else port.eq(inner)
+        for register in self.registers:
+            if register.access == "ro" and register.reset:
+                m.d.comb += getattr(regs, register.name.lower()).as_value().eq(register.reset)
+
+        # The stream side, reset by CONTROL.soft_reset as well: the processor, the keypoint
+        # cap, the caps of the frames in flight, and the counters.
+        datapath = Module()
+        soft_reset = regs.control.soft_reset
+        m.submodules.datapath = ResetInserter(soft_reset)(datapath)
+        datapath.submodules.processor = processor = FastProcessor(config)
+        datapath.submodules.cap = cap = KeypointCap(processor.keypoints.payload.shape())
+        # MAX_KEYPOINTS is queued at each SOF and leaves with the frame's end beat: a frame's
+        # first keypoints may leave after the next frame's SOF has been taken.
+        datapath.submodules.limits = limits = SyncFIFO(width=len(cap.limit),
+                                                       depth=FRAMES_IN_FLIGHT)
+        enable = regs.control.enable
+        taking = enable & limits.w_rdy
+        video = processor.i
+        datapath.d.comb += [
+            video.valid.eq(self.s_axis_video_tvalid & taking),
+            self.s_axis_video_tready.eq(video.ready & taking),
+            video.payload.pixels.as_value().eq(self.s_axis_video_tdata),
+            video.payload.sof.eq(self.s_axis_video_tuser),
+            video.payload.eol.eq(self.s_axis_video_tlast),
+            limits.w_en.eq(video.valid & video.ready & video.payload.sof),
+            limits.w_data.eq(regs.max_keypoints.value),
+            processor.threshold.eq(regs.threshold.value),
+            processor.width.eq(regs.width.value),
+            processor.height.eq(regs.height.value),
+        ]
+
+        dense = processor.o
+        datapath.d.comb += [
+            self.m_axis_dense_tvalid.eq(dense.valid),
+            dense.ready.eq(self.m_axis_dense_tready),
+            self.m_axis_dense_tdata.eq(Cat(
+                _padded(Cat(pixel.corner, pixel.candidate, C(0, SCORE_LSB - 2), pixel.score),
+                        DENSE_WORD_BITS)
+                for pixel in dense.payload)),
+            self.m_axis_dense_tuser.eq(dense.payload[0].sof),
+            self.m_axis_dense_tlast.eq(dense.payload[lanes - 1].eol),
+        ]
+
+        wiring.connect(datapath, processor.keypoints, cap.i)
+        keypoint = cap.o.payload
+        end_sent = cap.o.valid & cap.o.ready & keypoint.end
+        field = KEYPOINT_FIELD_BITS
+        datapath.d.comb += [
+            cap.limit.eq(limits.r_data),
+            limits.r_en.eq(end_sent),
+            self.m_axis_keypoints_tvalid.eq(cap.o.valid),
+            cap.o.ready.eq(self.m_axis_keypoints_tready),
+            self.m_axis_keypoints_tlast.eq(keypoint.end),
+            self.m_axis_keypoints_tdata.eq(Cat(_padded(keypoint.x, field),
+                                               _padded(keypoint.y, field), keypoint.score)),
+        ]
+        with datapath.If(keypoint.end):
+            datapath.d.comb += self.m_axis_keypoints_tdata.eq(keypoint.count)
+
+        # The counters and the events behind the interrupt.
+        frames = Signal(16)
+        dropped = Signal(16)
+        last_count = Signal.like(processor.keypoints.payload.count)
+        errors_seen = Signal(16)
+        with datapath.If(end_sent):
+            datapath.d.sync += [frames.eq(frames + 1),
+                                last_count.eq(processor.keypoints.payload.count)]
+        with datapath.If(cap.dropped):
+            datapath.d.sync += dropped.eq(dropped + 1)
+        datapath.d.sync += errors_seen.eq(processor.errors)
+        m.d.comb += [
+            regs.frames.value.eq(frames),
+            regs.keypoints_dropped.value.eq(dropped),
+            regs.last_count.value.eq(last_count),
+            regs.errors.value.eq(processor.errors),
+            regs.status.busy.eq(limits.r_rdy),
+            regs.status.waiting_for_sof.eq(enable & ~limits.r_rdy),
+            regs.irq_status_set.frame_done.eq(end_sent),
+            regs.irq_status_set.malformed.eq(processor.errors != errors_seen),
+            regs.irq_status_set.dropped.eq(cap.dropped),
+            self.irq.eq((regs.irq_status.as_value() & regs.irq_enable.as_value()).any()),
+        ]
+        return m
+
+
+def _padded(value, width):
+    """``value`` zero-extended to ``width`` bits."""
+    return Cat(value, C(0, width - len(value)))
+
+
+class AxiTop(Elaboratable):
+    """:class:`FastIP` in the clock domain made of ``aclk`` and ``aresetn`` (active low,
+    synchronous), as AXI has them: the top the Verilog is generated from. Amaranth designs
+    instantiate FastIP in their own domain instead."""
+
+    def __init__(self, config):
+        self.ip = FastIP(config)
+        self.aclk = Signal()
+        self.aresetn = Signal()
+
+    @property
+    def ports(self):
+        return [self.aclk, self.aresetn,
+                *(value for _, _, value in self.ip.signature.flatten(self.ip))]
+
+    def elaborate(self, platform):
+        m = Module()
+        m.domains.sync = ClockDomain()
+        m.d.comb += [ClockSignal().eq(self.aclk), ResetSignal().eq(~self.aresetn)]
+        m.submodules.ip = self.ip
+        return m

@@ -1,0 +1,141 @@
+"""An AXI4-Lite slave whose registers are a register map (:mod:`.registers`)."""
+
+from amaranth.hdl import Cat, Module, Signal
+from amaranth.lib import data, wiring
+from amaranth.lib.wiring import In, Out
+
+from .registers import DATA_BITS
+
+__all__ = ["ADDRESS_BITS", "OKAY", "SLVERR", "AXI_LITE_MEMBERS", "register_layout",
+           "AxiLiteRegisters"]
+
+#: Byte address bits: a 256-byte window.
+ADDRESS_BITS = 8
+OKAY, SLVERR = 0b00, 0b10
+
+#: The slave's side of the five AXI4-Lite channels: (name, direction, width). The names are
+#: the AXI signal names without their interface prefix.
+AXI_LITE_MEMBERS = (
+    ("awaddr", In, ADDRESS_BITS), ("awprot", In, 3), ("awvalid", In, 1), ("awready", Out, 1),
+    ("wdata", In, DATA_BITS), ("wstrb", In, DATA_BITS // 8), ("wvalid", In, 1),
+    ("wready", Out, 1),
+    ("bresp", Out, 2), ("bvalid", Out, 1), ("bready", In, 1),
+    ("araddr", In, ADDRESS_BITS), ("arprot", In, 3), ("arvalid", In, 1), ("arready", Out, 1),
+    ("rdata", Out, DATA_BITS), ("rresp", Out, 2), ("rvalid", Out, 1), ("rready", In, 1),
+)
+
+
+def register_layout(register):
+    """A register's fields as a 32-bit layout, so that the gateware names them as the map."""
+    return data.FlexibleLayout(DATA_BITS, {field.name: data.Field(field.width, field.lsb)
+                                           for field in register.fields})
+
+
+def _port(register):
+    return register.name.lower()
+
+
+class AxiLiteRegisters(wiring.Component):
+    """The registers of ``registers`` (a register map) behind an AXI4-Lite slave.
+
+    Ports: the AXI4-Lite channels (:data:`AXI_LITE_MEMBERS`); per register, named as the
+    register in lower case and laid out by its fields: a ``"rw"`` register is an output (its
+    value; a ``pulse`` field is 1 for the one cycle after a 1 is written to it), a ``"ro"``
+    register an input (what reads give), a ``"w1c"`` register an output and an input
+    ``<name>_set`` of the bits to set (a set wins over a clear in the same cycle).
+
+    A write takes its address and its data in either order, then answers on B; a read answers
+    on R the cycle after its address. One write and one read are served at a time, each held
+    until its ready. A write answers SLVERR and changes nothing when its address is unmapped
+    or read-only, when the value it leaves (after the byte strobes) sets bits outside the
+    register's fields, or when ``checks[name](value)`` (an Amaranth expression of the new
+    value, for the registers named in ``checks``) is false. A read of an unmapped address
+    answers SLVERR and 0.
+
+    The AXI ``prot`` inputs are accepted and ignored: every access is served alike.
+    """
+
+    def __init__(self, registers, *, checks=None):
+        self.registers = tuple(registers)
+        self.checks = dict(checks or {})
+        names = {register.name for register in self.registers}
+        for name in self.checks:
+            if name not in names:
+                raise ValueError(f"checks names a register that is not in the map: {name!r}")
+        offsets = [register.offset for register in self.registers]
+        if len(set(offsets)) != len(offsets) or max(offsets) >= 1 << ADDRESS_BITS:
+            raise ValueError(f"register offsets must be distinct and below "
+                             f"{1 << ADDRESS_BITS:#x}, not {[hex(o) for o in offsets]}")
+        members = {name: flow(width) for name, flow, width in AXI_LITE_MEMBERS}
+        for register in self.registers:
+            layout = register_layout(register)
+            init = {field.name: (register.reset & field.mask) >> field.lsb
+                    for field in register.fields}
+            members[_port(register)] = (In(layout) if register.access == "ro"
+                                        else Out(layout, init=init))
+            if register.access == "w1c":
+                members[f"{_port(register)}_set"] = In(layout)
+        super().__init__(members)
+
+    def elaborate(self, platform):
+        m = Module()
+
+        # The write channels: address and data are each taken once and held until both are
+        # in, then the write is made and answered; neither is taken again before the answer
+        # has gone.
+        aw_held, w_held = Signal(), Signal()
+        address = Signal(ADDRESS_BITS)
+        wdata = Signal(DATA_BITS)
+        wstrb = Signal(DATA_BITS // 8)
+        m.d.comb += [self.awready.eq(~aw_held & ~self.bvalid),
+                     self.wready.eq(~w_held & ~self.bvalid)]
+        with m.If(self.awvalid & self.awready):
+            m.d.sync += [aw_held.eq(1), address.eq(self.awaddr)]
+        with m.If(self.wvalid & self.wready):
+            m.d.sync += [w_held.eq(1), wdata.eq(self.wdata), wstrb.eq(self.wstrb)]
+        with m.If(self.bvalid & self.bready):
+            m.d.sync += self.bvalid.eq(0)
+        write = aw_held & w_held
+        strobed = Cat(bit.replicate(8) for bit in wstrb)
+        with m.If(write):
+            m.d.sync += [aw_held.eq(0), w_held.eq(0), self.bvalid.eq(1),
+                         self.bresp.eq(SLVERR)]
+
+        for register in self.registers:
+            port = getattr(self, _port(register)).as_value()
+            selected = write & (address[2:] == register.offset >> 2)
+            pulses = sum(field.mask for field in register.fields if field.pulse)
+            if pulses:
+                m.d.sync += port.eq(port & ~pulses)
+            if register.access == "rw":
+                value = port & ~strobed | wdata & strobed
+                accepted = (value & ~register.mask) == 0
+                if register.name in self.checks:
+                    accepted &= self.checks[register.name](value)
+                with m.If(selected & accepted):
+                    m.d.sync += [port.eq(value), self.bresp.eq(OKAY)]
+            elif register.access == "w1c":
+                cleared = Signal.like(port, name=f"{_port(register)}_cleared")
+                with m.If(selected):
+                    m.d.comb += cleared.eq(wdata & strobed)
+                    m.d.sync += self.bresp.eq(OKAY)
+                m.d.sync += port.eq(port & ~cleared
+                                    | getattr(self, f"{_port(register)}_set").as_value())
+
+        # The read channels: the address is taken when no answer is pending, and answered on
+        # the next cycle.
+        m.d.comb += self.arready.eq(~self.rvalid)
+        with m.If(self.rvalid & self.rready):
+            m.d.sync += self.rvalid.eq(0)
+        with m.If(self.arvalid & self.arready):
+            m.d.sync += [self.rvalid.eq(1), self.rdata.eq(0), self.rresp.eq(SLVERR)]
+            with m.Switch(self.araddr[2:]):
+                for register in self.registers:
+                    with m.Case(register.offset >> 2):
+                        readable = register.mask & ~sum(field.mask for field in register.fields
+                                                        if field.pulse)
+                        m.d.sync += [
+                            self.rdata.eq(getattr(self, _port(register)).as_value() & readable),
+                            self.rresp.eq(OKAY),
+                        ]
+        return m
