@@ -1,0 +1,372 @@
+"""The cocotb bench of the generated IP core (run by test_ip_cocotb.py in Verilator).
+
+cocotbext-axi drives it as an integrator's testbench would: an AxiStreamSource with idle
+cycles on the video input, AxiStreamSinks with backpressure on both outputs, an
+AxiLiteMaster on the registers. A monitor on every output checks the AXI4-Stream rules on
+every cycle. Every frame's pixels and keypoints are compared with the golden model.
+
+The build's parameters come in ``CORNERPIPE_IP_CONFIG`` (JSON); what was compared goes to
+the JSON file ``CORNERPIPE_IP_RESULTS``.
+"""
+
+import json
+import os
+import random
+from dataclasses import dataclass, field
+
+import cocotb
+import numpy as np
+from cocotb.clock import Clock
+from cocotb.triggers import ClockCycles, RisingEdge, with_timeout
+from cocotbext.axi import (
+    AxiLiteBus,
+    AxiLiteMaster,
+    AxiResp,
+    AxiStreamBus,
+    AxiStreamFrame,
+    AxiStreamSink,
+    AxiStreamSource,
+)
+
+import cornerpipe
+from cornerpipe.gateware import ProcessorConfig
+from cornerpipe.gateware.axi.core import DENSE_WORD_BITS, SCORE_LSB
+from cornerpipe.gateware.axi.registers import MAGIC, VERSION, config_word, register_map
+from pictures import picture
+from real_images import gray_image
+
+SETTINGS = json.loads(os.environ["CORNERPIPE_IP_CONFIG"])
+CONFIG = ProcessorConfig.create(**SETTINGS)
+REGISTERS = {register.name: register for register in register_map(CONFIG)}
+LANES = CONFIG.lanes
+#: The chance per cycle of an idle input cycle and of a stalled output.
+IDLE = 0.4
+STALL = 0.4
+TIMEOUT_US = 2000
+
+
+@dataclass
+class Tally:
+    """What the bench compared and how much it stalled, for the closing note."""
+    frames: int = 0
+    beats: int = 0
+    pixels: int = 0
+    keypoints: int = 0
+    pause_draws: dict = field(default_factory=dict)   # name: [paused, drawn]
+    monitors: dict = field(default_factory=dict)      # name: {cycles, valid, stalled, ...}
+
+    def save(self):
+        path = os.environ.get("CORNERPIPE_IP_RESULTS")
+        if path:
+            with open(path, "w") as file:
+                json.dump({"frames": self.frames, "beats": self.beats, "pixels": self.pixels,
+                           "keypoints": self.keypoints, "pauses": self.pause_draws,
+                           "monitors": self.monitors}, file)
+
+
+TALLY = Tally()
+
+
+def pauses(name, chance, seed):
+    """A pause generator that pauses with ``chance`` and counts what it drew."""
+    rng = random.Random(seed)
+    counts = TALLY.pause_draws.setdefault(name, [0, 0])
+    while True:
+        paused = rng.random() < chance
+        counts[0] += paused
+        counts[1] += 1
+        yield paused
+
+
+async def monitor(dut, prefix, has_tuser):
+    """The AXI4-Stream rules on the master ``prefix``: nothing valid while in reset, and once
+    valid, tvalid held and tdata/tuser/tlast unchanged until the handshake."""
+    valid, ready = getattr(dut, f"{prefix}_tvalid"), getattr(dut, f"{prefix}_tready")
+    payload = [getattr(dut, f"{prefix}_{name}")
+               for name in ("tdata", "tlast", *(("tuser",) if has_tuser else ()))]
+    counts = TALLY.monitors.setdefault(prefix, {"cycles": 0, "valid": 0, "stalled": 0,
+                                                "reset_cycles": 0})
+    waiting = None          # the payload of a beat offered and not yet taken
+    in_reset = False
+    while True:
+        await RisingEdge(dut.aclk)
+        reset_now = not int(dut.aresetn.value)
+        offered = int(valid.value)
+        if reset_now and in_reset:
+            counts["reset_cycles"] += 1
+            assert not offered, f"{prefix}_tvalid is high during reset"
+        in_reset = reset_now
+        if reset_now:
+            waiting = None
+            continue
+        counts["cycles"] += 1
+        values = [int(signal.value) for signal in payload]
+        if waiting is not None:
+            assert offered, f"{prefix}_tvalid fell before the handshake"
+            assert values == waiting, f"{prefix} payload changed while stalled"
+        if offered:
+            counts["valid"] += 1
+            taken = int(ready.value)
+            counts["stalled"] += not taken
+            waiting = None if taken else values
+        else:
+            waiting = None
+
+
+class Bench:
+    """The core with its drivers and sinks, reset and clocked."""
+
+    def __init__(self, dut, seed):
+        self.dut = dut
+        self.source = AxiStreamSource(AxiStreamBus.from_prefix(dut, "s_axis_video"), dut.aclk,
+                                      dut.aresetn, reset_active_level=False)
+        self.dense = AxiStreamSink(AxiStreamBus.from_prefix(dut, "m_axis_dense"), dut.aclk,
+                                   dut.aresetn, reset_active_level=False)
+        self.keypoints = AxiStreamSink(AxiStreamBus.from_prefix(dut, "m_axis_keypoints"),
+                                       dut.aclk, dut.aresetn, reset_active_level=False)
+        self.axil = AxiLiteMaster(AxiLiteBus.from_prefix(dut, "s_axi_ctrl"), dut.aclk,
+                                  dut.aresetn, reset_active_level=False)
+        self.source.set_pause_generator(pauses("s_axis_video idle", IDLE, seed))
+        self.dense.set_pause_generator(pauses("m_axis_dense backpressure", STALL, seed + 1))
+        self.keypoints.set_pause_generator(pauses("m_axis_keypoints backpressure", STALL,
+                                                  seed + 2))
+
+    async def _count_sofs(self):
+        dut = self.dut
+        while True:
+            await RisingEdge(dut.aclk)
+            if int(dut.aresetn.value) and int(dut.s_axis_video_tvalid.value) \
+                    and int(dut.s_axis_video_tready.value) and int(dut.s_axis_video_tuser.value):
+                self.sofs += 1
+
+    async def sof_taken(self, count):
+        """Wait until the core has taken ``count`` SOFs."""
+        while self.sofs < count:
+            await RisingEdge(self.dut.aclk)
+
+    @classmethod
+    async def start(cls, dut, seed=1):
+        bench = cls(dut, seed)
+        bench.sofs = 0
+        cocotb.start_soon(bench._count_sofs())
+        cocotb.start_soon(Clock(dut.aclk, 10, unit="ns").start())
+        for prefix, has_tuser in (("m_axis_dense", True), ("m_axis_keypoints", False)):
+            cocotb.start_soon(monitor(dut, prefix, has_tuser))
+        dut.aresetn.value = 0
+        await ClockCycles(dut.aclk, 8)
+        dut.aresetn.value = 1
+        await ClockCycles(dut.aclk, 2)
+        return bench
+
+    async def write(self, name, value, expect=AxiResp.OKAY):
+        register = REGISTERS[name] if isinstance(name, str) else None
+        address = register.offset if register else name
+        answer = await self.axil.write(address, int(value).to_bytes(4, "little"))
+        assert answer.resp == expect, f"write {value:#x} to {name}: {answer.resp!r}"
+
+    async def read(self, name, expect=AxiResp.OKAY):
+        address = REGISTERS[name].offset if isinstance(name, str) else name
+        answer = await self.axil.read(address, 4)
+        assert answer.resp == expect, f"read of {name}: {answer.resp!r}"
+        return int.from_bytes(answer.data, "little")
+
+    async def configure(self, threshold, width, height):
+        for name, value in (("THRESHOLD", threshold), ("WIDTH", width), ("HEIGHT", height)):
+            await self.write(name, value)
+
+    def send(self, lines):
+        """Queue a frame of ``lines`` (rows of pixels): one AXI4-Stream packet per line, TLAST
+        at its end, TUSER on the frame's first beat."""
+        for row, line in enumerate(lines):
+            data = bytes(np.asarray(line, dtype=np.uint8))
+            tuser = [int(row == 0 and index < LANES) for index in range(len(data))]
+            self.source.send_nowait(AxiStreamFrame(data, tuser=tuser))
+
+    async def receive(self, width, height):
+        """The dense words (height x width) and the keypoint beats of one output frame."""
+        words = []
+        for row in range(height):
+            line = await with_timeout(self.dense.recv(), TIMEOUT_US, "us")
+            pixels = np.frombuffer(bytes(line.tdata), dtype="<u2")
+            assert len(pixels) == width, f"line {row}: {len(pixels)} pixels, not {width}"
+            sof = [line.tuser[index] for index in range(0, len(line.tuser), 2 * LANES)] \
+                if isinstance(line.tuser, list) else [line.tuser] * (width // LANES)
+            assert sof == [int(row == 0)] + [0] * (width // LANES - 1), f"line {row}: TUSER"
+            words.append(pixels)
+        listed = await with_timeout(self.keypoints.recv(), TIMEOUT_US, "us")
+        beats = [int.from_bytes(bytes(listed.tdata[index:index + 8]), "little")
+                 for index in range(0, len(listed.tdata), 8)]
+        return np.array(words, dtype=np.int64), beats
+
+
+def check(words, beats, image, threshold, cap=0):
+    """A frame's dense words and keypoint beats against the golden model; returns the
+    model's number of corners."""
+    model = cornerpipe.corner_maps(image, threshold, backend="reference",
+                                   **CONFIG.options.to_dict())
+    np.testing.assert_array_equal(words & 1, model.survivor, "corner")
+    np.testing.assert_array_equal((words >> 1) & 1, model.corner, "candidate")
+    np.testing.assert_array_equal(words >> SCORE_LSB, model.score, "score")
+    assert words.max() < 1 << DENSE_WORD_BITS
+    corners = model.corners()
+    kept = len(corners) if cap == 0 else min(cap, len(corners))
+    *listed, end = beats
+    assert end == kept, f"end beat counts {end}, expected {kept}"
+    got = [(beat & 0xFFFF, (beat >> 16) & 0xFFFF, (beat >> 32) & 0xFFFF) for beat in listed]
+    expected = list(zip(corners.x.tolist(), corners.y.tolist(), corners.score.tolist()))
+    assert got == expected[:kept], f"keypoints {got} != {expected[:kept]}"
+    height, width = image.shape
+    TALLY.frames += 1
+    TALLY.pixels += width * height
+    TALLY.beats += width * height // LANES + len(beats)
+    TALLY.keypoints += len(listed)
+    TALLY.save()
+    return len(corners)
+
+
+def frames(seed):
+    """Back-to-back frames for the build: real crops and made-up pictures of several sizes
+    (multiples of the lanes, within the build's maximum), each at its own threshold."""
+    rng = np.random.default_rng(seed)
+    step = LANES
+    least = max(7, 3 * LANES)
+    least += -least % step
+    sizes = [(CONFIG.max_width, CONFIG.max_height),
+             (CONFIG.max_width - 2 * step, CONFIG.max_height - 3),
+             (least, 7), (CONFIG.max_width, CONFIG.max_height)]
+    names = ("camera", "brick", "astronaut")
+    result = []
+    for index, (width, height) in enumerate(sizes * 2):
+        if index % 2:
+            image = picture(width, height, int(rng.integers(1 << 30)),
+                            kind=("squares", "noise", "blocks", "grid")[index // 2 % 4])
+        else:
+            whole = gray_image(names[index // 2 % len(names)])
+            y, x = rng.integers(0, 512 - height), rng.integers(0, 512 - width)
+            image = np.ascontiguousarray(whole[y:y + height, x:x + width])
+        result.append((image, int(rng.integers(8, 40))))
+    return result
+
+
+@cocotb.test()
+async def test_identity_and_bad_accesses(dut):
+    """ID, CONFIG, MAX_WIDTH, MAX_HEIGHT read back the build; bad accesses answer SLVERR."""
+    bench = await Bench.start(dut)
+    assert await bench.read("ID") == MAGIC << 16 | VERSION
+    assert await bench.read("CONFIG") == config_word(CONFIG)
+    config = await bench.read("CONFIG")
+    assert config & 0xF == LANES
+    assert await bench.read("MAX_WIDTH") == CONFIG.max_width
+    assert await bench.read("MAX_HEIGHT") == CONFIG.max_height
+    assert await bench.read("THRESHOLD") == REGISTERS["THRESHOLD"].reset
+    for name in ("ID", "CONFIG", "MAX_WIDTH", "STATUS", "FRAMES", "ERRORS"):
+        before = await bench.read(name)
+        await bench.write(name, 0x1234, expect=AxiResp.SLVERR)
+        assert await bench.read(name) == before
+    for address in (0x40, 0x80, 0xFC):
+        await bench.write(address, 1, expect=AxiResp.SLVERR)
+        assert await bench.read(address, expect=AxiResp.SLVERR) == 0
+    bad_widths = [CONFIG.max_width + LANES, 6, 0] + ([CONFIG.max_width - 1] if LANES > 1
+                                                    else [])
+    for width in bad_widths:
+        await bench.write("WIDTH", width, expect=AxiResp.SLVERR)
+    for height in (6, CONFIG.max_height + 1, 0):
+        await bench.write("HEIGHT", height, expect=AxiResp.SLVERR)
+    await bench.write("THRESHOLD", 256, expect=AxiResp.SLVERR)
+    assert await bench.read("WIDTH") == CONFIG.max_width
+    assert await bench.read("HEIGHT") == CONFIG.max_height
+    assert await bench.read("THRESHOLD") == REGISTERS["THRESHOLD"].reset
+    status = REGISTERS["STATUS"]
+    assert await bench.read("STATUS") == 0
+    await bench.write("CONTROL", 1)
+    assert await bench.read("STATUS") == status.field("waiting_for_sof").mask
+    # soft_reset pulses: it reads 0, and the configuration stays.
+    await bench.write("THRESHOLD", 17)
+    await bench.write("CONTROL", 0b11)
+    assert await bench.read("CONTROL") == 1
+    assert await bench.read("THRESHOLD") == 17
+
+
+@cocotb.test()
+async def test_back_to_back_frames(dut):
+    """Frames one after another, with THRESHOLD, WIDTH and HEIGHT changed during each frame
+    for the next: every pixel and keypoint equals the golden model; the interrupt follows
+    IRQ_STATUS and IRQ_ENABLE."""
+    bench = await Bench.start(dut, seed=SETTINGS["max_width"] + LANES)
+    dut_irq = dut.irq
+    frame_done = REGISTERS["IRQ_STATUS"].field("frame_done").mask
+    await bench.write("IRQ_ENABLE", frame_done)
+    todo = frames(seed=LANES)
+    image, threshold = todo[0]
+    await bench.configure(threshold, image.shape[1], image.shape[0])
+    await bench.write("CONTROL", 1)
+    for image, _ in todo:
+        bench.send(image)
+    for index, (image, threshold) in enumerate(todo):
+        height, width = image.shape
+        # Wait for this frame's SOF to be taken, then set up the next frame: the new values
+        # must wait for the next SOF.
+        await bench.sof_taken(index + 1)
+        if index + 1 < len(todo):
+            following, next_threshold = todo[index + 1]
+            await bench.configure(next_threshold, following.shape[1], following.shape[0])
+        words, beats = await bench.receive(width, height)
+        check(words, beats, image, threshold)
+    await ClockCycles(dut.aclk, 4)
+    assert await bench.read("FRAMES") == len(todo)
+    assert await bench.read("ERRORS") == 0
+    assert int(dut_irq.value) == 1
+    assert await bench.read("IRQ_STATUS") & frame_done
+    await bench.write("IRQ_STATUS", frame_done)
+    assert await bench.read("IRQ_STATUS") == 0
+    await ClockCycles(dut.aclk, 1)
+    assert int(dut_irq.value) == 0
+
+
+@cocotb.test()
+async def test_keypoint_cap_and_malformed_frame(dut):
+    """MAX_KEYPOINTS passes the first keypoints and counts the rest; a malformed frame is
+    counted in ERRORS and raises its interrupt bit; the frame after it is right."""
+    bench = await Bench.start(dut, seed=7)
+    status = REGISTERS["IRQ_STATUS"]
+    dropped, malformed = status.field("dropped").mask, status.field("malformed").mask
+    frame_done = status.field("frame_done").mask
+    await bench.write("IRQ_ENABLE", dropped | malformed)
+    width, height = CONFIG.max_width, CONFIG.max_height
+    image = picture(width, height, seed=11, kind="squares")
+    threshold = 20
+    await bench.configure(threshold, width, height)
+    await bench.write("MAX_KEYPOINTS", 3)
+    await bench.write("CONTROL", 1)
+    bench.send(image)
+    words, beats = await bench.receive(width, height)
+    corners = check(words, beats, image, threshold, cap=3)
+    assert corners > 3, "the picture must have more corners than the cap"
+    await ClockCycles(dut.aclk, 4)
+    assert await bench.read("KEYPOINTS_DROPPED") == corners - 3
+    assert await bench.read("LAST_COUNT") == corners
+    # IRQ_STATUS records every event; IRQ_ENABLE picks those that raise irq.
+    assert await bench.read("IRQ_STATUS") == frame_done | dropped
+    assert int(dut.irq.value) == 1
+    await bench.write("IRQ_STATUS", 0xFFFFFFFF)
+    await ClockCycles(dut.aclk, 1)
+    assert int(dut.irq.value) == 0
+    await bench.write("MAX_KEYPOINTS", 0)
+
+    # A line a beat short: the core pads the frame out and counts it.
+    short = [row if index != 2 else row[:-LANES] for index, row in enumerate(image)]
+    bench.send(short)
+    await bench.receive(width, height)
+    await ClockCycles(dut.aclk, 4)
+    assert await bench.read("ERRORS") == 1
+    assert await bench.read("IRQ_STATUS") == frame_done | malformed
+    assert int(dut.irq.value) == 1
+    await bench.write("IRQ_STATUS", malformed)
+    assert await bench.read("IRQ_STATUS") == frame_done
+    await ClockCycles(dut.aclk, 1)
+    assert int(dut.irq.value) == 0
+
+    bench.send(image)
+    words, beats = await bench.receive(width, height)
+    check(words, beats, image, threshold)
+    assert await bench.read("KEYPOINTS_DROPPED") == corners - 3
