@@ -275,6 +275,21 @@ def _cmd_verilog(args):
     return 0
 
 
+def _cmd_ip(args):
+    from .ip import write_ip
+    options = options_from_args(args)
+    if not VERILOG_IDENTIFIER.fullmatch(args.name):
+        raise UsageError(f"--name must be a Verilog identifier (a letter or _, then letters, "
+                         f"digits, _ or $), not {args.name!r}")
+    config = processor_config(options, max_width=args.max_width, max_height=args.max_height,
+                              lanes=args.lanes)
+    paths = write_ip(config, args.output, name=args.name)
+    _say(f"wrote {len(paths)} files to {args.output}: module {args.name}, max_width "
+         f"{args.max_width}, max_height {args.max_height}, {args.lanes} pixel(s) per clock, "
+         f"{options.describe()}", to_stderr=True)
+    return 0
+
+
 def _seed_list(text):
     try:
         seeds = tuple(int(part) for part in text.split(","))
@@ -424,7 +439,8 @@ def build_parser():
                                  "processor (Kraft, Schmidt, Kasinski 2008).")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
                                      parser_class=_Parser)
-    for add_command in (_add_detect, _add_simulate, _add_verilog, _add_synth, _add_report):
+    for add_command in (_add_detect, _add_simulate, _add_verilog, _add_ip, _add_synth,
+                        _add_report):
         add_command(commands)
     return parser
 
@@ -477,11 +493,7 @@ def _add_verilog(commands):
     from .gateware import TOP_NAME
     verilog = _command(commands, "verilog", _cmd_verilog, "write the processor as Verilog")
     _add_detection_options(verilog, threshold=False)
-    verilog.add_argument("--max-width", type=_positive_int, default=512, metavar="W",
-                         help="line buffer depth, the widest frame (default 512)")
-    verilog.add_argument("--max-height", type=_positive_int, default=4096, metavar="H",
-                         help="the tallest frame (default 4096)")
-    _add_lanes_option(verilog)
+    _add_size_options(verilog)
     verilog.add_argument("--registered-rams", action="store_true",
                          help="a register behind the window's block RAM reads too (the "
                               "NMS's always have one), for ECP5")
@@ -489,9 +501,34 @@ def _add_verilog(commands):
                          help="the line buffers in ECP5 DP16KD blocks, instantiated with their "
                               "output register (implies --registered-rams)")
     _add_keypoints_option(verilog)
-    verilog.add_argument("--name", default=TOP_NAME,
-                         help=f"Verilog module name (default {TOP_NAME})")
+    _add_name_option(verilog, TOP_NAME)
     verilog.add_argument("-o", "--output", required=True, metavar="FILE.v")
+
+
+def _add_size_options(parser):
+    """The options of the generated sizes: the widest and tallest frame, and the lanes."""
+    parser.add_argument("--max-width", type=_positive_int, default=512, metavar="W",
+                        help="line buffer depth, the widest frame (default 512)")
+    parser.add_argument("--max-height", type=_positive_int, default=4096, metavar="H",
+                        help="the tallest frame (default 4096)")
+    _add_lanes_option(parser)
+
+
+def _add_name_option(parser, default):
+    parser.add_argument("--name", default=default,
+                        help=f"Verilog module name (default {default})")
+
+
+def _add_ip(commands):
+    from .gateware.axi import IP_NAME
+    ip = _command(commands, "ip", _cmd_ip,
+                  "write the processor as an IP core: AXI4-Stream and AXI4-Lite Verilog, a "
+                  "FuseSoC core, the register map as C, Python and Markdown")
+    _add_detection_options(ip, threshold=False)
+    _add_size_options(ip)
+    _add_name_option(ip, IP_NAME)
+    ip.add_argument("-o", "--output", required=True, metavar="DIR",
+                    help="the folder to write the files into")
 
 
 def _add_synth(commands):
