@@ -19,6 +19,7 @@ ALLOWED = {
     "gateware": {"spec"},
     "sim": {"spec", "results", "gateware", "files", "tools"},
     "synth": {"spec", "gateware", "sim", "files", "tools", "images"},
+    "ip": {"spec", "gateware", "files"},
 }
 TOP = {"cli", "demo", "__main__", "__init__"}   # on top: they may import anything
 
