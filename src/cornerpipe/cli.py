@@ -336,6 +336,8 @@ def _cmd_synth(args):
     options = options_from_args(args)
     if args.speed is not None and TARGETS[args.target].nextpnr != "ecp5":
         raise UsageError(f"--speed applies to the ECP5 targets only, not {args.target}")
+    if args.top == "ip" and not args.keypoints:
+        raise UsageError("--top ip always has the keypoint stream: drop --no-keypoints")
     if args.freq is not None and not TARGETS[args.target].placed:
         raise UsageError(f"--freq applies to the placed targets only (iCE40, ECP5), not "
                          f"{args.target}")
@@ -346,7 +348,7 @@ def _cmd_synth(args):
                         **options.to_dict(), lanes=args.lanes,
                         registered_rams=args.registered_rams, keypoints=args.keypoints,
                         seeds=args.seeds, speed=args.speed, goal_mhz=args.freq,
-                        work_dir=args.work_dir,
+                        work_dir=args.work_dir, top=args.top,
                         progress=lambda message: _say(message, to_stderr=True))
     for line in format_result(result):
         _say(line, to_stderr=args.json == "-")
@@ -532,12 +534,15 @@ def _add_ip(commands):
 
 
 def _add_synth(commands):
-    from .synth import ECP5_SPEEDS, TARGETS
+    from .synth import ECP5_SPEEDS, TARGETS, TOPS
     synth = _command(commands, "synth", _cmd_synth,
                      "synthesise (and place and route) the processor for an FPGA and report "
                      "its resources, Fmax and frame rate")
     synth.add_argument("--target", required=True, choices=TARGETS, metavar="T",
                        help=f"one of {', '.join(TARGETS)}")
+    synth.add_argument("--top", choices=TOPS, default=TOPS[0],
+                       help="the bare processor (the default) or the IP core around it "
+                            "(AXI4-Stream, AXI4-Lite registers, irq)")
     synth.add_argument("--max-width", type=_positive_int, default=512, metavar="W",
                        help="line buffer depth, and the simulated frame's width (default 512)")
     synth.add_argument("--max-height", type=_positive_int, metavar="H",

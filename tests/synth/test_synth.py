@@ -97,6 +97,16 @@ def test_ice40_up5k_two_seeds(capsys, tmp_path):
     assert resources["sources"]["block_rams"] == "nextpnr report: ICESTORM_RAM"
 
 
+def test_the_ip_core_top(capsys, tmp_path):
+    """``--top ip`` synthesises the IP core: the processor and its AXI wrapper, behind the
+    pin-limited wrapper with only the handshakes as pins."""
+    result, out, err = synth(capsys, tmp_path, "ice40-up5k", "--seeds", "1", "--top", "ip")
+    check_placed(result, out, err, "ice40-up5k")
+    assert result["top"] == "ip" and result["pin_limited"]
+    assert "the IP core" in out[0]
+    assert any("(the IP core)" in line for line in err)
+
+
 def test_ecp5_speed_grade_and_preset(capsys, tmp_path):
     result, out, err = synth(capsys, tmp_path, "ecp5-25k", "--seeds", "2", "--speed", "6",
                              "--preset", "opencv")
@@ -186,6 +196,9 @@ def test_report_on_a_small_configuration(capsys, tmp_path, monkeypatch):
     (["--target", "xc7", "--nms", "4"], "nms must be one of 0, 3, 5, not 4"),
     ([], "the following arguments are required: --target"),
     (["--target", "xc7", "--lanes", "3"], "argument --lanes: invalid choice: 3"),
+    (["--target", "xc7", "--top", "ip", "--no-keypoints"],
+     "--top ip always has the keypoint stream: drop --no-keypoints"),
+    (["--target", "xc7", "--top", "axi"], "argument --top: invalid choice: 'axi'"),
     (["--target", "xc7", "--lanes", "8", "--max-width", "100"],
      "--max-width must be a multiple of --lanes (8), not 100"),
 ])
