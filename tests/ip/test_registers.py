@@ -2,9 +2,11 @@
 Markdown table say what the map says, and the map checks itself."""
 
 import re
+from pathlib import Path
 
 import pytest
 
+import cornerpipe
 from cornerpipe import spec
 from cornerpipe.gateware import ProcessorConfig
 from cornerpipe.gateware.axi.registers import (
@@ -62,6 +64,12 @@ def test_the_markdown_table_is_the_map(config):
              for row in rows if row[0].strip()]
     assert named == [(r.offset, r.name, r.access, r.reset) for r in registers]
     assert len(rows) == len(registers) + sum(len(r.fields) for r in registers)
+
+
+def test_the_docs_give_the_generated_table():
+    docs = Path(cornerpipe.__file__).parents[2] / "docs" / "ip.md"
+    default = ProcessorConfig.create(max_width=512, max_height=4096)
+    assert markdown_table(register_map(default)) in docs.read_text()
 
 
 def test_the_map_has_the_issue_s_registers_in_order():

@@ -1,6 +1,6 @@
 """The per-frame cap on the keypoint list."""
 
-from amaranth.hdl import Module, Signal
+from amaranth.hdl import Module, Shape, Signal
 from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -23,7 +23,7 @@ class KeypointCap(wiring.Component):
         super().__init__({
             "i": In(stream.Signature(layout)),
             "o": Out(stream.Signature(layout)),
-            "limit": In(len(layout["count"].shape)),
+            "limit": In(Shape.cast(layout["count"].shape).width),
             "dropped": Out(1),
         })
 

@@ -1,0 +1,81 @@
+"""The keypoint cap in Amaranth's simulator: the first ``limit`` keypoints of a frame pass,
+the rest are taken and dropped, and the end beat counts what was sent."""
+
+import random
+
+import pytest
+from amaranth.hdl import Shape
+from amaranth.sim import Simulator
+
+from cornerpipe.gateware.axi.cap import KeypointCap
+from cornerpipe.gateware.layouts import keypoint_layout
+from cornerpipe.sim.codec import decode, encode
+from unused_elaboratables import attributes
+
+LAYOUT = keypoint_layout("sad", max_width=640, max_height=480)
+
+
+def frame(corners):
+    """A frame of the processor's keypoint list: ``corners`` keypoints, then the end beat."""
+    beats = [{"x": 3 + index, "y": 5, "score": 100 + index, "count": index, "end": 0}
+             for index in range(corners)]
+    return beats + [{"x": 0, "y": 0, "score": 0, "count": corners, "end": 1}]
+
+
+def run_cap(frames, limit, stalls=0.3, seed=1):
+    """(what left the cap, the number of cycles ``dropped`` was high)."""
+    dut = KeypointCap(LAYOUT)
+    sent, dropped = [], [0]
+    beats = [encode(LAYOUT, beat) for beats in frames for beat in beats]
+    ends = sum(1 for beats in frames)
+
+    async def producer(ctx):
+        rng = random.Random(seed)
+        ctx.set(dut.limit, limit)
+        for beat in beats:
+            while rng.random() < stalls:
+                ctx.set(dut.i.valid, 0)
+                await ctx.tick()
+            ctx.set(dut.i.payload.as_value(), beat)
+            ctx.set(dut.i.valid, 1)
+            while True:
+                *_, ready, drop = await ctx.tick().sample(dut.i.ready, dut.dropped)
+                dropped[0] += drop
+                if ready:
+                    break
+        ctx.set(dut.i.valid, 0)
+
+    async def consumer(ctx):
+        rng = random.Random(seed + 1)
+        while sum(beat["end"] for beat in sent) < ends:
+            ctx.set(dut.o.ready, rng.random() >= stalls)
+            *_, valid, ready, payload = await ctx.tick().sample(
+                dut.o.valid, dut.o.ready, dut.o.payload.as_value())
+            if valid and ready:
+                sent.append(decode(LAYOUT, payload))
+
+    sim = Simulator(dut)
+    sim.add_clock(1e-6)
+    sim.add_testbench(producer)
+    sim.add_testbench(consumer)
+    sim.run()
+    return sent, dropped[0]
+
+
+@pytest.mark.parametrize("limit", [0, 1, 3, 5, 9])
+def test_the_first_keypoints_pass_and_the_rest_are_dropped(limit):
+    frames = [frame(5), frame(0), frame(7)]
+    sent, dropped = run_cap(frames, limit)
+    expected, drops = [], 0
+    for beats in frames:
+        *keypoints, end = beats
+        kept = keypoints if limit == 0 else keypoints[:limit]
+        drops += len(keypoints) - len(kept)
+        expected += kept + [{**end, "count": len(kept)}]
+    assert sent == expected
+    assert dropped == drops
+
+
+def test_the_limit_is_as_wide_as_the_count():
+    [limit] = attributes(KeypointCap, ["limit"], layout=LAYOUT)
+    assert len(limit) == Shape.cast(LAYOUT["count"].shape).width == 19
