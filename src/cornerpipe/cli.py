@@ -256,14 +256,18 @@ def _no_corners(image, params):
     return Corners(x=empty, y=empty, score=empty, width=width, height=height, params=params)
 
 
+def _check_module_name(name):
+    if not VERILOG_IDENTIFIER.fullmatch(name):
+        raise UsageError(f"--name must be a Verilog identifier (a letter or _, then letters, "
+                         f"digits, _ or $), not {name!r}")
+
+
 def _cmd_verilog(args):
     from amaranth.back import verilog
 
     from .gateware import FastProcessor
     options = options_from_args(args)
-    if not VERILOG_IDENTIFIER.fullmatch(args.name):
-        raise UsageError(f"--name must be a Verilog identifier (a letter or _, then letters, "
-                         f"digits, _ or $), not {args.name!r}")
+    _check_module_name(args.name)
     config = processor_config(options, max_width=args.max_width, max_height=args.max_height,
                               lanes=args.lanes,
                               registered_rams=args.registered_rams or args.ecp5_block_rams,
@@ -278,9 +282,7 @@ def _cmd_verilog(args):
 def _cmd_ip(args):
     from .ip import write_ip
     options = options_from_args(args)
-    if not VERILOG_IDENTIFIER.fullmatch(args.name):
-        raise UsageError(f"--name must be a Verilog identifier (a letter or _, then letters, "
-                         f"digits, _ or $), not {args.name!r}")
+    _check_module_name(args.name)
     config = processor_config(options, max_width=args.max_width, max_height=args.max_height,
                               lanes=args.lanes)
     paths = write_ip(config, args.output, name=args.name)
