@@ -84,8 +84,8 @@ async def monitor(dut, prefix, has_tuser):
     valid, ready = getattr(dut, f"{prefix}_tvalid"), getattr(dut, f"{prefix}_tready")
     payload = [getattr(dut, f"{prefix}_{name}")
                for name in ("tdata", "tlast", *(("tuser",) if has_tuser else ()))]
-    counts = TALLY.monitors.setdefault(prefix, {"cycles": 0, "valid": 0, "stalled": 0,
-                                                "reset_cycles": 0})
+    counts = TALLY.monitors.setdefault(prefix, {"cycles": 0, "not_ready": 0, "valid": 0,
+                                                "stalled": 0, "reset_cycles": 0})
     waiting = None          # the payload of a beat offered and not yet taken
     in_reset = False
     while True:
@@ -100,6 +100,7 @@ async def monitor(dut, prefix, has_tuser):
             waiting = None
             continue
         counts["cycles"] += 1
+        counts["not_ready"] += not int(ready.value)
         values = [int(signal.value) for signal in payload]
         if waiting is not None:
             assert offered, f"{prefix}_tvalid fell before the handshake"

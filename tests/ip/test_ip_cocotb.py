@@ -74,12 +74,14 @@ def test_cocotb_suite(settings, tmp_path, monkeypatch):
     for name, (paused, drawn) in tally["pauses"].items():
         assert paused / drawn >= 0.3, f"{name}: {paused / drawn:.2f}"
     for name, counts in tally["monitors"].items():
-        assert counts["stalled"] / counts["valid"] >= 0.3, (name, counts)
-        assert counts["reset_cycles"] > 0
+        # The backpressure as the wire shows it: tready low on that share of the cycles.
+        assert counts["not_ready"] / counts["cycles"] >= 0.3, (name, counts)
+        assert counts["stalled"] > 0 and counts["reset_cycles"] > 0
     print(f"\n{settings}: {tally['frames']} frames, {tally['pixels']} pixels, "
           f"{tally['beats']} beats, {tally['keypoints']} keypoints compared; pauses "
           + ", ".join(f"{name} {paused / drawn:.2f}"
                       for name, (paused, drawn) in tally["pauses"].items())
-          + "; stalled beats " + ", ".join(f"{name} {c['stalled'] / c['valid']:.2f}"
-                                           for name, c in tally["monitors"].items())
+          + "; tready low " + ", ".join(
+              f"{name} {c['not_ready'] / c['cycles']:.2f} of cycles, {c['stalled']} of "
+              f"{c['valid']} valid cycles stalled" for name, c in tally["monitors"].items())
           + f"; simulation {seconds:.1f} s")

@@ -12,9 +12,14 @@ class KeypointCap(wiring.Component):
     no cap) from ``i`` to ``o`` and drops the rest, then the frame's end beat, its ``count``
     replaced by the number of keypoints sent.
 
-    ``limit`` must hold still through a frame (the IP latches it at the frame's SOF).
-    ``dropped`` is 1 in each cycle a keypoint is dropped. A dropped beat is taken whatever
-    ``o.ready`` says, so the cap never holds the processor back.
+    ``limit`` is read when a frame's first beat is taken, and must be the frame's own until
+    then (the IP queues each frame's limit from its SOF). ``dropped`` is 1 in each cycle a
+    keypoint is dropped. A dropped beat is taken whatever ``o.ready`` says, so the cap never
+    holds the processor back.
+
+    Whether a beat passes is decided by registers alone (the frame's first keypoint always
+    passes, and later ones while some of the limit is left), so no comparison of counts sits
+    between the processor's stream and the output's handshake.
 
     Latency: none, ``o`` is ``i`` gated; ``i.ready`` depends on ``o.ready``.
     """
@@ -30,8 +35,12 @@ class KeypointCap(wiring.Component):
     def elaborate(self, platform):
         m = Module()
         sent = Signal.like(self.i.payload.count)
+        first = Signal(init=1)        # the next beat is the frame's first
+        unlimited = Signal()          # the frame's limit is 0
+        left = Signal.like(self.limit)    # keypoints the frame may still send, after the first
+        exhausted = Signal()          # left == 0
         end = self.i.payload.end
-        passes = end | (self.limit == 0) | (sent < self.limit)
+        passes = end | first | unlimited | ~exhausted
         m.d.comb += [
             self.o.valid.eq(self.i.valid & passes),
             self.o.payload.eq(self.i.payload),
@@ -41,7 +50,13 @@ class KeypointCap(wiring.Component):
         with m.If(end):
             m.d.comb += self.o.payload.count.eq(sent)
         with m.If(self.o.valid & self.o.ready):
-            m.d.sync += sent.eq(sent + 1)
             with m.If(end):
-                m.d.sync += sent.eq(0)
+                m.d.sync += [sent.eq(0), first.eq(1)]
+            with m.Else():
+                m.d.sync += [sent.eq(sent + 1), first.eq(0)]
+                with m.If(first):
+                    m.d.sync += [unlimited.eq(self.limit == 0), left.eq(self.limit - 1),
+                                 exhausted.eq(self.limit <= 1)]
+                with m.Else():
+                    m.d.sync += [left.eq(left - 1), exhausted.eq(left == 1)]
         return m

@@ -34,8 +34,8 @@ SCORE_LSB = 4
 #: A keypoint beat: x [15:0], y [31:16], score [47:32]; the end beat: the count in [31:0].
 KEYPOINT_BITS = 64
 KEYPOINT_FIELD_BITS = 16
-#: Frames whose keypoint cap is kept: one leaving, one entering, and one to spare, so that the
-#: input never waits for the cap's queue.
+#: Frames whose keypoint cap is kept: one leaving, one entering, and one to spare for the
+#: cycle the input's enable lags behind the queue's level; the input never waits for it.
 FRAMES_IN_FLIGHT = 3
 
 
@@ -103,7 +103,12 @@ class FastIP(wiring.Component):
         datapath.submodules.limits = limits = SyncFIFO(width=len(cap.limit),
                                                        depth=FRAMES_IN_FLIGHT)
         enable = regs.control.enable
-        taking = enable & limits.w_rdy
+        # The input is taken while enabled and the limits' queue has room, decided a cycle
+        # ahead (leaving one entry spare for an SOF in that cycle), so that the processor's
+        # input valid, which enables much of its front end, is one gate of a register and
+        # the port.
+        taking = Signal()
+        datapath.d.sync += taking.eq(enable & (limits.level < FRAMES_IN_FLIGHT - 1))
         video = processor.i
         datapath.d.comb += [
             video.valid.eq(self.s_axis_video_tvalid & taking),
@@ -150,13 +155,14 @@ class FastIP(wiring.Component):
         frames = Signal(16)
         dropped = Signal(16)
         last_count = Signal.like(processor.keypoints.payload.count)
-        errors_seen = Signal(16)
+        # ERRORS steps by one per malformed frame, so its lowest bit toggles with each.
+        errors_parity = Signal()
         with datapath.If(end_sent):
             datapath.d.sync += [frames.eq(frames + 1),
                                 last_count.eq(processor.keypoints.payload.count)]
         with datapath.If(cap.dropped):
             datapath.d.sync += dropped.eq(dropped + 1)
-        datapath.d.sync += errors_seen.eq(processor.errors)
+        datapath.d.sync += errors_parity.eq(processor.errors[0])
         m.d.comb += [
             regs.frames.value.eq(frames),
             regs.keypoints_dropped.value.eq(dropped),
@@ -165,7 +171,7 @@ class FastIP(wiring.Component):
             regs.status.busy.eq(limits.r_rdy),
             regs.status.waiting_for_sof.eq(enable & ~limits.r_rdy),
             regs.irq_status_set.frame_done.eq(end_sent),
-            regs.irq_status_set.malformed.eq(processor.errors != errors_seen),
+            regs.irq_status_set.malformed.eq(processor.errors[0] != errors_parity),
             regs.irq_status_set.dropped.eq(cap.dropped),
             self.irq.eq((regs.irq_status.as_value() & regs.irq_enable.as_value()).any()),
         ]

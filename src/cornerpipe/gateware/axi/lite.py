@@ -49,7 +49,8 @@ class AxiLiteRegisters(wiring.Component):
     until its ready. A write answers SLVERR and changes nothing when its address is unmapped
     or read-only, when the value it leaves (after the byte strobes) sets bits outside the
     register's fields, or when ``checks[name](value)`` (an Amaranth expression of the new
-    value, for the registers named in ``checks``) is false. A read of an unmapped address
+    value, as wide as the register's fields reach, for the registers named in ``checks``) is
+    false. A read of an unmapped address
     answers SLVERR and 0.
 
     The AXI ``prot`` inputs are accepted and ignored: every access is served alike.
@@ -111,7 +112,8 @@ class AxiLiteRegisters(wiring.Component):
                 value = port & ~strobed | wdata & strobed
                 accepted = (value & ~register.mask) == 0
                 if register.name in self.checks:
-                    accepted &= self.checks[register.name](value)
+                    # Only the fields' bits: the others must be 0 anyway.
+                    accepted &= self.checks[register.name](value[:register.mask.bit_length()])
                 with m.If(selected & accepted):
                     m.d.sync += [port.eq(value), self.bresp.eq(OKAY)]
             elif register.access == "w1c":
