@@ -122,12 +122,13 @@ def test_an_unmapped_read_answers_slverr_and_zero():
     simulate(testbench)
 
 
-def test_byte_strobes_write_only_their_bytes():
+@pytest.mark.parametrize("strobes", [0b0001, 0b0111, 0b1110, 0])
+def test_a_partial_write_answers_slverr_and_changes_nothing(strobes):
     async def testbench(ctx, dut):
         name = offset("MAX_KEYPOINTS")
         assert await write(ctx, dut, name, 0x0203) == OKAY
-        assert await write(ctx, dut, name, 0x0155, strobes=0b0001) == OKAY
-        assert await read(ctx, dut, name) == (0x0255, OKAY)
+        assert await write(ctx, dut, name, 0x0155, strobes=strobes) == SLVERR
+        assert await read(ctx, dut, name) == (0x0203, OKAY)
     simulate(testbench)
 
 

@@ -18,8 +18,8 @@ class KeypointCap(wiring.Component):
     holds the processor back.
 
     Whether a beat passes is decided by registers alone (the frame's first keypoint always
-    passes, and later ones while some of the limit is left), so no comparison of counts sits
-    between the processor's stream and the output's handshake.
+    passes, later ones until the count sent reaches the limit), so no comparison of counts
+    sits between the processor's stream and the output's handshake.
 
     Latency: none, ``o`` is ``i`` gated; ``i.ready`` depends on ``o.ready``.
     """
@@ -37,8 +37,7 @@ class KeypointCap(wiring.Component):
         sent = Signal.like(self.i.payload.count)
         first = Signal(init=1)        # the next beat is the frame's first
         unlimited = Signal()          # the frame's limit is 0
-        left = Signal.like(self.limit)    # keypoints the frame may still send, after the first
-        exhausted = Signal()          # left == 0
+        exhausted = Signal()          # the frame has sent its limit
         end = self.i.payload.end
         passes = end | first | unlimited | ~exhausted
         m.d.comb += [
@@ -53,10 +52,8 @@ class KeypointCap(wiring.Component):
             with m.If(end):
                 m.d.sync += [sent.eq(0), first.eq(1)]
             with m.Else():
-                m.d.sync += [sent.eq(sent + 1), first.eq(0)]
+                m.d.sync += [sent.eq(sent + 1), first.eq(0),
+                             exhausted.eq(sent + 1 == self.limit)]
                 with m.If(first):
-                    m.d.sync += [unlimited.eq(self.limit == 0), left.eq(self.limit - 1),
-                                 exhausted.eq(self.limit <= 1)]
-                with m.Else():
-                    m.d.sync += [left.eq(left - 1), exhausted.eq(left == 1)]
+                    m.d.sync += unlimited.eq(self.limit == 0)
         return m

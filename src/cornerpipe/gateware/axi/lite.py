@@ -1,6 +1,6 @@
 """An AXI4-Lite slave whose registers are a register map (:mod:`.registers`)."""
 
-from amaranth.hdl import Cat, Module, Signal
+from amaranth.hdl import Module, Signal
 from amaranth.lib import data, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -44,14 +44,15 @@ class AxiLiteRegisters(wiring.Component):
     register an input (what reads give), a ``"w1c"`` register an output and an input
     ``<name>_set`` of the bits to set (a set wins over a clear in the same cycle).
 
-    A write takes its address and its data in either order, then answers on B two cycles
+    A write takes its address and its data in either order, then answers on B the cycle
     after it has both; a read answers on R the cycle after its address. One write and one
     read are served at a time, each held until its ready. A write answers SLVERR and changes
-    nothing when its address is unmapped or read-only, when the value it leaves (after the
-    byte strobes) sets bits outside the register's fields, or when ``checks[name](value)``
-    (an Amaranth expression of the new value, as wide as the register's fields reach, for the
-    registers named in ``checks``) is false. A read of an unmapped address answers SLVERR
-    and 0.
+    nothing when its address is unmapped or read-only, when it does not write the whole word
+    (the registers are 32-bit: partial writes would need a merge, and checks of it, that cost
+    more than the rest of the slave), when it sets bits outside the register's fields, or
+    when ``checks[name](value)`` (an Amaranth expression of the value written, as wide as
+    the register's fields reach, for the registers named in ``checks``) is false. A read of
+    an unmapped address answers SLVERR and 0.
 
     The AXI ``prot`` inputs are accepted and ignored: every access is served alike.
     """
@@ -82,50 +83,42 @@ class AxiLiteRegisters(wiring.Component):
         m = Module()
 
         # The write channels: address and data are each taken once and held until both are
-        # in. The write then takes two cycles, so that no check waits for the byte strobes:
-        # the register's new value is merged from the old one and the data ("write"), then
-        # checked and stored, and answered ("commit"). Neither channel is taken again before
-        # the answer has gone.
+        # in; the write is then checked, made and answered from those registers. Neither is
+        # taken again before the answer has gone.
         aw_held, w_held = Signal(), Signal()
         address = Signal(ADDRESS_BITS)
         wdata = Signal(DATA_BITS)
-        wstrb = Signal(DATA_BITS // 8)
-        commit = Signal()
-        merged = Signal(DATA_BITS)
-        idle = ~commit & ~self.bvalid
-        m.d.comb += [self.awready.eq(~aw_held & idle), self.wready.eq(~w_held & idle)]
+        whole = Signal()               # all four byte strobes were set
+        m.d.comb += [self.awready.eq(~aw_held & ~self.bvalid),
+                     self.wready.eq(~w_held & ~self.bvalid)]
         with m.If(self.awvalid & self.awready):
             m.d.sync += [aw_held.eq(1), address.eq(self.awaddr)]
         with m.If(self.wvalid & self.wready):
-            m.d.sync += [w_held.eq(1), wdata.eq(self.wdata), wstrb.eq(self.wstrb)]
+            m.d.sync += [w_held.eq(1), wdata.eq(self.wdata), whole.eq(self.wstrb.all())]
         with m.If(self.bvalid & self.bready):
             m.d.sync += self.bvalid.eq(0)
-        write = aw_held & w_held
-        strobed = Cat(bit.replicate(8) for bit in wstrb)
-        with m.If(write):
-            m.d.sync += [aw_held.eq(0), w_held.eq(0), commit.eq(1)]
-        with m.If(commit):
-            m.d.sync += [commit.eq(0), self.bvalid.eq(1), self.bresp.eq(SLVERR)]
+        write = aw_held & w_held & whole
+        with m.If(aw_held & w_held):
+            m.d.sync += [aw_held.eq(0), w_held.eq(0), self.bvalid.eq(1),
+                         self.bresp.eq(SLVERR)]
 
         for register in self.registers:
             port = getattr(self, _port(register)).as_value()
-            selected = address[2:] == register.offset >> 2
+            selected = write & (address[2:] == register.offset >> 2)
             pulses = sum(field.mask for field in register.fields if field.pulse)
             if pulses:
                 m.d.sync += port.eq(port & ~pulses)
             if register.access == "rw":
-                with m.If(write & selected):
-                    m.d.sync += merged.eq(port & ~strobed | wdata & strobed)
-                accepted = (merged & ~register.mask) == 0
+                accepted = (wdata & ~register.mask) == 0
                 if register.name in self.checks:
                     # Only the fields' bits: the others must be 0 anyway.
-                    accepted &= self.checks[register.name](merged[:register.mask.bit_length()])
-                with m.If(commit & selected & accepted):
-                    m.d.sync += [port.eq(merged), self.bresp.eq(OKAY)]
+                    accepted &= self.checks[register.name](wdata[:register.mask.bit_length()])
+                with m.If(selected & accepted):
+                    m.d.sync += [port.eq(wdata), self.bresp.eq(OKAY)]
             elif register.access == "w1c":
                 cleared = Signal.like(port, name=f"{_port(register)}_cleared")
-                with m.If(commit & selected):
-                    m.d.comb += cleared.eq(wdata & strobed)
+                with m.If(selected):
+                    m.d.comb += cleared.eq(wdata)
                     m.d.sync += self.bresp.eq(OKAY)
                 m.d.sync += port.eq(port & ~cleared
                                     | getattr(self, f"{_port(register)}_set").as_value())
