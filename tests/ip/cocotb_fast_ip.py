@@ -327,7 +327,8 @@ async def test_back_to_back_frames(dut):
 @cocotb.test()
 async def test_keypoint_cap_and_malformed_frame(dut):
     """MAX_KEYPOINTS passes the first keypoints and counts the rest; a malformed frame is
-    counted in ERRORS and raises its interrupt bit; the frame after it is right."""
+    counted in ERRORS and raises its interrupt bit; the frame after it is right; a soft reset
+    clears the counters only."""
     bench = await Bench.start(dut, seed=7)
     status = REGISTERS["IRQ_STATUS"]
     dropped, malformed = status.field("dropped").mask, status.field("malformed").mask
@@ -371,3 +372,15 @@ async def test_keypoint_cap_and_malformed_frame(dut):
     words, beats = await bench.receive(width, height)
     check(words, beats, image, threshold)
     assert await bench.read("KEYPOINTS_DROPPED") == corners - 3
+
+    # A soft reset clears the counters and keeps the configuration; the core works on.
+    await bench.write("CONTROL", 0b11)
+    for name in ("FRAMES", "ERRORS", "KEYPOINTS_DROPPED", "LAST_COUNT"):
+        assert await bench.read(name) == 0, name
+    assert await bench.read("THRESHOLD") == threshold
+    assert await bench.read("CONTROL") == 1
+    bench.send(image)
+    words, beats = await bench.receive(width, height)
+    check(words, beats, image, threshold)
+    await ClockCycles(dut.aclk, 4)
+    assert await bench.read("FRAMES") == 1

@@ -79,6 +79,14 @@ class AxiLiteRegisters(wiring.Component):
                 members[f"{_port(register)}_set"] = In(layout)
         super().__init__(members)
 
+    def _fits(self, register, value):
+        """Whether ``value`` may be written to ``register``: no bits outside its fields, and
+        its check, if any, on the fields' bits."""
+        fits = (value & ~register.mask) == 0
+        if register.name in self.checks:
+            fits &= self.checks[register.name](value[:register.mask.bit_length()])
+        return fits
+
     def elaborate(self, platform):
         m = Module()
 
@@ -93,8 +101,15 @@ class AxiLiteRegisters(wiring.Component):
                      self.wready.eq(~w_held & ~self.bvalid)]
         with m.If(self.awvalid & self.awready):
             m.d.sync += [aw_held.eq(1), address.eq(self.awaddr)]
+        # Whether the data fits each register is worked out as they are taken, so that the
+        # write itself waits for no check.
+        fits = {register.name: Signal(name=f"{_port(register)}_fits")
+                for register in self.registers if register.access == "rw"}
         with m.If(self.wvalid & self.wready):
             m.d.sync += [w_held.eq(1), wdata.eq(self.wdata), whole.eq(self.wstrb.all())]
+            for register in self.registers:
+                if register.name in fits:
+                    m.d.sync += fits[register.name].eq(self._fits(register, self.wdata))
         with m.If(self.bvalid & self.bready):
             m.d.sync += self.bvalid.eq(0)
         write = aw_held & w_held & whole
@@ -109,11 +124,7 @@ class AxiLiteRegisters(wiring.Component):
             if pulses:
                 m.d.sync += port.eq(port & ~pulses)
             if register.access == "rw":
-                accepted = (wdata & ~register.mask) == 0
-                if register.name in self.checks:
-                    # Only the fields' bits: the others must be 0 anyway.
-                    accepted &= self.checks[register.name](wdata[:register.mask.bit_length()])
-                with m.If(selected & accepted):
+                with m.If(selected & fits[register.name]):
                     m.d.sync += [port.eq(wdata), self.bresp.eq(OKAY)]
             elif register.access == "w1c":
                 cleared = Signal.like(port, name=f"{_port(register)}_cleared")
