@@ -322,14 +322,18 @@ def _no_corners(image, params):
     return Corners(x=empty, y=empty, score=empty, width=width, height=height, params=params)
 
 
+def _check_module_name(name):
+    if not VERILOG_IDENTIFIER.fullmatch(name):
+        raise UsageError(f"--name must be a Verilog identifier (a letter or _, then letters, "
+                         f"digits, _ or $), not {name!r}")
+
+
 def _cmd_verilog(args):
     from amaranth.back import verilog
 
     from .gateware import FastProcessor
     options = options_from_args(args)
-    if not VERILOG_IDENTIFIER.fullmatch(args.name):
-        raise UsageError(f"--name must be a Verilog identifier (a letter or _, then letters, "
-                         f"digits, _ or $), not {args.name!r}")
+    _check_module_name(args.name)
     config = processor_config(options, max_width=args.max_width, max_height=args.max_height,
                               lanes=args.lanes,
                               registered_rams=args.registered_rams or args.ecp5_block_rams,
@@ -343,6 +347,25 @@ def _cmd_verilog(args):
     where = "standard output" if args.output == "-" else args.output
     _say(f"wrote {where}: module {args.name}, max_width {args.max_width}, "
          f"{args.lanes} pixel(s) per clock, {options.describe()}", to_stderr=True)
+    return 0
+
+
+def _cmd_ip(args):
+    from .ip import write_ip
+    options = options_from_args(args)
+    _check_module_name(args.name)
+    config = processor_config(options, max_width=args.max_width, max_height=args.max_height,
+                              lanes=args.lanes)
+    folder = Path(args.output)
+    if args.output == "-" or (folder.exists() and not folder.is_dir()):
+        raise UsageError(f"--output {args.output} must be a folder: the IP is a set of files")
+    problem = None if folder.is_dir() else _output_problem(folder)
+    if problem:
+        raise UsageError(f"--output {args.output} {problem}")
+    paths = write_ip(config, args.output, name=args.name)
+    _say(f"wrote {len(paths)} files to {args.output}: module {args.name}, max_width "
+         f"{args.max_width}, max_height {args.max_height}, {args.lanes} pixel(s) per clock, "
+         f"{options.describe()}", to_stderr=True)
     return 0
 
 
@@ -392,6 +415,8 @@ def _cmd_synth(args):
     options = options_from_args(args)
     if args.speed is not None and TARGETS[args.target].nextpnr != "ecp5":
         raise UsageError(f"--speed applies to the ECP5 targets only, not {args.target}")
+    if args.top == "ip" and not args.keypoints:
+        raise UsageError("--top ip always has the keypoint stream: drop --no-keypoints")
     if args.freq is not None and not TARGETS[args.target].placed:
         raise UsageError(f"--freq applies to the placed targets only (iCE40, ECP5), not "
                          f"{args.target}")
@@ -403,7 +428,7 @@ def _cmd_synth(args):
                         **options.to_dict(), lanes=args.lanes,
                         registered_rams=args.registered_rams, keypoints=args.keypoints,
                         seeds=args.seeds, speed=args.speed, goal_mhz=args.freq,
-                        work_dir=args.work_dir,
+                        work_dir=args.work_dir, top=args.top,
                         progress=lambda message: _say(message, to_stderr=True))
     for line in format_result(result):
         _say(line, to_stderr=args.json == "-")
@@ -502,7 +527,8 @@ def build_parser():
                         version=f"cornerpipe {metadata.version('cornerpipe')}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
                                      parser_class=_Parser)
-    for add_command in (_add_detect, _add_simulate, _add_verilog, _add_synth, _add_report):
+    for add_command in (_add_detect, _add_simulate, _add_verilog, _add_ip, _add_synth,
+                        _add_report):
         add_command(commands)
     return parser
 
@@ -555,11 +581,7 @@ def _add_verilog(commands):
     from .gateware import TOP_NAME
     verilog = _command(commands, "verilog", _cmd_verilog, "write the processor as Verilog")
     _add_detection_options(verilog, threshold=False)
-    verilog.add_argument("--max-width", type=_positive_int, default=512, metavar="W",
-                         help="line buffer depth, the widest frame (default 512)")
-    verilog.add_argument("--max-height", type=_positive_int, default=4096, metavar="H",
-                         help="the tallest frame (default 4096)")
-    _add_lanes_option(verilog)
+    _add_size_options(verilog)
     verilog.add_argument("--registered-rams", action="store_true",
                          help="a register behind the window's block RAM reads too (the "
                               "NMS's always have one), for ECP5")
@@ -567,19 +589,47 @@ def _add_verilog(commands):
                          help="the line buffers in ECP5 DP16KD blocks, instantiated with their "
                               "output register (implies --registered-rams)")
     _add_keypoints_option(verilog)
-    verilog.add_argument("--name", default=TOP_NAME,
-                         help=f"Verilog module name (default {TOP_NAME})")
+    _add_name_option(verilog, TOP_NAME)
     verilog.add_argument("-o", "--output", required=True, metavar="FILE.v",
                          help="where to write it ('-' for stdout)")
 
 
+def _add_size_options(parser):
+    """The options of the generated sizes: the widest and tallest frame, and the lanes."""
+    parser.add_argument("--max-width", type=_positive_int, default=512, metavar="W",
+                        help="line buffer depth, the widest frame (default 512)")
+    parser.add_argument("--max-height", type=_positive_int, default=4096, metavar="H",
+                        help="the tallest frame (default 4096)")
+    _add_lanes_option(parser)
+
+
+def _add_name_option(parser, default):
+    parser.add_argument("--name", default=default,
+                        help=f"Verilog module name (default {default})")
+
+
+def _add_ip(commands):
+    from .gateware.axi import IP_NAME
+    ip = _command(commands, "ip", _cmd_ip,
+                  "write the processor as an IP core: AXI4-Stream and AXI4-Lite Verilog, a "
+                  "FuseSoC core, the register map as C, Python and Markdown")
+    _add_detection_options(ip, threshold=False)
+    _add_size_options(ip)
+    _add_name_option(ip, IP_NAME)
+    ip.add_argument("-o", "--output", required=True, metavar="DIR",
+                    help="the folder to write the files into")
+
+
 def _add_synth(commands):
-    from .synth import ECP5_SPEEDS, TARGETS
+    from .synth import ECP5_SPEEDS, TARGETS, TOPS
     synth = _command(commands, "synth", _cmd_synth,
                      "synthesise (and place and route) the processor for an FPGA and report "
                      "its resources, Fmax and frame rate")
     synth.add_argument("--target", required=True, choices=TARGETS, metavar="T",
                        help=f"one of {', '.join(TARGETS)}")
+    synth.add_argument("--top", choices=TOPS, default=TOPS[0],
+                       help="the bare processor (the default) or the IP core around it "
+                            "(AXI4-Stream, AXI4-Lite registers, irq)")
     synth.add_argument("--max-width", type=_positive_int, default=512, metavar="W",
                        help="line buffer depth, and the simulated frame's width (default 512)")
     synth.add_argument("--max-height", type=_positive_int, metavar="H",
