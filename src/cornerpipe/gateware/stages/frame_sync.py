@@ -132,8 +132,11 @@ class FrameSync(wiring.Component):
             tags[lanes - 1].eol.eq(out.line_end),
             tags[lanes - 1].eof.eq(out.line_end & out.last_line),
         ]
+        # The height's two tests are height_fits()'s, written into one chain of ANDs with the
+        # width's: the netlist docs/results.md was measured on (yosys maps another grouping
+        # of the same gates differently).
         geometry_ok = (width_fits(self.width, lanes=lanes, max_width=self.max_width)
-                       & height_fits(self.height, max_height=self.max_height))
+                       & (self.height >= MIN_SIZE) & (self.height <= self.max_height))
 
         # The state is one-hot in three registers, and every clock enable below is a single
         # gate of registers and ``i.valid``: this stage decides the enables of the counters
