@@ -63,14 +63,17 @@ def options_from_args(args):
         raise UsageError(_option_names(str(error))) from None
 
 
-def processor_config(options, **parameters):
+def processor_config(options, *, argument=None, **parameters):
     """The :class:`~cornerpipe.gateware.ProcessorConfig` for the options given, or a
-    UsageError in the command line's words."""
+    UsageError in the command line's words; or, for parameters that came in the value of one
+    ``argument`` ("--lane-runs ecp5-85k:8:1024"), in the library's words after that."""
     from .gateware import ProcessorConfig
     try:
         return ProcessorConfig.create(**parameters, **options.to_dict())
     except ValueError as problem:
-        raise UsageError(_option_names(str(problem))) from None
+        message = _option_names(str(problem)) if argument is None else \
+            f"argument {argument}: {problem}"
+        raise UsageError(message) from None
 
 
 def _number(text, convert, accept, expected):
@@ -443,14 +446,9 @@ def _cmd_report(args):
     from .synth.report import run_lane_report, run_report, write_report
     processor_config(spec.resolve_options(spec.DEFAULT_PRESET), max_width=args.max_width,
                      max_height=args.max_width)
-    from .gateware import ProcessorConfig
     for preset, target, lanes, width in args.lane_runs:
-        try:
-            ProcessorConfig.create(max_width=width, max_height=width, lanes=lanes,
-                                   **spec.resolve_options(preset).to_dict())
-        except ValueError as problem:
-            raise UsageError(f"argument --lane-runs: {target}:{lanes}:{width}: "
-                             f"{problem}") from None
+        processor_config(spec.resolve_options(preset), max_width=width, max_height=width,
+                         lanes=lanes, argument=f"--lane-runs: {target}:{lanes}:{width}")
     output = Path(args.output)
     check_outputs([], {"--output": [output, output.with_suffix(".json")]})
     runs = ",".join(f"{target}:{lanes}:{width}" for _, target, lanes, width in args.lane_runs)
@@ -484,8 +482,9 @@ def _cmd_report(args):
 def _add_detection_options(parser, threshold=True):
     group = parser.add_argument_group("detection")
     if threshold:
-        group.add_argument("--threshold", "-t", type=int, default=35, metavar="T",
-                           help="intensity threshold 0..255 (default 35)")
+        group.add_argument("--threshold", "-t", type=int, default=spec.DEFAULT_THRESHOLD,
+                           metavar="T",
+                           help=f"intensity threshold 0..255 (default {spec.DEFAULT_THRESHOLD})")
     group.add_argument("--preset", default=spec.DEFAULT_PRESET, metavar="P",
                        help=f"{' or '.join(spec.PRESETS)} (default {spec.DEFAULT_PRESET}); "
                             "the options below override it")

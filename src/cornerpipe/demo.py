@@ -21,7 +21,7 @@ from .tools import ToolError
 
 OUT = Path("out")
 RESULTS = Path("docs/results.json")
-THRESHOLD = 35
+THRESHOLD = spec.DEFAULT_THRESHOLD
 PAPER_CLOCK_MHZ = 130.0
 
 

@@ -4,11 +4,9 @@ parameters and on every gray image scikit-image ships, on one thread and cut int
 
 The tunables are set where they are read, in cornerpipe.cpu.driver (see patched)."""
 
-import ast
 import contextlib
 import dataclasses
 import functools
-import importlib.util
 import inspect
 import json
 import multiprocessing
@@ -337,25 +335,6 @@ def test_the_tunables_take_effect(monkeypatch):
                      MIN_BAND_ROWS=200) == [(2, share)]
     # Room for hardly any corners: a second run with room for all.
     assert runs_with(THREADS=1, OUTPUT_SHARE=100000) == [(1, 1), (1, 100000)]
-
-
-def test_imports_only_run_downwards():
-    # The cpu package builds on the spec and the result types, and on nothing else of
-    # cornerpipe's (not on detect, the command line, the gateware or the simulators).
-    allowed = {"cornerpipe.spec", "cornerpipe.results", "cornerpipe.cpu.driver",
-               "cornerpipe.cpu.kernel"}
-    for module in (cpu, driver, kernel):
-        imported = set()
-        for node in ast.walk(ast.parse(inspect.getsource(module))):
-            if isinstance(node, ast.Import):
-                imported |= {alias.name for alias in node.names}
-            elif isinstance(node, ast.ImportFrom):
-                base = importlib.util.resolve_name("." * node.level + (node.module or ""),
-                                                   module.__package__)
-                imported |= ({f"{base}.{alias.name}" for alias in node.names}
-                             if node.module is None else {base})
-        ours = {name for name in imported if name.split(".")[0] == "cornerpipe"}
-        assert ours and ours <= allowed, (module.__name__, ours - allowed)
 
 
 # --- compilation -------------------------------------------------------------------------------

@@ -15,7 +15,7 @@ import pytest
 from cornerpipe.gateware import ProcessorConfig
 from cornerpipe.gateware.axi import IP_NAME
 from cornerpipe.ip import ip_files
-from cornerpipe.sim.verilator import PCH_INCLUDE, _verilator_root
+from cornerpipe.sim.verilator import PCH_INCLUDE, verilator_environment
 from cornerpipe.tools import cache_dir
 
 pytestmark = pytest.mark.cocotb
@@ -36,9 +36,8 @@ def _build(settings, monkeypatch):
     key = hashlib.sha256(json.dumps([verilog, metadata.version("cocotb"),
                                      metadata.version("verilator")]).encode()).hexdigest()[:20]
     build_dir = cache_dir() / "cocotb" / key
-    root = _verilator_root()
-    monkeypatch.setenv("VERILATOR_ROOT", str(root))
-    monkeypatch.setenv("PATH", f"{root / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}")
+    for name, value in verilator_environment().items():
+        monkeypatch.setenv(name, value)
     # The runner's make call takes no arguments; make reads them from MAKEFLAGS too.
     monkeypatch.setenv("MAKEFLAGS", PCH_INCLUDE)
     runner = get_runner("verilator")

@@ -13,7 +13,7 @@ from cornerpipe.cli import main
 from cornerpipe.gateware import ProcessorConfig
 from cornerpipe.gateware.axi import IP_NAME
 from cornerpipe.gateware.axi.registers import c_header, markdown_table, register_map
-from cornerpipe.sim.verilator import _verilator_root
+from cornerpipe.sim.verilator import verilator_environment
 from cornerpipe.tools import executable
 
 ERROR = "cornerpipe: error: "
@@ -70,9 +70,7 @@ def test_the_core_file_names_the_files_and_a_lint_target(ip_dir):
 
 def fusesoc_lint(cores, build):
     """Run the core's ``lint`` target with FuseSoC: (exit status, its output)."""
-    root = _verilator_root()
-    environment = dict(os.environ, VERILATOR_ROOT=str(root),
-                       PATH=f"{root / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}")
+    environment = dict(os.environ, **verilator_environment())
     result = subprocess.run(
         [executable("fusesoc"), "--cores-root", str(cores), "run", "--build-root", str(build),
          "--target", "lint", "--tool", "verilator", f"cornerpipe:ip:{IP_NAME}"],

@@ -6,23 +6,12 @@
 numba compiles the kernel once and keeps it on disk (``cache=True``); :func:`warm_up` loads
 or compiles it and says how long that took.
 
-The tunables (THREADS, PARALLEL_MIN_PIXELS, BANDS_PER_THREAD, MIN_BAND_ROWS, OUTPUT_SHARE) are
-re-exported here for reading; the kernel's driver reads them from :mod:`cornerpipe.cpu.driver`,
-so that is where to change them.
+The tunables (THREADS, PARALLEL_MIN_PIXELS, BANDS_PER_THREAD, MIN_BAND_ROWS, OUTPUT_SHARE) live
+in :mod:`cornerpipe.cpu.driver`, which reads them at every call: set them there. They are not
+re-exported here, where setting one would change nothing.
 """
 
-from .driver import (
-    BANDS_PER_THREAD,
-    MIN_BAND_ROWS,
-    OUTPUT_SHARE,
-    PARALLEL_MIN_PIXELS,
-    THREADS,
-    cache_state,
-    cpu_corners,
-    cpu_maps,
-    warm_up,
-)
+from .driver import cache_state, cpu_corners, cpu_maps, warm_up
 from .kernel import BLOCK
 
-__all__ = ["cpu_corners", "cpu_maps", "warm_up", "cache_state", "BLOCK", "THREADS",
-           "PARALLEL_MIN_PIXELS", "BANDS_PER_THREAD", "MIN_BAND_ROWS", "OUTPUT_SHARE"]
+__all__ = ["cpu_corners", "cpu_maps", "warm_up", "cache_state", "BLOCK"]

@@ -57,7 +57,7 @@ def run_stream_bench(dut, beats, *, gaps=0.0, stalls=0.0, seed=0, before=None, i
     producer_rng, consumer_rng = random.Random(seed), random.Random(seed + 1)
     i_payload, o_payload = dut.i.payload.as_value(), dut.o.payload.as_value()
     junk_bits = len(i_payload)
-    state = {"done": False, "finished": False}
+    state = {"done": False, "finished": False, "frames_listed": 0}
 
     def hang(cycle):
         return AssertionError(f"no end after {cycle} cycles: {len(run.accepted)} of "
@@ -111,7 +111,7 @@ def run_stream_bench(dut, beats, *, gaps=0.0, stalls=0.0, seed=0, before=None, i
             return False
         if keypoints is None:
             return True
-        return sum((word >> end_bit) & 1 for word in run.keypoints) >= expected_frames
+        return state["frames_listed"] >= expected_frames
 
     async def consumer(ctx):
         cycle = quiet = 0
@@ -129,6 +129,7 @@ def run_stream_bench(dut, beats, *, gaps=0.0, stalls=0.0, seed=0, before=None, i
                 listed = k_offered and listening
                 if listed:
                     run.keypoints.append(keypoint)
+                    state["frames_listed"] += (keypoint >> end_bit) & 1
             if valid and ready:
                 run.outputs.append(payload)
                 run.delivered.append(cycle)

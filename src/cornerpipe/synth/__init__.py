@@ -83,7 +83,7 @@ __all__ = ["TARGETS", "TOPS", "FAMILIES", "ECP5_SPEEDS", "LABELS", "Target", "Fa
 #: The simulated frame's threshold. The cycles per frame include the keypoint list's time, a
 #: cycle per beat that holds corners, so they are measured on a real picture (camera) at the
 #: threshold the paper's figures use.
-THRESHOLD = 35
+THRESHOLD = spec.DEFAULT_THRESHOLD
 
 
 @dataclass(frozen=True)

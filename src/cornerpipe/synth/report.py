@@ -207,7 +207,8 @@ def render_markdown(outcomes, *, command, seeds, versions, date, lane_outcomes=N
         "(without it an ECP5 block RAM delivers its data over 4 ns after the clock). The other "
         "rows are without.",
         f"- frames/s: median Fmax over the cycles one {size} frame (scikit-image's `camera`, "
-        "t = 35) takes in the Verilator simulation of the same processor, keypoint list "
+        f"t = {spec.DEFAULT_THRESHOLD}) takes in the Verilator simulation of the same "
+        "processor, keypoint list "
         "included: " + ", ".join(f"{preset} {count} cycles" for preset, count in cycles) + ".",
         "- pin-limited wrapper: the package has fewer pins than the processor's ports, so "
         "the runtime settings (threshold, width, height) enter through a shift register and "

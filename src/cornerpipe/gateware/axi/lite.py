@@ -120,9 +120,8 @@ class AxiLiteRegisters(wiring.Component):
         for register in self.registers:
             port = getattr(self, _port(register)).as_value()
             selected = write & (address[2:] == register.offset >> 2)
-            pulses = sum(field.mask for field in register.fields if field.pulse)
-            if pulses:
-                m.d.sync += port.eq(port & ~pulses)
+            if register.pulse_mask:
+                m.d.sync += port.eq(port & ~register.pulse_mask)
             if register.access == "rw":
                 with m.If(selected & fits[register.name]):
                     m.d.sync += [port.eq(wdata), self.bresp.eq(OKAY)]
@@ -144,8 +143,7 @@ class AxiLiteRegisters(wiring.Component):
             with m.Switch(self.araddr[2:]):
                 for register in self.registers:
                     with m.Case(register.offset >> 2):
-                        readable = register.mask & ~sum(field.mask for field in register.fields
-                                                        if field.pulse)
+                        readable = register.mask & ~register.pulse_mask
                         m.d.sync += [
                             self.rdata.eq(getattr(self, _port(register)).as_value() & readable),
                             self.rresp.eq(OKAY),

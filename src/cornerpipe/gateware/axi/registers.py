@@ -20,7 +20,7 @@ MAGIC = 0xFA57
 #: The register map's version, the ID register's lower half: a driver checks it.
 VERSION = 1
 #: THRESHOLD after reset: the command line's default.
-DEFAULT_THRESHOLD = 35
+DEFAULT_THRESHOLD = spec.DEFAULT_THRESHOLD
 ACCESS = ("ro", "rw", "w1c")
 DATA_BITS = 32
 
@@ -69,8 +69,15 @@ class Register:
 
     @property
     def mask(self):
-        """The bits the register's fields hold; the others read as 0 and ignore writes."""
+        """The bits the register's fields hold; the others read as 0, and a write that sets
+        them answers SLVERR."""
         return _or(field.mask for field in self.fields)
+
+    @property
+    def pulse_mask(self):
+        """The bits of its ``pulse`` fields: cleared after the cycle they are written, and read
+        as 0."""
+        return _or(field.mask for field in self.fields if field.pulse)
 
     def field(self, name):
         return next(field for field in self.fields if field.name == name)
