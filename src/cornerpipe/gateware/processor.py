@@ -166,7 +166,8 @@ class FastProcessor(wiring.Component):
     survives NMS (x, y, score, count) and an end beat per frame. A frame's beats leave on
     ``o`` and ``keypoints`` together: a stall on either holds both back, and the input too.
     ``threshold``, ``width`` (a multiple of ``lanes``) and ``height`` are runtime inputs
-    sampled with each SOF; ``errors`` counts malformed frames.
+    sampled with each SOF: a frame takes them as they were in the cycle before its SOF is
+    taken. ``errors`` counts malformed frames.
     """
 
     def __init__(self, config=None, **parameters):

@@ -43,7 +43,9 @@ def run_stream_bench(dut, beats, *, gaps=0.0, stalls=0.0, seed=0, before=None, i
     component has one, its ``keypoints`` stream, stalled like ``o``).
 
     ``gaps`` / ``stalls`` are the chances per cycle of ``i.valid`` / ``o.ready`` being low.
-    ``before(ctx, index)`` runs before beat ``index`` is first offered (to drive side inputs).
+    ``before(ctx, index)`` runs before beat ``index`` is first offered (to drive side inputs);
+    when it returns true the beat is offered a cycle later (the processor takes a frame's size
+    from the cycle before its SOF is taken).
     The run ends once all beats are in and either ``expected`` output beats (and, with a
     keypoint list, ``expected_frames`` end-of-frame beats) have arrived, or, with ``expected`` None,
     nothing has arrived for ``idle`` cycles. A run longer than ``max_cycles`` is a hang and
@@ -84,8 +86,9 @@ def run_stream_bench(dut, beats, *, gaps=0.0, stalls=0.0, seed=0, before=None, i
                 await tick()
                 ctx.set(reset, 0)
                 continue
-            if before is not None:
-                before(ctx, index)
+            if before is not None and before(ctx, index):
+                ctx.set(dut.i.valid, 0)
+                await tick()
             while producer_rng.random() < gaps:
                 ctx.set(dut.i.valid, 0)
                 ctx.set(i_payload, producer_rng.getrandbits(junk_bits))
@@ -154,12 +157,15 @@ def run_stream_bench(dut, beats, *, gaps=0.0, stalls=0.0, seed=0, before=None, i
 
 def settings_hook(processor, settings):
     """A ``before`` hook for :func:`run_stream_bench`: ``settings`` maps a beat index to the
-    (threshold, width, height) driven on the processor's runtime inputs from that beat on."""
+    (threshold, width, height) driven on the processor's runtime inputs from a cycle before
+    that beat on."""
     def before(ctx, index):
-        if index in settings:
-            for signal, value in zip((processor.threshold, processor.width, processor.height),
-                                     settings[index]):
-                ctx.set(signal, value)
+        if index not in settings:
+            return False
+        for signal, value in zip((processor.threshold, processor.width, processor.height),
+                                 settings[index]):
+            ctx.set(signal, value)
+        return True
     return before
 
 

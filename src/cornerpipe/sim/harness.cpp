@@ -2,7 +2,9 @@
 //
 // usage: harness IN SETTINGS OUT KEYPOINTS END_BIT STALLS SEED EXPECTED IDLE_LIMIT [VCD]
 //   IN        raw little-endian uint32 words, IN_WORDS per input beat
-//   SETTINGS  text lines "beat threshold width height": runtime inputs from that beat on
+//   SETTINGS  text lines "beat threshold width height": runtime inputs from that beat on,
+//             driven a cycle before the beat is offered (a frame takes the size of the cycle
+//             before its SOF is taken)
 //   OUT       written: OUT_WORDS uint32 words per output beat
 //   KEYPOINTS written: KEYPOINT_WORDS uint32 words per keypoint-list beat
 //   END_BIT   the bit of a keypoint-list beat that marks a frame's end beat
@@ -146,13 +148,15 @@ int main(int argc, char** argv) {
     uint64_t index = 0, cycle = 0, idle = 0, produced = 0, next_setting = 0;
     int64_t first = -1, last = -1;
     while (true) {
+        bool settling = false;
         while (next_setting < settings.size() && settings[next_setting].beat <= index) {
             top->threshold = settings[next_setting].threshold;
             top->width = settings[next_setting].width;
             top->height = settings[next_setting].height;
             ++next_setting;
+            settling = true;
         }
-        const bool offered = index < beat_count && pass();
+        const bool offered = !settling && index < beat_count && pass();
         if (offered) store(top->i___05Fpayload, &beats[index * in_words]);
         top->i___05Fvalid = offered;
         const bool ready = pass();

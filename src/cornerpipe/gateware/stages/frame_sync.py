@@ -59,6 +59,10 @@ class FrameSync(wiring.Component):
     ``width``/``height`` are out of range (or ``width`` is not a multiple of ``lanes``), and a
     run of beats outside any frame.
 
+    A frame takes ``threshold``, ``width`` and ``height`` as they were in the cycle before its
+    SOF is taken (registered here, so that no path runs from them into the frame's set-up);
+    the first SOF after a reset is taken a cycle after it at the earliest.
+
     Latency: 1 cycle. Stall rule: not a :class:`~..pipeline.Stage`'s, as this stage is where
     beats come from: ``i.ready`` follows ``o.ready`` only while a frame is taken or an SOF
     awaited (it is low while padding), and the registers that follow the runtime inputs while
@@ -91,17 +95,37 @@ class FrameSync(wiring.Component):
         lag, lanes = self.lag, self.lanes
         lane_bits = (lanes - 1).bit_length()
 
+        # The runtime inputs as they were a cycle ago, and whether the size fits: registers,
+        # so that no path runs from the inputs (in the IP core, its registers) through the
+        # size check and the set-up below. Everything the SOF decides comes from them, so a
+        # frame takes the settings of the cycle before its SOF is taken, never half of another.
+        settings_threshold = Signal.like(self.threshold, reset_less=True)
+        width = Signal.like(self.width, reset_less=True)
+        height = Signal.like(self.height, reset_less=True)
+        geometry_ok = Signal(reset_less=True)
+        # The height's two tests are height_fits()'s, written into one chain of ANDs with the
+        # width's (yosys maps another grouping of the same gates differently).
+        m.d.sync += [
+            settings_threshold.eq(self.threshold), width.eq(self.width),
+            height.eq(self.height),
+            geometry_ok.eq(width_fits(self.width, lanes=lanes, max_width=self.max_width)
+                           & (self.height >= MIN_SIZE) & (self.height <= self.max_height)),
+        ]
+        # Those registers hold the inputs from the first cycle after a reset on: that cycle
+        # the stage waits for nothing yet (``settled``, ``waiting`` below).
+        settled = Signal()
+
         # The threshold and what the geometry decides: they follow the inputs until the SOF
         # is taken and hold for the whole frame (see below, "while waiting").
         threshold = Signal.like(self.threshold, reset_less=True)
-        beats_per_line = self.width >> lane_bits
+        beats_per_line = width >> lane_bits
         # The beat and the line before the last ones: a position steps onto its line's last
         # beat from the one, onto the frame's last line from the other (equality tests only).
         beat_before_last = Signal(range(-1, self.max_width // lanes),   # line_beats - 2
                                   reset_less=True)
         line_before_last = Signal(range(-2, self.max_height), reset_less=True)  # height - 2
         # Where the interior ends, worked out with the SOF too, for the tags' equality tests.
-        interior_last_row = Signal.like(self.height, reset_less=True)   # height - BORDER - 1
+        interior_last_row = Signal.like(height, reset_less=True)   # height - BORDER - 1
         # For lane L the interior ends before beat line_beats - stop_k(L), see _Columns.
         column_stops = _Columns(lanes, self.max_width // lanes)
 
@@ -132,16 +156,10 @@ class FrameSync(wiring.Component):
             tags[lanes - 1].eol.eq(out.line_end),
             tags[lanes - 1].eof.eq(out.line_end & out.last_line),
         ]
-        # The height's two tests are height_fits()'s, written into one chain of ANDs with the
-        # width's: the netlist docs/results.md was measured on (yosys maps another grouping
-        # of the same gates differently).
-        geometry_ok = (width_fits(self.width, lanes=lanes, max_width=self.max_width)
-                       & (self.height >= MIN_SIZE) & (self.height <= self.max_height))
-
         # The state is one-hot in three registers, and every clock enable below is a single
         # gate of registers and ``i.valid``: this stage decides the enables of the counters
         # and of the pipeline's input, and those must not wait for a chain of decoding.
-        waiting = Signal(init=1)   # for an SOF; other beats are dropped
+        waiting = Signal()         # for an SOF; other beats are dropped
         in_frame = Signal()        # taking the frame's pixels
         padding = Signal()         # emitting padding beats until the last output position
         sof, eol = self.i.payload.sof, self.i.payload.eol
@@ -185,23 +203,28 @@ class FrameSync(wiring.Component):
                     m.d.sync += [in_frame.eq(0), padding.eq(1), quiet.eq(line_mismatch)]
             with m.If(padding & out.line_end & out.last_line):
                 m.d.sync += [padding.eq(0), waiting.eq(1)]
+        # After a reset the stage starts waiting a cycle later, once the size registers hold
+        # the inputs.
+        m.d.sync += settled.eq(1)
+        with m.If(~settled):
+            m.d.sync += waiting.eq(1)
 
         # What the frame's threshold and geometry decide follows the inputs while waiting for
         # an SOF, and is held from the SOF on: enabled by a register, not by a decoded SOF
         # (nothing reads these while waiting; they need no reset).
         with m.If(waiting):
             m.d.sync += [
-                threshold.eq(self.threshold),
-                interior_last_row.eq(self.height - (BORDER + 1)),
+                threshold.eq(settings_threshold),
+                interior_last_row.eq(height - (BORDER + 1)),
                 beat_before_last.eq(beats_per_line - 2),
-                line_before_last.eq(self.height - 2),
+                line_before_last.eq(height - 2),
             ]
             column_stops.start(m, beats_per_line)
             # So do the positions' starting points: the enable of every position register is
             # then this register or a step, not a decoded SOF as well.
-            newest.start(m, 0, 0, beats_per_line, self.height)
-            centre.start(m, self.centre_lag_beats, RADIUS, beats_per_line, self.height)
-            out.start(m, self.lag_beats, lag, beats_per_line, self.height)
+            newest.start(m, 0, 0, beats_per_line, height)
+            centre.start(m, self.centre_lag_beats, RADIUS, beats_per_line, height)
+            out.start(m, self.lag_beats, lag, beats_per_line, height)
 
         # The count lags a cycle behind the error, off the enables' critical path.
         error_seen = Signal()
