@@ -394,22 +394,31 @@ def _target_list(text):
 
 
 def _lane_runs(text):
-    """target:lanes:max_width,... (or 'none'): the syntax here, the values in _cmd_report."""
-    from .synth import TARGETS
+    """target:lanes:max_width[:top],... (or 'none'): the syntax here, the values in
+    _cmd_report."""
+    from .synth import TARGETS, TOPS
+    from .synth.report import LaneRun
     if text == "none":
         return ()
     runs = []
     for part in text.split(","):
+        fields = part.split(":")
         try:
-            target, lanes, width = part.split(":")
+            target, lanes, width, *top = fields
             lanes, width = int(lanes), int(width)
+            if len(top) > 1:
+                raise ValueError
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected target:lanes:max_width such as "
-                                             f"ecp5-85k:8:1024, not {part!r}") from None
+            raise argparse.ArgumentTypeError(f"expected target:lanes:max_width[:top] such as "
+                                             f"ecp5-85k:8:1024 or ice40-hx8k:1:512:ip, not "
+                                             f"{part!r}") from None
         if target not in TARGETS:
             raise argparse.ArgumentTypeError(f"unknown target {target!r} (choose from "
                                              f"{', '.join(TARGETS)})")
-        runs.append(("kraft2008", target, lanes, width))
+        if top and top[0] not in TOPS:
+            raise argparse.ArgumentTypeError(f"{part}: unknown top {top[0]!r} (choose from "
+                                             f"{', '.join(TOPS)})")
+        runs.append(LaneRun("kraft2008", target, lanes, width, *top))
     return tuple(runs)
 
 
@@ -446,12 +455,13 @@ def _cmd_report(args):
     from .synth.report import run_lane_report, run_report, write_report
     processor_config(spec.resolve_options(spec.DEFAULT_PRESET), max_width=args.max_width,
                      max_height=args.max_width)
-    for preset, target, lanes, width in args.lane_runs:
-        processor_config(spec.resolve_options(preset), max_width=width, max_height=width,
-                         lanes=lanes, argument=f"--lane-runs: {target}:{lanes}:{width}")
+    for run in args.lane_runs:
+        processor_config(spec.resolve_options(run.preset), max_width=run.max_width,
+                         max_height=run.max_width, lanes=run.lanes,
+                         argument=f"--lane-runs: {run.argument}")
     output = Path(args.output)
     check_outputs([], {"--output": [output, output.with_suffix(".json")]})
-    runs = ",".join(f"{target}:{lanes}:{width}" for _, target, lanes, width in args.lane_runs)
+    runs = ",".join(run.argument for run in args.lane_runs)
     command = (f"cornerpipe report --seeds {','.join(map(str, args.seeds))} --targets "
                f"{','.join(args.targets)} --max-width {args.max_width} --lane-runs "
                f"{runs or 'none'} --output {args.output}")
@@ -470,11 +480,13 @@ def _cmd_report(args):
              f"{result.resources.flip_flops} flip-flops, {result.resources.block_rams} block "
              f"RAMs{fmax}")
     _say(f"wrote {args.output} and {data}", to_stderr=True)
-    for (preset, target, lanes, width), result in lane_outcomes.items():
+    for run, result in lane_outcomes.items():
         outcome = (f"failed: {result}" if isinstance(result, str) else
                    f"{result.resources.luts} LUTs, {result.median_fmax_mhz:.1f} MHz, "
                    f"{result.mpixels_per_second:.0f} Mpixel/s")
-        _say(f"{preset} on {target}, {lanes} pixels per clock, max_width {width}: {outcome}")
+        what = "the IP core" if run.top == "ip" else run.preset
+        _say(f"{what} on {run.target}, {run.lanes} pixels per clock, max_width "
+             f"{run.max_width}: {outcome}")
     # A lane count that does not fit its device is an answer of the report, not a failure.
     return 1 if any(isinstance(result, str) for result in outcomes.values()) else 0
 
@@ -666,10 +678,11 @@ def _add_report(commands):
     report.add_argument("--max-width", type=_positive_int, default=512, metavar="W",
                         help="line buffer depth and frame size W x W (default 512)")
     report.add_argument("--lane-runs", type=_lane_runs,
-                        default=LANE_RUNS, metavar="T:N:W,...",
-                        help="the several-pixels-per-clock runs, target:lanes:max_width, of the "
-                             "kraft2008 preset, or 'none' (default "
-                             + ",".join(f"{t}:{n}:{w}" for _, t, n, w in LANE_RUNS) + ")")
+                        default=LANE_RUNS, metavar="T:N:W[:ip],...",
+                        help="the runs with the keypoint list, target:lanes:max_width of the "
+                             "kraft2008 processor, or with :ip the IP core around it, or "
+                             "'none' (default "
+                             + ",".join(run.argument for run in LANE_RUNS) + ")")
     report.add_argument("--output", default="docs/results.md", metavar="FILE.md",
                         help="the Markdown report; the JSON goes beside it (default "
                              "docs/results.md)")

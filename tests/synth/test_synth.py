@@ -146,7 +146,8 @@ def test_report_on_a_small_configuration(capsys, tmp_path, monkeypatch):
     monkeypatch.setenv("CORNERPIPE_CACHE_DIR", str(tmp_path / "cache"))
     output = tmp_path / "docs" / "results.md"
     status = main(["report", "--targets", "ice40-hx8k,xc3s", "--max-width", str(WIDTH),
-                   "--seeds", "1", "--lane-runs", f"ice40-hx8k:2:{WIDTH}",
+                   "--seeds", "1",
+                   "--lane-runs", f"ice40-hx8k:2:{WIDTH},ice40-hx8k:2:{WIDTH}:ip",
                    "--output", str(output)])
     captured = capsys.readouterr()
     assert status == 0, captured.err
@@ -170,15 +171,22 @@ def test_report_on_a_small_configuration(capsys, tmp_path, monkeypatch):
         for target in ("ice40-hx8k", "xc3s"):
             assert f"| {target} | {results[preset, target]['resources']['luts']} |" in text
     # The two-lane run: twice the pixels per clock, its LUTs per lane beside xf::cv::fast's.
-    [lane_run] = document["lanes"]
-    two = lane_run["result"]
+    lane_run, ip_run = document["lanes"]
+    two, ip = lane_run["result"], ip_run["result"]
     assert (lane_run["lanes"], two["lanes"], two["target"]) == (2, 2, "ice40-hx8k")
+    assert (lane_run["top"], two["top"], ip_run["top"], ip["top"]) == ("processor",) * 2 + \
+        ("ip",) * 2
     assert two["mpixels_per_second"] == pytest.approx(2 * two["median_fmax_mhz"])
-    assert f"| kraft2008 | {two['device']} | 2 | {WIDTH} | {two['resources']['luts']} | " \
-           f"{two['resources']['luts'] / 2:.0f} |" in text
+    assert f"| processor | kraft2008 | {two['device']} | 2 | {WIDTH} | " \
+           f"{two['resources']['luts']} | {two['resources']['luts'] / 2:.0f} |" in text
     assert "xf::cv::fast takes 8 pixels per clock in 20956 LUTs" in text
+    # The IP core's run, and beside the processor's what its wrapper adds.
+    assert ip["resources"]["luts"] > two["resources"]["luts"]
+    luts = (two["resources"]["luts"], ip["resources"]["luts"])
+    assert f" | 2 | {WIDTH} | {luts[0]}, {luts[1]} | " \
+           f"{100 * (luts[1] / luts[0] - 1):+.1f} % |" in text
     # The per-run summary goes to stdout, one line per preset and target, and per lane run.
-    assert len(captured.out.splitlines()) == len(PRESETS) * 2 + 1
+    assert len(captured.out.splitlines()) == len(PRESETS) * 2 + 2
 
 
 @pytest.mark.parametrize(("argv", "message"), [
@@ -218,6 +226,9 @@ def test_bad_synth_option_is_one_error_line(capsys, argv, message):
     (["--lane-runs", "ecp5-85k:3:1024"],
      "argument --lane-runs: ecp5-85k:3:1024: lanes must be one of 1, 2, 4, 8, not 3"),
     (["--lane-runs", "ecp5-85k:8"], "argument --lane-runs: expected target:lanes:max_width"),
+    (["--lane-runs", "ecp5-85k:8:1024:ip:2"], "argument --lane-runs: expected target:lanes"),
+    (["--lane-runs", "ecp5-85k:8:1024:soc"],
+     "argument --lane-runs: ecp5-85k:8:1024:soc: unknown top 'soc' (choose from processor, ip)"),
     (["--lane-runs", "ecp5-85k:8:100"],
      "argument --lane-runs: ecp5-85k:8:100: max_width must be a multiple of lanes (8), not 100"),
     (["--lane-runs", "ecp5-85k:8:100000"],

@@ -7,6 +7,7 @@ from the JSON.
 
 import datetime
 from pathlib import Path
+from typing import NamedTuple
 
 from .. import spec
 from ..files import write_json, write_text
@@ -15,8 +16,8 @@ from . import synthesize
 from .runs import tool_versions
 from .targets import ECP5_SPEEDS, FAMILIES, LABELS, TARGETS
 
-__all__ = ["PAPER", "PRESETS", "XFOPENCV", "LANE_RUNS", "run_report", "run_lane_report",
-           "render_markdown", "render_json", "write_report"]
+__all__ = ["PAPER", "PRESETS", "XFOPENCV", "LaneRun", "LANE_RUNS", "run_report",
+           "run_lane_report", "render_markdown", "render_json", "write_report"]
 
 PRESETS = ("kraft2008", "opencv")
 
@@ -28,11 +29,31 @@ PAPER = {"device": "Spartan-3 XC3S200", "luts": 2368, "flip_flops": 1547, "block
 XFOPENCV = {"name": "xf::cv::fast", "device": "Zynq UltraScale+ ZU9EG", "lanes": 8,
             "luts": 20956}
 
-#: The runs with the keypoint list, (preset, target, lanes, max_width): 1, 2 and 4 lanes on
-#: the iCE40 HX8K (the largest that fits is its answer), 1 and 8 lanes on the big ECP5.
-LANE_RUNS = (("kraft2008", "ice40-hx8k", 1, 512), ("kraft2008", "ice40-hx8k", 2, 512),
-             ("kraft2008", "ice40-hx8k", 4, 512), ("kraft2008", "ecp5-85k", 1, 512),
-             ("kraft2008", "ecp5-85k", 8, 1024))
+
+
+class LaneRun(NamedTuple):
+    """A run with the keypoint list: the processor (``top`` "processor") or the IP core around
+    it (``top`` "ip", see :func:`~cornerpipe.synth.synthesize`)."""
+    preset: str
+    target: str
+    lanes: int
+    max_width: int
+    top: str = "processor"
+
+    @property
+    def argument(self):
+        """The run as ``--lane-runs`` spells it."""
+        suffix = "" if self.top == "processor" else f":{self.top}"
+        return f"{self.target}:{self.lanes}:{self.max_width}{suffix}"
+
+
+#: The default runs: 1, 2 and 4 lanes on the iCE40 HX8K (the largest that fits is its
+#: answer), 1 and 8 lanes on the big ECP5, and the IP core beside the 1-lane processor on both.
+LANE_RUNS = (LaneRun("kraft2008", "ice40-hx8k", 1, 512), LaneRun("kraft2008", "ice40-hx8k", 2, 512),
+             LaneRun("kraft2008", "ice40-hx8k", 4, 512), LaneRun("kraft2008", "ecp5-85k", 1, 512),
+             LaneRun("kraft2008", "ecp5-85k", 8, 1024),
+             LaneRun("kraft2008", "ice40-hx8k", 1, 512, "ip"),
+             LaneRun("kraft2008", "ecp5-85k", 1, 512, "ip"))
 
 
 def run_report(targets=tuple(TARGETS), seeds=(1, 2, 3), max_width=512, progress=None):
@@ -55,19 +76,21 @@ def run_report(targets=tuple(TARGETS), seeds=(1, 2, 3), max_width=512, progress=
 
 
 def run_lane_report(runs=LANE_RUNS, seeds=(1, 2, 3), progress=None):
-    """{(preset, target, lanes, max_width): SynthResult or the ToolError's message} for each
-    of ``runs``."""
+    """{LaneRun: SynthResult or the ToolError's message} for each of ``runs`` (LaneRuns or
+    tuples of their fields)."""
     say = progress or (lambda message: None)
     outcomes = {}
-    for preset, target, lanes, max_width in runs:
-        say(f"== {preset} on {target}, {lanes} pixels per clock, max_width {max_width}")
+    for run in map(LaneRun._make, runs):
+        what = "the IP core" if run.top == "ip" else run.preset
+        say(f"== {what} on {run.target}, {run.lanes} pixels per clock, max_width "
+            f"{run.max_width}")
         try:
-            outcomes[preset, target, lanes, max_width] = synthesize(
-                target, max_width=max_width, preset=preset, lanes=lanes, seeds=seeds,
-                progress=progress)
+            outcomes[run] = synthesize(run.target, max_width=run.max_width, preset=run.preset,
+                                       lanes=run.lanes, seeds=seeds, top=run.top,
+                                       progress=progress)
         except ToolError as problem:
-            say(f"{preset} on {target} with {lanes} lanes failed: {problem}")
-            outcomes[preset, target, lanes, max_width] = str(problem)
+            say(f"{what} on {run.target} with {run.lanes} lanes failed: {problem}")
+            outcomes[run] = str(problem)
     return outcomes
 
 
@@ -85,23 +108,68 @@ def _lane_section(lane_outcomes):
         f"({XFOPENCV['luts'] / XFOPENCV['lanes']:.0f} LUTs per lane). A failed run is a design "
         "that does not fit its device (or another tool failure, as quoted).",
         "",
-        "| preset | target | pixels per clock | max_width | LUTs | LUTs per lane | "
+        "| design | preset | target | pixels per clock | max_width | LUTs | LUTs per lane | "
         "flip-flops | block RAMs | Fmax per seed (MHz) | median Fmax (MHz) | Mpixel/s | "
         "frames/s at max_width squared |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|",
     ]
-    for (preset, target, lanes, max_width), result in lane_outcomes.items():
+    for run, result in lane_outcomes.items():
+        design = _DESIGNS[run.top]
         if isinstance(result, str):
-            lines.append(f"| {preset} | {target} | {lanes} | {max_width} | failed: "
-                         f"{result.replace('|', '/')} | | | | | | | |")
+            lines.append(f"| {design} | {run.preset} | {run.target} | {run.lanes} | "
+                         f"{run.max_width} | failed: {result.replace('|', '/')} "
+                         "| | | | | | | |")
             continue
         r = result.resources
         per_seed = ", ".join(f"{mhz:.1f}" for mhz in result.fmax_mhz) or "-"
+        wrapped = " (pin-limited wrapper)" if result.pin_limited else ""
         lines.append(
-            f"| {preset} | {result.device} | {lanes} | {max_width} | {r.luts} | "
-            f"{r.luts / lanes:.0f} | {r.flip_flops} | {r.block_rams} | {per_seed} | "
-            f"{_fmt(result.median_fmax_mhz, 1)} | {_fmt(result.mpixels_per_second, 1)} | "
-            f"{_fmt(result.frames_per_second)} |")
+            f"| {design} | {run.preset} | {result.device}{wrapped} | {run.lanes} | "
+            f"{run.max_width} | {r.luts} | {r.luts / run.lanes:.0f} | {r.flip_flops} | "
+            f"{r.block_rams} | {per_seed} | {_fmt(result.median_fmax_mhz, 1)} | "
+            f"{_fmt(result.mpixels_per_second, 1)} | {_fmt(result.frames_per_second)} |")
+    return lines + [""] + _ip_section(lane_outcomes)
+
+
+#: How the lane section names each top.
+_DESIGNS = {"processor": "processor", "ip": "IP core"}
+
+
+def _ip_section(lane_outcomes):
+    """What the IP core's wrapper costs: each IP run beside the processor run of the same
+    preset, target, lanes and max_width, when both are in the report and placed."""
+    pairs = []
+    for run, wrapped in lane_outcomes.items():
+        bare = lane_outcomes.get(run._replace(top="processor"))
+        if run.top == "ip" and not isinstance(wrapped, str) and bare is not None \
+                and not isinstance(bare, str):
+            pairs.append((run, bare, wrapped))
+    if not pairs:
+        return []
+    lines = [
+        "### The IP core beside the bare processor",
+        "",
+        "`cornerpipe synth --top ip`: the processor behind AXI4-Stream and AXI4-Lite "
+        "interfaces, with its registers, keypoint cap and interrupt (docs/ip.md), beside the "
+        "processor alone with the same settings. The wrapper's goal: at most 15 % more LUTs "
+        "and at most 5 % less Fmax (medians over the seeds).",
+        "",
+        "| target | pixels per clock | max_width | LUTs (processor, IP) | LUTs added | "
+        "flip-flops (processor, IP) | median Fmax, MHz (processor, IP) | Fmax change |",
+        "|---|---:|---:|---|---:|---|---|---:|",
+    ]
+    for run, bare, wrapped in pairs:
+        luts = (bare.resources.luts, wrapped.resources.luts)
+        fmax = (bare.median_fmax_mhz, wrapped.median_fmax_mhz)
+        change = "-" if None in fmax else f"{100 * (fmax[1] / fmax[0] - 1):+.1f} %"
+        limited = " (the IP in the pin-limited wrapper)" if wrapped.pin_limited and \
+            not bare.pin_limited else ""
+        lines.append(
+            f"| {wrapped.device}{limited} | {run.lanes} | {run.max_width} | "
+            f"{luts[0]}, {luts[1]} | "
+            f"{100 * (luts[1] / luts[0] - 1):+.1f} % | {bare.resources.flip_flops}, "
+            f"{wrapped.resources.flip_flops} | {_fmt(fmax[0], 1)}, {_fmt(fmax[1], 1)} | "
+            f"{change} |")
     return lines + [""]
 
 
@@ -249,10 +317,10 @@ def render_json(outcomes, *, command, seeds, versions, date, lane_outcomes=None)
         "failures": [{"preset": preset, "target": target, "error": result}
                      for (preset, target), result in outcomes.items()
                      if isinstance(result, str)],
-        "lanes": [{"preset": preset, "target": target, "lanes": lanes, "max_width": width,
+        "lanes": [{**run._asdict(),
                    **({"error": result} if isinstance(result, str) else
                       {"result": result.to_dict()})}
-                  for (preset, target, lanes, width), result in (lane_outcomes or {}).items()],
+                  for run, result in (lane_outcomes or {}).items()],
         "xf_cv_fast": XFOPENCV,
     }
 
