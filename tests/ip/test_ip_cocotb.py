@@ -21,11 +21,9 @@ from cornerpipe.tools import cache_dir
 pytestmark = pytest.mark.cocotb
 
 TESTS = Path(__file__).parent
-#: The builds: both lane counts and both presets, small enough for seconds of simulation.
-BUILDS = [
-    dict(max_width=32, max_height=16, lanes=1, preset="kraft2008"),
-    dict(max_width=32, max_height=16, lanes=4, preset="opencv"),
-]
+#: The builds: both lane counts with both presets, small enough for seconds of simulation.
+BUILDS = [dict(max_width=32, max_height=16, lanes=lanes, preset=preset)
+          for lanes in (1, 4) for preset in ("kraft2008", "opencv")]
 
 
 def _build(settings, monkeypatch):
