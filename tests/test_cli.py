@@ -48,6 +48,14 @@ def good(tmp_path):
             (save(tmp_path / "second.png", second), second)]
 
 
+def images_of(text):
+    """The per-image records of a --json document, whose shape is the same for any number of
+    images: {"schema": 1, "images": [...]}."""
+    document = json.loads(text)
+    assert list(document) == ["schema", "images"] and document["schema"] == 1
+    return document["images"]
+
+
 def write_png16(path, width, height, colour_type, channels):
     """A 16-bit-per-sample PNG written by hand (Pillow cannot save 16-bit colour)."""
     rng = np.random.default_rng(3)
@@ -84,7 +92,7 @@ def test_default_image_json_to_stdout(capsys):
     import skimage.data
     status, out, err = run(capsys, "--json", "-", "--preset", "opencv", "-t", "20")
     assert status == 0
-    record = json.loads(out)  # stdout holds the JSON and nothing else
+    [record] = images_of(out)  # stdout holds the JSON and nothing else
     assert record["image"] == "camera" and (record["width"], record["height"]) == (512, 512)
     corners = cornerpipe.detect(skimage.data.camera(), 20, preset="opencv")
     assert record["corners"] == corners.to_dict()["corners"] and record["corners"]
@@ -98,7 +106,7 @@ def test_json_file_one_image(capsys, tmp_path, good):
     out_file = tmp_path / "out" / "corners.json"  # the directory is created
     status, out, err = run(capsys, path, "--json", out_file)
     assert status == 0 and err == []
-    record = json.loads(out_file.read_text())
+    [record] = images_of(out_file.read_text())
     assert list(record) == ["image", "width", "height", "params", "corners"]
     assert record["image"] == str(path)
     assert (record["width"], record["height"]) == (56, 40)
@@ -110,12 +118,12 @@ def test_json_file_one_image(capsys, tmp_path, good):
     assert f": {len(record['corners'])} corners in " in out
 
 
-def test_json_to_stdout_several_images_is_a_list(capsys, good):
+def test_json_to_stdout_several_images_has_the_same_shape(capsys, good):
     status, out, err = run(capsys, good[0][0], good[1][0], "--json", "-", "-t", "20",
                            "--preset", "opencv", "--nms", "0")
     assert status == 0
-    records = json.loads(out)
-    assert isinstance(records, list) and len(records) == 2
+    records = images_of(out)
+    assert len(records) == 2
     for record, (path, pixels) in zip(records, good):
         assert record["image"] == str(path)
         assert (record["width"], record["height"]) == (pixels.shape[1], pixels.shape[0])
@@ -131,7 +139,7 @@ def test_options_reach_the_detector(capsys, tmp_path, good):
     status, _, _ = run(capsys, path, "--json", out_file, "-t", "10", "--arc-length", "12",
                        "--score", "max-threshold", "--nms", "3", "--nms-ties", "suppress")
     assert status == 0
-    record = json.loads(out_file.read_text())
+    [record] = images_of(out_file.read_text())
     assert {k: record["params"][k] for k in ("threshold", "arc_length", "score", "nms",
                                              "nms_ties")} == {
         "threshold": 10, "arc_length": 12, "score": "max-threshold", "nms": 3,
@@ -220,7 +228,7 @@ def test_colour_input_is_converted_with_a_note(capsys, tmp_path, mode):
     status, _, err = run(capsys, path, "--json", out_file, "-t", "20")
     assert status == 0
     assert err == [f"{path}: converted {mode} to 8-bit gray (ITU-R 601-2 luma)"]
-    record = json.loads(out_file.read_text())
+    [record] = images_of(out_file.read_text())
     assert record["corners"] == expected_corners(gray, 20) and record["corners"]
 
 
@@ -269,7 +277,7 @@ BAD_KINDS = ["missing", "text", "truncated", "16-bit gray", "16-bit RGB", "16-bi
 
 
 def check_good_outputs(tmp_path, good, json_file, csv_file, overlay):
-    records = json.loads(json_file.read_text())
+    records = images_of(json_file.read_text())
     assert [record["image"] for record in records] == [str(path) for path, _ in good]
     for record, (_, pixels) in zip(records, good):
         assert record["corners"] == expected_corners(pixels)
@@ -371,7 +379,7 @@ def test_subprocess_bad_files(tmp_path, good):
     err = result.stderr.splitlines()
     assert [line.split(": ")[2] for line in err] == [str(missing), str(truncated), str(deep)]
     assert all(line.startswith(ERROR) for line in err)
-    records = json.loads(json_file.read_text())
+    records = images_of(json_file.read_text())
     assert [record["image"] for record in records] == [str(good[0][0])]
     assert records[0]["corners"] == expected_corners(good[0][1])
 

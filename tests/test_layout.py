@@ -15,7 +15,8 @@ ARCHITECTURE = PACKAGE.parents[1] / "docs" / "architecture.md"
 ALLOWED = {
     "spec": set(), "results": {"spec"}, "model": {"spec", "results"},
     "cpu": {"spec", "results"}, "detect": {"spec", "model", "cpu"},
-    "images": {"spec"}, "files": set(), "tools": set(),
+    "images": {"spec"}, "files": set(), "tools": set(), "batch": set(),
+    "inputs": {"spec", "images"},
     "gateware": {"spec"},
     "sim": {"spec", "results", "gateware", "files", "tools"},
     "synth": {"spec", "gateware", "sim", "files", "tools", "images"},

@@ -8,18 +8,24 @@ in the command line's option names.
 """
 
 import argparse
-import csv
+import functools
 import os
 import re
+import signal
 import sys
+import threading
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import spec
-from .files import json_text, write_json, write_text
-from .images import ImageError, default_image, load_image, write_overlay
+from .batch import default_jobs, ordered_map
+from .files import CsvWriter, JsonLinesWriter, JsonListWriter, json_text, write_json, write_text
+from .images import FROM_16_BIT, ImageError, write_overlay
+from .inputs import expand, load, parse_frames
+from .results import CSV_HEADER, JSON_SCHEMA
 from .tools import ToolError
 
 EXIT_USAGE = 2
@@ -100,6 +106,15 @@ def _probability(text):
     return _number(text, float, lambda value: 0.0 <= value < 1.0, "a probability in [0, 1)")
 
 
+def _image_label(name):
+    """The part of an image's name that goes into its overlay's or waveform's file name:
+    ``dir/v.gif#3`` gives ``v-3``."""
+    base, mark, frame = name.rpartition("#")
+    if mark and frame.isdigit():
+        return f"{Path(base).stem}-{frame}"
+    return Path(name).stem
+
+
 def per_image_paths(template, names):
     """One output file per image: the given name for one image, ``stem-<image>`` for several."""
     template = Path(template)
@@ -107,10 +122,10 @@ def per_image_paths(template, names):
         return [template]
     paths, seen = [], set()
     for index, name in enumerate(names):
-        path = template.with_name(f"{template.stem}-{Path(name).stem}{template.suffix}")
+        label = _image_label(name)
+        path = template.with_name(f"{template.stem}-{label}{template.suffix}")
         if path in seen:
-            path = template.with_name(f"{template.stem}-{index}-{Path(name).stem}"
-                                      f"{template.suffix}")
+            path = template.with_name(f"{template.stem}-{index}-{label}{template.suffix}")
         seen.add(path)
         paths.append(path)
     return paths
@@ -168,161 +183,304 @@ def check_outputs(inputs, outputs, pictures=()):
 
 
 def _say(message, to_stderr=False):
-    print(message, file=sys.stderr if to_stderr else sys.stdout, flush=True)
+    stream = sys.stderr if to_stderr else sys.stdout
+    if _Feedback.bar is not None:
+        _Feedback.bar.write(message, file=stream)
+        stream.flush()
+    else:
+        print(message, file=stream, flush=True)
 
 
 def error(message):
     _say(f"cornerpipe: error: {message}", to_stderr=True)
 
 
-def run_on_images(args, job, summary_lines, extra_outputs=None):
-    """Load each image, run ``job(input_image, index) -> (Corners, info)`` on it and write the
-    outputs.
+def _stderr_is_terminal():
+    return sys.stderr.isatty()
 
-    ``job`` raises ImageError for an image it cannot take, and sets ``info["failed"]`` when its
-    result is wrong. Returns the exit status: 2 when some image could not be used, else 1 when
-    some job failed, else 0.
+
+class _Feedback:
+    """What a run says besides its results: notes and summaries (unless --quiet), and a
+    progress bar on a terminal's stderr for more than one image."""
+    bar = None   # the one progress bar of the process, while a batch runs
+
+    def __init__(self, quiet, to_stderr):
+        self.quiet, self.to_stderr = quiet, to_stderr
+
+    def note(self, message):
+        if not self.quiet:
+            _say(message, to_stderr=True)
+
+    def summary(self, message):
+        if not self.quiet:
+            _say(message, to_stderr=self.to_stderr)
+
+    def start(self, total, unit="image"):
+        if total > 1 and not self.quiet and _stderr_is_terminal():
+            from tqdm import tqdm
+            _Feedback.bar = tqdm(total=total, unit=unit, file=sys.stderr, dynamic_ncols=True,
+                                 smoothing=0.1)
+
+    def advance(self):
+        if _Feedback.bar is not None:
+            _Feedback.bar.update(1)
+
+    def stop(self):
+        if _Feedback.bar is not None:
+            _Feedback.bar.close()
+            _Feedback.bar = None
+
+
+@dataclass
+class _Outcome:
+    """What the work on one image gives back to the loop that writes the results."""
+    name: str
+    corners: object = None
+    info: dict = field(default_factory=dict)
+    note: str = ""
+    problem: str | None = None   # the image could not be used: one error line, exit 2
+    failure: str | None = None   # the work went wrong: one error line, exit 1
+
+
+def _detect_task(work, *, params, backend, max_corners, from_16_bit):
+    """Load, detect and (for ``--overlay``) draw one image: what runs on a thread or a Dask
+    worker. ``work`` is an (Item, {option: path}) pair."""
+    from .detect import detect
+    item, paths = work
+    try:
+        image = load(item, from_16_bit)
+    except ImageError as problem:
+        return _Outcome(item.name, problem=str(problem))
+    start = time.perf_counter()
+    corners = detect(image.pixels, params.threshold, preset=params.preset,
+                     arc_length=params.arc_length, score=params.score, nms=params.nms,
+                     nms_ties=params.nms_ties, backend=backend, max_corners=max_corners)
+    seconds = time.perf_counter() - start
+    return _with_overlay(_Outcome(image.name, corners, {"seconds": seconds}, image.note),
+                         image, paths.get("--overlay"))
+
+
+def _with_overlay(outcome, image, overlay):
+    """``outcome``, after writing its overlay (if asked for) or saying why that failed."""
+    if overlay is not None:
+        try:
+            write_overlay(overlay, image.pixels, outcome.corners)
+        except OSError as problem:
+            outcome.problem = f"--overlay {overlay}: {problem.strerror or problem}"
+    return outcome
+
+
+def _interrupt_flag():
+    """An Event set by the first Ctrl-C (the second raises KeyboardInterrupt as usual), and
+    a function that puts the old handler back."""
+    stop = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        return stop, lambda: None
+
+    def handler(signum, frame):
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+
+    previous = signal.signal(signal.SIGINT, handler)
+    return stop, lambda: signal.signal(signal.SIGINT, previous)
+
+
+def run_on_images(args, task, summary_lines, *, per_image_outputs=None, record_extra=None,
+                  jobs=1, scheduler=None):
+    """Run ``task((item, paths))`` on every image the arguments name, through the batch
+    engine, and write each result as it comes, in input order.
+
+    ``task`` returns an :class:`_Outcome`. ``paths`` maps --overlay and the options in
+    ``per_image_outputs`` (option -> template, such as --vcd) to the image's own file, all of
+    them checked before any work. Returns the exit status: 130 when interrupted (with every
+    image finished before written, and the files complete), else 2 when some image could not
+    be used, else 1 when some task failed, else 0.
     """
-    stdout_busy = "-" in (args.json, args.csv)
-    status = 0
-    if args.images:
-        names = list(args.images)
-    else:
-        names = [None]
-        _say("no image given: using the built-in default, scikit-image's 512 x 512 'camera'",
-             to_stderr=True)
-    overlays = per_image_paths(args.overlay, [n or "camera" for n in names]) if args.overlay \
-        else [None] * len(names)
-    outputs = {"--json": [args.json] if args.json else [], "--csv": [args.csv] if args.csv
-               else [], "--overlay": [path for path in overlays if path is not None],
-               **(extra_outputs or {})}
-    check_outputs([name for name in names if name is not None], outputs,
+    stdout_busy = "-" in (args.json, args.csv, args.jsonl)
+    feedback = _Feedback(args.quiet, to_stderr=stdout_busy)
+    sources = expand(args.images, recursive=args.recursive, frames=args.frames,
+                     stdin=sys.stdin.buffer if "-" in args.images else None)
+    if not args.images:
+        feedback.note("no image given: using the built-in default, scikit-image's 512 x 512 "
+                      "'camera'")
+    total = sum(source.count for source in sources)
+    templates = dict(per_image_outputs or {})
+    if args.overlay:
+        templates["--overlay"] = args.overlay
+    names = [name for source in sources for name in source.names()] if templates else []
+    paths = {option: per_image_paths(template, names) for option, template in templates.items()}
+    outputs = {option: [value] if value else [] for option, value in
+               (("--json", args.json), ("--jsonl", args.jsonl), ("--csv", args.csv))}
+    outputs.update(paths)
+    check_outputs([source.path for source in sources if source.path is not None], outputs,
                   pictures=("--overlay",))
-    records, rows = [], []
-    for index, (name, overlay) in enumerate(zip(names, overlays)):
-        try:
-            image = default_image() if name is None else load_image(name)
-        except ImageError as problem:
-            error(str(problem))
-            status = EXIT_USAGE
-            continue
-        if image.note:
-            _say(f"{image.name}: {image.note}", to_stderr=True)
-        try:
-            corners, info = job(image, index)
-        except ImageError as problem:
-            error(str(problem))
-            status = EXIT_USAGE
-            continue
-        if info.get("failed"):
-            status = max(status, 1)
-        records.append(corners.to_dict(image.name))
-        rows.extend((image.name, int(x), int(y), int(s))
-                    for x, y, s in zip(corners.x, corners.y, corners.score))
-        if overlay is not None:
-            write_overlay(overlay, image.pixels, corners)
-        for line in summary_lines(image, corners, info):
-            _say(line, to_stderr=stdout_busy)
-    if args.json is not None and records:
-        document = records[0] if len(names) == 1 else records
-        if args.json == "-":
-            print(json_text(document), end="")
-        else:
-            write_json(args.json, document)
-    if args.csv is not None and records:
-        if args.csv == "-":
-            _write_csv(sys.stdout, rows)
-        else:
-            Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
-            with open(args.csv, "w", newline="") as file:
-                _write_csv(file, rows)
+    writers = []
+    try:
+        if args.csv:
+            writers.append(("csv", CsvWriter(args.csv, CSV_HEADER)))
+        if args.jsonl:
+            writers.append(("record", JsonLinesWriter(args.jsonl)))
+        if args.json:
+            writers.append(("record", JsonListWriter(args.json, {"schema": JSON_SCHEMA},
+                                                     "images")))
+    except BaseException:
+        for _, writer in writers:
+            writer.close()
+        raise
+    items = (item for source in sources for item in source.items())
+    work = ((item, {option: each[index] for option, each in paths.items()})
+            for index, item in enumerate(items))
+    status, done = 0, 0
+    stop, restore = _interrupt_flag()
+    feedback.start(total)
+    try:
+        for outcome in ordered_map(task, work, jobs=jobs, scheduler=scheduler):
+            if outcome.corners is not None:
+                record = outcome.corners.to_dict(outcome.name)
+                if record_extra is not None:
+                    record.update(record_extra(outcome))
+                rows = [(outcome.name, x, y, s) for x, y, s in outcome.corners]
+                for kind, writer in writers:
+                    writer.add(rows if kind == "csv" else record)
+            if outcome.note:
+                feedback.note(f"{outcome.name}: {outcome.note}")
+            if outcome.problem is not None:
+                error(outcome.problem)
+                status = EXIT_USAGE
+            if outcome.failure is not None:
+                error(outcome.failure)
+            if outcome.failure is not None or outcome.info.get("failed"):
+                status = max(status, 1)
+            if outcome.corners is not None:
+                for line in summary_lines(outcome):
+                    feedback.summary(line)
+            done += 1
+            feedback.advance()
+            if stop.is_set():
+                break
+    except KeyboardInterrupt:
+        stop.set()
+    finally:
+        restore()
+        feedback.stop()
+        for _, writer in writers:
+            writer.close()
+    if stop.is_set():
+        error(f"interrupted after {done} of {total} images")
+        return 130
     return status
 
 
-def _write_csv(file, rows):
-    writer = csv.writer(file)
-    writer.writerow(["image", "x", "y", "score"])
-    writer.writerows(rows)
+def _warm_up_cpu(feedback):
+    """Load the CPU kernel, or compile it (once per machine, some 15 s), saying so when it
+    takes long enough to be noticed."""
+    from .cpu import cache_state, warm_up
+    announced = threading.Event()
+
+    def announce():
+        announced.set()
+        feedback.note("compiling the CPU kernel (once per machine; about 15 s)...")
+
+    timer = threading.Timer(1.5, announce)
+    timer.start()
+    try:
+        seconds = warm_up()
+    finally:
+        timer.cancel()
+    where, loaded = cache_state()
+    if announced.is_set() and not loaded:
+        feedback.note(f"compiled the CPU kernel in {seconds:.1f} s; numba keeps it in {where}")
 
 
 def _cmd_detect(args):
-    from .detect import detect
     params = params_from_args(args)
-    if args.backend == "cpu":
-        from .cpu import warm_up
-        warm_up()  # load (or compile, once per machine) the kernels before timing an image
+    if args.max_corners is not None and args.max_corners < 1:
+        raise UsageError(f"argument --max-corners: expected a positive integer, not "
+                         f"{args.max_corners}")
+    jobs = args.jobs if args.jobs is not None else default_jobs()
+    if args.backend == "cpu" and args.scheduler is None:
+        _warm_up_cpu(_Feedback(args.quiet, True))
+    task = functools.partial(_detect_task, params=params, backend=args.backend,
+                             max_corners=args.max_corners, from_16_bit=args.from_16_bit)
 
-    def job(image, index):
-        start = time.perf_counter()
-        corners = detect(image.pixels, params.threshold, preset=params.preset,
-                         arc_length=params.arc_length, score=params.score, nms=params.nms,
-                         nms_ties=params.nms_ties, backend=args.backend)
-        return corners, {"seconds": time.perf_counter() - start}
+    def summary(outcome):
+        corners = outcome.corners
+        yield (f"{outcome.name}: {corners.width} x {corners.height}, {params.describe()}: "
+               f"{len(corners)} corners in {outcome.info['seconds'] * 1e3:.1f} ms")
 
-    def summary(image, corners, info):
-        height, width = image.pixels.shape
-        yield (f"{image.name}: {width} x {height}, {params.describe()}: {len(corners)} corners "
-               f"in {info['seconds'] * 1e3:.1f} ms")
+    return run_on_images(args, task, summary, jobs=jobs, scheduler=args.scheduler)
 
-    return run_on_images(args, job, summary)
+
+def _simulate_task(work, *, params, args, progress):
+    from .detect import corner_maps
+    from .sim import HardwareError, simulate
+    item, paths = work
+    vcd = paths.get("--vcd")
+    try:
+        image = load(item, args.from_16_bit)
+    except ImageError as problem:
+        return _Outcome(item.name, problem=str(problem))
+    try:
+        result = simulate(image.pixels, params.threshold, **params.options.to_dict(),
+                          simulator=args.simulator, stalls=args.stalls, seed=args.seed,
+                          max_width=args.max_width, lanes=args.lanes, vcd=vcd,
+                          progress=progress)
+    except ValueError as problem:
+        return _Outcome(image.name, note=image.note,
+                        problem=f"{image.name}: {_option_names(str(problem))}")
+    except HardwareError as problem:
+        return _Outcome(image.name, note=image.note,
+                        failure=f"{image.name}: the processor broke the stream contract: "
+                                f"{problem}")
+    model = corner_maps(image.pixels, params.threshold, **params.options.to_dict())
+    mismatches = int(np.count_nonzero((result.maps.survivor != model.survivor)
+                                      | (result.maps.score != model.score)
+                                      | (result.maps.corner != model.corner)))
+    keypoints_match = result.corners == model.corners()
+    outcome = _Outcome(image.name, result.corners, {
+        "result": result, "mismatches": mismatches, "keypoints_match": keypoints_match},
+        image.note)
+    outcome.info["failed"] = bool(mismatches) or not keypoints_match  # the summary says how
+    return _with_overlay(outcome, image, paths.get("--overlay"))
 
 
 def _cmd_simulate(args):
-    from .detect import corner_maps
-    from .sim import HardwareError, simulate
     params = params_from_args(args)
     if args.max_width is not None:
         # The processor's own checks, before any image is read.
         processor_config(params.options, max_width=args.max_width, lanes=args.lanes)
-    vcds = per_image_paths(args.vcd, args.images or ["camera"]) if args.vcd else None
-    if vcds and "-" in map(str, vcds):
+    if args.vcd == "-":
         raise UsageError("--vcd needs a file: a waveform does not go to standard output")
+    task = functools.partial(_simulate_task, params=params, args=args,
+                             progress=lambda message: _say(message, to_stderr=True))
 
-    def job(image, index):
-        try:
-            result = simulate(image.pixels, params.threshold, **params.options.to_dict(),
-                              simulator=args.simulator, stalls=args.stalls, seed=args.seed,
-                              max_width=args.max_width, lanes=args.lanes,
-                              vcd=vcds[index] if vcds else None,
-                              progress=lambda message: _say(message, to_stderr=True))
-        except ValueError as problem:
-            raise ImageError(f"{image.name}: {_option_names(str(problem))}") from None
-        except HardwareError as problem:
-            error(f"{image.name}: the processor broke the stream contract: {problem}")
-            return _no_corners(image, params), {"failed": True, "broken": True}
-        model = corner_maps(image.pixels, params.threshold, **params.options.to_dict())
-        mismatches = int(np.count_nonzero((result.maps.survivor != model.survivor)
-                                          | (result.maps.score != model.score)
-                                          | (result.maps.corner != model.corner)))
-        keypoints_match = result.corners == model.corners()
-        return result.corners, {"result": result, "mismatches": mismatches,
-                                "keypoints_match": keypoints_match,
-                                "failed": mismatches > 0 or not keypoints_match}
-
-    def summary(image, corners, info):
-        if info.get("broken"):
-            return
-        result = info["result"]
-        height, width = image.pixels.shape
+    def summary(outcome):
+        info = outcome.info
+        result, corners = info["result"], outcome.corners
         verdict = ("matches the golden model on every pixel" if not info["mismatches"]
                    else f"DIFFERS from the golden model on {info['mismatches']} pixels")
         verdict += (", and so does its keypoint list" if info["keypoints_match"]
                     else ", but its keypoint list DIFFERS from the model's corners")
         frames_per_second = args.clock_mhz * 1e6 / result.cycles
-        yield (f"{image.name}: {width} x {height}, {params.describe()}: {len(corners)} corners, "
-               f"{result.cycles} cycles per frame ({frames_per_second:.0f} frames/s at "
-               f"{args.clock_mhz:g} MHz) in {result.simulator} (max_width {result.max_width}, "
-               f"{result.lanes} pixel(s) per clock); "
-               f"{verdict}")
+        yield (f"{outcome.name}: {corners.width} x {corners.height}, {params.describe()}: "
+               f"{len(corners)} corners, {result.cycles} cycles per frame "
+               f"({frames_per_second:.0f} frames/s at {args.clock_mhz:g} MHz) in "
+               f"{result.simulator} (max_width {result.max_width}, {result.lanes} pixel(s) "
+               f"per clock); {verdict}")
 
-    return run_on_images(args, job, summary, extra_outputs={"--vcd": vcds or []})
+    def record_extra(outcome):
+        info = outcome.info
+        result = info["result"]
+        return {"simulation": {"simulator": result.simulator, "cycles": result.cycles,
+                               "lanes": result.lanes, "max_width": result.max_width,
+                               "stalls": args.stalls, "seed": args.seed,
+                               "mismatched_pixels": info["mismatches"],
+                               "keypoints_match": info["keypoints_match"],
+                               "matches": not info["mismatches"] and info["keypoints_match"]}}
 
-
-def _no_corners(image, params):
-    from .results import Corners
-    height, width = image.pixels.shape
-    empty = np.zeros(0, dtype=np.int32)
-    return Corners(x=empty, y=empty, score=empty, width=width, height=height, params=params)
+    return run_on_images(args, task, summary, record_extra=record_extra,
+                         per_image_outputs={"--vcd": args.vcd} if args.vcd else None)
 
 
 def _check_module_name(name):
@@ -494,15 +652,40 @@ def _add_detection_options(parser, threshold=True):
     group.add_argument("--nms-ties", metavar="T", help=" or ".join(spec.NMS_TIES))
 
 
+def _frames(text):
+    try:
+        return parse_frames(text)
+    except ValueError as problem:
+        raise argparse.ArgumentTypeError(str(problem)) from None
+
+
 def _add_image_options(parser):
     parser.add_argument("images", nargs="*", metavar="IMAGE",
-                        help="image files (default: scikit-image's 512 x 512 camera)")
+                        help="picture or video files, folders, glob patterns (quoted: "
+                             "cornerpipe expands them, ** spans folders) or - for a picture "
+                             "on standard input (default: scikit-image's 512 x 512 camera)")
+    group = parser.add_argument_group("input")
+    group.add_argument("--recursive", "-r", action="store_true",
+                       help="take the pictures and videos of the folders' subfolders too")
+    group.add_argument("--frames", type=_frames, metavar="START:STOP:STEP",
+                       help="the frames to take of videos, animated pictures and multi-page "
+                            "TIFFs, counted from 0 like a Python slice (default: all)")
+    group.add_argument("--from-16-bit", choices=FROM_16_BIT, metavar="HOW",
+                       help="how to make 16-bit pictures 8-bit: high-byte (v >> 8) or scale "
+                            "(the picture's own min..max to 0..255); without it they are "
+                            "refused")
     group = parser.add_argument_group("output")
-    group.add_argument("--json", metavar="FILE", help="write corners as JSON ('-' for stdout)")
+    group.add_argument("--json", metavar="FILE",
+                       help='write corners as one JSON document, {"schema": 1, "images": '
+                            "[...]} ('-' for stdout)")
+    group.add_argument("--jsonl", metavar="FILE",
+                       help="write corners as JSON Lines, one image per line ('-' for stdout)")
     group.add_argument("--csv", metavar="FILE",
                        help="write corners as CSV (image,x,y,score; '-' for stdout)")
     group.add_argument("--overlay", metavar="FILE.png",
                        help="write the image with its corners marked (one file per image)")
+    group.add_argument("--quiet", "-q", action="store_true",
+                       help="say nothing but errors: no summaries, notes or progress bar")
 
 
 def _add_lanes_option(parser):
@@ -552,6 +735,16 @@ def _add_detect(commands):
     detect.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
                         help="cpu (numba, the default) or reference (the numpy golden model); "
                              "both give the same corners")
+    detect.add_argument("--max-corners", type=_positive_int, metavar="N",
+                        help="keep the N corners of highest score per image (of equal "
+                             "scores, the first in raster order)")
+    group = detect.add_argument_group("throughput")
+    group.add_argument("--jobs", "-j", type=_positive_int, metavar="N",
+                       help=f"images detected at once (default: every CPU, here "
+                            f"{default_jobs()})")
+    group.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run the batch on the Dask distributed cluster of this scheduler "
+                            "(e.g. tcp://host:8786); its workers must see the files")
 
 
 def _add_simulate(commands):

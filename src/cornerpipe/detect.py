@@ -50,7 +50,7 @@ def corner_maps(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None
 
 
 def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, score=None,
-           nms=None, nms_ties=None, backend=DEFAULT_BACKEND):
+           nms=None, nms_ties=None, backend=DEFAULT_BACKEND, max_corners=None):
     """Detect FAST corners in a grayscale image.
 
     Parameters
@@ -74,11 +74,16 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
         compiled with numba and uses every core for large images; its first call in a
         process loads it from numba's disk cache, or compiles it once per machine
         (:func:`cornerpipe.cpu.warm_up`). ``reference`` is the numpy golden model.
+    max_corners : int, optional
+        Keep only this many corners, those of highest score (of equal scores, the first in
+        raster order); default all.
 
     Returns
     -------
     Corners
-        ``x``, ``y`` and ``score`` arrays in raster order, and the parameters used.
+        ``x``, ``y`` and ``score`` arrays in raster order, and the parameters used. It is a
+        sequence of ``Corner(x, y, score)`` too: ``len``, iteration, indexing, slicing,
+        ``to_numpy()`` and ``to_cv_keypoints()``.
 
     Examples
     --------
@@ -86,8 +91,16 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
     >>> corners = cornerpipe.detect(skimage.data.camera(), 35, preset="opencv")
     >>> len(corners) > 0, corners.params.score
     (True, 'max-threshold')
+    >>> best = cornerpipe.detect(skimage.data.camera(), 35, max_corners=10)
+    >>> len(best), best[0].score >= min(corners.score)
+    (10, True)
     """
     params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend)
+    if max_corners is not None and (isinstance(max_corners, bool) or not isinstance(
+            max_corners, int) or max_corners < 1):
+        raise ValueError(f"max_corners must be a positive integer or None, not {max_corners!r}")
     if backend == "cpu":
-        return _cpu().cpu_corners(image, params)
-    return reference_maps(image, params).corners()
+        corners = _cpu().cpu_corners(image, params)
+    else:
+        corners = reference_maps(image, params).corners()
+    return corners if max_corners is None else corners.strongest(max_corners)

@@ -1,12 +1,29 @@
-"""What a detector returns: the per-pixel maps and the corner list derived from them."""
+"""What a detector returns: the per-pixel maps and the corner list derived from them, and
+reading corner lists back from the files the command line writes."""
 
-from dataclasses import dataclass
+import csv
+import json
+import numbers
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
-from .spec import DetectorParams
+from .spec import DetectorParams, resolve_params
 
-__all__ = ["CornerMaps", "Corners"]
+__all__ = ["CornerMaps", "Corners", "Corner", "read_corners", "JSON_SCHEMA", "CSV_HEADER"]
+
+#: The version of the ``--json`` document's layout, ``{"schema": 1, "images": [...]}``.
+JSON_SCHEMA = 1
+#: The ``--csv`` columns: one row per corner.
+CSV_HEADER = ("image", "x", "y", "score")
+
+
+class Corner(NamedTuple):
+    x: int
+    y: int
+    score: int
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,6 +64,42 @@ class Corners:
     def __len__(self):
         return len(self.x)
 
+    def __iter__(self):
+        for x, y, score in zip(self.x.tolist(), self.y.tolist(), self.score.tolist()):
+            yield Corner(x, y, score)
+
+    def __getitem__(self, index):
+        """One :class:`Corner` for an integer; a :class:`Corners` for a slice, an index array
+        or a boolean mask."""
+        if isinstance(index, numbers.Integral) and not isinstance(index, bool):
+            return Corner(int(self.x[index]), int(self.y[index]), int(self.score[index]))
+        return replace(self, x=self.x[index], y=self.y[index], score=self.score[index])
+
+    def to_numpy(self):
+        """An (N, 3) int32 array of x, y, score rows."""
+        return np.stack([self.x, self.y, self.score], axis=1).astype(np.int32).reshape(-1, 3)
+
+    def to_cv_keypoints(self):
+        """The corners as OpenCV ``cv2.KeyPoint`` objects (size 7, the circle's diameter, as
+        OpenCV's FAST gives them; ``response`` the score). Needs OpenCV installed."""
+        try:
+            import cv2
+        except ImportError:
+            raise ImportError("to_cv_keypoints needs OpenCV: pip install "
+                              "opencv-python-headless") from None
+        return [cv2.KeyPoint(float(x), float(y), 7.0, -1.0, float(score))
+                for x, y, score in self]
+
+    def strongest(self, count):
+        """The ``count`` corners of highest score (of equal scores, the first in raster order),
+        still in raster order."""
+        if isinstance(count, bool) or not isinstance(count, numbers.Integral) or count < 1:
+            raise ValueError(f"max_corners must be a positive integer or None, not {count!r}")
+        if count >= len(self):
+            return self
+        best = np.sort(np.argsort(-self.score.astype(np.int64), kind="stable")[:count])
+        return self[best]
+
     def __eq__(self, other):
         if not isinstance(other, Corners):
             return NotImplemented
@@ -56,7 +109,58 @@ class Corners:
 
     def to_dict(self, image=None):
         record = {} if image is None else {"image": image}
-        record.update(width=self.width, height=self.height, params=self.params.to_dict(),
+        record.update(width=self.width, height=self.height,
+                      params=None if self.params is None else self.params.to_dict(),
                       corners=[{"x": int(x), "y": int(y), "score": int(s)}
                                for x, y, s in zip(self.x, self.y, self.score)])
         return record
+
+
+def _from_record(record):
+    params = record.get("params")
+    params = None if params is None else resolve_params(**params)
+    points = record["corners"]
+    column = lambda key: np.array([p[key] for p in points], dtype=np.int32)  # noqa: E731
+    return Corners(x=column("x"), y=column("y"), score=column("score"), width=record["width"],
+                   height=record["height"], params=params)
+
+
+def read_corners(path):
+    """Read back what ``cornerpipe detect`` wrote with ``--json``, ``--jsonl`` or ``--csv``.
+
+    Returns a dict from image name to :class:`Corners`, in the file's order. A CSV file has no
+    sizes or parameters: its ``Corners`` have ``width``, ``height`` and ``params`` None.
+    The format is told by the extension (``.csv``, ``.jsonl``), else by the contents.
+
+    Examples
+    --------
+    >>> import cornerpipe
+    >>> corners = cornerpipe.read_corners("corners.json")   # doctest: +SKIP
+    >>> corners["camera"].to_numpy()[:2]                    # doctest: +SKIP
+    array([[202,  63,  23],
+           [199,  65,  24]], dtype=int32)
+    """
+    path = Path(path)
+    text = path.read_text()
+    if path.suffix.lower() == ".csv" or text.startswith(",".join(CSV_HEADER)):
+        rows = list(csv.reader(text.splitlines()))
+        if not rows or tuple(rows[0]) != CSV_HEADER:
+            raise ValueError(f"{path}: a corners CSV starts with the header "
+                             f"{','.join(CSV_HEADER)}")
+        grouped = {}
+        for name, x, y, score in rows[1:]:
+            grouped.setdefault(name, []).append((int(x), int(y), int(score)))
+        return {name: Corners(*(np.array(column, dtype=np.int32) for column in zip(*points)),
+                              width=None, height=None, params=None)
+                for name, points in grouped.items()}
+    if path.suffix.lower() == ".jsonl" or (text.lstrip().startswith("{") and
+                                           '"schema"' not in text.split("\n", 1)[0]):
+        records = [json.loads(line) for line in text.splitlines() if line.strip()]
+    else:
+        document = json.loads(text)
+        if not isinstance(document, dict) or document.get("schema") != JSON_SCHEMA:
+            raise ValueError(f"{path}: not a cornerpipe corners file (JSON with schema "
+                             f"{JSON_SCHEMA}, JSON Lines or CSV)")
+        records = document["images"]
+    return {record.get("image", str(index)): _from_record(record)
+            for index, record in enumerate(records)}

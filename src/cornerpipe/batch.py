@@ -1,0 +1,101 @@
+"""The batch engine: one function over many arguments, on all cores or on a Dask cluster,
+results in the order of the arguments, with a bounded number of them in flight.
+
+:func:`ordered_map` is all there is. The command line runs its detections through it, and so
+can anything else that maps a picklable function over a long, lazy sequence (the synthesis
+sweeps): it never reads more of the arguments than ``window`` ahead of the result it yields,
+so memory stays that of ``window`` calls however long the sequence is.
+
+Locally the calls run on threads: the CPU kernel and Pillow's decoders release the GIL, and
+threads need no pickling of images or results. With ``scheduler`` (a Dask scheduler's
+address, e.g. ``tcp://10.0.0.5:8786``) they run on that cluster's workers through
+``dask.distributed.Client.submit``, which must be able to import ``function`` and read the
+files it is given.
+"""
+
+import os
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
+
+__all__ = ["ordered_map", "default_jobs"]
+
+
+def default_jobs():
+    """The CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:   # not on Linux
+        return os.cpu_count() or 1
+
+
+def _check_jobs(jobs):
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs must be a positive integer, not {jobs!r}")
+
+
+def ordered_map(function, arguments, *, jobs=None, scheduler=None, window=None):
+    """Yield ``function(argument)`` for each of ``arguments``, in their order.
+
+    Parameters
+    ----------
+    function : callable
+        Called once per argument; an exception it raises ends the map (the calls already
+        started finish first, the others are cancelled) and comes out of this generator.
+    arguments : iterable
+        Read lazily, at most ``window`` items ahead of the result last yielded.
+    jobs : int, optional
+        Threads to run on locally (default: every CPU; 1 runs each call in the caller's
+        thread). Ignored with ``scheduler``.
+    scheduler : str, optional
+        The address of a Dask distributed scheduler to run the calls on instead.
+    window : int, optional
+        Calls in flight at most (default: twice the threads, locally or on the cluster).
+
+    Closing the generator early (``break``, an exception in the consumer) cancels the calls
+    not started and waits for the running ones, so no work outlives it.
+
+    Examples
+    --------
+    >>> from cornerpipe.batch import ordered_map
+    >>> list(ordered_map(abs, [-3, 1, -2], jobs=2))
+    [3, 1, 2]
+    """
+    if scheduler is not None:
+        yield from _on_cluster(function, arguments, scheduler, window)
+        return
+    jobs = default_jobs() if jobs is None else jobs
+    _check_jobs(jobs)
+    if jobs == 1:
+        for argument in arguments:
+            yield function(argument)
+        return
+    with ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="cornerpipe-batch") as pool:
+        yield from _windowed(pool.submit, function, arguments, window or 2 * jobs,
+                             cancel=lambda future: future.cancel())
+
+
+def _windowed(submit, function, arguments, window, cancel):
+    if isinstance(window, bool) or not isinstance(window, int) or window < 1:
+        raise ValueError(f"window must be a positive integer, not {window!r}")
+    pending = deque()
+    iterator = iter(arguments)
+    try:
+        for argument in iterator:
+            pending.append(submit(function, argument))
+            if len(pending) >= window:
+                yield pending.popleft().result()
+        while pending:
+            yield pending.popleft().result()
+    finally:
+        for future in pending:
+            cancel(future)
+
+
+def _on_cluster(function, arguments, scheduler, window):
+    from distributed import Client
+    with Client(scheduler, set_as_default=False) as client:
+        threads = sum(client.nthreads().values()) or 1
+        yield from _windowed(
+            lambda function, argument: client.submit(function, argument, pure=False),
+            function, arguments, window or 2 * threads,
+            cancel=lambda future: future.cancel())
