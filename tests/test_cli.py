@@ -332,8 +332,9 @@ def test_unwritable_output_is_one_error_line(capsys, tmp_path, good):
 # --- bad options ------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("argv, message", [
-    (["detect", "--threshold", "300"], "threshold must be an integer in 0..255, not 300"),
-    (["detect", "-t", "-1"], "threshold must be an integer in 0..255, not -1"),
+    (["detect", "--threshold", "300"], ": --threshold must be an integer in 0..255, not 300"),
+    (["detect", "-t", "-1"], ": -t must be an integer in 0..255, not -1"),   # as typed
+    (["detect", "--thr", "-1"], ": --thr must be an integer in 0..255, not -1"),
     (["detect", "--threshold", "abc"], "invalid int value: 'abc'"),
     (["detect", "--arc-length", "8"], "--arc-length must be an integer in 9..16, not 8"),
     (["detect", "--arc-length", "17"], "--arc-length must be an integer in 9..16, not 17"),

@@ -1,9 +1,11 @@
 """cornerpipe: a verified FAST corner-detection processor for FPGAs, and the software to use it."""
 
 from .detect import corner_maps, detect
-from .results import CornerMaps, Corners
+from .images import ImageError, load_image
+from .results import Corner, CornerMaps, Corners, read_corners
 from .sim import SimulationResult, simulate
 from .spec import PRESETS, DetectorOptions, DetectorParams
 
-__all__ = ["PRESETS", "CornerMaps", "Corners", "DetectorOptions", "DetectorParams",
-           "SimulationResult", "corner_maps", "detect", "simulate"]
+__all__ = ["PRESETS", "Corner", "CornerMaps", "Corners", "DetectorOptions", "DetectorParams",
+           "ImageError", "SimulationResult", "corner_maps", "detect", "load_image",
+           "read_corners", "simulate"]

@@ -44,13 +44,43 @@ class _Parser(argparse.ArgumentParser):
 
 #: The library's parameter names and the options that set them.
 _OPTION_NAMES = {"arc_length": "--arc-length", "nms_ties": "--nms-ties",
-                 "max_width": "--max-width", "max_height": "--max-height", "lanes": "--lanes"}
+                 "max_width": "--max-width", "max_height": "--max-height", "lanes": "--lanes",
+                 "from_16_bit": "--from-16-bit", "max_corners": "--max-corners"}
+
+
+#: Parameters whose names are common words: replaced only where a message starts with them.
+_LEADING_NAMES = {"threshold": "--threshold", "score": "--score", "nms": "--nms",
+                  "preset": "--preset"}
+#: Each option's destination and how this call's command line spelled it ("-t", "--thr").
+_typed = {}
+
+
+def _remember_typed(parser, argv):
+    """Note how ``argv`` spells each option it gives, so that messages use the same words."""
+    _typed.clear()
+    spellings = {}
+    for each in (parser, *parser.commands.values()):
+        for action in each._actions:
+            for option in action.option_strings:
+                spellings.setdefault(option, action.dest)
+    for token in argv:
+        if not token.startswith("-") or token == "-":
+            continue
+        option = token.split("=", 1)[0]
+        matches = [spelled for spelled in spellings if spelled == option] or [
+            spelled for spelled in spellings if option.startswith("--")
+            and spelled.startswith(option)]
+        if len({spellings[spelled] for spelled in matches}) == 1:
+            _typed[spellings[matches[0]]] = option
 
 
 def _option_names(message):
-    """A message of the library's checks in the words of the command line."""
-    return re.sub(r"\b(" + "|".join(_OPTION_NAMES) + r")\b",
-                  lambda match: _OPTION_NAMES[match[1]], message)
+    """A message of the library's checks in the words of the command line (the options as
+    the user typed them)."""
+    message = re.sub(r"\b(" + "|".join(_OPTION_NAMES) + r")\b",
+                     lambda match: _typed.get(match[1], _OPTION_NAMES[match[1]]), message)
+    return re.sub(r"^(" + "|".join(_LEADING_NAMES) + r")\b",
+                  lambda match: _typed.get(match[1], _LEADING_NAMES[match[1]]), message)
 
 
 def params_from_args(args):
@@ -58,7 +88,7 @@ def params_from_args(args):
     try:
         return spec.resolve_params(args.threshold, **options.to_dict())
     except (TypeError, ValueError) as error:
-        raise UsageError(str(error)) from None
+        raise UsageError(_option_names(str(error))) from None
 
 
 def options_from_args(args):
@@ -248,7 +278,7 @@ def _detect_task(work, *, params, backend, max_corners, from_16_bit):
     from .detect import detect
     item, paths = work
     try:
-        image = load(item, from_16_bit)
+        image = load(item, from_16_bit, option="--from-16-bit")
     except ImageError as problem:
         return _Outcome(item.name, problem=str(problem))
     start = time.perf_counter()
@@ -418,7 +448,7 @@ def _simulate_task(work, *, params, args, progress):
     item, paths = work
     vcd = paths.get("--vcd")
     try:
-        image = load(item, args.from_16_bit)
+        image = load(item, args.from_16_bit, option="--from-16-bit")
     except ImageError as problem:
         return _Outcome(item.name, problem=str(problem))
     try:
@@ -709,6 +739,8 @@ def build_parser():
                         version=f"cornerpipe {metadata.version('cornerpipe')}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
                                      parser_class=_Parser)
+    parser.commands = {}
+    commands.parent = parser
     for add_command in (_add_detect, _add_simulate, _add_verilog, _add_ip, _add_synth,
                         _add_report):
         add_command(commands)
@@ -718,6 +750,7 @@ def build_parser():
 def _command(commands, name, run, help):
     """The subcommand ``name``, which ``run(args)`` carries out."""
     parser = commands.add_parser(name, help=help)
+    commands.parent.commands[name] = parser
     parser.set_defaults(run=run)
     return parser
 
@@ -870,6 +903,8 @@ def _add_report(commands):
 
 def main(argv=None):
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    _remember_typed(parser, argv)
     try:
         args = parser.parse_args(argv)
         return args.run(args)

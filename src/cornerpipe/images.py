@@ -69,11 +69,11 @@ def frame_count(source):
         return 1
 
 
-def _16_bit_to_8(samples, how, where):
+def _16_bit_to_8(samples, how, where, option):
     if how is None:
         raise ImageError(f"{where}: 16-bit gray images have more than 8 bits per pixel; say how "
-                         "to make them 8-bit with from_16_bit 'high-byte' or 'scale' (no silent "
-                         "rescaling)")
+                         f"to make them 8-bit with {option} high-byte or {option} scale (no "
+                         "silent rescaling)")
     if how == "high-byte":
         return (samples >> 8).astype(np.uint8), "took the high byte of its 16-bit samples"
     low, high = int(samples.min()), int(samples.max())
@@ -83,14 +83,14 @@ def _16_bit_to_8(samples, how, where):
     return scaled, f"scaled its 16-bit samples {low}..{high} to 0..255"
 
 
-def read_image(source, *, name=None, frame=None, from_16_bit=None):
+def read_image(source, *, name=None, frame=None, from_16_bit=None, option="from_16_bit"):
     """Read one frame of ``source`` (a path, or a file's bytes) as upright 8-bit gray.
 
     8-bit gray as is, colour or palette through ``Image.convert("L")`` (ITU-R 601-2 luma),
     after the EXIF orientation is applied; 16-bit gray only with ``from_16_bit`` (one of
     FROM_16_BIT), deeper samples never. ``frame`` picks a frame or page (default the first).
     Returns an :class:`InputImage` whose ``note`` says what was done; raises
-    :class:`ImageError`.
+    :class:`ImageError`, whose message calls ``from_16_bit`` ``option``.
     """
     if from_16_bit is not None and from_16_bit not in FROM_16_BIT:
         raise ValueError(f"from_16_bit must be one of {', '.join(FROM_16_BIT)} or None, not "
@@ -120,14 +120,14 @@ def read_image(source, *, name=None, frame=None, from_16_bit=None):
                 if samples.size and (samples.min() < 0 or samples.max() > 65535):
                     raise ImageError(f"{where}: {mode} samples beyond 16 bits; convert to "
                                      "8-bit gray first (no silent rescaling)")
-                pixels, note = _16_bit_to_8(samples, from_16_bit, where)
+                pixels, note = _16_bit_to_8(samples, from_16_bit, where, option)
                 notes.append(note)
             elif deep:
                 if from_16_bit != "high-byte":
                     raise ImageError(
                         f"{where}: {deep} images have more than 8 bits per pixel; Pillow reads "
-                        "only their high bytes, so from_16_bit 'high-byte' is the one way to "
-                        "take them" + ("" if from_16_bit else " (no silent rescaling)"))
+                        f"only their high bytes, so {option} high-byte is the one way to take "
+                        "them" + ("" if from_16_bit else " (no silent rescaling)"))
                 pixels = np.asarray(upright.convert("L"), dtype=np.uint8)
                 notes.append(f"took the high byte of its {deep} samples, converted to 8-bit "
                              "gray (ITU-R 601-2 luma)")
