@@ -70,7 +70,8 @@ def ordered_map(function, arguments, *, jobs=None, scheduler=None, window=None):
             yield function(argument)
         return
     with ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="cornerpipe-batch") as pool:
-        yield from _windowed(pool.submit, function, arguments, window or 2 * jobs,
+        yield from _windowed(pool.submit, function, arguments,
+                             2 * jobs if window is None else window,
                              cancel=lambda future: future.cancel())
 
 
@@ -97,5 +98,5 @@ def _on_cluster(function, arguments, scheduler, window):
         threads = sum(client.nthreads().values()) or 1
         yield from _windowed(
             lambda function, argument: client.submit(function, argument, pure=False),
-            function, arguments, window or 2 * threads,
+            function, arguments, 2 * threads if window is None else window,
             cancel=lambda future: future.cancel())

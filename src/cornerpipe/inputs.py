@@ -99,7 +99,8 @@ def parse_frames(text):
     """``START:STOP:STEP`` (each part optional, like a Python slice; one number is one frame)
     as a slice; raises ValueError with what was expected."""
     parts = text.split(":")
-    expected = f"START:STOP:STEP with non-negative integers (STEP at least 1), not {text!r}"
+    expected = (f"expected START:STOP:STEP with non-negative integers (STEP at least 1), not "
+                f"{text!r}")
     if len(parts) > 3:
         raise ValueError(expected)
     try:

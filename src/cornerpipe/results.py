@@ -153,14 +153,24 @@ def read_corners(path):
         return {name: Corners(*(np.array(column, dtype=np.int32) for column in zip(*points)),
                               width=None, height=None, params=None)
                 for name, points in grouped.items()}
-    if path.suffix.lower() == ".jsonl" or (text.lstrip().startswith("{") and
-                                           '"schema"' not in text.split("\n", 1)[0]):
-        records = [json.loads(line) for line in text.splitlines() if line.strip()]
-    else:
-        document = json.loads(text)
-        if not isinstance(document, dict) or document.get("schema") != JSON_SCHEMA:
-            raise ValueError(f"{path}: not a cornerpipe corners file (JSON with schema "
-                             f"{JSON_SCHEMA}, JSON Lines or CSV)")
-        records = document["images"]
-    return {record.get("image", str(index)): _from_record(record)
-            for index, record in enumerate(records)}
+    problem = ValueError(f"{path}: not a cornerpipe corners file (JSON with schema "
+                         f"{JSON_SCHEMA}, JSON Lines or CSV)")
+    try:
+        if path.suffix.lower() == ".jsonl":
+            records = [json.loads(line) for line in text.splitlines() if line.strip()]
+        else:
+            try:
+                document = json.loads(text)
+            except json.JSONDecodeError:   # several documents: JSON Lines
+                records = [json.loads(line) for line in text.splitlines() if line.strip()]
+            else:
+                if isinstance(document, dict) and "corners" in document:
+                    records = [document]   # JSON Lines of one image
+                elif isinstance(document, dict) and document.get("schema") == JSON_SCHEMA:
+                    records = document["images"]
+                else:
+                    raise problem
+        return {record.get("image", str(index)): _from_record(record)
+                for index, record in enumerate(records)}
+    except (KeyError, TypeError, AttributeError, json.JSONDecodeError):
+        raise problem from None
