@@ -9,6 +9,7 @@ in the command line's option names.
 
 import argparse
 import functools
+import itertools
 import os
 import re
 import signal
@@ -22,7 +23,16 @@ import numpy as np
 
 from . import spec
 from .batch import default_jobs, ordered_map
-from .files import CsvWriter, JsonLinesWriter, JsonListWriter, json_text, write_json, write_text
+from .files import (
+    CsvWriter,
+    JsonLinesWriter,
+    JsonListWriter,
+    csv_text,
+    json_line,
+    json_text,
+    write_json,
+    write_text,
+)
 from .images import FROM_16_BIT, ImageError, write_overlay
 from .inputs import expand, load, parse_frames
 from .results import CSV_HEADER, JSON_SCHEMA
@@ -270,9 +280,26 @@ class _Outcome:
     note: str = ""
     problem: str | None = None   # the image could not be used: one error line, exit 2
     failure: str | None = None   # the work went wrong: one error line, exit 1
+    extra: dict = field(default_factory=dict)   # more of the image's JSON record
+    texts: dict = field(default_factory=dict)   # "csv", "record": what the writers append
 
 
-def _detect_task(work, *, params, backend, max_corners, from_16_bit):
+def _texts(outcome, formats):
+    """``outcome`` with the text of its CSV rows and JSON record, for those of ``formats``
+    asked for: made by the task, so that the work of many corners runs in parallel."""
+    corners = outcome.corners
+    if corners is not None:
+        if "csv" in formats:
+            outcome.texts["csv"] = csv_text(zip(itertools.repeat(outcome.name),
+                                                corners.x.tolist(), corners.y.tolist(),
+                                                corners.score.tolist()))
+        if "record" in formats:
+            outcome.texts["record"] = json_line({**corners.to_dict(outcome.name),
+                                                 **outcome.extra})
+    return outcome
+
+
+def _detect_task(work, *, params, backend, max_corners, from_16_bit, formats):
     """Load, detect and (for ``--overlay``) draw one image: what runs on a thread or a Dask
     worker. ``work`` is an (Item, {option: path}) pair."""
     from .detect import detect
@@ -286,8 +313,8 @@ def _detect_task(work, *, params, backend, max_corners, from_16_bit):
                      arc_length=params.arc_length, score=params.score, nms=params.nms,
                      nms_ties=params.nms_ties, backend=backend, max_corners=max_corners)
     seconds = time.perf_counter() - start
-    return _with_overlay(_Outcome(image.name, corners, {"seconds": seconds}, image.note),
-                         image, paths.get("--overlay"))
+    return _texts(_with_overlay(_Outcome(image.name, corners, {"seconds": seconds},
+                                         image.note), image, paths.get("--overlay")), formats)
 
 
 def _with_overlay(outcome, image, overlay):
@@ -316,16 +343,22 @@ def _interrupt_flag():
     return stop, lambda: signal.signal(signal.SIGINT, previous)
 
 
-def run_on_images(args, task, summary_lines, *, per_image_outputs=None, record_extra=None,
-                  jobs=1, scheduler=None):
+def output_formats(args):
+    """The texts a task makes for the writers: "csv" for --csv, "record" for --json/--jsonl."""
+    return {kind for kind, asked in (("csv", args.csv), ("record", args.json or args.jsonl))
+            if asked}
+
+
+def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
+                  scheduler=None):
     """Run ``task((item, paths))`` on every image the arguments name, through the batch
     engine, and write each result as it comes, in input order.
 
-    ``task`` returns an :class:`_Outcome`. ``paths`` maps --overlay and the options in
-    ``per_image_outputs`` (option -> template, such as --vcd) to the image's own file, all of
-    them checked before any work. Returns the exit status: 130 when interrupted (with every
-    image finished before written, and the files complete), else 2 when some image could not
-    be used, else 1 when some task failed, else 0.
+    ``task`` returns an :class:`_Outcome` with the texts of :func:`output_formats`. ``paths``
+    maps --overlay and the options in ``per_image_outputs`` (option -> template, such as
+    --vcd) to the image's own file, all of them checked before any work. Returns the exit
+    status: 130 when interrupted (with every image finished before written, and the files
+    complete), else 2 when some image could not be used, else 1 when some task failed, else 0.
     """
     stdout_busy = "-" in (args.json, args.csv, args.jsonl)
     feedback = _Feedback(args.quiet, to_stderr=stdout_busy)
@@ -367,12 +400,8 @@ def run_on_images(args, task, summary_lines, *, per_image_outputs=None, record_e
     try:
         for outcome in ordered_map(task, work, jobs=jobs, scheduler=scheduler):
             if outcome.corners is not None:
-                record = outcome.corners.to_dict(outcome.name)
-                if record_extra is not None:
-                    record.update(record_extra(outcome))
-                rows = [(outcome.name, x, y, s) for x, y, s in outcome.corners]
                 for kind, writer in writers:
-                    writer.add(rows if kind == "csv" else record)
+                    writer.add(outcome.texts[kind])
             if outcome.note:
                 feedback.note(f"{outcome.name}: {outcome.note}")
             if outcome.problem is not None:
@@ -432,7 +461,8 @@ def _cmd_detect(args):
     if args.backend == "cpu" and args.scheduler is None:
         _warm_up_cpu(_Feedback(args.quiet, True))
     task = functools.partial(_detect_task, params=params, backend=args.backend,
-                             max_corners=args.max_corners, from_16_bit=args.from_16_bit)
+                             max_corners=args.max_corners, from_16_bit=args.from_16_bit,
+                             formats=output_formats(args))
 
     def summary(outcome):
         corners = outcome.corners
@@ -472,7 +502,12 @@ def _simulate_task(work, *, params, args, progress):
         "result": result, "mismatches": mismatches, "keypoints_match": keypoints_match},
         image.note)
     outcome.info["failed"] = bool(mismatches) or not keypoints_match  # the summary says how
-    return _with_overlay(outcome, image, paths.get("--overlay"))
+    outcome.extra["simulation"] = {
+        "simulator": result.simulator, "cycles": result.cycles, "lanes": result.lanes,
+        "max_width": result.max_width, "stalls": args.stalls, "seed": args.seed,
+        "mismatched_pixels": mismatches, "keypoints_match": keypoints_match,
+        "matches": not mismatches and keypoints_match}
+    return _texts(_with_overlay(outcome, image, paths.get("--overlay")), output_formats(args))
 
 
 def _cmd_simulate(args):
@@ -499,17 +534,7 @@ def _cmd_simulate(args):
                f"{result.simulator} (max_width {result.max_width}, {result.lanes} pixel(s) "
                f"per clock); {verdict}")
 
-    def record_extra(outcome):
-        info = outcome.info
-        result = info["result"]
-        return {"simulation": {"simulator": result.simulator, "cycles": result.cycles,
-                               "lanes": result.lanes, "max_width": result.max_width,
-                               "stalls": args.stalls, "seed": args.seed,
-                               "mismatched_pixels": info["mismatches"],
-                               "keypoints_match": info["keypoints_match"],
-                               "matches": not info["mismatches"] and info["keypoints_match"]}}
-
-    return run_on_images(args, task, summary, record_extra=record_extra,
+    return run_on_images(args, task, summary,
                          per_image_outputs={"--vcd": args.vcd} if args.vcd else None)
 
 

@@ -2,12 +2,13 @@
 one layout, ``-`` for standard output, and the writers that append one record at a time."""
 
 import csv
+import io
 import json
 import sys
 from pathlib import Path
 
-__all__ = ["write_text", "json_text", "write_json", "CsvWriter", "JsonLinesWriter",
-           "JsonListWriter"]
+__all__ = ["write_text", "json_text", "write_json", "csv_text", "json_line", "CsvWriter",
+           "JsonLinesWriter", "JsonListWriter"]
 
 
 def write_text(path, text):
@@ -26,9 +27,25 @@ def write_json(path, document):
     return write_text(path, json_text(document))
 
 
+def csv_text(rows):
+    """``rows`` as CSV text, the way :class:`CsvWriter` writes them."""
+    text = io.StringIO()
+    csv.writer(text).writerows(rows)
+    return text.getvalue()
+
+
+def json_line(record):
+    """``record`` as compact JSON on one line, without the newline: a record of
+    :class:`JsonLinesWriter` and :class:`JsonListWriter`."""
+    return json.dumps(record, separators=(",", ":"))
+
+
 class _Appender:
     """A file (``-``: standard output) that is written record by record and flushed after each,
-    so that whatever ends the run later, every record written so far is in it, whole."""
+    so that whatever ends the run later, every record written so far is in it, whole.
+
+    A record comes as its text (:func:`csv_text`, :func:`json_line`), which the caller can make
+    where the work is done, in parallel."""
 
     def __init__(self, path, newline=None):
         if str(path) == "-":
@@ -46,8 +63,8 @@ class _Appender:
     def end(self):
         """Write what comes after the last record."""
 
-    def add(self, record):
-        self.write(record)
+    def add(self, text):
+        self.write(text)
         self._file.flush()
 
     def close(self):
@@ -65,26 +82,32 @@ class _Appender:
         self.close()
 
 
+#: A long record goes out in pieces of this many characters, each flushed: a reader that
+#: goes away (``| head``) is noticed at the next piece, not only at the next record.
+PIECE = 1 << 16
+
+
 class CsvWriter(_Appender):
-    """CSV with a ``header`` row; a record is a list of rows."""
+    """CSV with a ``header`` row; a record is the text of some rows (:func:`csv_text`)."""
 
     def __init__(self, path, header):
         self._header = header
         super().__init__(path, newline="")
 
     def start(self):
-        self._writer = csv.writer(self._file)
-        self._writer.writerow(self._header)
+        self._file.write(csv_text([self._header]))
 
-    def write(self, rows):
-        self._writer.writerows(rows)
+    def write(self, text):
+        for start in range(0, len(text), PIECE):
+            self._file.write(text[start:start + PIECE])
+            self._file.flush()
 
 
 class JsonLinesWriter(_Appender):
-    """JSON Lines: one JSON object per line."""
+    """JSON Lines: one JSON object (:func:`json_line`) per line."""
 
-    def write(self, record):
-        self._file.write(json.dumps(record, separators=(",", ":")) + "\n")
+    def write(self, text):
+        self._file.write(text + "\n")
 
 
 class JsonListWriter(_Appender):
@@ -99,9 +122,8 @@ class JsonListWriter(_Appender):
         opening = json.dumps({**self._head, self._key: []})
         self._file.write(opening[:-2])   # everything but the list's closing "]}"
 
-    def write(self, record):
-        self._file.write(("," if self._count else "") + "\n"
-                         + json.dumps(record, separators=(",", ":")))
+    def write(self, text):
+        self._file.write(("," if self._count else "") + "\n" + text)
         self._count += 1
 
     def end(self):
