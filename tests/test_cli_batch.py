@@ -352,6 +352,13 @@ def test_sizes_beyond_the_line_buffers_are_refused_before_elaborating(capsys, tm
     assert time.perf_counter() - start < 5 and not (tmp_path / "x.v").exists()
 
 
+def test_report_output_to_standard_output_is_refused(capsys):
+    status, out, err = run(capsys, "report", "--output", "-")
+    assert status == 2 and out == ""
+    assert only_error(err) == ("--output needs a file: the report is a Markdown file with its "
+                               "JSON beside it, not one stream")
+
+
 def test_vcd_paths_are_checked_like_every_output(capsys, tmp_path):
     image = save(tmp_path / "tiny.png", picture(12, 9, seed=4))
     status, out, err = run(capsys, "simulate", image, "--vcd", image)

@@ -662,6 +662,9 @@ def _cmd_report(args):
     for preset, target, lanes, width in args.lane_runs:
         processor_config(spec.resolve_options(preset), max_width=width, max_height=width,
                          lanes=lanes, argument=f"--lane-runs: {target}:{lanes}:{width}")
+    if args.output == "-":
+        raise UsageError("--output needs a file: the report is a Markdown file with its JSON "
+                         "beside it, not one stream")
     output = Path(args.output)
     check_outputs([], {"--output": [output, output.with_suffix(".json")]})
     runs = ",".join(f"{target}:{lanes}:{width}" for _, target, lanes, width in args.lane_runs)

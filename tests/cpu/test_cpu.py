@@ -362,7 +362,7 @@ def test_cli_detect_backend(capsys):
     for backend in (None, "cpu", "reference"):
         argv = ["detect", "--json", "-"] + ([] if backend is None else ["--backend", backend])
         assert main(argv) == 0
-        outputs[backend] = json.loads(capsys.readouterr().out)
+        [outputs[backend]] = json.loads(capsys.readouterr().out)["images"]
     assert outputs[None] == outputs["cpu"] == outputs["reference"]
     assert len(outputs[None]["corners"]) > 0
     assert main(["detect", "--backend", "gpu"]) == 2

@@ -97,7 +97,7 @@ def test_fusesoc_lints_the_core_with_verilator(ip_dir, tmp_path):
     (["--max-width", "33", "--lanes", "2", "-o", "x"],
      "--max-width must be a multiple of --lanes (2), not 33"),
     (["--max-width", "4", "-o", "x"], "--max-width must be an integer of at least 7, not 4"),
-    (["--nms", "4", "-o", "x"], "nms must be one of 0, 3, 5, not 4"),
+    (["--nms", "4", "-o", "x"], "--nms must be one of 0, 3, 5, not 4"),
     (["--name", "9x", "-o", "x"], "--name must be a Verilog identifier (a letter or _, then "
                                   "letters, digits, _ or $), not '9x'"),
 ])

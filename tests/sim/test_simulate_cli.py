@@ -117,7 +117,7 @@ def test_image_wider_than_max_width_is_skipped(capsys, tmp_path, small):
 @pytest.mark.parametrize("argv, message", [
     (["--max-width", "3"], "--max-width must be an integer of at least 7, not 3"),
     (["--max-width", "0"], "argument --max-width: expected a positive integer, not '0'"),
-    (["--preset", "fast"], "preset must be one of kraft2008, opencv, not 'fast'"),
+    (["--preset", "fast"], "--preset must be one of kraft2008, opencv, not 'fast'"),
     (["--simulator", "icarus"], "argument --simulator: invalid choice: 'icarus'"),
 ])
 def test_bad_simulate_option_is_one_error_line(capsys, small, argv, message):
@@ -197,7 +197,7 @@ def test_verilog_ecp5_block_rams(capsys, tmp_path, max_width, blocks):
     (["--lanes", "3"], "argument --lanes: invalid choice: 3 (choose from 1, 2, 4, 8)"),
     (["--lanes", "8", "--max-width", "60"],
      "--max-width must be a multiple of --lanes (8), not 60"),
-    (["--nms", "4"], "nms must be one of 0, 3, 5, not 4"),
+    (["--nms", "4"], "--nms must be one of 0, 3, 5, not 4"),
 ])
 def test_bad_verilog_option_is_one_error_line(capsys, tmp_path, argv, message):
     target = tmp_path / "fast.v"
