@@ -1,10 +1,14 @@
 """Writing output files, the same way everywhere: parent folders made as needed, JSON with
-one layout."""
+one layout, ``-`` for standard output, and the writers that append one record at a time."""
 
+import csv
+import io
 import json
+import sys
 from pathlib import Path
 
-__all__ = ["write_text", "json_text", "write_json"]
+__all__ = ["write_text", "json_text", "write_json", "csv_text", "json_line", "CsvWriter",
+           "JsonLinesWriter", "JsonListWriter"]
 
 
 def write_text(path, text):
@@ -21,3 +25,106 @@ def json_text(document):
 
 def write_json(path, document):
     return write_text(path, json_text(document))
+
+
+def csv_text(rows):
+    """``rows`` as CSV text, the way :class:`CsvWriter` writes them."""
+    text = io.StringIO()
+    csv.writer(text).writerows(rows)
+    return text.getvalue()
+
+
+def json_line(record):
+    """``record`` as compact JSON on one line, without the newline: a record of
+    :class:`JsonLinesWriter` and :class:`JsonListWriter`."""
+    return json.dumps(record, separators=(",", ":"))
+
+
+class _Appender:
+    """A file (``-``: standard output) that is written record by record and flushed after each,
+    so that whatever ends the run later, every record written so far is in it, whole.
+
+    A record comes as its text (:func:`csv_text`, :func:`json_line`), which the caller can make
+    where the work is done, in parallel."""
+
+    def __init__(self, path, newline=None):
+        if str(path) == "-":
+            self._file, self._own = sys.stdout, False
+        else:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            self._file = open(path, "w", newline=newline)  # noqa: SIM115 (closed in close)
+            self._own = True
+        self.start()
+        self._file.flush()
+
+    def start(self):
+        """Write what comes before the first record."""
+
+    def end(self):
+        """Write what comes after the last record."""
+
+    def add(self, text):
+        self.write(text)
+        self._file.flush()
+
+    def close(self):
+        try:
+            self.end()
+            self._file.flush()
+        finally:
+            if self._own:
+                self._file.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc_info):
+        self.close()
+
+
+#: A long record goes out in pieces of this many characters, each flushed: a reader that
+#: goes away (``| head``) is noticed at the next piece, not only at the next record.
+PIECE = 1 << 16
+
+
+class CsvWriter(_Appender):
+    """CSV with a ``header`` row; a record is the text of some rows (:func:`csv_text`)."""
+
+    def __init__(self, path, header):
+        self._header = header
+        super().__init__(path, newline="")
+
+    def start(self):
+        self._file.write(csv_text([self._header]))
+
+    def write(self, text):
+        for start in range(0, len(text), PIECE):
+            self._file.write(text[start:start + PIECE])
+            self._file.flush()
+
+
+class JsonLinesWriter(_Appender):
+    """JSON Lines: one JSON object (:func:`json_line`) per line."""
+
+    def write(self, text):
+        self._file.write(text + "\n")
+
+
+class JsonListWriter(_Appender):
+    """One JSON object, ``{**head, key: [record, ...]}``, written as the records come: one
+    record per line inside the list, the closing brackets on :meth:`close`."""
+
+    def __init__(self, path, head, key):
+        self._head, self._key, self._count = head, key, 0
+        super().__init__(path)
+
+    def start(self):
+        opening = json.dumps({**self._head, self._key: []})
+        self._file.write(opening[:-2])   # everything but the list's closing "]}"
+
+    def write(self, text):
+        self._file.write(("," if self._count else "") + "\n" + text)
+        self._count += 1
+
+    def end(self):
+        self._file.write("\n]}\n")
