@@ -30,7 +30,7 @@ from cocotbext.axi import (
 
 import cornerpipe
 from cornerpipe.gateware import ProcessorConfig
-from cornerpipe.gateware.axi.core import DENSE_WORD_BITS, SCORE_LSB
+from cornerpipe.gateware.axi.core import DENSE_WORD_BITS, KEYPOINT_BITS, SCORE_LSB
 from cornerpipe.gateware.axi.registers import MAGIC, VERSION, config_word, register_map
 from pictures import picture
 from real_images import gray_image
@@ -195,8 +195,9 @@ class Bench:
             assert sof == [int(row == 0)] + [0] * (width // LANES - 1), f"line {row}: TUSER"
             words.append(pixels)
         listed = await with_timeout(self.keypoints.recv(), TIMEOUT_US, "us")
-        beats = [int.from_bytes(bytes(listed.tdata[index:index + 8]), "little")
-                 for index in range(0, len(listed.tdata), 8)]
+        size = KEYPOINT_BITS // 8
+        beats = [int.from_bytes(bytes(listed.tdata[index:index + size]), "little")
+                 for index in range(0, len(listed.tdata), size)]
         return np.array(words, dtype=np.int64), beats
 
 

@@ -32,7 +32,8 @@ IP_NAME = "cornerpipe_fast_ip"
 DENSE_WORD_BITS = 16
 SCORE_LSB = 4
 #: A keypoint beat: x [15:0], y [31:16], score [47:32]; the end beat: the count in [31:0].
-KEYPOINT_BITS = 64
+#: (48 bits, not 64: the core's ports then fit the pins of an ECP5-85k's CABGA381 package.)
+KEYPOINT_BITS = 48
 KEYPOINT_FIELD_BITS = 16
 #: Frames whose keypoint cap is kept: one leaving, one entering, and one to spare for the
 #: cycle the input's enable lags behind the queue's level; the input never waits for it.
@@ -52,8 +53,9 @@ class FastIP(wiring.Component):
     ``irq`` (level: IRQ_STATUS & IRQ_ENABLE != 0). It runs in the ``sync`` domain; the
     generated Verilog makes that from ``aclk`` and ``aresetn`` (:class:`AxiTop`).
 
-    The processor samples THRESHOLD, WIDTH and HEIGHT at each SOF, and MAX_KEYPOINTS is
-    latched then, so a register written during a frame takes effect at the next one.
+    A frame takes THRESHOLD, WIDTH and HEIGHT as they were in the cycle before its SOF is
+    taken, and MAX_KEYPOINTS as it is then, so a register written during a frame takes
+    effect at the next one.
     """
 
     def __init__(self, config):
