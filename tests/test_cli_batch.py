@@ -418,6 +418,11 @@ def test_the_first_cpu_kernel_compile_announces_itself(tmp_path):
     assert lines[0] == "compiling the CPU kernel (once per machine; about 15 s)..."
     assert lines[1].startswith("compiled the CPU kernel in ") and str(tmp_path) in lines[1]
     assert out.startswith(f"{image}: 24 x 20")
+    # The next run loads the kernel from that cache, and says nothing of it however long the
+    # load takes on a busy machine.
+    child = process("detect", image, env={"NUMBA_CACHE_DIR": str(tmp_path / "numba")})
+    again, err = child.communicate(timeout=300)
+    assert child.returncode == 0 and err == "" and again == out
 
 
 def test_max_corners_keeps_the_best(capsys, tmp_path):

@@ -432,17 +432,20 @@ def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
 
 
 def _warm_up_cpu(feedback):
-    """Load the CPU kernel, or compile it (once per machine, some 15 s), saying so when it
-    takes long enough to be noticed."""
-    from .cpu import cache_state, warm_up
+    """Load the CPU kernel, or compile it (once per machine, some 15 s), saying so first when
+    it is to be compiled (or, when numba's cache cannot tell, once it takes long enough to be
+    noticed)."""
+    from .cpu import cache_state, compiled_before, warm_up
     announced = threading.Event()
 
     def announce():
         announced.set()
         feedback.note("compiling the CPU kernel (once per machine; about 15 s)...")
 
-    timer = threading.Timer(1.5, announce)
-    timer.start()
+    cached = compiled_before()
+    timer = threading.Timer(0 if cached is False else 1.5, announce)
+    if not cached:
+        timer.start()
     try:
         seconds = warm_up()
     finally:

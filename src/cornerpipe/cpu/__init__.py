@@ -11,7 +11,7 @@ in :mod:`cornerpipe.cpu.driver`, which reads them at every call: set them there.
 re-exported here, where setting one would change nothing.
 """
 
-from .driver import cache_state, cpu_corners, cpu_maps, warm_up
+from .driver import cache_state, compiled_before, cpu_corners, cpu_maps, warm_up
 from .kernel import BLOCK
 
-__all__ = ["cpu_corners", "cpu_maps", "warm_up", "cache_state", "BLOCK"]
+__all__ = ["cpu_corners", "cpu_maps", "warm_up", "compiled_before", "cache_state", "BLOCK"]

@@ -18,7 +18,7 @@ from .. import spec
 from ..results import CornerMaps, Corners
 from .kernel import BLOCK, RADIUS, SCORE_KINDS, WINDOW, detect_bands, overflowed, unpack
 
-__all__ = ["cpu_corners", "cpu_maps", "warm_up", "cache_state", "THREADS",
+__all__ = ["cpu_corners", "cpu_maps", "warm_up", "compiled_before", "cache_state", "THREADS",
            "PARALLEL_MIN_PIXELS", "BANDS_PER_THREAD", "MIN_BAND_ROWS", "OUTPUT_SHARE"]
 
 #: Threads a large image runs on: numba's NUMBA_NUM_THREADS (by default, the CPUs).
@@ -136,6 +136,16 @@ def warm_up():
     begin = time.perf_counter()
     cpu_corners(np.zeros((WINDOW, WINDOW), dtype=np.uint8), spec.resolve_params(0))
     return time.perf_counter() - begin
+
+
+def compiled_before():
+    """Whether numba's disk cache holds the kernels for their current source, so that warming
+    up loads them instead of compiling (None when numba's cache cannot be asked)."""
+    try:
+        return all(bool(kernel._cache._cache_file._load_index())
+                   for kernel in (detect_bands, overflowed, unpack))
+    except (AttributeError, OSError, EOFError):  # not numba's usual cache layout
+        return None
 
 
 def cache_state():
