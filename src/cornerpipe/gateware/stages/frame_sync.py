@@ -290,12 +290,18 @@ class _Position:
         beats)."""
         # The newest beat is at (1, 0) now: this position is at x = 1 - beats_behind, on the
         # line before if that is negative.
+        # The end tests are worked out, not computed: x == width - 1 is a constant when x
+        # counts back from the line's end (a frame that is not too narrow has x >= 0), and
+        # with x and y constants each is an equality of width or height with a constant, not
+        # a subtraction and then a comparison, on the path from the frame size.
         if beats_behind >= 2:
             x, y = width - (beats_behind - 1), -(lines_behind + 1)
+            line_end = C(beats_behind == 2, 1)
         else:
             x, y = 1 - beats_behind, -lines_behind
+            line_end = width == x + 1
         m.d.sync += [self.x.eq(x), self.y.eq(y),
-                     self.line_end.eq(x == width - 1), self.last_line.eq(y == height - 1),
+                     self.line_end.eq(line_end), self.last_line.eq(height == y + 1),
                      self.inside_rows.eq(0), self.inside_columns.eq(0)]
 
     def step(self, m, beat_before_last, line_before_last):
