@@ -1,6 +1,6 @@
 """The per-frame cap on the keypoint list."""
 
-from amaranth.hdl import Module, Shape, Signal
+from amaranth.hdl import Module, Mux, Shape, Signal
 from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -35,11 +35,17 @@ class KeypointCap(wiring.Component):
     def elaborate(self, platform):
         m = Module()
         sent = Signal.like(self.i.payload.count)
+        # sent + 1, kept in a register of its own, so that whether a beat exhausts the limit
+        # is an equality of two registers, not an adder and then a comparison.
+        sent_after = Signal.like(sent, init=1)
         first = Signal(init=1)        # the next beat is the frame's first
         unlimited = Signal()          # the frame's limit is 0
-        exhausted = Signal()          # the frame has sent its limit
+        # The frame has sent its limit: the beats before its end beat are dropped. One
+        # register, so that the processor's keypoint ready is one gate of it, the end flag
+        # and the output's ready.
+        dropping = Signal()
         end = self.i.payload.end
-        passes = end | first | unlimited | ~exhausted
+        passes = end | ~dropping
         m.d.comb += [
             self.o.valid.eq(self.i.valid & passes),
             self.o.payload.eq(self.i.payload),
@@ -50,10 +56,11 @@ class KeypointCap(wiring.Component):
             m.d.comb += self.o.payload.count.eq(sent)
         with m.If(self.o.valid & self.o.ready):
             with m.If(end):
-                m.d.sync += [sent.eq(0), first.eq(1)]
+                m.d.sync += [sent.eq(0), sent_after.eq(1), first.eq(1), dropping.eq(0)]
             with m.Else():
-                m.d.sync += [sent.eq(sent + 1), first.eq(0),
-                             exhausted.eq(sent + 1 == self.limit)]
-                with m.If(first):
-                    m.d.sync += unlimited.eq(self.limit == 0)
+                # The frame's first keypoint always passes, and reads the frame's limit.
+                now_unlimited = Mux(first, self.limit == 0, unlimited)
+                m.d.sync += [sent.eq(sent_after), sent_after.eq(sent_after + 1), first.eq(0),
+                             unlimited.eq(now_unlimited),
+                             dropping.eq(~now_unlimited & (sent_after == self.limit))]
         return m
