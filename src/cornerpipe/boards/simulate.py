@@ -1,0 +1,129 @@
+"""The whole board design in Verilator, serving its UART on a TCP socket: what
+``cornerpipe board simulate`` runs, and what ``board run --port socket://HOST:PORT`` talks to.
+
+The simulated design is :class:`~.core.BoardCore` (UART, protocol engine, processor, keypoint
+FIFO) at the board's own clock-to-baud ratio (4 clock cycles per bit on the iCEBreaker), its
+``rx``/``tx`` bridged to the socket by board_harness.cpp. Builds are cached like
+:mod:`cornerpipe.sim.verilator`'s, keyed by the parameters and by every source that shapes
+the design or the build.
+"""
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from importlib import resources
+from pathlib import Path
+
+from ..sim.verilator import PCH_INCLUDE, verilator_environment
+from ..tools import ToolError, cache_dir
+from .core import BoardCore
+
+__all__ = ["build_simulation", "start_simulation", "SIMULATED_TIMEOUT"]
+
+HARNESS = "board_harness.cpp"
+#: The engine's payload timeout in the simulation, in clock cycles: the board's tenth of a
+#: second would be millions of simulated cycles, seconds of waiting for a test of a frame cut
+#: short. 20000 cycles are 500 byte times at 4 cycles per bit.
+SIMULATED_TIMEOUT = 20_000
+TOP = "board"
+
+
+def _source_digest():
+    package = Path(resources.files("cornerpipe"))
+    paths = [package / "spec.py", *(package / "gateware").rglob("*.py"),
+             *(package / "boards").glob("*.py"), package / "boards" / HARNESS]
+    digest = hashlib.sha256()
+    for path in sorted(paths):
+        digest.update(str(path.relative_to(package)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _core(board, config, fifo_depth):
+    return BoardCore(config, clock_hz=board.clock_hz, baud=board.baud,
+                     fifo_depth=fifo_depth or board.fifo_depth, timeout=SIMULATED_TIMEOUT)
+
+
+def _description(board, config, fifo_depth):
+    import amaranth
+    return {"board": board.name, "clock_hz": board.clock_hz, "baud": board.baud,
+            "max_width": config.max_width, "max_height": config.max_height,
+            "options": config.options.to_dict(), "fifo_depth": fifo_depth or board.fifo_depth,
+            "timeout": SIMULATED_TIMEOUT, "amaranth": amaranth.__version__,
+            "sources": _source_digest(), "compiler": os.environ.get("CXX", "g++")}
+
+
+def build_simulation(board, config, *, fifo_depth=None, progress=None):
+    """The harness executable for ``board`` with the processor ``config``, built if not
+    cached."""
+    description = _description(board, config, fifo_depth)
+    key = hashlib.sha256(json.dumps(description, sort_keys=True).encode()).hexdigest()[:20]
+    target = cache_dir() / "board-sim" / key
+    executable = target / "board_harness"
+    if executable.exists():
+        return executable
+    compiler = os.environ.get("CXX", "g++")
+    if shutil.which(compiler) is None or shutil.which("make") is None:
+        raise ToolError(f"Verilator needs a C++ compiler ('{compiler}') and make on PATH")
+    if progress:
+        progress(f"building the Verilator simulation of the {board.name} design (max_width "
+                 f"{config.max_width}, {config.options.describe()}); cached in {target}")
+    from amaranth.back import verilog
+    from amaranth.hdl import ClockDomain, Module
+    core = _core(board, config, fifo_depth)
+    m = Module()
+    m.domains.sync = domain = ClockDomain(reset_less=True)
+    m.submodules.core = core
+    target.parent.mkdir(parents=True, exist_ok=True)
+    scratch = Path(tempfile.mkdtemp(prefix=f"{key}.", dir=target.parent))
+    try:
+        (scratch / f"{TOP}.v").write_text(verilog.convert(
+            m, name=TOP, ports=[domain.clk, core.rx, core.tx, core.heartbeat, core.activity,
+                                core.error], emit_src=False))
+        (scratch / HARNESS).write_bytes((Path(__file__).parent / HARNESS).read_bytes())
+        command = [
+            sys.executable, "-m", "verilator", "--cc", "--exe", "--build", f"{TOP}.v", HARNESS,
+            "--top-module", TOP, "--prefix", "Vtop", "-o", "board_harness", "--Mdir", "obj",
+            "-O3", "--x-assign", "fast", "--x-initial", "fast", "--noassert", "-Wno-fatal",
+            "-Wno-lint", "-Wno-style", "-j", "2", "-CFLAGS", "-std=c++17",
+            "-MAKEFLAGS", f"CXX={compiler} LINK={compiler} OPT_FAST=-O2 {PCH_INCLUDE}",
+        ]
+        result = subprocess.run(command, cwd=scratch, env=dict(os.environ,
+                                                                **verilator_environment()),
+                                capture_output=True, text=True)
+        built = scratch / "obj" / "board_harness"
+        if result.returncode != 0 or not built.exists():
+            lines = [line for line in (result.stderr + result.stdout).splitlines()
+                     if "rror" in line] or (result.stderr + result.stdout).splitlines()[-3:]
+            raise ToolError(f"the Verilator build failed (exit {result.returncode}): "
+                            f"{' | '.join(line.strip() for line in lines[:3])}")
+        (scratch / "build.json").write_text(json.dumps(description, indent=1))
+        shutil.move(str(built), scratch / "board_harness")
+        shutil.rmtree(scratch / "obj")
+        try:
+            scratch.rename(target)
+        except OSError:   # another process finished the same build first
+            if not executable.exists():
+                raise
+    finally:
+        if scratch.exists():
+            shutil.rmtree(scratch, ignore_errors=True)
+    return executable
+
+
+def start_simulation(board, config, host, port, *, fifo_depth=None, progress=None):
+    """Start the simulated board listening on ``host``:``port`` (0: a free port); returns
+    the process and the address it listens on ("HOST:PORT")."""
+    executable = build_simulation(board, config, fifo_depth=fifo_depth, progress=progress)
+    divisor = board.clock_hz // board.baud
+    process = subprocess.Popen([str(executable), host, str(port), str(divisor)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = process.stdout.readline()
+    if not line:
+        process.wait()
+        raise ToolError(f"the simulated board did not start: {process.stderr.read().strip()}")
+    return process, json.loads(line)["listening"]
