@@ -782,7 +782,7 @@ def build_parser():
     parser.commands = {}
     commands.parent = parser
     for add_command in (_add_detect, _add_simulate, _add_verilog, _add_ip, _add_synth,
-                        _add_report):
+                        _add_report, _add_board):
         add_command(commands)
     return parser
 
@@ -940,6 +940,262 @@ def _add_report(commands):
     report.add_argument("--output", default="docs/results.md", metavar="FILE.md",
                         help="the Markdown report; the JSON goes beside it (default "
                              "docs/results.md)")
+
+
+def _listen_address(text):
+    host, colon, port = text.rpartition(":")
+    try:
+        number = int(port)
+    except ValueError:
+        number = -1
+    if not colon or not host or not 0 <= number <= 65535:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT such as 127.0.0.1:5555, not "
+                                         f"{text!r}")
+    return host, number
+
+
+def _add_board(commands):
+    from .boards.tops import BOARDS
+    board = _command(commands, "board", None,
+                     "FPGA boards: build a bitstream, program it, run pictures through a board "
+                     "over its UART, or simulate the whole board")
+    actions = board.add_subparsers(dest="action", required=True, metavar="ACTION",
+                                   parser_class=_Parser)
+    parent = commands.parent
+
+    def action(name, run, help):
+        parser = actions.add_parser(name, help=help)
+        parent.commands[f"board {name}"] = parser
+        parser.set_defaults(run=run)
+        return parser
+
+    def board_option(parser):
+        parser.add_argument("--board", required=True, choices=BOARDS, metavar="B",
+                            help=f"one of {', '.join(BOARDS)}")
+
+    def size_options(parser, what):
+        parser.add_argument("--max-width", type=_positive_int, metavar="W",
+                            help=f"the widest frame the design takes (default: {what})")
+        parser.add_argument("--max-height", type=_positive_int, default=4096, metavar="H",
+                            help="the tallest frame (default 4096)")
+        parser.add_argument("--fifo-depth", type=_positive_int, metavar="N",
+                            help="keypoint FIFO entries (default: the board's, "
+                                 + ", ".join(f"{b.name} {b.fifo_depth}"
+                                             for b in BOARDS.values()) + ")")
+
+    build = action("build", _cmd_board_build, "build the board's bitstream and report its "
+                                              "resources and timing at the board clock")
+    board_option(build)
+    size_options(build, ", ".join(f"{b.name} {b.max_width}" for b in BOARDS.values()))
+    _add_detection_options(build, threshold=False)
+    build.add_argument("-o", "--output", metavar="DIR",
+                       help="the build folder (default: under the cornerpipe cache, "
+                            "<cache>/boards/BOARD)")
+    build.add_argument("--json", metavar="FILE", help="write the results as JSON ('-' for "
+                                                      "stdout)")
+
+    program = action("program", _cmd_board_program,
+                     "load the built bitstream onto the board (or print the command)")
+    board_option(program)
+    program.add_argument("-o", "--output", metavar="DIR",
+                         help="the build folder of `board build` (default: its default)")
+
+    run = action("run", _cmd_board_run, "detect corners in images on a board (or a simulated "
+                                        "one) over its UART")
+    run.add_argument("--port", required=True, metavar="PORT",
+                     help="a serial device (/dev/ttyUSB1) or any pyserial URL, such as "
+                          "socket://127.0.0.1:5555 for `board simulate`")
+    run.add_argument("--baud", type=_positive_int, default=3_000_000, metavar="B",
+                     help="the serial device's baud rate (default 3000000, every board's)")
+    run.add_argument("--timeout", type=_positive_float, default=10.0, metavar="S",
+                     help="seconds without a byte before a reply counts as lost (default 10)")
+    run.add_argument("--check", action="store_true",
+                     help="compare every image's corners with the CPU detector's; exit 1 on "
+                          "any difference")
+    _add_image_options(run)
+    _add_detection_options(run)
+
+    simulate = action("simulate", _cmd_board_simulate,
+                      "the whole board design in Verilator, its UART served on a TCP socket")
+    board_option(simulate)
+    simulate.add_argument("--listen", type=_listen_address, default=("127.0.0.1", 5555),
+                          metavar="HOST:PORT",
+                          help="where to serve the UART (default 127.0.0.1:5555; port 0 "
+                               "picks a free one)")
+    size_options(simulate, "64")
+    _add_detection_options(simulate, threshold=False)
+
+
+def _board_config(args, board, default_width):
+    options = options_from_args(args)
+    return processor_config(options, max_width=args.max_width or default_width,
+                            max_height=args.max_height)
+
+
+def _board_dir(args, board):
+    from .tools import cache_dir
+    return Path(args.output) if args.output else cache_dir() / "boards" / board.name
+
+
+def _cmd_board_build(args):
+    from .boards.build import build_bitstream
+    from .boards.tops import board_spec
+    board = board_spec(args.board)
+    config = _board_config(args, board, board.max_width)
+    folder = _board_dir(args, board)
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"--output {args.output} must be a folder")
+    if args.json:
+        check_outputs([], {"--json": [args.json]})
+    result = build_bitstream(board, config, folder, fifo_depth=args.fifo_depth,
+                             progress=lambda message: _say(message, to_stderr=True))
+    resources = result.resources
+    used = ", ".join(f"{name} {cell['used']}/{cell['available']}"
+                     for name, cell in sorted(result.utilisation.items()) if cell["used"])
+    counted = "" if resources is None else (
+        f"{resources.luts} LUTs, {resources.flip_flops} flip-flops, {resources.block_rams} "
+        f"block RAMs; ")
+    _say(f"{board.description}: {result.bitstream} ({result.bitstream_bytes} bytes) in "
+         f"{result.seconds:.0f} s; {counted}nextpnr: {used}")
+    verdict = "met" if result.timing_met else "NOT MET"
+    _say(f"timing {verdict}: Fmax {result.fmax_mhz:.1f} MHz against the {result.clock_mhz:g} "
+         f"MHz board clock; max_width {config.max_width}, {config.options.describe()}, "
+         f"keypoint FIFO {result.fifo_depth}, UART {board.baud} baud")
+    if args.json:
+        from dataclasses import asdict
+        record = {**asdict(result), "timing_met": result.timing_met}
+        if args.json == "-":
+            sys.stdout.write(json_text(record))
+        else:
+            write_json(args.json, record)
+    if not result.timing_met:
+        error(f"timing is not met at the {board.name}'s {result.clock_mhz:g} MHz clock "
+              f"(Fmax {result.fmax_mhz:.1f} MHz): do not use {result.bitstream}; try a "
+              "smaller --max-width")
+        return 1
+    return 0
+
+
+def _cmd_board_program(args):
+    import shutil
+    import subprocess
+
+    from .boards.tops import board_spec
+    board = board_spec(args.board)
+    bitstream = _board_dir(args, board) / f"top.{board.bitstream}"
+    if not bitstream.exists():
+        raise UsageError(f"no bitstream at {bitstream}: run cornerpipe board build --board "
+                         f"{board.name}" + (f" -o {args.output}" if args.output else "")
+                         + " first")
+    command = [part.format(bitstream=bitstream) for part in board.programmer]
+    if shutil.which(command[0]) is None:
+        _say(f"{command[0]} is not installed; to program the {board.description}, run:")
+        _say(" ".join(command))
+        return 0
+    return subprocess.call(command)
+
+
+def _board_task(work, *, board, params, check, formats, from_16_bit):
+    from .boards.host import BoardError
+    from .boards.protocol import ProtocolError
+    item, paths = work
+    try:
+        image = load(item, from_16_bit, option="--from-16-bit")
+    except ImageError as problem:
+        return _Outcome(item.name, problem=str(problem))
+    info = board.info_cache
+    height, width = image.pixels.shape
+    if width > info.max_width or height > info.max_height:
+        return _Outcome(image.name, problem=f"{image.name}: {width} x {height} is larger than "
+                                            f"the board's build takes ({info.max_width} x "
+                                            f"{info.max_height})")
+    start = time.perf_counter()
+    try:
+        corners, reply = board.detect(image.pixels, params)
+    except (BoardError, ProtocolError) as problem:
+        return _Outcome(image.name, note=image.note, failure=f"{image.name}: {problem}")
+    seconds = time.perf_counter() - start
+    outcome = _Outcome(image.name, corners, {"seconds": seconds, "reply": reply}, image.note)
+    outcome.extra["board"] = {"found": reply.count, "dropped": reply.dropped,
+                              "errors": reply.errors, "seconds": seconds}
+    if reply.dropped:
+        outcome.failure = (f"{image.name}: the board dropped {reply.dropped} of its "
+                           f"{reply.count} keypoints (its FIFO of {info.fifo_depth} and the "
+                           f"link could not carry them all)")
+    if check:
+        from .detect import detect
+        expected = detect(image.pixels, params.threshold, **params.options.to_dict())
+        matches = expected == corners
+        outcome.extra["board"]["matches_cpu"] = bool(matches)
+        outcome.info["matches"] = bool(matches)
+        if not matches:
+            outcome.info["failed"] = True
+    return _texts(_with_overlay(outcome, image, paths.get("--overlay")), formats)
+
+
+def _cmd_board_run(args):
+    from .boards.host import Board, BoardError, open_port
+    from .boards.protocol import ProtocolError
+    params = params_from_args(args)
+    try:
+        port = open_port(args.port, None if args.port.startswith(("socket:", "loop:"))
+                         else args.baud)
+    except BoardError as problem:
+        raise UsageError(f"--port {args.port}: {problem}") from None
+    with port:
+        board = Board(port, timeout=args.timeout)
+        try:
+            info = board.info()
+        except (ProtocolError, BoardError) as problem:
+            raise UsageError(f"--port {args.port}: no cornerpipe board answers there "
+                             f"({problem})") from None
+        asked, built = params.options.to_dict(), info.options.to_dict()
+        asked.pop("preset")
+        built.pop("preset")
+        if asked != built:
+            raise UsageError(f"the board's bitstream was built for {info.options.describe()}, "
+                             f"not {params.options.describe()}: give the options it was built "
+                             f"with, or build and program one for these")
+        board.info_cache = info
+        feedback = _Feedback(args.quiet, True)
+        feedback.note(f"board at {args.port}: {info.describe()}")
+        task = functools.partial(_board_task, board=board, params=params, check=args.check,
+                                 formats=output_formats(args), from_16_bit=args.from_16_bit)
+
+        def summary(outcome):
+            corners, reply = outcome.corners, outcome.info["reply"]
+            line = (f"{outcome.name}: {corners.width} x {corners.height}, {params.describe()}: "
+                    f"{len(corners)} corners on the board in {outcome.info['seconds']:.2f} s")
+            if reply.dropped:
+                line += f" ({reply.dropped} of {reply.count} dropped)"
+            if "matches" in outcome.info:
+                line += ("; the same as the CPU detector" if outcome.info["matches"] else
+                         "; DIFFERENT from the CPU detector")
+            yield line
+
+        return run_on_images(args, task, summary)
+
+
+def _cmd_board_simulate(args):
+    from .boards.simulate import start_simulation
+    from .boards.tops import board_spec
+    board = board_spec(args.board)
+    config = _board_config(args, board, 64)
+    host, port = args.listen
+    process, address = start_simulation(board, config, host, port, fifo_depth=args.fifo_depth,
+                                        progress=lambda message: _say(message, to_stderr=True))
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(143))
+    try:
+        _say(f"simulated {board.name} board (max_width {config.max_width}, "
+             f"{config.options.describe()}, {board.clock_hz // board.baud} clock cycles per "
+             f"bit) listening on {address}: cornerpipe board run --port socket://{address} "
+             f"--preset {config.options.preset} ...")
+        return process.wait()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if process.poll() is None:
+            process.kill()
+            process.wait()
 
 
 def main(argv=None):

@@ -78,9 +78,11 @@ class ReplyReader:
     def __init__(self, port, timeout=DEFAULT_TIMEOUT):
         self.port, self.timeout = port, timeout
         self.skipped = 0
+        self._pending = bytearray()    # bytes read past a false start, to be read again
 
     def _read(self, count):
-        data = bytearray()
+        data = self._pending[:count]
+        del self._pending[:count]
         deadline = time.monotonic() + self.timeout
         while len(data) < count:
             chunk = self.port.read(count - len(data))
@@ -93,14 +95,20 @@ class ReplyReader:
         return bytes(data)
 
     def _header(self):
-        """The next reply header: bytes before the magic are skipped."""
+        """The next reply header: bytes before the magic are skipped, and so is a magic
+        followed by no known kind of reply (a false start in line noise)."""
         magic = REPLY_MAGIC.to_bytes(2, "little")
-        window = self._read(2)
-        while window != magic:
+        while True:
+            window = self._read(2)
+            while window != magic:
+                self.skipped += 1
+                window = window[1:] + self._read(1)
+            rest = self._read(REPLY.size - 2)
+            header = REPLY.unpack(window + rest)
+            if header["kind"] in (FRAME, INFO_REQUEST):
+                return window + rest, header
             self.skipped += 1
-            window = window[1:] + self._read(1)
-        rest = self._read(REPLY.size - 2)
-        return window + rest, REPLY.unpack(window + rest)
+            self._pending[:0] = window[1:] + rest
 
     def read(self):
         """The next reply: a :class:`FrameReply` or an info dict. A reply whose CRC is wrong
@@ -113,8 +121,6 @@ class ReplyReader:
             fields = INFO.unpack(block)
             self._check_crc(body, fields["crc"], "info reply")
             return {**fields, "seq": header["seq"]}
-        if header["kind"] != FRAME:
-            raise ProtocolError(f"a reply of unknown kind {header['kind']:#04x}")
         records = []
         while True:
             record = self._read(RECORD.size)

@@ -115,13 +115,25 @@ def build_simulation(board, config, *, fifo_depth=None, progress=None):
     return executable
 
 
+def _die_with_parent():
+    """In the harness's process, on Linux: end with the process that started it, so that a
+    killed ``board simulate`` leaves no simulation running."""
+    try:
+        import ctypes
+        import signal
+        ctypes.CDLL(None).prctl(1, signal.SIGTERM)    # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def start_simulation(board, config, host, port, *, fifo_depth=None, progress=None):
     """Start the simulated board listening on ``host``:``port`` (0: a free port); returns
     the process and the address it listens on ("HOST:PORT")."""
     executable = build_simulation(board, config, fifo_depth=fifo_depth, progress=progress)
     divisor = board.clock_hz // board.baud
     process = subprocess.Popen([str(executable), host, str(port), str(divisor)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=_die_with_parent)
     line = process.stdout.readline()
     if not line:
         process.wait()

@@ -1,0 +1,44 @@
+"""The ``cornerpipe board`` commands' one-line errors (exit 2, the option as typed)."""
+
+import pytest
+
+from cornerpipe.cli import main
+
+ERROR = "cornerpipe: error: "
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["build", "--board", "nexys"], "argument --board: invalid choice: 'nexys' (choose from "
+                                    "'icebreaker', 'ulx3s-85f', 'tangnano9k')"),
+    (["simulate", "--board", "icebreaker", "--listen", "5555"],
+     "argument --listen: expected HOST:PORT such as 127.0.0.1:5555, not '5555'"),
+    (["build", "--board", "icebreaker", "--max-width", "3"],
+     "--max-width must be an integer of at least 7, not 3"),
+    (["build", "--board", "icebreaker", "--preset", "harris"],
+     "--preset must be one of kraft2008, opencv, not 'harris'"),
+    (["run", "--port", "/dev/cornerpipe-no-such-port"],
+     "--port /dev/cornerpipe-no-such-port: cannot open /dev/cornerpipe-no-such-port: "),
+    (["run", "--port", "socket://127.0.0.1:1", "-t", "300"],
+     "-t must be an integer in 0..255, not 300"),
+])
+def test_bad_board_arguments_give_one_line(capsys, argv, message):
+    assert main(["board", *argv]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(ERROR + message), lines
+
+
+def test_program_without_a_bitstream_says_what_to_run(capsys, tmp_path):
+    assert main(["board", "program", "--board", "ulx3s-85f", "-o", str(tmp_path)]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"{ERROR}no bitstream at {tmp_path}/top.bit: run cornerpipe board build --board "
+        f"ulx3s-85f -o {tmp_path} first"]
+
+
+def test_program_prints_the_command_when_no_programmer_is_installed(capsys, tmp_path,
+                                                                     monkeypatch):
+    (tmp_path / "top.bin").write_bytes(b"\0")
+    monkeypatch.setenv("PATH", str(tmp_path))
+    assert main(["board", "program", "--board", "icebreaker", "-o", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "iceprog is not installed; to program the iCEBreaker (iCE40 UP5K, SG48), run:",
+        f"iceprog {tmp_path}/top.bin"]
