@@ -1095,7 +1095,7 @@ def _cmd_board_program(args):
     return subprocess.call(command)
 
 
-def _board_task(work, *, board, params, check, formats, from_16_bit):
+def _board_task(work, *, board, info, params, check, formats, from_16_bit):
     from .boards.host import BoardError
     from .boards.protocol import ProtocolError
     item, paths = work
@@ -1103,7 +1103,6 @@ def _board_task(work, *, board, params, check, formats, from_16_bit):
         image = load(item, from_16_bit, option="--from-16-bit")
     except ImageError as problem:
         return _Outcome(item.name, problem=str(problem))
-    info = board.info_cache
     height, width = image.pixels.shape
     if width > info.max_width or height > info.max_height:
         return _Outcome(image.name, problem=f"{image.name}: {width} x {height} is larger than "
@@ -1156,10 +1155,10 @@ def _cmd_board_run(args):
             raise UsageError(f"the board's bitstream was built for {info.options.describe()}, "
                              f"not {params.options.describe()}: give the options it was built "
                              f"with, or build and program one for these")
-        board.info_cache = info
         feedback = _Feedback(args.quiet, True)
         feedback.note(f"board at {args.port}: {info.describe()}")
-        task = functools.partial(_board_task, board=board, params=params, check=args.check,
+        task = functools.partial(_board_task, board=board, info=info, params=params,
+                                 check=args.check,
                                  formats=output_formats(args), from_16_bit=args.from_16_bit)
 
         def summary(outcome):
