@@ -53,10 +53,10 @@ def _field(word, layout, name):
 
 
 def _bytes(value, count):
-    """``value`` as ``count`` little-endian bytes."""
-    value = Const(value, 8 * count) if isinstance(value, int) else value
-    return [value.as_unsigned()[8 * k:8 * (k + 1)] if 8 * (k + 1) <= len(value)
-            else (value.as_unsigned() >> (8 * k))[:8] for k in range(count)]
+    """``value`` (an int or a Value no wider) as ``count`` little-endian bytes."""
+    value = Const(value, 8 * count) if isinstance(value, int) else value.as_unsigned()
+    wide = Cat(value, Const(0, max(0, 8 * count - len(value))))
+    return [wide[8 * k:8 * (k + 1)] for k in range(count)]
 
 
 def _record(layout, values, *, without_crc=True):
@@ -121,7 +121,7 @@ class ProtocolEngine(wiring.Component):
         hunting = Signal()
         tx_idle = Signal()
         overflowed = Signal()
-        with m.If(self.rx_overflow | (self.rx.valid & ~rx_fifo.w_rdy)):
+        with m.If(self.rx_overflow):
             m.d.sync += overflowed.eq(1)
 
         count_error = Signal()
