@@ -4,6 +4,7 @@ behind a TCP socket, driven by the same host code a real board gets."""
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -38,10 +39,9 @@ def simulated_board(request):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = process.stdout.readline()
-        assert "listening on" in line, process.stderr.read()
-        address = line.split("listening on ")[1].split(":")[0] + ":" + \
-            line.split("listening on ")[1].split(":")[1]
-        yield request.param, address
+        listening = re.search(r"listening on ([\d.]+:\d+)", line)
+        assert listening, process.stderr.read()
+        yield request.param, listening[1]
     finally:
         process.terminate()
         process.wait(timeout=30)
