@@ -7,9 +7,9 @@ from amaranth.hdl import (
     Cat,
     ClockDomain,
     ClockSignal,
+    DomainRenamer,
     Elaboratable,
     Module,
-    ResetInserter,
     ResetSignal,
     Signal,
 )
@@ -94,10 +94,17 @@ class FastIP(wiring.Component):
                 m.d.comb += getattr(regs, register.name.lower()).as_value().eq(register.reset)
 
         # The stream side, reset by CONTROL.soft_reset as well: the processor, the keypoint
-        # cap, the caps of the frames in flight, and the counters.
+        # cap, the caps of the frames in flight, and the counters. Its reset is one register,
+        # high during the core's reset and the cycle after a soft reset is written, so that
+        # the reset of a thousand flip-flops is that register and not a gate of two.
         datapath = Module()
         soft_reset = regs.control.soft_reset
-        m.submodules.datapath = ResetInserter(soft_reset)(datapath)
+        datapath_reset = Signal(init=1)
+        m.d.sync += datapath_reset.eq(soft_reset)
+        m.domains.datapath = datapath_domain = ClockDomain("datapath", local=True)
+        m.d.comb += [datapath_domain.clk.eq(ClockSignal("sync")),
+                     datapath_domain.rst.eq(datapath_reset)]
+        m.submodules.datapath = DomainRenamer("datapath")(datapath)
         datapath.submodules.processor = processor = FastProcessor(config)
         datapath.submodules.cap = cap = KeypointCap(processor.keypoints.payload.shape())
         # MAX_KEYPOINTS is queued at each SOF and leaves with the frame's end beat: a frame's
