@@ -20,6 +20,7 @@ ALLOWED = {
     "sim": {"spec", "results", "gateware", "files", "tools"},
     "synth": {"spec", "gateware", "sim", "files", "tools", "images"},
     "ip": {"spec", "gateware", "files"},
+    "formal": {"gateware", "tools"},
 }
 TOP = {"cli", "demo", "__main__", "__init__"}   # on top: they may import anything
 

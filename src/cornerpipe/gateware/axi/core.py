@@ -24,7 +24,8 @@ from .cap import KeypointCap
 from .lite import AXI_LITE_MEMBERS, AxiLiteRegisters
 from .registers import register_map
 
-__all__ = ["FastIP", "AxiTop", "DENSE_WORD_BITS", "KEYPOINT_BITS", "SCORE_LSB", "IP_NAME"]
+__all__ = ["FastIP", "AxiTop", "register_checks", "DENSE_WORD_BITS", "KEYPOINT_BITS",
+           "SCORE_LSB", "IP_NAME"]
 
 #: The Verilog module name of the generated core.
 IP_NAME = "cornerpipe_fast_ip"
@@ -37,6 +38,15 @@ KEYPOINT_FIELD_BITS = 16
 #: Frames whose keypoint cap is kept: one leaving, one entering, and one to spare for the
 #: cycle the input's enable lags behind the queue's level; the input never waits for it.
 FRAMES_IN_FLIGHT = 3
+
+
+def register_checks(config):
+    """The writes the IP's slave refuses beyond the register map's fields: a WIDTH or HEIGHT
+    the processor would count as malformed."""
+    return {
+        "WIDTH": lambda value: width_fits(value, lanes=config.lanes, max_width=config.max_width),
+        "HEIGHT": lambda value: height_fits(value, max_height=config.max_height),
+    }
 
 
 class FastIP(wiring.Component):
@@ -80,10 +90,8 @@ class FastIP(wiring.Component):
         m = Module()
         config = self.config
         lanes = config.lanes
-        m.submodules.registers = regs = AxiLiteRegisters(self.registers, checks={
-            "WIDTH": lambda value: width_fits(value, lanes=lanes, max_width=config.max_width),
-            "HEIGHT": lambda value: height_fits(value, max_height=config.max_height),
-        })
+        m.submodules.registers = regs = AxiLiteRegisters(self.registers,
+                                                         checks=register_checks(config))
         for name, flow, _ in AXI_LITE_MEMBERS:
             port, inner = getattr(self, f"s_axi_ctrl_{name}"), getattr(regs, name)
             m.d.comb += inner.eq(port) if flow == In else port.eq(inner)

@@ -1,0 +1,52 @@
+"""The property sets, each on the configurations it is checked on, with its mode and depth:
+the table ``make formal`` runs and ``tests/formal`` runs a test per row of."""
+
+from dataclasses import dataclass
+
+from ..gateware import ProcessorConfig
+from ..gateware.properties.axi_lite import AxiLiteBench
+from ..gateware.properties.streams import IpStreamBench, ProcessorStreamBench
+from ..gateware.properties.window import CandidateBench, ThresholderBench
+from .driver import run_sby
+
+__all__ = ["Check", "CHECKS", "small_config", "run_check"]
+
+
+def small_config(lanes=1):
+    """The smallest processor worth proving things of: lines of up to 8 pixels, frames of up
+    to 8 lines (the line buffers are 8 / lanes deep)."""
+    return ProcessorConfig.create(max_width=8, max_height=8, lanes=lanes)
+
+
+@dataclass(frozen=True)
+class Check:
+    """One sby task: a property set's bench on one configuration."""
+    name: str
+    property_set: str
+    config: str
+    bench: object       # a function of no arguments that builds the bench
+    mode: str
+    depth: int
+    timeout: int = 300
+
+
+CHECKS = (
+    Check("streams_processor_lanes1", "1 stream rules", "processor, max_width 8, max_height 8, "
+          "lanes 1, kraft2008", lambda: ProcessorStreamBench(small_config(1)), "prove", 3),
+    Check("streams_processor_lanes2", "1 stream rules", "processor, max_width 8, max_height 8, "
+          "lanes 2, kraft2008", lambda: ProcessorStreamBench(small_config(2)), "prove", 3),
+    Check("streams_ip_lanes1", "1 stream rules", "FastIP, max_width 8, max_height 8, lanes 1",
+          lambda: IpStreamBench(small_config(1)), "bmc", 12),
+    Check("window_thresholder", "4 per-window logic", "Thresholder (one lane)",
+          ThresholderBench, "prove", 2),
+    Check("window_sad_n9", "4 per-window logic", "Candidate: SegmentTest n = 9, SadScore",
+          lambda: CandidateBench(score="sad", arc_length=9), "prove", 7),
+    Check("axi_lite", "5 AXI4-Lite slave", "the IP's register map, max_width 8, max_height 8",
+          lambda: AxiLiteBench(small_config(1)), "bmc", 12),
+)
+
+
+def run_check(check, root=None):
+    """Run ``check``; returns the driver's :class:`~.driver.FormalResult`."""
+    return run_sby(check.name, check.bench(), mode=check.mode, depth=check.depth,
+                   timeout=check.timeout, root=root)

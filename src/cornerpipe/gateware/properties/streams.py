@@ -1,0 +1,95 @@
+"""Property set 1: the valid/ready rules on every output stream.
+
+On each output stream, for any input sequence, any readiness of the readers and resets at any
+cycle: nothing is valid in the cycle after a reset (nor in the first cycle); a valid beat stays
+valid until it is taken; and its payload stays the same while it waits.
+"""
+
+from amaranth.hdl import Assert, Assume, Cat, Elaboratable, Module, ResetSignal
+from amaranth.lib.wiring import In
+
+from ..axi.core import FastIP
+from ..axi.registers import register_map
+from ..processor import FastProcessor
+from .common import counting_up_to, free, past
+
+__all__ = ["assert_stream_rules", "ProcessorStreamBench", "IpStreamBench"]
+
+
+def assert_stream_rules(m, valid, ready, payload, name, reset=None):
+    """Assert the rules on a stream a design drives (``valid``, ``payload``) and a reader
+    takes (``ready``). ``reset`` (default: the domain's reset) is what may drop ``valid``."""
+    reset = ResetSignal() if reset is None else reset
+    started = counting_up_to(m, 1, f"{name}_started")
+    was_reset = past(m, reset, f"{name}_reset")
+    waiting = past(m, valid & ~ready, f"{name}_waiting")
+    was_payload = past(m, payload, f"{name}_payload")
+    with m.If((started == 0) | was_reset):
+        m.d.comb += Assert(~valid)
+    with m.Elif(waiting):
+        m.d.comb += [Assert(valid), Assert(payload == was_payload)]
+
+
+def _free_inputs(m, component, names):
+    for name in names:
+        port = getattr(component, name)
+        m.d.comb += port.eq(free(m, len(port), name))
+
+
+class ProcessorStreamBench(Elaboratable):
+    """The rules on the processor's dense and keypoint streams, for any input stream (valid,
+    pixels, flags, in any order), any threshold, width and height (also out of range), any
+    readiness of both readers, and resets at any cycle. ``dut`` replaces the processor of
+    ``config`` (a test passes a broken one here)."""
+
+    def __init__(self, config, dut=None):
+        self.config = config
+        self.dut = dut if dut is not None else FastProcessor(config)
+
+    def elaborate(self, platform):
+        m = Module()
+        m.submodules.dut = dut = self.dut
+        m.d.comb += [
+            dut.i.valid.eq(free(m, 1, "i_valid")),
+            dut.i.payload.eq(free(m, len(dut.i.payload.as_value()), "i_payload")),
+            dut.o.ready.eq(free(m, 1, "o_ready")),
+        ]
+        _free_inputs(m, dut, ("threshold", "width", "height"))
+        assert_stream_rules(m, dut.o.valid, dut.o.ready, dut.o.payload.as_value(), "dense")
+        if self.config.keypoints:
+            m.d.comb += dut.keypoints.ready.eq(free(m, 1, "keypoints_ready"))
+            assert_stream_rules(m, dut.keypoints.valid, dut.keypoints.ready,
+                                dut.keypoints.payload.as_value(), "keypoints")
+        return m
+
+
+class IpStreamBench(Elaboratable):
+    """The rules on the IP core's AXI4-Stream outputs (dense, keypoints) and on its AXI4-Lite
+    response channels (B, R), for any input on every port and resets at any cycle, with one
+    exception the IP documents: CONTROL.soft_reset resets the stream side like ``aresetn``, so
+    the bench writes no 1 to it (no write data with that bit set)."""
+
+    def __init__(self, config, dut=None):
+        self.config = config
+        self.dut = dut if dut is not None else FastIP(config)
+
+    def elaborate(self, platform):
+        m = Module()
+        m.submodules.dut = dut = self.dut
+        inputs = [name for name, member in dut.signature.members.items()
+                  if member.flow == In]
+        _free_inputs(m, dut, inputs)
+        control = next(r for r in register_map(self.config) if r.name == "CONTROL")
+        soft_reset = next(f for f in control.fields if f.name == "soft_reset")
+        m.d.comb += Assume(~dut.s_axi_ctrl_wdata[soft_reset.lsb])
+        for stream in ("dense", "keypoints"):
+            prefix = f"m_axis_{stream}_"
+            payload = Cat(getattr(dut, prefix + name) for name in ("tdata", "tuser", "tlast")
+                          if hasattr(dut, prefix + name))
+            assert_stream_rules(m, getattr(dut, prefix + "tvalid"),
+                                getattr(dut, prefix + "tready"), payload, stream)
+        assert_stream_rules(m, dut.s_axi_ctrl_bvalid, dut.s_axi_ctrl_bready,
+                            dut.s_axi_ctrl_bresp, "b")
+        assert_stream_rules(m, dut.s_axi_ctrl_rvalid, dut.s_axi_ctrl_rready,
+                            Cat(dut.s_axi_ctrl_rdata, dut.s_axi_ctrl_rresp), "r")
+        return m

@@ -1,0 +1,226 @@
+"""Property set 4: the per-window logic for every input.
+
+The bench feeds the thresholder and the candidate stage (segment test and score, joined) free
+pixels, threshold and interior flag on every cycle, and compares what leaves each stage with a
+direct, combinational reading of docs/spec.md, delayed by the stage's latency. It uses nothing
+of the gateware's arithmetic: the bright/dark rule on integers, the 16 arcs as indices
+modulo 16, the scores as plain sums, minima and maxima. A proof covers all 17 pixel values
+(the centre and the 16 circle pixels), every threshold and both interior values.
+"""
+
+from amaranth.hdl import Assert, Assume, C, Cat, Elaboratable, Module, Mux, ResetSignal, Signal
+
+from ..layouts import BOUND_COPIES, CIRCLE_SIZE, PIXEL_BITS, term
+from ..pipeline import delayed
+from ..stages.candidate import Candidate
+from ..stages.thresholder import Thresholder
+from .common import counting_up_to, free
+
+__all__ = ["SpecWindow", "SpecTerms", "ThresholderBench", "CandidateBench"]
+
+
+def _integer(value):
+    """An unsigned value as a signed one two bits wider, so that differences do not wrap."""
+    return Cat(value, C(0, 2)).as_signed()
+
+
+def _reduce(values, combine):
+    """``values`` combined pairwise, as a balanced tree: addition, minimum and maximum do not
+    depend on the order, and a balanced tree keeps the solver's formulas shallow."""
+    values = list(values)
+    while len(values) > 1:
+        values = [combine(values[k], values[k + 1]) if k + 1 < len(values) else values[k]
+                  for k in range(0, len(values), 2)]
+    return values[0]
+
+
+def _maximum(values):
+    return _reduce(values, lambda a, b: Mux(a > b, a, b))
+
+
+def _minimum(values):
+    return _reduce(values, lambda a, b: Mux(a < b, a, b))
+
+
+def _sum(values):
+    return _reduce(values, lambda a, b: a + b)
+
+
+class SpecWindow:
+    """docs/spec.md for one window: centre ``p``, the 16 circle pixels ``x`` (in the spec's
+    circle order), threshold ``t``, arc length ``n``."""
+
+    def __init__(self, centre, circle, threshold, arc_length):
+        p, t = _integer(centre), _integer(threshold)
+        xs = [_integer(pixel) for pixel in circle]
+        # I_x > I_p + t is bright, I_x < I_p - t dark, on integers.
+        upper, lower = p + t, p - t
+        self.bright = [x > upper for x in xs]
+        self.dark = [x < lower for x in xs]
+        # The terms: I_x - I_p - t = I_x - (I_p + t) where bright, I_p - I_x - t =
+        # (I_p - t) - I_x where dark, else 0.
+        self.bright_terms = [Mux(flag, x - upper, 0) for flag, x in zip(self.bright, xs)]
+        self.dark_terms = [Mux(flag, lower - x, 0) for flag, x in zip(self.dark, xs)]
+        arcs = [[(start + k) % CIRCLE_SIZE for k in range(arc_length)]
+                for start in range(CIRCLE_SIZE)]
+
+        def complete(flags, arc):
+            return Cat(flags[k] for k in arc).all()
+
+        # A corner: some arc of n contiguous pixels all bright, or all dark.
+        self.segment = Cat(complete(flags, arc)
+                           for flags in (self.bright, self.dark) for arc in arcs).any()
+        # sad: the larger of the sums of all bright and all dark terms.
+        self.sad = _maximum([_sum(self.bright_terms), _sum(self.dark_terms)])
+        # max-threshold: over the complete arcs of either polarity, the smallest margin
+        # (I_x - I_p bright, I_p - I_x dark) on the arc; the best of those, minus 1.
+        candidates = []
+        for flags, sign in ((self.bright, 1), (self.dark, -1)):
+            for arc in arcs:
+                margins = [(xs[k] - p) if sign > 0 else (p - xs[k]) for k in arc]
+                candidates.append(Mux(complete(flags, arc), _minimum(margins), 0))
+        self.max_threshold = _maximum(candidates) - 1
+
+    def score(self, name):
+        return {"sad": self.sad, "max-threshold": self.max_threshold}[name]
+
+
+def _bounds(m, window, centre, threshold):
+    """What the window presents beside the pixels: I_p + t and I_p - t, in each copy."""
+    m.d.comb += [
+        *(window.upper[k].eq(centre + threshold) for k in range(BOUND_COPIES)),
+        *(window.lower[k].eq(_integer(centre) - _integer(threshold))
+          for k in range(BOUND_COPIES)),
+    ]
+
+
+class ThresholderBench(Elaboratable):
+    """The thresholder against :class:`SpecWindow`: for free pixels and threshold on every
+    cycle, its flags and terms (margins masked by the flags) are the spec's a cycle later.
+    ``thresholder`` replaces the stage under test (a test passes a broken one here)."""
+
+    def __init__(self, *, thresholder=None):
+        self.thresholder = thresholder or Thresholder()
+
+    def elaborate(self, platform):
+        m = Module()
+        m.submodules.thresholder = thresholder = self.thresholder
+        # The pipeline's reset is no part of the per-window logic.
+        m.d.comb += Assume(~ResetSignal())
+        centre = free(m, PIXEL_BITS, "centre")
+        threshold = free(m, PIXEL_BITS, "threshold")
+        circle = [free(m, PIXEL_BITS, f"circle{k}") for k in range(CIRCLE_SIZE)]
+        window = thresholder.i.payload
+        m.d.comb += [
+            thresholder.i.valid.eq(1),
+            thresholder.o.ready.eq(1),
+            window.centre.eq(centre),
+            window.threshold.eq(threshold),
+            *(window.circle[k].eq(pixel) for k, pixel in enumerate(circle)),
+        ]
+        _bounds(m, window, centre, threshold)
+        # The arc length plays no part here.
+        spec = SpecWindow(centre, circle, threshold, arc_length=9)
+        latency = thresholder.latency
+        age = counting_up_to(m, latency, "age")
+        # The references wait as long as the stage (outside any If: they load every cycle).
+        terms = thresholder.o.payload
+        checks = []
+        for polarity, got, flags, references in (
+                ("bright", terms.is_bright, spec.bright, spec.bright_terms),
+                ("dark", terms.is_dark, spec.dark, spec.dark_terms)):
+            for k in range(CIRCLE_SIZE):
+                checks += [
+                    got[k] == delayed(m, flags[k], latency, f"{polarity}{k}", shape=1),
+                    term(terms, polarity, k) == delayed(m, references[k], latency,
+                                                        f"{polarity}_term{k}"),
+                ]
+        with m.If(age >= latency):
+            m.d.comb += [Assert(thresholder.o.valid), *(Assert(check) for check in checks)]
+        return m
+
+
+class SpecTerms:
+    """docs/spec.md for one window, read from what the thresholder gives: the bright and dark
+    flags, and the terms (I_x - I_p - t where bright, I_p - I_x - t where dark, else 0).
+    :class:`ThresholderBench` proves the thresholder's flags and terms the spec's, so this
+    reading composes with it into the spec on pixels."""
+
+    def __init__(self, bright, dark, bright_terms, dark_terms, threshold, arc_length):
+        t = _integer(threshold)
+        arcs = [[(start + k) % CIRCLE_SIZE for k in range(arc_length)]
+                for start in range(CIRCLE_SIZE)]
+
+        def complete(flags, arc):
+            return Cat(flags[k] for k in arc).all()
+
+        self.segment = Cat(complete(flags, arc)
+                           for flags in (bright, dark) for arc in arcs).any()
+        self.sad = _maximum([_sum(bright_terms), _sum(dark_terms)])
+        # On a bright pixel I_x - I_p is its term + t, on a dark one I_p - I_x is.
+        candidates = []
+        for flags, terms in ((bright, bright_terms), (dark, dark_terms)):
+            for arc in arcs:
+                margin = _minimum([_integer(terms[k]) + t for k in arc])
+                candidates.append(Mux(complete(flags, arc), margin, 0))
+        self.max_threshold = _maximum(candidates) - 1
+
+    def score(self, name):
+        return {"sad": self.sad, "max-threshold": self.max_threshold}[name]
+
+
+class CandidateBench(Elaboratable):
+    """The candidate stage (segment test and score, joined) against :class:`SpecTerms`, for
+    score ``score`` and arc length ``arc_length``: for free flags (never bright and dark at
+    once, and a flagged term in 1 .. 255 - t, as the thresholder gives them), margins,
+    threshold and interior flag on every
+    cycle, the corner flag and the score (0 unless a corner) leave as the spec has them.
+    ``candidate`` replaces the stage under test (a test passes a broken one here)."""
+
+    def __init__(self, *, score, arc_length, candidate=None):
+        self.score = score
+        self.arc_length = arc_length
+        self.candidate = candidate or Candidate(score=score, arc_length=arc_length)
+
+    def elaborate(self, platform):
+        m = Module()
+        m.submodules.candidate = candidate = self.candidate
+        m.d.comb += Assume(~ResetSignal())
+        beat = candidate.i.payload
+        bright = free(m, CIRCLE_SIZE, "bright")
+        dark = free(m, CIRCLE_SIZE, "dark")
+        margins = [free(m, PIXEL_BITS, f"margin{k}") for k in range(CIRCLE_SIZE)]
+        threshold = free(m, PIXEL_BITS, "threshold")
+        interior = free(m, 1, "interior")
+        # What the thresholder gives (ThresholderBench): a pixel is never bright and dark at
+        # once, and a flagged pixel's term is I_x - I_p - t >= 1 with I_x - I_p <= 255.
+        for k, margin in enumerate(margins):
+            with m.If(bright[k] | dark[k]):
+                m.d.comb += Assume((margin != 0) & (_integer(margin) + _integer(threshold) <= 255))
+        m.d.comb += [
+            Assume((bright & dark) == 0),
+            candidate.i.valid.eq(1),
+            candidate.o.ready.eq(1),
+            beat.is_bright.eq(bright),
+            beat.is_dark.eq(dark),
+            *(beat.margin[k].eq(margin) for k, margin in enumerate(margins)),
+            beat.threshold.eq(threshold),
+            beat.tags.interior.eq(interior),
+        ]
+        bright_terms = [Mux(bright[k], margins[k], 0) for k in range(CIRCLE_SIZE)]
+        dark_terms = [Mux(dark[k], margins[k], 0) for k in range(CIRCLE_SIZE)]
+        spec = SpecTerms(bright, dark, bright_terms, dark_terms, threshold, self.arc_length)
+        latency = candidate.latency
+        age = counting_up_to(m, latency, "age")
+        corner = delayed(m, spec.segment & interior, latency, "corner", shape=1)
+        score = Signal(spec.score(self.score).shape())
+        m.d.comb += score.eq(spec.score(self.score))
+        expected_score = delayed(m, score, latency, "score")
+        result = candidate.o.payload.candidate
+        with m.If(age >= latency):
+            m.d.comb += [
+                Assert(candidate.o.valid),
+                Assert(result.corner == corner),
+                Assert(result.score == Mux(corner, expected_score, 0)),
+            ]
+        return m

@@ -1,0 +1,82 @@
+"""Deliberately broken designs, built only here: each property set must FAIL on one of them
+with a counterexample, or it proves nothing worth having.
+
+A :class:`Shim` presents the design it wraps with the same ports, passing every one through
+except those ``mutate`` redrives (a later assignment to a signal wins in Amaranth)."""
+
+from amaranth.hdl import Module, ResetSignal, Signal, Value
+from amaranth.lib import wiring
+from amaranth.lib.wiring import In
+
+from cornerpipe.gateware.axi.lite import SLVERR
+from cornerpipe.gateware.stages.candidate import Candidate
+from cornerpipe.gateware.stages.segment_test import SegmentTest
+from unused_elaboratables import never_elaborated
+
+
+class Shim(wiring.Component):
+    def __init__(self, inner, mutate):
+        self.inner = inner
+        self.mutate = mutate
+        super().__init__(inner.signature)
+
+    def elaborate(self, platform):
+        m = Module()
+        m.submodules.inner = inner = self.inner
+        for name, member in self.signature.members.items():
+            outer, wrapped = getattr(self, name), getattr(inner, name)
+            if member.is_signature:
+                if member.flow == In:
+                    wiring.connect(m, wiring.flipped(outer), wrapped)
+                else:
+                    wiring.connect(m, wrapped, wiring.flipped(outer))
+            elif member.flow == In:
+                m.d.comb += Value.cast(wrapped).eq(outer)
+            else:
+                m.d.comb += Value.cast(outer).eq(wrapped)
+        self.mutate(m, self, inner)
+        return m
+
+
+def valid_after_reset(dut):
+    """The dense stream is valid in the cycle after a reset."""
+    def mutate(m, outer, inner):
+        was_reset = Signal(reset_less=True)
+        m.d.sync += was_reset.eq(ResetSignal())
+        m.d.comb += outer.o.valid.eq(inner.o.valid | was_reset)
+    return Shim(dut, mutate)
+
+
+def b_valid_dropped(dut):
+    """The IP's write response drops its valid every other cycle, ready or not."""
+    def mutate(m, outer, inner):
+        toggle = Signal()
+        m.d.sync += toggle.eq(~toggle)
+        m.d.comb += [outer.s_axi_ctrl_bvalid.eq(inner.s_axi_ctrl_bvalid & toggle),
+                     inner.s_axi_ctrl_bready.eq(outer.s_axi_ctrl_bready & toggle)]
+    return Shim(dut, mutate)
+
+
+def response_doubled(dut):
+    """The AXI4-Lite slave answers each write twice: B is valid again the cycle after it was
+    taken."""
+    def mutate(m, outer, inner):
+        again = Signal()
+        m.d.sync += again.eq(inner.bvalid & outer.bready)
+        m.d.comb += outer.bvalid.eq(inner.bvalid | again)
+    return Shim(dut, mutate)
+
+
+def always_slverr(dut):
+    """The AXI4-Lite slave answers SLVERR to every write, also to those it makes."""
+    def mutate(m, outer, inner):
+        m.d.comb += outer.bresp.eq(SLVERR)
+    return Shim(dut, mutate)
+
+
+def arc_off_by_one(*, score, arc_length):
+    """The candidate stage with a segment test one pixel short of the arc length."""
+    with never_elaborated():    # the segment test it was built with, dropped here
+        candidate = Candidate(score=score, arc_length=arc_length)
+        candidate.segment_test = SegmentTest(arc_length=arc_length - 1)
+    return candidate

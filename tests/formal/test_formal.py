@@ -1,0 +1,58 @@
+"""Every property set passes, as cornerpipe.formal.CHECKS has it, and fails on a mutant, a
+deliberately broken design, with a counterexample trace."""
+
+import mutants
+import pytest
+
+from cornerpipe.formal import CHECKS, run_check, run_sby
+from cornerpipe.formal.checks import small_config
+from cornerpipe.gateware import FastProcessor
+from cornerpipe.gateware.axi.core import FastIP, register_checks
+from cornerpipe.gateware.axi.lite import AxiLiteRegisters
+from cornerpipe.gateware.axi.registers import register_map
+from cornerpipe.gateware.properties.axi_lite import AxiLiteBench
+from cornerpipe.gateware.properties.streams import IpStreamBench, ProcessorStreamBench
+from cornerpipe.gateware.properties.window import CandidateBench
+
+pytestmark = pytest.mark.formal
+
+
+
+
+@pytest.mark.parametrize("check", CHECKS, ids=[check.name for check in CHECKS])
+def test_property_set_passes(check):
+    result = run_check(check)
+    assert (result.status, result.mode, result.depth) == ("PASS", check.mode, check.depth)
+
+
+def _slave(config):
+    return AxiLiteRegisters(register_map(config), checks=register_checks(config))
+
+
+MUTANTS = {
+    # set 1: the processor's dense stream valid right after a reset (unbounded check)
+    "valid_after_reset": (lambda: ProcessorStreamBench(
+        small_config(1), dut=mutants.valid_after_reset(FastProcessor(small_config(1)))),
+        "prove", 3),
+    # set 1: the IP's B channel drops valid before ready
+    "b_valid_dropped": (lambda: IpStreamBench(
+        small_config(1), dut=mutants.b_valid_dropped(FastIP(small_config(1)))), "bmc", 12),
+    # set 4: an arc off by one
+    "arc_off_by_one": (lambda: CandidateBench(
+        score="sad", arc_length=9,
+        candidate=mutants.arc_off_by_one(score="sad", arc_length=9)), "prove", 7),
+    # set 5: a response doubled, and an SLVERR that still writes
+    "response_doubled": (lambda: AxiLiteBench(
+        small_config(1), dut=mutants.response_doubled(_slave(small_config(1)))), "bmc", 12),
+    "always_slverr": (lambda: AxiLiteBench(
+        small_config(1), dut=mutants.always_slverr(_slave(small_config(1)))), "bmc", 12),
+}
+
+
+@pytest.mark.parametrize("name", MUTANTS)
+def test_mutant_fails_with_a_trace(name):
+    bench, mode, depth = MUTANTS[name]
+    result = run_sby(f"mutant_{name}", bench(), mode=mode, depth=depth)
+    assert result.status == "FAIL"
+    assert result.failed
+    assert result.trace is not None and result.trace.exists()
