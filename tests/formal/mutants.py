@@ -74,6 +74,36 @@ def always_slverr(dut):
     return Shim(dut, mutate)
 
 
+def beat_swallowed(dut):
+    """FrameSync loses its third emitted beat: valid low in that one cycle."""
+    def mutate(m, outer, inner):
+        emitted = Signal(2)
+        beat = inner.o.valid & inner.o.ready & inner.o.payload.tags[0].emit
+        with m.If(beat & (emitted != 3)):
+            m.d.sync += emitted.eq(emitted + 1)
+        m.d.comb += outer.o.valid.eq(inner.o.valid & ~(beat & (emitted == 2)))
+    return Shim(dut, mutate)
+
+
+def count_off_by_one(dut):
+    """The keypoint list's end beat counts one keypoint too many."""
+    def mutate(m, outer, inner):
+        with m.If(inner.o.payload.end):
+            m.d.comb += outer.o.payload.count.eq(inner.o.payload.count + 1)
+    return Shim(dut, mutate)
+
+
+def hangs_after_garbage(dut):
+    """FrameSync stops emitting for good once it has taken a beat with both SOF and EOL set,
+    something only garbage has: a core that never recovers."""
+    def mutate(m, outer, inner):
+        hung = Signal()
+        with m.If(outer.i.valid & outer.i.ready & outer.i.payload.sof & outer.i.payload.eol):
+            m.d.sync += hung.eq(1)
+        m.d.comb += outer.o.valid.eq(inner.o.valid & ~hung)
+    return Shim(dut, mutate)
+
+
 def arc_off_by_one(*, score, arc_length):
     """The candidate stage with a segment test one pixel short of the arc length."""
     with never_elaborated():    # the segment test it was built with, dropped here

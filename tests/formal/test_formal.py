@@ -5,14 +5,18 @@ import mutants
 import pytest
 
 from cornerpipe.formal import CHECKS, run_check, run_sby
-from cornerpipe.formal.checks import small_config
+from cornerpipe.formal.checks import FRAME_SYNC, small_config
 from cornerpipe.gateware import FastProcessor
 from cornerpipe.gateware.axi.core import FastIP, register_checks
 from cornerpipe.gateware.axi.lite import AxiLiteRegisters
 from cornerpipe.gateware.axi.registers import register_map
 from cornerpipe.gateware.properties.axi_lite import AxiLiteBench
+from cornerpipe.gateware.properties.conservation import FrameSyncBench, KeypointListBench
+from cornerpipe.gateware.properties.recovery import RecoveryBench
 from cornerpipe.gateware.properties.streams import IpStreamBench, ProcessorStreamBench
 from cornerpipe.gateware.properties.window import CandidateBench
+from cornerpipe.gateware.stages.frame_sync import FrameSync
+from cornerpipe.gateware.stages.keypoints import KeypointList
 
 pytestmark = pytest.mark.formal
 
@@ -23,6 +27,15 @@ pytestmark = pytest.mark.formal
 def test_property_set_passes(check):
     result = run_check(check)
     assert (result.status, result.mode, result.depth) == ("PASS", check.mode, check.depth)
+
+
+def _frame_sync():
+    geometry = {key: FRAME_SYNC[key] for key in ("max_width", "max_height", "lanes", "lag")}
+    return FrameSync(**geometry)
+
+
+def _keypoint_list():
+    return KeypointList(score="sad", lanes=1, max_width=8, max_height=8)
 
 
 def _slave(config):
@@ -37,6 +50,15 @@ MUTANTS = {
     # set 1: the IP's B channel drops valid before ready
     "b_valid_dropped": (lambda: IpStreamBench(
         small_config(1), dut=mutants.b_valid_dropped(FastIP(small_config(1)))), "bmc", 12),
+    # set 2: a beat swallowed, and a keypoint count off by one
+    "beat_swallowed": (lambda: FrameSyncBench(
+        **FRAME_SYNC, dut=mutants.beat_swallowed(_frame_sync())), "bmc", 34),
+    "count_off_by_one": (lambda: KeypointListBench(
+        score="sad", lanes=1, max_width=8, max_height=8,
+        dut=mutants.count_off_by_one(_keypoint_list())), "bmc", 20),
+    # set 3: a core that never recovers from garbage
+    "hangs_after_garbage": (lambda: RecoveryBench(
+        **FRAME_SYNC, garbage=6, dut=mutants.hangs_after_garbage(_frame_sync())), "bmc", 30),
     # set 4: an arc off by one
     "arc_off_by_one": (lambda: CandidateBench(
         score="sad", arc_length=9,

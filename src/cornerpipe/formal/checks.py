@@ -5,11 +5,19 @@ from dataclasses import dataclass
 
 from ..gateware import ProcessorConfig
 from ..gateware.properties.axi_lite import AxiLiteBench
+from ..gateware.properties.conservation import FrameSyncBench, KeypointListBench
+from ..gateware.properties.recovery import RecoveryBench
 from ..gateware.properties.streams import IpStreamBench, ProcessorStreamBench
 from ..gateware.properties.window import CandidateBench, ThresholderBench
 from .driver import run_sby
 
 __all__ = ["Check", "CHECKS", "small_config", "run_check"]
+
+
+#: FrameSync as a processor with nms = 0 (lag 3 lines) at 4 lanes has it: 12 x 7 frames are
+#: 3 beats a line, the shortest frames (in beats) any configuration takes, so that a bounded
+#: check reaches a whole frame, its padding and the next SOF.
+FRAME_SYNC = dict(max_width=12, max_height=8, lanes=4, lag=3, width=12, height=7)
 
 
 def small_config(lanes=1):
@@ -41,6 +49,14 @@ CHECKS = (
           ThresholderBench, "prove", 2),
     Check("window_sad_n9", "4 per-window logic", "Candidate: SegmentTest n = 9, SadScore",
           lambda: CandidateBench(score="sad", arc_length=9), "prove", 7),
+    Check("conservation_framesync", "2 conservation", "FrameSync, lanes 4, lag 3 (nms 0), "
+          "12 x 7 frames, max_width 12", lambda: FrameSyncBench(**FRAME_SYNC), "bmc", 34),
+    Check("conservation_keypoints", "2 conservation", "KeypointList, lanes 1, sad, "
+          "max_width 8, max_height 8", lambda: KeypointListBench(
+              score="sad", lanes=1, max_width=8, max_height=8), "bmc", 20),
+    Check("recovery_framesync", "3 recovery", "FrameSync, lanes 4, lag 3 (nms 0), 6 cycles "
+          "of garbage, then 12 x 7 frames", lambda: RecoveryBench(**FRAME_SYNC, garbage=6),
+          "bmc", 30),
     Check("axi_lite", "5 AXI4-Lite slave", "the IP's register map, max_width 8, max_height 8",
           lambda: AxiLiteBench(small_config(1)), "bmc", 12),
 )

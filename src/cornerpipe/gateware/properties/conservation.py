@@ -1,0 +1,212 @@
+"""Property set 2: conservation of beats, flags, keypoint counts and error counts.
+
+A bounded check of the whole processor over one 7 x 7 frame needs more than 100 steps, and
+40 steps of it took 206 s, so conservation is checked where it is decided, on the two parts
+that count (the stages between them keep every beat by the stall rule, which set 1 and the
+simulations cover):
+
+- :class:`FrameSyncBench`: FrameSync, the front end that counts the frame and tags every beat,
+  on back-to-back frames of one size whose first may carry one defect (a short line, a long
+  line or an early SOF, anywhere the solver puts it): it emits exactly ``width x height /
+  lanes`` beats per frame (``emit`` set), ``sof`` on the first, ``eol`` on the last beat of
+  each line and nowhere else; and ``errors`` counts the defect exactly once (never more, and
+  counted by the time the next frame's SOF is taken) and never a well-formed frame.
+- :class:`KeypointListBench`: the keypoint list on any stream of dense beats (free corners,
+  frames of any length, stalls on both sides): each frame's end beat counts exactly the corner
+  bits of that frame's beats, and as many keypoint beats came before it.
+"""
+
+from amaranth.hdl import Assert, Assume, C, Elaboratable, Module, Mux, ResetSignal, Signal
+
+from ..stages.frame_sync import FrameSync
+from ..stages.keypoints import KeypointList
+from .common import free
+
+__all__ = ["DEFECTS", "FrameSource", "FrameSyncBench", "KeypointListBench"]
+
+#: What the first frame may do wrong (0: nothing).
+DEFECTS = {"none": 0, "short line": 1, "long line": 2, "early sof": 3}
+
+
+class FrameSource:
+    """Back-to-back frames of ``width`` x ``height`` on ``port`` (an input stream), with free
+    pixels and gaps; the first one may carry one defect (``defects``). ``frame`` counts the
+    frames begun (saturating at 3); ``malformed`` says whether frame 0 is. The counters step
+    only while ``active``."""
+
+    def __init__(self, m, port, *, lanes, width, height, defects, active=1):
+        line_beats = width // lanes
+        self.x = x = Signal(range(line_beats), name="source_x")
+        self.y = y = Signal(range(height), name="source_y")
+        self.frame = frame = Signal(2, name="source_frame")
+        kind = free(m, 2, "defect_kind", constant=True) if defects else C(0, 2)
+        at_x = free(m, range(line_beats), "defect_x", constant=True)
+        at_y = free(m, range(height), "defect_y", constant=True)
+        m.d.comb += [Assume(at_x < line_beats), Assume(at_y < height)]
+        here = (frame == 0) & (x == at_x) & (y == at_y)
+        last_x = x == line_beats - 1
+        at_line_end = at_x == line_beats - 1
+        at_start = (at_x == 0) & (at_y == 0)
+        # A short line ends at a beat before the line's last, after the frame's first beat:
+        # FrameSync does not look at the eol of an SOF beat (docs/verification.md, what the
+        # checks found), so an eol there is not placed.
+        short_ok = ~at_line_end & ~at_start
+        short = here & (kind == DEFECTS["short line"]) & short_ok
+        long = here & (kind == DEFECTS["long line"]) & at_line_end
+        early_sof = here & (kind == DEFECTS["early sof"]) & ~at_start
+        self.malformed = ((kind == DEFECTS["short line"]) & short_ok
+                          | (kind == DEFECTS["long line"]) & at_line_end
+                          | (kind == DEFECTS["early sof"]) & ~at_start)
+        self.pixels = free(m, 8 * lanes, "pixels")
+        m.d.comb += [
+            port.valid.eq(free(m, 1, "i_valid")),
+            port.payload.pixels.as_value().eq(self.pixels),
+            port.payload.sof.eq(((x == 0) & (y == 0)) | early_sof),
+            port.payload.eol.eq((last_x | short) & ~long),
+        ]
+        self.taken = port.valid & port.ready & active
+        # The counters step with each beat taken. An SOF inside a frame is taken only once the
+        # broken frame is padded out; it then starts frame 1, whose second beat comes next.
+        with m.If(self.taken):
+            with m.If(early_sof):
+                m.d.sync += [x.eq(1), y.eq(0), frame.eq(1)]
+            with m.Elif(last_x & (y == height - 1)):
+                m.d.sync += [x.eq(0), y.eq(0), frame.eq(Mux(frame == 3, 3, frame + 1))]
+            with m.Elif(last_x):
+                m.d.sync += [x.eq(0), y.eq(y + 1)]
+            with m.Else():
+                m.d.sync += x.eq(x + 1)
+
+
+def assert_frames(m, valid, first, last, *, line_beats, height, name):
+    """Assert that the beats on which ``valid`` is high form frames of ``line_beats`` x
+    ``height`` beats, with ``first`` on each frame's first beat and ``last`` on each line's
+    last beat, and nowhere else. Returns whether the beat ends its frame."""
+    x = Signal(range(line_beats), name=f"{name}_x")
+    y = Signal(range(height), name=f"{name}_y")
+    line_end = x == line_beats - 1
+    frame_end = line_end & (y == height - 1)
+    with m.If(valid):
+        m.d.comb += [Assert(first == ((x == 0) & (y == 0))), Assert(last == line_end)]
+        with m.If(frame_end):
+            m.d.sync += [x.eq(0), y.eq(0)]
+        with m.Elif(line_end):
+            m.d.sync += [x.eq(0), y.eq(y + 1)]
+        with m.Else():
+            m.d.sync += x.eq(x + 1)
+    return frame_end
+
+
+class FrameSyncBench(Elaboratable):
+    """FrameSync for ``max_width`` x ``max_height``, ``lanes`` and ``lag`` (a processor's), on
+    frames of ``width`` x ``height``; free stalls of the pipeline behind it. ``dut`` replaces
+    the stage (a test passes a broken one here)."""
+
+    def __init__(self, *, max_width, max_height, lanes, lag, width, height, dut=None):
+        self.lanes, self.width, self.height = lanes, width, height
+        self.dut = dut if dut is not None else FrameSync(
+            max_width=max_width, max_height=max_height, lag=lag, lanes=lanes)
+
+    def elaborate(self, platform):
+        m = Module()
+        m.submodules.dut = dut = self.dut
+        lanes = self.lanes
+        m.d.comb += Assume(~ResetSignal())     # resets are set 3's
+        source = FrameSource(m, dut.i, lanes=lanes, width=self.width, height=self.height,
+                             defects=True)
+        m.d.comb += [
+            dut.threshold.eq(free(m, 8, "threshold")),
+            dut.width.eq(self.width),
+            dut.height.eq(self.height),
+            dut.o.ready.eq(free(m, 1, "advance")),
+        ]
+        tags = dut.o.payload.tags
+        emitted = dut.o.valid & dut.o.ready & tags[0].emit
+        with m.If(dut.o.valid):
+            # The lanes of a beat are emitted together; only lane 0 has sof, the last eol.
+            m.d.comb += [Assert(tags[lane].emit == tags[0].emit) for lane in range(lanes)]
+            m.d.comb += [Assert(~tags[lane].sof) for lane in range(1, lanes)]
+            m.d.comb += [Assert(~tags[lane].eol) for lane in range(lanes - 1)]
+        assert_frames(m, emitted, tags[0].sof, tags[lanes - 1].eol,
+                      line_beats=self.width // lanes, height=self.height, name="emitted")
+
+        # The defect counted once: never more, and by the time frame 1 is under way.
+        m.d.comb += Assert(dut.errors <= source.malformed)
+        next_frame = Signal()
+        with m.If((source.frame != 0) & source.taken):
+            m.d.sync += next_frame.eq(1)
+        with m.If(next_frame):
+            m.d.comb += Assert(dut.errors == source.malformed)
+        return m
+
+
+class KeypointListBench(Elaboratable):
+    """The keypoint list of ``score`` and ``lanes`` (for ``max_width`` x ``max_height``) on a
+    free stream of dense beats: each frame starts with ``sof``, any beat may end it (``eof``),
+    corners anywhere. ``dut`` replaces the list (a test passes a broken one here)."""
+
+    def __init__(self, *, score, lanes, max_width, max_height, dut=None):
+        self.lanes = lanes
+        self.dut = dut if dut is not None else KeypointList(
+            score=score, lanes=lanes, max_width=max_width, max_height=max_height)
+
+    def elaborate(self, platform):
+        m = Module()
+        m.submodules.dut = dut = self.dut
+        lanes = self.lanes
+        beat = dut.i.payload
+        m.d.comb += Assume(~ResetSignal())
+        m.d.comb += [
+            dut.i.valid.eq(free(m, 1, "i_valid")),
+            beat.as_value().eq(free(m, len(beat.as_value()), "beat")),
+            dut.o.ready.eq(free(m, 1, "o_ready")),
+        ]
+        # Frames: an SOF on the beat after an end beat (and on the first), nowhere else.
+        starts = Signal(init=1)
+        taken = dut.i.valid & dut.i.ready
+        m.d.comb += Assume(beat.pixels[0].sof == starts)
+        with m.If(taken):
+            m.d.sync += starts.eq(beat.eof)
+        # A beat offered stays offered, unchanged, until taken (the output queue's head).
+        waiting = Signal()
+        held = Signal.like(beat)
+        m.d.sync += [waiting.eq(dut.i.valid & ~dut.i.ready), held.eq(beat)]
+        with m.If(waiting):
+            m.d.comb += [Assume(dut.i.valid), Assume(beat.as_value() == held.as_value())]
+
+        # The corners taken in the frame so far, and the keypoints sent: queued per frame
+        # until its end beat (the list holds at most one frame's end beat, and a frame's
+        # corners may all be taken before the last frame's end beat has gone).
+        count_shape = dut.o.payload.count.shape()
+        corners = Signal(count_shape)
+        sent = Signal(count_shape)
+        beat_corners = sum(pixel.corner for pixel in beat.pixels)
+        so_far = Mux(beat.pixels[0].sof, 0, corners) + beat_corners
+        first, second = (Signal(count_shape, name=f"frame_corners{k}") for k in range(2))
+        level = Signal(range(3))
+        keypoint = dut.o.payload
+        out = dut.o.valid & dut.o.ready
+        end_sent = out & keypoint.end
+        pushed = taken & beat.eof
+        with m.If(taken):
+            m.d.sync += corners.eq(so_far)
+        with m.If(out):
+            m.d.sync += sent.eq(Mux(keypoint.end, 0, sent + 1))
+            m.d.comb += Assert(keypoint.count == sent)
+        with m.If(end_sent):
+            m.d.comb += [Assert(level != 0), Assert(keypoint.count == first)]
+        with m.If(pushed):
+            m.d.comb += Assert(level != 2)
+        with m.If(pushed & ~end_sent):
+            m.d.sync += level.eq(level + 1)
+            with m.If(level == 0):
+                m.d.sync += first.eq(so_far)
+            with m.Else():
+                m.d.sync += second.eq(so_far)
+        with m.Elif(end_sent & ~pushed):
+            m.d.sync += [first.eq(second), level.eq(level - 1)]
+        with m.Elif(end_sent & pushed):
+            m.d.sync += [first.eq(Mux(level == 1, so_far, second)), second.eq(so_far)]
+        # (lanes is only for the layout's width)
+        assert lanes == len(beat.pixels)
+        return m
