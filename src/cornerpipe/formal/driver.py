@@ -1,10 +1,10 @@
 """Runs one property set through SymbiYosys: writes the design and its ``.sby``, runs
 ``yowasp-sby`` with the YoWASP tools named, and reads what sby says from its status database
-(``--statusfmt jsonl``) and its task status file, never from its log text."""
+and its task status file, never from its log text."""
 
-import json
 import os
 import shutil
+import sqlite3
 import subprocess
 import sys
 import time
@@ -112,14 +112,28 @@ def run_sby(name, design, *, mode, depth, timeout=600, root=None):
     status = status_file.read_text().split()[0]
     if status not in STATUSES:
         raise ToolError(f"sby gave {name} the status {status!r}")
-    report = _sby("--statusfmt", "jsonl", "task", cwd=folder)
-    properties = [json.loads(line) for line in report.stdout.splitlines() if line.strip()]
-    # An induction step's counterexample is no counterexample: only a FAIL of the task has one.
-    failing = [entry for entry in properties if entry.get("status") == "FAIL"
-               and "_induct" not in entry.get("trace", "")] if status == "FAIL" else []
-    # A prove task that fails has the base case's trace, and may have an induction step's.
-    traces = [folder / entry["trace"] for entry in failing
-              if entry.get("trace", "").endswith(".vcd") and "_induct" not in entry["trace"]]
+    failed, traces = _failures(workdir) if status == "FAIL" else ((), ())
     return FormalResult(name=name, status=status, engine=ENGINE, mode=mode, depth=depth,
                         seconds=seconds, workdir=workdir, trace=traces[0] if traces else None,
-                        failed=tuple(entry.get("location", entry["name"]) for entry in failing))
+                        failed=failed)
+
+
+def _failures(workdir):
+    """The properties that failed and their counterexample traces (VCD), from sby's status
+    database. An induction step's counterexample is no counterexample: a prove task that
+    fails has one from its base case, and those from the induction are left out."""
+    database = sqlite3.connect(workdir / "status.sqlite")
+    try:
+        rows = database.execute(
+            """SELECT task_property.src, task_property.hdlname, task_trace.path
+               FROM task_property_status
+               JOIN task_property ON task_property_status.task_property = task_property.id
+               LEFT JOIN task_trace ON task_property_status.task_trace = task_trace.id
+               WHERE task_property_status.status = 'FAIL'
+                 AND (task_trace.id IS NULL OR (task_trace.kind = 'vcd'
+                      AND task_trace.engine_case IS NOT 'induction'))""").fetchall()
+    finally:
+        database.close()
+    failed = tuple(dict.fromkeys(source or name for source, name, _ in rows))
+    traces = tuple(dict.fromkeys(workdir / path for _, _, path in rows if path))
+    return failed, traces
