@@ -1,11 +1,15 @@
 """Every property set passes, as cornerpipe.formal.CHECKS has it, and fails on a mutant, a
 deliberately broken design, with a counterexample trace."""
 
+import os
+import shutil
+
 import mutants
 import pytest
 
 from cornerpipe.formal import CHECKS, run_check, run_sby
 from cornerpipe.formal.checks import FRAME_SYNC, small_config
+from cornerpipe.formal.driver import work_root
 from cornerpipe.gateware import FastProcessor
 from cornerpipe.gateware.axi.core import FastIP, register_checks
 from cornerpipe.gateware.axi.lite import AxiLiteRegisters
@@ -21,12 +25,22 @@ from cornerpipe.gateware.stages.keypoints import KeypointList
 pytestmark = pytest.mark.formal
 
 
+@pytest.fixture
+def root():
+    """sby's work folders for this test process (not /tmp, which YoWASP tools cannot see; not
+    the folders make formal uses, so that both may run at once). A test that passes removes
+    its folder; a failing one leaves it, with its logs and traces."""
+    folder = work_root() / f"tests-{os.getpid()}"
+    yield folder
+    if folder.exists() and not os.listdir(folder):
+        folder.rmdir()
 
 
 @pytest.mark.parametrize("check", CHECKS, ids=[check.name for check in CHECKS])
-def test_property_set_passes(check):
-    result = run_check(check)
+def test_property_set_passes(check, root):
+    result = run_check(check, root=root)
     assert (result.status, result.mode, result.depth) == ("PASS", check.mode, check.depth)
+    shutil.rmtree(result.workdir.parent)
 
 
 def _frame_sync():
@@ -72,9 +86,10 @@ MUTANTS = {
 
 
 @pytest.mark.parametrize("name", MUTANTS)
-def test_mutant_fails_with_a_trace(name):
+def test_mutant_fails_with_a_trace(name, root):
     bench, mode, depth = MUTANTS[name]
-    result = run_sby(f"mutant_{name}", bench(), mode=mode, depth=depth)
+    result = run_sby(f"mutant_{name}", bench(), mode=mode, depth=depth, root=root)
     assert result.status == "FAIL"
     assert result.failed
     assert result.trace is not None and result.trace.exists()
+    shutil.rmtree(result.workdir.parent)

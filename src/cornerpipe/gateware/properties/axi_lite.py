@@ -111,8 +111,6 @@ class AxiLiteBench(Elaboratable):
         was_reset = past(m, ResetSignal(), "registers_reset")
         answered = dut.bvalid & ~past(m, dut.bvalid, "bvalid")
         okay = answered & (dut.bresp == OKAY)
-        written = Signal(8)     # the address of the write answered, for the trace's reader
-        m.d.comb += written.eq(address)
         for register in self.registers:
             if register.access == "ro":
                 continue

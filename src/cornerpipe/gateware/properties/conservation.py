@@ -146,14 +146,12 @@ class KeypointListBench(Elaboratable):
     corners anywhere. ``dut`` replaces the list (a test passes a broken one here)."""
 
     def __init__(self, *, score, lanes, max_width, max_height, dut=None):
-        self.lanes = lanes
         self.dut = dut if dut is not None else KeypointList(
             score=score, lanes=lanes, max_width=max_width, max_height=max_height)
 
     def elaborate(self, platform):
         m = Module()
         m.submodules.dut = dut = self.dut
-        lanes = self.lanes
         beat = dut.i.payload
         m.d.comb += Assume(~ResetSignal())
         m.d.comb += [
@@ -207,6 +205,4 @@ class KeypointListBench(Elaboratable):
             m.d.sync += [first.eq(second), level.eq(level - 1)]
         with m.Elif(end_sent & pushed):
             m.d.sync += [first.eq(Mux(level == 1, so_far, second)), second.eq(so_far)]
-        # (lanes is only for the layout's width)
-        assert lanes == len(beat.pixels)
         return m
