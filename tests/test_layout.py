@@ -22,6 +22,7 @@ ALLOWED = {
     "synth": {"spec", "gateware", "sim", "files", "tools", "images"},
     "ip": {"spec", "gateware", "files"},
     "boards": {"spec", "results", "gateware", "sim", "synth", "tools"},
+    "formal": {"gateware", "tools"},
 }
 TOP = {"cli", "demo", "__main__", "__init__"}   # on top: they may import anything
 

@@ -1,0 +1,95 @@
+"""Every property set passes, as cornerpipe.formal.CHECKS has it, and fails on a mutant, a
+deliberately broken design, with a counterexample trace."""
+
+import os
+import shutil
+
+import mutants
+import pytest
+
+from cornerpipe.formal import CHECKS, run_check, run_sby
+from cornerpipe.formal.checks import FRAME_SYNC, small_config
+from cornerpipe.formal.driver import work_root
+from cornerpipe.gateware import FastProcessor
+from cornerpipe.gateware.axi.core import FastIP, register_checks
+from cornerpipe.gateware.axi.lite import AxiLiteRegisters
+from cornerpipe.gateware.axi.registers import register_map
+from cornerpipe.gateware.properties.axi_lite import AxiLiteBench
+from cornerpipe.gateware.properties.conservation import FrameSyncBench, KeypointListBench
+from cornerpipe.gateware.properties.recovery import RecoveryBench
+from cornerpipe.gateware.properties.streams import IpStreamBench, ProcessorStreamBench
+from cornerpipe.gateware.properties.window import CandidateBench
+from cornerpipe.gateware.stages.frame_sync import FrameSync
+from cornerpipe.gateware.stages.keypoints import KeypointList
+
+pytestmark = pytest.mark.formal
+
+
+@pytest.fixture
+def root():
+    """sby's work folders for this test process (not /tmp, which YoWASP tools cannot see; not
+    the folders make formal uses, so that both may run at once). A test that passes removes
+    its folder; a failing one leaves it, with its logs and traces."""
+    folder = work_root() / f"tests-{os.getpid()}"
+    yield folder
+    if folder.exists() and not os.listdir(folder):
+        folder.rmdir()
+
+
+@pytest.mark.parametrize("check", CHECKS, ids=[check.name for check in CHECKS])
+def test_property_set_passes(check, root):
+    result = run_check(check, root=root)
+    assert (result.status, result.mode, result.depth) == ("PASS", check.mode, check.depth)
+    shutil.rmtree(result.workdir.parent)
+
+
+def _frame_sync():
+    geometry = {key: FRAME_SYNC[key] for key in ("max_width", "max_height", "lanes", "lag")}
+    return FrameSync(**geometry)
+
+
+def _keypoint_list():
+    return KeypointList(score="sad", lanes=1, max_width=8, max_height=8)
+
+
+def _slave(config):
+    return AxiLiteRegisters(register_map(config), checks=register_checks(config))
+
+
+MUTANTS = {
+    # set 1: the processor's dense stream valid right after a reset (unbounded check)
+    "valid_after_reset": (lambda: ProcessorStreamBench(
+        small_config(1), dut=mutants.valid_after_reset(FastProcessor(small_config(1)))),
+        "prove", 3),
+    # set 1: the IP's B channel drops valid before ready
+    "b_valid_dropped": (lambda: IpStreamBench(
+        small_config(1), dut=mutants.b_valid_dropped(FastIP(small_config(1)))), "bmc", 12),
+    # set 2: a beat swallowed, and a keypoint count off by one
+    "beat_swallowed": (lambda: FrameSyncBench(
+        **FRAME_SYNC, dut=mutants.beat_swallowed(_frame_sync())), "bmc", 34),
+    "count_off_by_one": (lambda: KeypointListBench(
+        score="sad", lanes=1, max_width=8, max_height=8,
+        dut=mutants.count_off_by_one(_keypoint_list())), "bmc", 20),
+    # set 3: a core that never recovers from garbage
+    "hangs_after_garbage": (lambda: RecoveryBench(
+        **FRAME_SYNC, garbage=6, dut=mutants.hangs_after_garbage(_frame_sync())), "bmc", 30),
+    # set 4: an arc off by one
+    "arc_off_by_one": (lambda: CandidateBench(
+        score="sad", arc_length=9,
+        candidate=mutants.arc_off_by_one(score="sad", arc_length=9)), "prove", 7),
+    # set 5: a response doubled, and an SLVERR that still writes
+    "response_doubled": (lambda: AxiLiteBench(
+        small_config(1), dut=mutants.response_doubled(_slave(small_config(1)))), "bmc", 12),
+    "always_slverr": (lambda: AxiLiteBench(
+        small_config(1), dut=mutants.always_slverr(_slave(small_config(1)))), "bmc", 12),
+}
+
+
+@pytest.mark.parametrize("name", MUTANTS)
+def test_mutant_fails_with_a_trace(name, root):
+    bench, mode, depth = MUTANTS[name]
+    result = run_sby(f"mutant_{name}", bench(), mode=mode, depth=depth, root=root)
+    assert result.status == "FAIL"
+    assert result.failed
+    assert result.trace is not None and result.trace.exists()
+    shutil.rmtree(result.workdir.parent)
