@@ -1,7 +1,8 @@
 """Property set 3: recovery.
 
 After any input sequence (garbage: any valid, pixels, SOF and EOL flags, width and height,
-and resets at any cycle) for the first ``garbage`` cycles, FrameSync is offered well-formed
+and resets at any cycle) for the first ``garbage`` cycles (the size for all but the last of
+them, as a frame takes the size of the cycle before its SOF), FrameSync is offered well-formed
 frames of ``width`` x ``height`` from an SOF on, without resets. Once the first SOF of them
 is taken, every beat of the frame taken goes on with its own pixels a cycle later, the beats
 emitted form exactly that frame and those after it (``sof`` on the first, ``eol`` on each
@@ -34,7 +35,11 @@ class RecoveryBench(Elaboratable):
         m = Module()
         m.submodules.dut = dut = self.dut
         lanes = self.lanes
-        clean = counting_up_to(m, self.garbage, "cycle") == self.garbage
+        cycle = counting_up_to(m, self.garbage, "cycle")
+        clean = cycle == self.garbage
+        # A frame takes its size as it was the cycle before its SOF is taken: the size is the
+        # frames' own from the last cycle of garbage on.
+        sized = cycle >= self.garbage - 1
         source = FrameSource(m, dut.i, lanes=lanes, width=self.width, height=self.height,
                              defects=False, active=clean)
         m.d.comb += [
@@ -49,9 +54,12 @@ class RecoveryBench(Elaboratable):
                 dut.i.valid.eq(free(m, 1, "garbage_valid")),
                 dut.i.payload.as_value().eq(free(m, len(dut.i.payload.as_value()),
                                                  "garbage_beat")),
-                dut.width.eq(free(m, len(dut.width), "garbage_width")),
-                dut.height.eq(free(m, len(dut.height), "garbage_height")),
             ]
+            with m.If(~sized):
+                m.d.comb += [
+                    dut.width.eq(free(m, len(dut.width), "garbage_width")),
+                    dut.height.eq(free(m, len(dut.height), "garbage_height")),
+                ]
         with m.Else():
             m.d.comb += Assume(~ResetSignal())
 
