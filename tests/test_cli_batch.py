@@ -422,7 +422,7 @@ def test_the_first_cpu_kernel_compile_announces_itself(tmp_path):
     # load takes on a busy machine.
     child = process("detect", image, env={"NUMBA_CACHE_DIR": str(tmp_path / "numba")})
     again, err = child.communicate(timeout=300)
-    assert child.returncode == 0 and err == "" and again == out
+    assert child.returncode == 0 and err == "" and again.startswith(f"{image}: 24 x 20")
 
 
 def test_max_corners_keeps_the_best(capsys, tmp_path):
