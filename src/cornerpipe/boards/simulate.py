@@ -11,14 +11,11 @@ the design or the build.
 import hashlib
 import json
 import os
-import shutil
 import subprocess
-import sys
-import tempfile
 from importlib import resources
 from pathlib import Path
 
-from ..sim.verilator import PCH_INCLUDE, verilator_environment
+from ..sim.verilator import cached_build
 from ..tools import ToolError, cache_dir
 from .core import BoardCore
 
@@ -66,53 +63,25 @@ def build_simulation(board, config, *, fifo_depth=None, progress=None):
     executable = target / "board_harness"
     if executable.exists():
         return executable
-    compiler = os.environ.get("CXX", "g++")
-    if shutil.which(compiler) is None or shutil.which("make") is None:
-        raise ToolError(f"Verilator needs a C++ compiler ('{compiler}') and make on PATH")
     if progress:
         progress(f"building the Verilator simulation of the {board.name} design (max_width "
                  f"{config.max_width}, {config.options.describe()}); cached in {target}")
     from amaranth.back import verilog
     from amaranth.hdl import ClockDomain, Module
-    core = _core(board, config, fifo_depth)
-    m = Module()
-    m.domains.sync = domain = ClockDomain(reset_less=True)
-    m.submodules.core = core
-    target.parent.mkdir(parents=True, exist_ok=True)
-    scratch = Path(tempfile.mkdtemp(prefix=f"{key}.", dir=target.parent))
-    try:
-        (scratch / f"{TOP}.v").write_text(verilog.convert(
+
+    def write_sources(folder):
+        core = _core(board, config, fifo_depth)
+        m = Module()
+        m.domains.sync = domain = ClockDomain(reset_less=True)
+        m.submodules.core = core
+        (folder / f"{TOP}.v").write_text(verilog.convert(
             m, name=TOP, ports=[domain.clk, core.rx, core.tx, core.heartbeat, core.activity,
                                 core.error], emit_src=False))
-        (scratch / HARNESS).write_bytes((Path(__file__).parent / HARNESS).read_bytes())
-        command = [
-            sys.executable, "-m", "verilator", "--cc", "--exe", "--build", f"{TOP}.v", HARNESS,
-            "--top-module", TOP, "--prefix", "Vtop", "-o", "board_harness", "--Mdir", "obj",
-            "-O3", "--x-assign", "fast", "--x-initial", "fast", "--noassert", "-Wno-fatal",
-            "-Wno-lint", "-Wno-style", "-j", "2", "-CFLAGS", "-std=c++17",
-            "-MAKEFLAGS", f"CXX={compiler} LINK={compiler} OPT_FAST=-O2 {PCH_INCLUDE}",
-        ]
-        result = subprocess.run(command, cwd=scratch, env=dict(os.environ,
-                                                                **verilator_environment()),
-                                capture_output=True, text=True)
-        built = scratch / "obj" / "board_harness"
-        if result.returncode != 0 or not built.exists():
-            lines = [line for line in (result.stderr + result.stdout).splitlines()
-                     if "rror" in line] or (result.stderr + result.stdout).splitlines()[-3:]
-            raise ToolError(f"the Verilator build failed (exit {result.returncode}): "
-                            f"{' | '.join(line.strip() for line in lines[:3])}")
-        (scratch / "build.json").write_text(json.dumps(description, indent=1))
-        shutil.move(str(built), scratch / "board_harness")
-        shutil.rmtree(scratch / "obj")
-        try:
-            scratch.rename(target)
-        except OSError:   # another process finished the same build first
-            if not executable.exists():
-                raise
-    finally:
-        if scratch.exists():
-            shutil.rmtree(scratch, ignore_errors=True)
-    return executable
+        (folder / HARNESS).write_bytes((Path(__file__).parent / HARNESS).read_bytes())
+        return [f"{TOP}.v", HARNESS]
+
+    return cached_build(target, "board_harness", description, write_sources, top=TOP,
+                        make_flags="OPT_FAST=-O2")
 
 
 def _die_with_parent():

@@ -27,7 +27,8 @@ from ..files import write_json
 from ..gateware import TOP_NAME as TOP
 from ..tools import ToolError, cache_dir
 
-__all__ = ["VerilatorRun", "run_verilator", "build", "verilator_environment", "PCH_INCLUDE"]
+__all__ = ["VerilatorRun", "run_verilator", "build", "cached_build", "verilator_environment",
+           "PCH_INCLUDE"]
 
 HARNESS = "harness.cpp"
 #: A model of the ECP5 block RAM, for processors built with ecp5_block_rams.
@@ -199,45 +200,66 @@ def build(config, *, trace=False, progress=None):
     if executable.exists():
         return executable
     compiler = _check_host_tools()
-    environment = dict(os.environ, CXX=compiler, **verilator_environment())
     if progress:
         progress(f"building the Verilator simulation (max_width {config.max_width}, "
                  f"{config.lanes} pixel(s) per clock, {config.options.describe()}); cached in "
                  f"{target}")
     from amaranth.back import verilog
-    target.parent.mkdir(parents=True, exist_ok=True)
-    scratch = Path(tempfile.mkdtemp(prefix=f"{key}.", dir=target.parent))
-    try:
+
+    def write_sources(folder):
         top, ports = _harness_top(config)
-        (scratch / f"{TOP}.v").write_text(verilog.convert(top, name=TOP, ports=ports,
-                                                          emit_src=False))
+        (folder / f"{TOP}.v").write_text(verilog.convert(top, name=TOP, ports=ports,
+                                                         emit_src=False))
         sources = [f"{TOP}.v", HARNESS]
         if config.ecp5_block_rams:
             sources.insert(1, DP16KD_MODEL)
         for name in sources[1:]:
-            (scratch / name).write_bytes((Path(__file__).parent / name).read_bytes())
+            (folder / name).write_bytes((Path(__file__).parent / name).read_bytes())
+        return sources
+
+    extra = []
+    if trace:
+        extra += ["--trace", "-CFLAGS", "-DCORNERPIPE_TRACE"]
+    if config.keypoints:
+        extra += ["-CFLAGS", "-DCORNERPIPE_KEYPOINTS"]
+    return cached_build(target, "harness", description, write_sources, top=TOP,
+                        make_flags=" ".join(OPTIMISATION), extra=extra, compiler=compiler)
+
+
+def cached_build(target, name, description, write_sources, *, top, make_flags="", extra=(),
+                 compiler=None):
+    """Build the Verilator executable ``name`` (top module ``top``) into the cache folder
+    ``target``, unless it is there, and return its path. ``write_sources(folder)`` writes the
+    Verilog and the C++ harness into a fresh folder and returns their names; ``description``
+    (what decides the build) goes beside the executable as ``build.json``. Two processes
+    building the same ``target`` at once both succeed; a failed build leaves nothing behind
+    and raises :class:`~cornerpipe.tools.ToolError` with the compiler's first errors."""
+    executable = target / name
+    if executable.exists():
+        return executable
+    compiler = compiler or _check_host_tools()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    scratch = Path(tempfile.mkdtemp(prefix=f"{target.name}.", dir=target.parent))
+    try:
+        sources = write_sources(scratch)
         command = [
             sys.executable, "-m", "verilator", "--cc", "--exe", "--build", *sources,
-            "--top-module", TOP, "--prefix", "Vtop", "-o", "harness", "--Mdir", "obj",
+            "--top-module", top, "--prefix", "Vtop", "-o", name, "--Mdir", "obj",
             "-O3", "--x-assign", "fast", "--x-initial", "fast", "--noassert", "-Wno-fatal",
             "-Wno-lint", "-Wno-style", "-j", "2", "-CFLAGS", "-std=c++17",
-            "-MAKEFLAGS", f"CXX={compiler} LINK={compiler} {' '.join(OPTIMISATION)} "
-                          f"{PCH_INCLUDE}",
+            "-MAKEFLAGS", f"CXX={compiler} LINK={compiler} {make_flags} {PCH_INCLUDE}",
+            *extra,
         ]
-        if trace:
-            command += ["--trace", "-CFLAGS", "-DCORNERPIPE_TRACE"]
-        if config.keypoints:
-            command += ["-CFLAGS", "-DCORNERPIPE_KEYPOINTS"]
-        result = subprocess.run(command, cwd=scratch, env=environment, capture_output=True,
-                                text=True)
-        built = scratch / "obj" / "harness"
+        result = subprocess.run(command, cwd=scratch, capture_output=True, text=True,
+                                env=dict(os.environ, CXX=compiler, **verilator_environment()))
+        built = scratch / "obj" / name
         if result.returncode != 0 or not built.exists():
             lines = [line for line in (result.stderr + result.stdout).splitlines()
                      if "rror" in line] or (result.stderr + result.stdout).splitlines()[-3:]
             raise ToolError(f"the Verilator build failed (exit {result.returncode}): "
                             f"{' | '.join(line.strip() for line in lines[:3])}")
         write_json(scratch / "build.json", description)
-        shutil.move(str(built), scratch / "harness")
+        shutil.move(str(built), scratch / name)
         shutil.rmtree(scratch / "obj")
         try:
             scratch.rename(target)
