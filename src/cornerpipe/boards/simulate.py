@@ -8,14 +8,11 @@ FIFO) at the board's own clock-to-baud ratio (4 clock cycles per bit on the iCEB
 the design or the build.
 """
 
-import hashlib
 import json
-import os
 import subprocess
-from importlib import resources
 from pathlib import Path
 
-from ..sim.verilator import cached_build
+from ..sim.verilator import build_key, cached_build, source_digest, toolchain_description
 from ..tools import ToolError, cache_dir
 from .core import BoardCore
 
@@ -29,37 +26,26 @@ SIMULATED_TIMEOUT = 20_000
 TOP = "board"
 
 
-def _source_digest():
-    package = Path(resources.files("cornerpipe"))
-    paths = [package / "spec.py", *(package / "gateware").rglob("*.py"),
-             *(package / "boards").glob("*.py"), package / "boards" / HARNESS]
-    digest = hashlib.sha256()
-    for path in sorted(paths):
-        digest.update(str(path.relative_to(package)).encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()
-
-
 def _core(board, config, fifo_depth):
     return BoardCore(config, clock_hz=board.clock_hz, baud=board.baud,
                      fifo_depth=fifo_depth or board.fifo_depth, timeout=SIMULATED_TIMEOUT)
 
 
 def _description(board, config, fifo_depth):
-    import amaranth
+    here = Path(__file__).parent
     return {"board": board.name, "clock_hz": board.clock_hz, "baud": board.baud,
             "max_width": config.max_width, "max_height": config.max_height,
             "options": config.options.to_dict(), "fifo_depth": fifo_depth or board.fifo_depth,
-            "timeout": SIMULATED_TIMEOUT, "amaranth": amaranth.__version__,
-            "sources": _source_digest(), "compiler": os.environ.get("CXX", "g++")}
+            "timeout": SIMULATED_TIMEOUT,
+            "sources": source_digest(here / HARNESS, *here.glob("*.py")),
+            **toolchain_description()}
 
 
 def build_simulation(board, config, *, fifo_depth=None, progress=None):
     """The harness executable for ``board`` with the processor ``config``, built if not
     cached."""
     description = _description(board, config, fifo_depth)
-    key = hashlib.sha256(json.dumps(description, sort_keys=True).encode()).hexdigest()[:20]
-    target = cache_dir() / "board-sim" / key
+    target = cache_dir() / "board-sim" / build_key(description)
     executable = target / "board_harness"
     if executable.exists():
         return executable
