@@ -1,7 +1,7 @@
 """Several pixels per clock, and the keypoint list, in Amaranth's simulator.
 
-For 2, 4 and 8 lanes, frames of different sizes back to back, with steady traffic and with
-gaps on the input and stalls on both outputs: the dense output equals the golden model on
+For 2, 4 and 8 lanes (and 16 where a frame is at least 48 pixels wide, its least), frames of
+different sizes back to back, with steady traffic and with gaps on the input and stalls on both outputs: the dense output equals the golden model on
 every pixel, and the keypoint list holds exactly the model's corners after NMS, in raster
 order, with one end beat per frame that counts them.
 """
@@ -71,12 +71,12 @@ def test_lanes_match_the_model(lanes, preset, registered_rams, stalls):
     assert survivors >= 5
 
 
-@pytest.mark.parametrize("lanes", [1, 8])
+@pytest.mark.parametrize("lanes", [1, 8, 16])
 def test_keypoints_with_nms_off(lanes):
     """With NMS off neighbouring corners survive together: a beat may carry a corner in every
     lane, and all of them reach the keypoint list under stalls."""
-    image = pattern("checker", 32, 12, np.random.default_rng(7))
-    config = ProcessorConfig.create(max_width=32, max_height=16, nms=0, lanes=lanes)
+    image = pattern("checker", 48, 12, np.random.default_rng(7))
+    config = ProcessorConfig.create(max_width=48, max_height=16, nms=0, lanes=lanes)
     outputs, [keypoints], _, _ = run_lanes(config, [(image, 10)], 0.35, seed=3)
     model = cornerpipe.corner_maps(image, 10, nms=0, backend="reference")
     per_beat = model.survivor.reshape(-1, lanes).sum(axis=1)
@@ -117,8 +117,8 @@ def test_width_not_a_multiple_of_lanes_is_counted():
 
 
 @pytest.mark.parametrize("options, message", [
-    (dict(lanes=3), "lanes must be one of 1, 2, 4, 8, not 3"),
-    (dict(lanes=True), "lanes must be one of 1, 2, 4, 8, not True"),
+    (dict(lanes=3), "lanes must be one of 1, 2, 4, 8, 16, not 3"),
+    (dict(lanes=True), "lanes must be one of 1, 2, 4, 8, 16, not True"),
     (dict(lanes=8, max_width=16), "max_width must be an integer of at least 24, not 16"),
     (dict(lanes=4, max_width=30), "max_width must be a multiple of lanes (4), not 30"),
     (dict(registered_rams=1), "registered_rams must be True or False, not 1"),
@@ -132,7 +132,7 @@ def test_simulate_lanes_errors():
     image = np.zeros((10, 30), dtype=np.uint8)
     with pytest.raises(ValueError, match=r"the image width 30 must be a multiple of lanes \(4\)"):
         cornerpipe.simulate(image, 20, lanes=4, simulator="amaranth")
-    with pytest.raises(ValueError, match="lanes must be one of 1, 2, 4, 8, not 5"):
+    with pytest.raises(ValueError, match="lanes must be one of 1, 2, 4, 8, 16, not 5"):
         cornerpipe.simulate(image, 20, lanes=5, simulator="amaranth")
 
 
@@ -153,7 +153,7 @@ def test_without_keypoint_list(lanes):
     assert decode_frame(outputs, image.shape, model.params, lanes).equals(model)
 
 
-@pytest.mark.parametrize("lanes", [2, 4, 8])
+@pytest.mark.parametrize("lanes", [2, 4, 8, 16])
 def test_lanes_on_real_image_crops(lanes):
     """Crops of real pictures (camera, gray astronaut) in Amaranth's simulator, with gaps on
     the input and stalls on the dense output and the keypoint list: bit-exact maps, and the

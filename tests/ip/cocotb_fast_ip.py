@@ -257,7 +257,7 @@ async def test_identity_and_bad_accesses(dut):
     assert await bench.read("ID") == MAGIC << 16 | VERSION
     assert await bench.read("CONFIG") == config_word(CONFIG)
     config = await bench.read("CONFIG")
-    assert config & 0xF == LANES
+    assert config & 0x1F == LANES and config >> 5 & 0x1F == CONFIG.options.arc_length
     assert await bench.read("MAX_WIDTH") == CONFIG.max_width
     assert await bench.read("MAX_HEIGHT") == CONFIG.max_height
     assert await bench.read("THRESHOLD") == REGISTERS["THRESHOLD"].reset

@@ -83,8 +83,10 @@ def test_the_map_has_the_issue_s_registers_in_order():
     assert [r.access for r in registers if r.access != "ro"] == ["rw"] * 6 + ["w1c"]
 
 
-def test_config_describes_the_build():
-    config = CONFIGS[1]
+@pytest.mark.parametrize("lanes", [4, 16])
+def test_config_describes_the_build(lanes):
+    config = ProcessorConfig.create(max_width=640, max_height=480, lanes=lanes,
+                                    preset="opencv", arc_length=12)
     registers = {r.name: r for r in register_map(config)}
     word = config_word(config)
 
@@ -92,7 +94,7 @@ def test_config_describes_the_build():
         return (word & registers["CONFIG"].field(name).mask) >> registers["CONFIG"].field(
             name).lsb
     assert (field("lanes"), field("arc_length"), field("nms"), field("keypoints")) == \
-        (4, 9, 3, 1)
+        (lanes, 12, 3, 1)
     assert spec.SCORES[field("score")] == "max-threshold"
     assert spec.NMS_TIES[field("nms_ties")] == "suppress"
     assert registers["WIDTH"].reset == 640 and registers["HEIGHT"].reset == 480

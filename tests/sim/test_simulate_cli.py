@@ -194,7 +194,7 @@ def test_verilog_ecp5_block_rams(capsys, tmp_path, max_width, blocks):
     (["--max-width", "3"], "--max-width must be an integer of at least 7, not 3"),
     (["--max-height", "6"], "--max-height must be an integer of at least 7, not 6"),
     (["--max-width", "-5"], "argument --max-width: expected a positive integer, not '-5'"),
-    (["--lanes", "3"], "argument --lanes: invalid choice: 3 (choose from 1, 2, 4, 8)"),
+    (["--lanes", "3"], "argument --lanes: invalid choice: 3 (choose from 1, 2, 4, 8, 16)"),
     (["--lanes", "8", "--max-width", "60"],
      "--max-width must be a multiple of --lanes (8), not 60"),
     (["--nms", "4"], "--nms must be one of 0, 3, 5, not 4"),

@@ -43,8 +43,10 @@ def test_real_image_is_bit_exact(name, preset):
             assert points(result.corners) == opencv_keypoints(image, threshold)
 
 
-#: (lanes, preset) builds for the multi-lane regression: every lane count, both presets at 8.
-LANE_BUILDS = [(2, "opencv"), (4, "kraft2008"), (8, "kraft2008"), (8, "opencv")]
+#: (lanes, preset) builds for the multi-lane regression: every lane count, both presets at 8
+#: and 16.
+LANE_BUILDS = [(2, "opencv"), (4, "kraft2008"), (8, "kraft2008"), (8, "opencv"),
+               (16, "kraft2008"), (16, "opencv")]
 
 
 @pytest.mark.parametrize("lanes, preset", LANE_BUILDS, ids=[f"{n}-{p}" for n, p in LANE_BUILDS])

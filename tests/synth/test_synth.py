@@ -224,7 +224,7 @@ def test_bad_synth_option_is_one_error_line(capsys, argv, message):
     (["--max-width", "-3"], "argument --max-width: expected a positive integer"),
     (["--max-width", "6"], "--max-width must be an integer of at least 7"),
     (["--lane-runs", "ecp5-85k:3:1024"],
-     "argument --lane-runs: ecp5-85k:3:1024: lanes must be one of 1, 2, 4, 8, not 3"),
+     "argument --lane-runs: ecp5-85k:3:1024: lanes must be one of 1, 2, 4, 8, 16, not 3"),
     (["--lane-runs", "ecp5-85k:8"], "argument --lane-runs: expected target:lanes:max_width"),
     (["--lane-runs", "ecp5-85k:8:1024:ip:2"], "argument --lane-runs: expected target:lanes"),
     (["--lane-runs", "ecp5-85k:8:1024:soc"],

@@ -19,7 +19,7 @@ THRESHOLD_BITS = 8
 CIRCLE_SIZE = len(CIRCLE)
 
 #: Pixels per beat the processor can be generated for.
-LANES = (1, 2, 4, 8)
+LANES = (1, 2, 4, 8, 16)
 
 
 def input_layout(lanes):

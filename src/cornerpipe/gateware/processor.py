@@ -155,7 +155,7 @@ class FastProcessor(wiring.Component):
     """FAST corner detection on a pixel stream, ``lanes`` pixels per clock.
 
     Parameters (generation time): ``max_width`` (line buffer depth), ``max_height``,
-    ``lanes`` (1, 2, 4 or 8 pixels per beat) and the detection options of
+    ``lanes`` (1, 2, 4, 8 or 16 pixels per beat) and the detection options of
     :func:`cornerpipe.spec.resolve_options` (a preset, overridden by any explicit
     ``arc_length``, ``score``, ``nms``, ``nms_ties``); or a :class:`ProcessorConfig`.
 

@@ -18,7 +18,7 @@ __all__ = ["MAGIC", "VERSION", "DEFAULT_THRESHOLD", "ACCESS", "Field", "Register
 #: The ID register's upper half: "FA57", for FAST.
 MAGIC = 0xFA57
 #: The register map's version, the ID register's lower half: a driver checks it.
-VERSION = 1
+VERSION = 2
 #: THRESHOLD after reset: the command line's default.
 DEFAULT_THRESHOLD = spec.DEFAULT_THRESHOLD
 ACCESS = ("ro", "rw", "w1c")
@@ -101,13 +101,14 @@ IRQ_FIELDS = (
 )
 
 
+#: Version 2 widened ``lanes`` to 5 bits for 16 pixels per beat, moving the fields above it.
 CONFIG_FIELDS = (
-    Field("lanes", 0, 4, "pixels per beat"),
-    Field("arc_length", 4, 5, "contiguous circle pixels, 9..16"),
-    Field("score", 9, 1, "0 sad, 1 max-threshold"),
-    Field("nms", 10, 3, "NMS window size: 0 (off), 3 or 5"),
-    Field("nms_ties", 13, 1, "0 keep, 1 suppress"),
-    Field("keypoints", 14, 1, "the keypoint stream is present"),
+    Field("lanes", 0, 5, "pixels per beat: 1, 2, 4, 8 or 16"),
+    Field("arc_length", 5, 5, "contiguous circle pixels, 9..16"),
+    Field("score", 10, 1, "0 sad, 1 max-threshold"),
+    Field("nms", 11, 3, "NMS window size: 0 (off), 3 or 5"),
+    Field("nms_ties", 14, 1, "0 keep, 1 suppress"),
+    Field("keypoints", 15, 1, "the keypoint stream is present"),
 )
 
 
@@ -118,6 +119,10 @@ def config_word(config):
               "score": spec.SCORES.index(options.score), "nms": options.nms,
               "nms_ties": spec.NMS_TIES.index(options.nms_ties),
               "keypoints": int(config.keypoints)}
+    for field in CONFIG_FIELDS:
+        # A value wider than its field would spill into the next one: 16 lanes did in
+        # version 1.
+        assert values[field.name] < 1 << field.width, (field.name, values[field.name])
     return sum(values[field.name] << field.lsb for field in CONFIG_FIELDS)
 
 
