@@ -14,7 +14,7 @@ from amaranth.hdl import (
     Signal,
 )
 from amaranth.lib import wiring
-from amaranth.lib.fifo import SyncFIFO
+from amaranth.lib.fifo import SyncFIFOBuffered
 from amaranth.lib.wiring import In, Out
 
 from ..layouts import PIXEL_BITS
@@ -116,9 +116,13 @@ class FastIP(wiring.Component):
         datapath.submodules.processor = processor = FastProcessor(config)
         datapath.submodules.cap = cap = KeypointCap(processor.keypoints.payload.shape())
         # MAX_KEYPOINTS is queued at each SOF and leaves with the frame's end beat: a frame's
-        # first keypoints may leave after the next frame's SOF has been taken.
-        datapath.submodules.limits = limits = SyncFIFO(width=len(cap.limit),
-                                                       depth=FRAMES_IN_FLIGHT)
+        # first keypoints may leave after the next frame's SOF has been taken. The queue's
+        # head is a register (the buffered FIFO's), not a LUT RAM's read: the cap compares it
+        # with its count on the way to its `dropping` register, the IP's critical path on
+        # ECP5 when it was the RAM's output. A frame's first keypoint comes lines after its
+        # SOF, so the cycle the register adds to an empty queue is never waited for.
+        datapath.submodules.limits = limits = SyncFIFOBuffered(width=len(cap.limit),
+                                                               depth=FRAMES_IN_FLIGHT)
         enable = regs.control.enable
         # The input is taken while enabled and the limits' queue has room, decided a cycle
         # ahead (leaving one entry spare for an SOF in that cycle), so that the processor's
