@@ -151,6 +151,31 @@ class ProcessorConfig:
                    for stage, parameters in self.stages().values()) + 2
 
 
+def _enable_copies(m, level, count):
+    """``count`` registers, each 1 in the cycle after the output queue's ``level`` left room
+    for two more beats: the pipeline's enable, one copy per stage.
+
+    One register driving the enables of every stage was the critical path with several lanes
+    (at 8 lanes on ECP5, 7.9 ns of routing to the window's thousands of flip-flops); a copy per
+    stage lets placement put each beside its stage. Yosys merges registers that compute the
+    same function of the same inputs, so copy k also reads the levels the queue never reaches
+    (above its depth) as the bits of k: equal wherever it matters, distinct to the tools."""
+    unreached = range(OUTPUT_QUEUE_DEPTH + 1, 1 << len(level))
+    if count > 1 << len(unreached):
+        raise ValueError(f"{count} enable copies need more unreached queue levels than "
+                         f"{list(unreached)}")
+    copies = []
+    for index in range(count):
+        copy = Signal(init=1, name=f"advance_{index}")
+        room = level <= OUTPUT_QUEUE_DEPTH - 2
+        for bit, unreached_level in enumerate(unreached):
+            if index >> bit & 1:
+                room |= level == unreached_level
+        m.d.sync += copy.eq(room)
+        copies.append(copy)
+    return copies
+
+
 class FastProcessor(wiring.Component):
     """FAST corner detection on a pixel stream, ``lanes`` pixels per clock.
 
@@ -212,9 +237,6 @@ class FastProcessor(wiring.Component):
             front.height.eq(self.height),
             self.errors.eq(front.errors),
         ]
-        for upstream, downstream in zip(stages, stages[1:]):
-            wiring.connect(m, upstream.o, downstream.i)
-
         # Beats whose output pixel lies outside the frame (the lag at the start of a frame)
         # are dropped here; all others go to the queue. The whole pipeline advances on one
         # registered enable, decided a cycle ahead from the queue's level: with room for two
@@ -223,14 +245,19 @@ class FastProcessor(wiring.Component):
         score, lanes = self.options.score, self.lanes
         m.submodules.output_queue = queue = SyncFIFOBuffered(
             width=queued_layout(score, lanes).size, depth=OUTPUT_QUEUE_DEPTH)
-        advance = Signal(init=1)
-        m.d.sync += advance.eq(queue.w_level <= OUTPUT_QUEUE_DEPTH - 2)
+        advance = _enable_copies(m, queue.w_level, len(stages))
+        # Each stage stalls on its own copy of the enable (they are equal on every cycle), so
+        # the ready between two stages is not a wire any more; valid and payload are.
+        for stage, enable in zip(stages, advance):
+            m.d.comb += stage.o.ready.eq(enable)
+        for upstream, downstream in zip(stages, stages[1:]):
+            m.d.comb += [downstream.i.valid.eq(upstream.o.valid),
+                         downstream.i.payload.eq(upstream.o.payload)]
         queued = Signal(queued_layout(score, lanes))
         m.d.comb += [
             queued.eof.eq(nms.o.payload[lanes - 1].eof),
             queue.w_data.eq(queued),
-            queue.w_en.eq(nms.o.payload[0].emit & advance),     # emit: valid and inside
-            nms.o.ready.eq(advance),
+            queue.w_en.eq(nms.o.payload[0].emit & advance[-1]),  # emit: valid and inside
         ]
         for lane in range(lanes):
             m.d.comb += queued.pixels[lane].eq(nms.o.payload[lane].pixel)

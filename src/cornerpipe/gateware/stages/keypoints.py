@@ -53,28 +53,33 @@ class KeypointList(wiring.Component):
         position_y = Signal.like(beat_y)
         line_ended = Signal()
 
+        # pending != 0, kept in a register of its own: with many lanes the OR of the pending
+        # bits, then the handshake through the fork, then the enables of the scores'
+        # registers was the critical path (8 lanes on ECP5).
+        has_corners = Signal()
+
         lowest = Signal(range(lanes) if lanes > 1 else 1)   # the lowest pending lane
         for lane in reversed(range(lanes)):
             with m.If(pending[lane]):
                 m.d.comb += lowest.eq(lane)
         m.d.comb += [
-            self.o.valid.eq((pending != 0) | end_pending),
+            self.o.valid.eq(has_corners | end_pending),
             self.o.payload.x.eq(Cat(lowest[:lane_bits], beat_x) if lane_bits else beat_x),
             self.o.payload.y.eq(beat_y),
-            self.o.payload.score.eq(Mux(pending == 0, 0, scores[lowest])),
+            self.o.payload.score.eq(Mux(has_corners, scores[lowest], 0)),
             self.o.payload.count.eq(count),
-            self.o.payload.end.eq(pending == 0),
+            self.o.payload.end.eq(~has_corners),
         ]
 
         sent = self.o.valid & self.o.ready
-        still_pending = Signal.like(pending)
-        m.d.comb += still_pending.eq(pending)
+        next_pending = Signal.like(pending)
+        m.d.comb += next_pending.eq(pending)
         with m.If(sent):
-            m.d.comb += still_pending.eq(pending & (pending - 1))   # clears the lowest bit
+            m.d.comb += next_pending.eq(pending & (pending - 1))   # clears the lowest bit
             m.d.sync += count.eq(count + 1)
-            with m.If(pending == 0):     # the end beat
+            with m.If(~has_corners):     # the end beat
                 m.d.sync += [end_pending.eq(0), count.eq(0)]
-        m.d.sync += pending.eq(still_pending)
+        m.d.sync += [pending.eq(next_pending), has_corners.eq(next_pending != 0)]
 
         # A beat without corners that does not end the frame only moves the position on, so
         # it is taken at any time; a beat to list is taken once the last one is listed
@@ -84,7 +89,7 @@ class KeypointList(wiring.Component):
         beat = self.i.payload
         corners = Cat(pixel.corner for pixel in beat.pixels)
         to_list = (corners != 0) | beat.eof
-        idle = (pending == 0) & ~end_pending
+        idle = ~has_corners & ~end_pending
         m.d.comb += self.i.ready.eq(idle | ~to_list)
 
         x = Signal.like(position_x)
@@ -99,7 +104,7 @@ class KeypointList(wiring.Component):
             m.d.sync += [position_x.eq(x), position_y.eq(y),
                          line_ended.eq(beat.pixels[lanes - 1].eol)]
             with m.If(to_list):
-                m.d.sync += [pending.eq(corners), scores.eq(Cat(pixel.score
-                                                               for pixel in beat.pixels)),
+                m.d.comb += next_pending.eq(corners)
+                m.d.sync += [scores.eq(Cat(pixel.score for pixel in beat.pixels)),
                              end_pending.eq(beat.eof), beat_x.eq(x), beat_y.eq(y)]
         return m
