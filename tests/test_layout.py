@@ -19,7 +19,7 @@ ALLOWED = {
     "inputs": {"spec", "images"},
     "gateware": {"spec"},
     "sim": {"spec", "results", "gateware", "files", "tools"},
-    "synth": {"spec", "gateware", "sim", "files", "tools", "images"},
+    "synth": {"spec", "gateware", "sim", "files", "tools", "images", "batch"},
     "ip": {"spec", "gateware", "files"},
     "boards": {"spec", "results", "gateware", "sim", "synth", "tools"},
     "formal": {"gateware", "tools"},
