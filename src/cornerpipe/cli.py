@@ -600,7 +600,10 @@ def _seed_list(text):
 
 
 def _target_list(text):
+    """target,target,... or 'none' (a report of its lane runs only)."""
     from .synth import TARGETS
+    if text == "none":
+        return ()
     names = tuple(text.split(","))
     for name in names:
         if name not in TARGETS:
@@ -610,31 +613,36 @@ def _target_list(text):
 
 
 def _lane_runs(text):
-    """target:lanes:max_width[:top],... (or 'none'): the syntax here, the values in
+    """target:lanes:max_width[:top[:preset]],... (or 'none'): the syntax here, the values in
     _cmd_report."""
     from .synth import TARGETS, TOPS
-    from .synth.report import LaneRun
+    from .synth.report import PRESETS, LaneRun
     if text == "none":
         return ()
     runs = []
     for part in text.split(","):
         fields = part.split(":")
         try:
-            target, lanes, width, *top = fields
+            target, lanes, width, *rest = fields
             lanes, width = int(lanes), int(width)
-            if len(top) > 1:
+            if len(rest) > 2:
                 raise ValueError
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected target:lanes:max_width[:top] such as "
-                                             f"ecp5-85k:8:1024 or ice40-hx8k:1:512:ip, not "
-                                             f"{part!r}") from None
+            raise argparse.ArgumentTypeError(
+                f"expected target:lanes:max_width[:top[:preset]] such as ecp5-85k:8:1024, "
+                f"ice40-hx8k:1:512:ip or ecp5-85k:8:1024:processor:opencv, not "
+                f"{part!r}") from None
+        top, preset = (*rest, *("processor", spec.DEFAULT_PRESET)[len(rest):])
         if target not in TARGETS:
             raise argparse.ArgumentTypeError(f"unknown target {target!r} (choose from "
                                              f"{', '.join(TARGETS)})")
-        if top and top[0] not in TOPS:
-            raise argparse.ArgumentTypeError(f"{part}: unknown top {top[0]!r} (choose from "
+        if top not in TOPS:
+            raise argparse.ArgumentTypeError(f"{part}: unknown top {top!r} (choose from "
                                              f"{', '.join(TOPS)})")
-        runs.append(LaneRun("kraft2008", target, lanes, width, *top))
+        if preset not in PRESETS:
+            raise argparse.ArgumentTypeError(f"{part}: unknown preset {preset!r} (choose "
+                                             f"from {', '.join(PRESETS)})")
+        runs.append(LaneRun(preset, target, lanes, width, top))
     return tuple(runs)
 
 
@@ -668,7 +676,14 @@ def _cmd_synth(args):
 
 
 def _cmd_report(args):
-    from .synth.report import run_lane_report, run_report, write_report
+    from .synth import SynthResult
+    from .synth.report import (
+        report_files,
+        run_report,
+        timed_out_note,
+        unfinished_text,
+        write_report,
+    )
     processor_config(spec.resolve_options(spec.DEFAULT_PRESET), max_width=args.max_width,
                      max_height=args.max_width)
     for run in args.lane_runs:
@@ -677,37 +692,45 @@ def _cmd_report(args):
                          argument=f"--lane-runs: {run.argument}")
     if args.output == "-":
         raise UsageError("--output needs a file: the report is a Markdown file with its JSON "
-                         "beside it, not one stream")
-    output = Path(args.output)
-    check_outputs([], {"--output": [output, output.with_suffix(".json")]})
+                         "and its plot beside it, not one stream")
+    check_outputs([], {"--output": report_files(args.output)})
     runs = ",".join(run.argument for run in args.lane_runs)
+    # --jobs and --scheduler say where the runs go, not what they give: not in the command.
     command = (f"cornerpipe report --seeds {','.join(map(str, args.seeds))} --targets "
-               f"{','.join(args.targets)} --max-width {args.max_width} --lane-runs "
-               f"{runs or 'none'} --output {args.output}")
+               f"{','.join(args.targets) or 'none'} --max-width {args.max_width} --lane-runs "
+               f"{runs or 'none'} --timeout {args.timeout:g} --output {args.output}")
     say = lambda message: _say(message, to_stderr=True)  # noqa: E731
-    outcomes = run_report(args.targets, args.seeds, args.max_width, progress=say)
-    lane_outcomes = run_lane_report(args.lane_runs, args.seeds, progress=say)
-    data = write_report(args.output, outcomes, command=command, seeds=args.seeds,
-                        lane_outcomes=lane_outcomes)
+    outcomes, lane_outcomes = run_report(args.targets, args.seeds, args.max_width,
+                                         args.lane_runs, timeout=args.timeout,
+                                         jobs=args.jobs, scheduler=args.scheduler,
+                                         progress=say)
+    _, document, plot = write_report(args.output, outcomes, command=command, seeds=args.seeds,
+                                     timeout=args.timeout, lane_outcomes=lane_outcomes)
     for (preset, target), result in outcomes.items():
-        if isinstance(result, str):
-            _say(f"{preset} on {target}: failed: {result}")
+        if not isinstance(result, SynthResult):
+            _say(f"{preset} on {target}: {unfinished_text(result)}")
             continue
         fmax = "" if result.median_fmax_mhz is None else \
             f", {result.median_fmax_mhz:.1f} MHz, {result.frames_per_second:.0f} frames/s"
         _say(f"{preset} on {target}: {result.resources.luts} LUTs, "
              f"{result.resources.flip_flops} flip-flops, {result.resources.block_rams} block "
-             f"RAMs{fmax}")
-    _say(f"wrote {args.output} and {data}", to_stderr=True)
+             f"RAMs{fmax}{_note(timed_out_note(result))}")
+    _say(f"wrote {args.output}, {document} and {plot}", to_stderr=True)
     for run, result in lane_outcomes.items():
-        outcome = (f"failed: {result}" if isinstance(result, str) else
+        outcome = (unfinished_text(result) if not isinstance(result, SynthResult) else
                    f"{result.resources.luts} LUTs, {result.median_fmax_mhz:.1f} MHz, "
-                   f"{result.mpixels_per_second:.0f} Mpixel/s")
+                   f"{result.mpixels_per_second:.0f} Mpixel/s{_note(timed_out_note(result))}")
         what = "the IP core" if run.top == "ip" else run.preset
         _say(f"{what} on {run.target}, {run.lanes} pixels per clock, max_width "
              f"{run.max_width}: {outcome}")
-    # A lane count that does not fit its device is an answer of the report, not a failure.
-    return 1 if any(isinstance(result, str) for result in outcomes.values()) else 0
+    # A lane count that does not fit its device is an answer of the report, not a failure;
+    # a base row without results (failed, or timed out on every seed) is.
+    return 1 if any(not isinstance(result, SynthResult) for result in outcomes.values()) \
+        else 0
+
+
+def _note(text):
+    return f" ({text})" if text else ""
 
 
 def _add_detection_options(parser, threshold=True):
@@ -925,24 +948,40 @@ def _add_synth(commands):
 
 def _add_report(commands):
     from .synth import TARGETS
-    from .synth.report import LANE_RUNS
+    from .synth.report import DEFAULT_TIMEOUT_SECONDS, LANE_RUNS
     report = _command(commands, "report", _cmd_report,
-                      "synthesise both presets for every target and write docs/results.md "
-                      "and docs/results.json")
+                      "synthesise both presets for every target and write docs/results.md, "
+                      "docs/results.json and the plot docs/results.png")
     _add_seeds_option(report)
     report.add_argument("--targets", type=_target_list, default=tuple(TARGETS),
-                        metavar="T,T,...", help=f"default {','.join(TARGETS)}")
+                        metavar="T,T,...",
+                        help="the targets of the tables beside the paper's, or 'none' for "
+                             f"the lane runs only (default {','.join(TARGETS)})")
     report.add_argument("--max-width", type=_positive_int, default=512, metavar="W",
                         help="line buffer depth and frame size W x W (default 512)")
     report.add_argument("--lane-runs", type=_lane_runs,
-                        default=LANE_RUNS, metavar="T:N:W[:ip],...",
+                        default=LANE_RUNS, metavar="T:N:W[:TOP[:PRESET]],...",
                         help="the runs with the keypoint list, target:lanes:max_width of the "
-                             "kraft2008 processor, or with :ip the IP core around it, or "
+                             "processor, with :ip the IP core around it, and with a preset "
+                             "after the top (processor or ip) opencv instead of kraft2008; or "
                              "'none' (default "
                              + ",".join(run.argument for run in LANE_RUNS) + ")")
     report.add_argument("--output", default="docs/results.md", metavar="FILE.md",
-                        help="the Markdown report; the JSON goes beside it (default "
-                             "docs/results.md)")
+                        help="the Markdown report; the JSON and the PNG plot go beside it "
+                             "(default docs/results.md)")
+    group = report.add_argument_group("runs")
+    group.add_argument("--timeout", type=_positive_float, default=DEFAULT_TIMEOUT_SECONDS,
+                       metavar="SECONDS",
+                       help="kill a placement run (one design, one seed) after this long; "
+                            "its row says it timed out, and a rerun tries it again "
+                            f"(default {DEFAULT_TIMEOUT_SECONDS})")
+    group.add_argument("--jobs", "-j", type=_positive_int, metavar="N",
+                       help="placement runs at once (default: every CPU, here "
+                            f"{default_jobs()}; nextpnr uses one each)")
+    group.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run them on the Dask distributed cluster of this scheduler "
+                            "(e.g. tcp://host:8786); its workers must see the cornerpipe "
+                            "cache, where finished runs are kept")
 
 
 def _listen_address(text):

@@ -272,9 +272,10 @@ class Design(NamedTuple):
     goal_mhz: float | None = None
 
     def label(self):
-        """The design in a few words, for progress messages of several designs at once."""
+        """The design in a few words: for progress messages of several designs at once, and
+        for the rows of those that timed out."""
         return (f"{self.preset} on {self.target}, {self.lanes} lane(s), max_width "
-                f"{self.max_width}" + (", the IP core" if self.top == "ip" else ""))
+                f"{self.max_width}, {'the IP core' if self.top == 'ip' else 'the processor'}")
 
     def resolved(self):
         """(the target, the ProcessorConfig, the speed grade, nextpnr's goal), the defaults
@@ -409,8 +410,9 @@ class TimedOut:
     timeout: float
 
     def describe(self):
-        return (f"timed out after {self.timeout:g} s (seed{'s' * (len(self.seeds) > 1)} "
-                f"{', '.join(map(str, self.seeds))})")
+        """The row's text: the limit, and the settings of the runs that passed it."""
+        return (f"timed out after {self.timeout:g} s ({self.design.label()}; "
+                f"seed{'s' * (len(self.seeds) > 1)} {', '.join(map(str, self.seeds))})")
 
     def to_dict(self):
         """The settings of the runs that timed out, and the limit."""

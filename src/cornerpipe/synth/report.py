@@ -1,7 +1,13 @@
 """``cornerpipe report``: synthesis results for both presets over the targets, beside the
-paper's Table 1, written to docs/results.md and a machine-readable docs/results.json.
+paper's Table 1, written to docs/results.md, a machine-readable docs/results.json and a plot
+of throughput and LUTs against the pixels per clock, docs/results.png.
 
-Both files are generated; :mod:`cornerpipe.demo` reads ``fmax_mhz.kraft2008["ice40-hx8k"]``
+Every placement run of the report (each design, each seed) is one job of one sweep
+(:func:`cornerpipe.synth.sweep`), so they run at once on every core or on a Dask cluster; a
+run past the time limit is killed and its row says so, so the report always finishes, and the
+runs that finished are kept, so a rerun does only the rest.
+
+The files are generated; :mod:`cornerpipe.demo` reads ``fmax_mhz.kraft2008["ice40-hx8k"]``
 from the JSON.
 """
 
@@ -11,13 +17,13 @@ from typing import NamedTuple
 
 from .. import spec
 from ..files import write_json, write_text
-from ..tools import ToolError
-from . import synthesize
+from . import Design, SynthResult, TimedOut, sweep
 from .runs import tool_versions
 from .targets import ECP5_SPEEDS, FAMILIES, LABELS, TARGETS
 
-__all__ = ["PAPER", "PRESETS", "XFOPENCV", "LaneRun", "LANE_RUNS", "run_report",
-           "run_lane_report", "render_markdown", "render_json", "write_report"]
+__all__ = ["PAPER", "PRESETS", "XFOPENCV", "XFOPENCV_U200", "DEFAULT_TIMEOUT_SECONDS",
+           "LaneRun", "LANE_RUNS", "run_report", "unfinished_text", "timed_out_note",
+           "report_files", "render_markdown", "render_json", "write_plot", "write_report"]
 
 PRESETS = ("kraft2008", "opencv")
 
@@ -28,7 +34,13 @@ PAPER = {"device": "Spartan-3 XC3S200", "luts": 2368, "flip_flops": 1547, "block
 #: Xilinx Vitis Vision's xf::cv::fast at 8 pixels per clock, as its documentation gives it.
 XFOPENCV = {"name": "xf::cv::fast", "device": "Zynq UltraScale+ ZU9EG", "lanes": 8,
             "luts": 20956}
+#: The same xf::cv::fast on an Alveo U200, with the figures the project's issue quotes for it:
+#: 8 pixels per clock at 300 MHz, so 2400 Mpixel/s, in 21171 LUTs.
+XFOPENCV_U200 = {"name": "xf::cv::fast", "device": "Alveo U200", "lanes": 8,
+                 "clock_mhz": 300.0, "mpixels_per_second": 2400.0, "luts": 21171}
 
+#: How long one placement run may take, in seconds, unless ``--timeout`` says otherwise.
+DEFAULT_TIMEOUT_SECONDS = 1800
 
 
 class LaneRun(NamedTuple):
@@ -42,71 +54,103 @@ class LaneRun(NamedTuple):
 
     @property
     def argument(self):
-        """The run as ``--lane-runs`` spells it."""
-        suffix = "" if self.top == "processor" else f":{self.top}"
+        """The run as ``--lane-runs`` spells it: target:lanes:max_width[:top[:preset]]."""
+        suffix = ("" if self.top == "processor" else f":{self.top}") \
+            if self.preset == spec.DEFAULT_PRESET else f":{self.top}:{self.preset}"
         return f"{self.target}:{self.lanes}:{self.max_width}{suffix}"
+
+    def design(self):
+        return Design(self.target, max_width=self.max_width, preset=self.preset,
+                      lanes=self.lanes, top=self.top)
 
 
 #: The default runs: 1, 2 and 4 lanes on the iCE40 HX8K (the largest that fits is its
-#: answer), 1 and 8 lanes on the big ECP5, and the IP core beside the 1-lane processor on both.
-LANE_RUNS = (LaneRun("kraft2008", "ice40-hx8k", 1, 512), LaneRun("kraft2008", "ice40-hx8k", 2, 512),
-             LaneRun("kraft2008", "ice40-hx8k", 4, 512), LaneRun("kraft2008", "ecp5-85k", 1, 512),
-             LaneRun("kraft2008", "ecp5-85k", 8, 1024),
-             LaneRun("kraft2008", "ice40-hx8k", 1, 512, "ip"),
-             LaneRun("kraft2008", "ecp5-85k", 1, 512, "ip"))
+#: answer), 1 to 16 lanes on the big ECP5 and the opencv preset beside kraft2008 at 8, and the
+#: IP core at 1 lane on both. Not checked here: ``cornerpipe report`` checks each run's lanes
+#: against the processor's when it starts.
+LANE_RUNS = (
+    *(LaneRun("kraft2008", "ice40-hx8k", lanes, 512) for lanes in (1, 2, 4)),
+    *(LaneRun("kraft2008", "ecp5-85k", lanes, 1024) for lanes in (1, 2, 4, 8, 16)),
+    LaneRun("opencv", "ecp5-85k", 8, 1024),
+    LaneRun("kraft2008", "ice40-hx8k", 1, 512, "ip"),
+    LaneRun("kraft2008", "ecp5-85k", 1, 512, "ip"),
+)
 
 
-def run_report(targets=tuple(TARGETS), seeds=(1, 2, 3), max_width=512, progress=None):
-    """{(preset, target): SynthResult, or the ToolError's message when a tool failed (a design
-    that does not fit a device, say)} for every preset in PRESETS and every target: the
-    processor with the paper's interface, the dense output stream only (no keypoint list)."""
-    say = progress or (lambda message: None)
-    outcomes = {}
-    for preset in PRESETS:
-        for target in targets:
-            say(f"== {preset} on {target}")
-            try:
-                outcomes[preset, target] = synthesize(target, max_width=max_width,
-                                                      preset=preset, seeds=seeds,
-                                                      keypoints=False, progress=progress)
-            except ToolError as problem:
-                say(f"{preset} on {target} failed: {problem}")
-                outcomes[preset, target] = str(problem)
-    return outcomes
+def run_report(targets=tuple(TARGETS), seeds=(1, 2, 3), max_width=512, lane_runs=LANE_RUNS,
+               *, timeout=DEFAULT_TIMEOUT_SECONDS, jobs=None, scheduler=None, progress=None):
+    """(outcomes, lane_outcomes): {(preset, target): outcome} for every preset in PRESETS and
+    every target, the processor with the paper's interface (the dense output stream only, no
+    keypoint list), and {LaneRun: outcome} for each of ``lane_runs`` (LaneRuns or tuples of
+    their fields).
+
+    An outcome is a :class:`~cornerpipe.synth.SynthResult`, a
+    :class:`~cornerpipe.synth.TimedOut` when none of its placement runs finished within
+    ``timeout`` seconds, or the failing tool's message (a design that does not fit a device,
+    say). All the runs are one :func:`~cornerpipe.synth.sweep`: ``jobs`` threads here (default:
+    every core), or the Dask cluster of ``scheduler``.
+    """
+    base = {(preset, target): Design(target, max_width=max_width, preset=preset,
+                                     keypoints=False)
+            for preset in PRESETS for target in targets}
+    lanes = {run: run.design() for run in map(LaneRun._make, lane_runs)}
+    designs = [*base.values(), *lanes.values()]
+    outcomes = dict(zip(designs, sweep(designs, seeds, timeout=timeout, jobs=jobs,
+                                       scheduler=scheduler, progress=progress)))
+    return ({key: outcomes[design] for key, design in base.items()},
+            {run: outcomes[design] for run, design in lanes.items()})
 
 
-def run_lane_report(runs=LANE_RUNS, seeds=(1, 2, 3), progress=None):
-    """{LaneRun: SynthResult or the ToolError's message} for each of ``runs`` (LaneRuns or
-    tuples of their fields)."""
-    say = progress or (lambda message: None)
-    outcomes = {}
-    for run in map(LaneRun._make, runs):
-        what = "the IP core" if run.top == "ip" else run.preset
-        say(f"== {what} on {run.target}, {run.lanes} pixels per clock, max_width "
-            f"{run.max_width}")
-        try:
-            outcomes[run] = synthesize(run.target, max_width=run.max_width, preset=run.preset,
-                                       lanes=run.lanes, seeds=seeds, top=run.top,
-                                       progress=progress)
-        except ToolError as problem:
-            say(f"{what} on {run.target} with {run.lanes} lanes failed: {problem}")
-            outcomes[run] = str(problem)
-    return outcomes
+def unfinished_text(outcome):
+    """What a design without results says instead: the tool's failure, or the time limit its
+    runs passed, with their settings."""
+    return outcome.describe() if isinstance(outcome, TimedOut) else f"failed: {outcome}"
 
 
-def _lane_section(lane_outcomes):
+def timed_out_note(result):
+    """Which seeds of ``result`` (a SynthResult) did not finish in time, if any ("" if none)."""
+    if not result.timed_out_seeds:
+        return ""
+    return (f"seed{'s' * (len(result.timed_out_seeds) > 1)} "
+            f"{', '.join(map(str, result.timed_out_seeds))} timed out after "
+            f"{result.timeout:g} s; the median is of the others")
+
+
+def _unfinished(outcome):
+    """A table cell of :func:`unfinished_text`."""
+    return unfinished_text(outcome).replace("|", "/")
+
+
+def _per_seed(result):
+    """The Fmax of each finished seed, and which seeds did not finish in time."""
+    note = timed_out_note(result)
+    return (", ".join(f"{mhz:.1f}" for mhz in result.fmax_mhz) or "-") \
+        + (f" ({note})" if note else "")
+
+
+def _lane_section(lane_outcomes, plot):
     if not lane_outcomes:
         return []
     lines = [
         "## With the keypoint list, and several pixels per clock",
         "",
-        "The same `kraft2008` processor with its keypoint-list output stream (x, y, score of "
-        "every corner after NMS), at one and several pixels per clock.",
+        "The processor with its keypoint-list output stream (x, y, score of every corner "
+        "after NMS), at one and several pixels per clock, with the preset of each row.",
         "",
         f"{XFOPENCV['name']} takes {XFOPENCV['lanes']} pixels per clock in "
         f"{XFOPENCV['luts']} LUTs on a {XFOPENCV['device']} "
         f"({XFOPENCV['luts'] / XFOPENCV['lanes']:.0f} LUTs per lane). A failed run is a design "
-        "that does not fit its device (or another tool failure, as quoted).",
+        "that does not fit its device (or another tool failure, as quoted); a timed-out one "
+        "did not finish placing and routing within the time limit.",
+        "",
+        f"![Mpixel/s and LUTs against the pixels per clock]({plot})",
+        "",
+        f"The plot: the finished runs above (median Fmax times the pixels per clock, and the "
+        f"LUTs), beside {XFOPENCV_U200['name']} on an {XFOPENCV_U200['device']} "
+        f"({XFOPENCV_U200['lanes']} pixels per clock at {XFOPENCV_U200['clock_mhz']:g} MHz, "
+        f"{XFOPENCV_U200['mpixels_per_second']:g} Mpixel/s, {XFOPENCV_U200['luts']} LUTs) and "
+        f"the paper's processor (1 pixel per clock at {PAPER['fmax_mhz']:g} MHz, "
+        f"{PAPER['luts']} LUTs).",
         "",
         "| design | preset | target | pixels per clock | max_width | LUTs | LUTs per lane | "
         "flip-flops | block RAMs | Fmax per seed (MHz) | median Fmax (MHz) | Mpixel/s | "
@@ -115,18 +159,16 @@ def _lane_section(lane_outcomes):
     ]
     for run, result in lane_outcomes.items():
         design = _DESIGNS[run.top]
-        if isinstance(result, str):
+        if not isinstance(result, SynthResult):
             lines.append(f"| {design} | {run.preset} | {run.target} | {run.lanes} | "
-                         f"{run.max_width} | failed: {result.replace('|', '/')} "
-                         "| | | | | | | |")
+                         f"{run.max_width} | {_unfinished(result)} | | | | | | | |")
             continue
         r = result.resources
-        per_seed = ", ".join(f"{mhz:.1f}" for mhz in result.fmax_mhz) or "-"
         wrapped = " (pin-limited wrapper)" if result.pin_limited else ""
         lines.append(
             f"| {design} | {run.preset} | {result.device}{wrapped} | {run.lanes} | "
             f"{run.max_width} | {r.luts} | {r.luts / run.lanes:.0f} | {r.flip_flops} | "
-            f"{r.block_rams} | {per_seed} | {_fmt(result.median_fmax_mhz, 1)} | "
+            f"{r.block_rams} | {_per_seed(result)} | {_fmt(result.median_fmax_mhz, 1)} | "
             f"{_fmt(result.mpixels_per_second, 1)} | {_fmt(result.frames_per_second)} |")
     return lines + [""] + _ip_section(lane_outcomes)
 
@@ -141,8 +183,8 @@ def _ip_section(lane_outcomes):
     pairs = []
     for run, wrapped in lane_outcomes.items():
         bare = lane_outcomes.get(run._replace(top="processor"))
-        if run.top == "ip" and not isinstance(wrapped, str) and bare is not None \
-                and not isinstance(bare, str):
+        if run.top == "ip" and isinstance(wrapped, SynthResult) \
+                and isinstance(bare, SynthResult):
             pairs.append((run, bare, wrapped))
     if not pairs:
         return []
@@ -179,13 +221,19 @@ def _fmt(value, digits=0):
     return f"{value:.{digits}f}" if isinstance(value, float) else str(value)
 
 
+def _finished(outcomes):
+    """The SynthResults of ``outcomes``: the designs that failed or timed out left out."""
+    return [result for result in outcomes.values() if isinstance(result, SynthResult)]
+
+
 def _frame(outcomes):
-    results = [result for result in outcomes.values() if not isinstance(result, str)]
+    results = _finished(outcomes)
     return results[0].frame if results else None
 
 
-def render_markdown(outcomes, *, command, seeds, versions, date, lane_outcomes=None):
-    """The text of docs/results.md."""
+def render_markdown(outcomes, *, command, seeds, versions, date, timeout, plot,
+                    lane_outcomes=None):
+    """The text of docs/results.md; ``plot`` is the figure's path relative to it."""
     frame = _frame(outcomes)
     size = f"{frame[0]} x {frame[1]}" if frame else "-"
     targets = list(dict.fromkeys(target for _, target in outcomes))
@@ -193,7 +241,7 @@ def render_markdown(outcomes, *, command, seeds, versions, date, lane_outcomes=N
         "# Synthesis results",
         "",
         f"Generated by `{command}` on {date}; do not edit this file by hand, rerun the "
-        "command (it also writes `results.json` beside it).",
+        "command (it also writes the JSON and the plot beside it).",
         "",
         "## Beside the paper's Table 1",
         "",
@@ -211,8 +259,10 @@ def render_markdown(outcomes, *, command, seeds, versions, date, lane_outcomes=N
         f"(at {PAPER['frame'][0]} x {PAPER['frame'][1]}) |",
     ]
     for (preset, target), result in outcomes.items():
-        if isinstance(result, str):
-            lines.append(f"| {preset} | {target} | failed | | | | |")
+        if not isinstance(result, SynthResult):
+            lines.append(f"| {preset} | {target} | "
+                         f"{result.describe() if isinstance(result, TimedOut) else 'failed'} "
+                         "| | | | |")
             continue
         r = result.resources
         lines.append(f"| {preset} | {result.device} | {r.luts} | {r.flip_flops} | "
@@ -233,21 +283,20 @@ def render_markdown(outcomes, *, command, seeds, versions, date, lane_outcomes=N
             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|",
         ]
         for target, result in rows:
-            if isinstance(result, str):
-                lines.append(f"| {target} | failed: {result.replace('|', '/')} "
-                             "| | | | | | | | | | | |")
+            if not isinstance(result, SynthResult):
+                lines.append(f"| {target} | {_unfinished(result)} | | | | | | | | | | | |")
                 continue
             r = result.resources
             wrapped = " (pin-limited wrapper)" if result.pin_limited else ""
-            per_seed = ", ".join(f"{mhz:.1f}" for mhz in result.fmax_mhz) or "-"
             lines.append(
                 f"| {target}{wrapped} | {r.luts} | {_fmt(r.logic_cells)} | {r.flip_flops} | "
                 f"{r.carry_cells} | {r.block_rams} | {r.block_ram_bits / 1024:g} | "
-                f"{r.lut_rams} | {r.dsps} | {per_seed} | {_fmt(result.median_fmax_mhz, 1)} | "
+                f"{r.lut_rams} | {r.dsps} | {_per_seed(result)} | "
+                f"{_fmt(result.median_fmax_mhz, 1)} | "
                 f"{_fmt(result.mpixels_per_second, 1)} | {_fmt(result.frames_per_second)} |")
         lines.append("")
-    lines += _lane_section(lane_outcomes)
-    results = [result for result in outcomes.values() if not isinstance(result, str)]
+    lines += _lane_section(lane_outcomes, plot)
+    results = _finished(outcomes)
     cycles = sorted({(result.options["preset"], result.cycles_per_frame) for result in results})
     goals = {result.target: result.goal_mhz for result in results if result.goal_mhz}
     lines += [
@@ -269,7 +318,9 @@ def render_markdown(outcomes, *, command, seeds, versions, date, lane_outcomes=N
         "holds flip-flops without a LUT; TRELLIS_COMB on ECP5).",
         "- Fmax: nextpnr's achieved frequency for each placement seed, with its `--freq` goal "
         f"({', '.join(f'{name} {mhz:g} MHz' for name, mhz in goals.items()) or '-'}); the "
-        "median is over the seeds. Mpixel/s is the median Fmax times the pixels per clock.",
+        "median is over the seeds that finished within the time limit of "
+        f"{timeout:g} s per placement run (a run past it is killed, and its row says so). "
+        "Mpixel/s is the median Fmax times the pixels per clock.",
         "- ECP5 rows are generated with `registered_rams`: a register behind every block RAM "
         "read, there the output register of the DP16KD blocks, instantiated by the processor "
         "(without it an ECP5 block RAM delivers its data over 4 ns after the clock). The other "
@@ -293,46 +344,133 @@ def render_markdown(outcomes, *, command, seeds, versions, date, lane_outcomes=N
     return "\n".join(lines)
 
 
-def render_json(outcomes, *, command, seeds, versions, date, lane_outcomes=None):
-    """The document of docs/results.json."""
+def render_json(outcomes, *, command, seeds, versions, date, timeout, plot,
+                lane_outcomes=None):
+    """The document of docs/results.json; ``plot`` is the figure's path relative to it."""
     fmax, fps = {}, {}
     for (preset, target), result in outcomes.items():
         if not TARGETS[target].placed:
             continue
-        placed = not isinstance(result, str)
-        fmax.setdefault(preset, {})[target] = result.median_fmax_mhz if placed else None
-        fps.setdefault(preset, {})[target] = result.frames_per_second if placed else None
+        finished = isinstance(result, SynthResult)
+        fmax.setdefault(preset, {})[target] = result.median_fmax_mhz if finished else None
+        fps.setdefault(preset, {})[target] = result.frames_per_second if finished else None
     return {
         "generated_by": command,
         "note": "generated by cornerpipe report; do not edit by hand",
         "date": date,
         "seeds": list(seeds),
+        "timeout_s": timeout,
         "tools": versions,
         "frame": list(_frame(outcomes) or ()),
         "paper": PAPER,
         "fmax_mhz": fmax,
         "frames_per_second": fps,
-        "results": [result.to_dict() for result in outcomes.values()
-                    if not isinstance(result, str)],
+        "results": [result.to_dict() for result in _finished(outcomes)],
         "failures": [{"preset": preset, "target": target, "error": result}
                      for (preset, target), result in outcomes.items()
                      if isinstance(result, str)],
-        "lanes": [{**run._asdict(),
-                   **({"error": result} if isinstance(result, str) else
-                      {"result": result.to_dict()})}
+        "timed_out": [result.to_dict() for result in outcomes.values()
+                      if isinstance(result, TimedOut)],
+        "lanes": [{**run._asdict(), **_lane_entry(result)}
                   for run, result in (lane_outcomes or {}).items()],
+        "plot": plot,
         "xf_cv_fast": XFOPENCV,
+        "xf_cv_fast_u200": XFOPENCV_U200,
     }
 
 
-def write_report(output, outcomes, *, command, seeds, lane_outcomes=None):
-    """Write ``output`` (Markdown) and the JSON beside it; returns the JSON's path."""
+def _lane_entry(outcome):
+    if isinstance(outcome, SynthResult):
+        return {"result": outcome.to_dict()}
+    if isinstance(outcome, TimedOut):
+        return {"timed_out": outcome.to_dict()}
+    return {"error": outcome}
+
+
+#: The reference points of the plot: (label, pixels per clock, Mpixel/s, LUTs).
+_REFERENCES = (
+    (f"{XFOPENCV_U200['name']}, {XFOPENCV_U200['device']}", XFOPENCV_U200["lanes"],
+     XFOPENCV_U200["mpixels_per_second"], XFOPENCV_U200["luts"]),
+    (f"Kraft et al. 2008, {PAPER['device']}", 1, PAPER["fmax_mhz"], PAPER["luts"]),
+)
+#: The plot's pixels per clock: its log2 axis runs over these.
+_PLOTTED_LANES = (1, 2, 4, 8, 16)
+
+
+def write_plot(path, lane_outcomes):
+    """A PNG of Mpixel/s and LUTs against the pixels per clock: a line per target, preset,
+    top and max_width of the finished ``lane_outcomes`` (the failed and timed-out runs are in
+    the tables only), and the reference points of :data:`_REFERENCES`, labelled. Drawn on
+    matplotlib's Agg canvas, without pyplot, so that it needs no display and leaves no global
+    state behind."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import FuncFormatter, NullLocator
+
+    series = {}
+    for run, result in lane_outcomes.items():
+        if isinstance(result, SynthResult) and result.mpixels_per_second is not None:
+            series.setdefault((run.target, run.preset, run.top, run.max_width), []).append(
+                (run.lanes, result.mpixels_per_second, result.resources.luts))
+    figure = Figure(figsize=(11, 5), layout="constrained")
+    FigureCanvasAgg(figure)
+    throughput, area = figure.subplots(1, 2)
+    for (target, preset, top, max_width), points in series.items():
+        lanes, mpixels, luts = zip(*sorted(points))
+        label = f"{target}, {preset}{', IP core' if top == 'ip' else ''}, {max_width} wide"
+        throughput.plot(lanes, mpixels, marker="o", label=label)
+        area.plot(lanes, luts, marker="o", label=label)
+    for (label, lanes, mpixels, luts), marker in zip(_REFERENCES, ("D", "*")):
+        for axes, value in ((throughput, mpixels), (area, luts)):
+            axes.plot([lanes], [value], marker=marker, markersize=10, color="black",
+                      linestyle="none")
+            # Labelled towards the middle of the axis, so that the text stays inside it.
+            right = lanes > 4
+            axes.annotate(label, (lanes, value), textcoords="offset points",
+                          xytext=(-8 if right else 8, -12), ha="right" if right else "left",
+                          fontsize=8)
+    plain = FuncFormatter(lambda value, _: f"{value:g}")
+    # Of the minor ticks of a log axis only 2 and 5 (20, 50, 200, ...) are numbered: room.
+    sparse = FuncFormatter(lambda value, _: f"{value:g}" if f"{value:g}"[0] in "25" else "")
+    for axes, ylabel in ((throughput, "Mpixel/s (median Fmax x pixels per clock)"),
+                         (area, "LUTs")):
+        axes.set_xscale("log", base=2)
+        axes.set_yscale("log")
+        axes.set_xlim(_PLOTTED_LANES[0] / 1.3, _PLOTTED_LANES[-1] * 1.3)
+        axes.set_xticks(_PLOTTED_LANES, [str(lanes) for lanes in _PLOTTED_LANES])
+        axes.xaxis.set_minor_locator(NullLocator())
+        axes.yaxis.set_major_formatter(plain)
+        axes.yaxis.set_minor_formatter(sparse)
+        axes.set_xlabel("pixels per clock")
+        axes.set_ylabel(ylabel)
+        axes.grid(True, which="both", alpha=0.3)
+    if series:
+        figure.legend(*throughput.get_legend_handles_labels(), loc="outside lower center",
+                      ncols=3, fontsize=8)
+    throughput.set_title("Throughput")
+    area.set_title("LUTs")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # No "Software" entry: the same figures give the same file, whatever matplotlib wrote it.
+    figure.savefig(path, dpi=100, metadata={"Software": None})
+    return path
+
+
+def report_files(output):
+    """(the Markdown ``output``, the JSON and the plot beside it, of the same stem)."""
     output = Path(output)
+    return output, output.with_suffix(".json"), output.with_suffix(".png")
+
+
+def write_report(output, outcomes, *, command, seeds, timeout, lane_outcomes=None):
+    """Write ``output`` (Markdown), and the JSON and the plot beside it; returns the three
+    paths (:func:`report_files`)."""
+    markdown, document, plot = report_files(output)
     versions = tool_versions()
     date = datetime.datetime.now(datetime.UTC).date().isoformat()
-    write_text(output, render_markdown(outcomes, command=command, seeds=seeds,
-                                       versions=versions, date=date,
-                                       lane_outcomes=lane_outcomes))
-    return write_json(output.with_suffix(".json"),
-                      render_json(outcomes, command=command, seeds=seeds, versions=versions,
-                                  date=date, lane_outcomes=lane_outcomes))
+    details = dict(command=command, seeds=seeds, versions=versions, date=date,
+                   timeout=timeout, lane_outcomes=lane_outcomes)
+    write_plot(plot, lane_outcomes or {})
+    write_text(markdown, render_markdown(outcomes, plot=plot.name, **details))
+    write_json(document, render_json(outcomes, plot=plot.name, **details))
+    return markdown, document, plot
