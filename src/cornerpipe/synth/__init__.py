@@ -361,9 +361,11 @@ class Placement(NamedTuple):
                 report = place_and_route(target, device, self.seed, goal_mhz, work,
                                          synth_digest, versions, progress, self.timeout)
                 fmax = achieved_mhz(report, work)
-        except ToolTimeout:
+        except ToolTimeout as problem:
+            progress(str(problem))
             return {"seed": self.seed, "timed_out": self.timeout}
         except ToolError as problem:
+            progress(str(problem))
             return {"seed": self.seed, "error": str(problem)}
         resources = read_resources(target, stat, rtl_stat,
                                    None if report is None else report["utilization"])
@@ -391,6 +393,7 @@ class CycleCount(NamedTuple):
         try:
             return {"cycles": _cycles_per_frame(self.config, progress)}
         except ToolError as problem:
+            progress(str(problem))
             return {"error": str(problem)}
 
 
