@@ -79,7 +79,7 @@ def test_the_report_of_the_small_sweep(first):
 
 
 def test_a_rerun_reuses_every_finished_run_and_runs_only_the_rest(first, tmp_path,
-                                                                  monkeypatch, cache):
+                                                                  monkeypatch):
     calls = []
     real_run = cornerpipe.synth.runs._run
 
@@ -92,17 +92,25 @@ def test_a_rerun_reuses_every_finished_run_and_runs_only_the_rest(first, tmp_pat
     assert calls == []
     assert "nextpnr-ice40 ice40-hx8k seed 2: reusing" in err
     assert without_run_details(again) == without_run_details(document)
-    # As if the report had been interrupted during seed 2: its stamp is not there.
-    stamp, = cache.glob("synth/*/nextpnr-ice40-hx8k-seed2-*.done")
-    stamp.unlink()
-    err, again = report(tmp_path / "results.md")
-    assert calls == [NEXTPNR]
-    assert "seed 1: reusing" in err and "seed 2: reusing" not in err
-    assert without_run_details(again) == without_run_details(document)
     assert table(tmp_path / "results.md") == table(output)
+    # As if the first report had been stopped before seed 3: only seed 3 runs (and, to keep
+    # this short, past a limit of a second; the row then has the seeds that finished).
+    output = tmp_path / "more" / "results.md"
+    err, again = report(output, "--timeout", "1", seeds="1,2,3")
+    assert calls == [NEXTPNR]
+    assert "seed 1: reusing" in err and "seed 2: reusing" in err
+    assert "timed out in nextpnr-ice40 ice40-hx8k seed 3: killed after 1 s" in err
+    result, before = again["lanes"][0]["result"], document["lanes"][0]["result"]
+    assert result["seeds"] == [1, 2] and result["timed_out_seeds"] == [3]
+    assert result["timeout"] == 1
+    assert result["fmax_mhz"] == before["fmax_mhz"]
+    assert result["median_fmax_mhz"] == before["median_fmax_mhz"]
+    assert "(seed 3 timed out after 1 s; the median is of the others)" in output.read_text()
 
 
 def test_a_dask_cluster_gives_the_same_report(first, tmp_path):
+    """Worker processes of their own, which import cornerpipe and run the jobs on the cache
+    the first report filled."""
     from distributed import LocalCluster
     output, document = first
     # A hang here would otherwise stall the whole test session.
@@ -134,19 +142,8 @@ def processes_in(folder):
 
 
 def test_runs_past_the_time_limit_are_killed_and_reported(first, tmp_path, cache):
-    # Seed 1 is in the cache; seed 3, never placed, takes far longer than a second.
-    output = tmp_path / "partly" / "results.md"
-    err, document = report(output, "--timeout", "1", seeds="1,3")
-    assert processes_in(cache) == []
-    result = document["lanes"][0]["result"]
-    assert result["seeds"] == [1] and result["timed_out_seeds"] == [3]
-    assert result["timeout"] == 1
-    assert result["median_fmax_mhz"] == result["fmax_mhz"][0] == \
-        first[1]["lanes"][0]["result"]["fmax_mhz"][0]
-    assert "(seed 3 timed out after 1 s; the median is of the others)" in output.read_text()
-    assert "timed out in nextpnr-ice40 ice40-hx8k seed 3: killed after 1 s" in err
-    # None of seeds 3 and 4 finishes: the row is one of the limit and the runs' settings.
-    output = tmp_path / "none" / "results.md"
+    # Seeds 3 and 4 of the cached netlist, each far longer than a second to place.
+    output = tmp_path / "results.md"
     _, document = report(output, "--timeout", "1", seeds="3,4")
     assert processes_in(cache) == []
     lane, = document["lanes"]
@@ -157,9 +154,9 @@ def test_runs_past_the_time_limit_are_killed_and_reported(first, tmp_path, cache
     assert (f"| processor | kraft2008 | ice40-hx8k | 1 | {WIDTH} | timed out after 1 s "
             f"(kraft2008 on ice40-hx8k, 1 lane(s), max_width {WIDTH}, the processor; "
             "seeds 3, 4) |") in output.read_text()
-    # Not stamped done: a rerun with a larger limit runs them again.
+    # Not stamped done, so that a rerun with a larger limit runs them again.
+    assert list(cache.glob("synth/*/nextpnr-*-seed[34]-*.log"))
     assert not list(cache.glob("synth/*/nextpnr-*-seed[34]-*.done"))
-    assert list(cache.glob("synth/*/nextpnr-*-seed3-*.log"))
 
 
 def test_the_plot_beside_the_markdown(first):
