@@ -106,7 +106,7 @@ class SynthResult:
     keypoints: bool           # with the keypoint-list output
     pin_limited: bool         # synthesised inside PinLimitedTop (the package has too few pins)
     resources: Resources
-    seeds: tuple
+    seeds: tuple              # the seeds that finished (all of them without a time limit)
     fmax_mhz: tuple           # per seed, in the order of ``seeds``; empty without PnR
     goal_mhz: float | None
     frame: tuple              # (width, height) of the simulated frame
@@ -235,7 +235,8 @@ def synthesize(target, *, max_width=512, max_height=None, preset=spec.DEFAULT_PR
     keypoint-list output (the paper's interface). ``speed`` is the ECP5 speed grade (6, 7 or 8;
     default 8, the fastest; ignored elsewhere). ``goal_mhz`` is nextpnr's ``--freq`` (default:
     the target's). The tools run in ``work_dir`` (default: a directory per design under the
-    cornerpipe cache); outputs of unchanged steps are reused. ``progress`` (a callable taking
+    cornerpipe cache); outputs of unchanged steps are reused. The seeds are placed at once, one
+    per core (this is a :func:`sweep` of one design). ``progress`` (a callable taking
     a message) hears about each step. ``top`` is ``"processor"`` (the bare processor) or
     ``"ip"`` (the IP core around it, :class:`~cornerpipe.gateware.axi.FastIP`, which needs
     ``keypoints``); the cycles per frame are the processor's either way.
@@ -463,7 +464,7 @@ def sweep(designs, seeds=(1,), *, timeout=None, jobs=None, scheduler=None, work_
     done = {}
     for job, result in zip(everything, ordered_map(function, everything, jobs=jobs,
                                                    scheduler=scheduler,
-                                                   window=len(everything))):
+                                                   window=max(1, len(everything)))):
         done[job] = result
         if scheduler is not None:   # the workers' own messages stay on the workers
             say(f"[{job.label()}] {job.summary(result)}")
