@@ -66,14 +66,14 @@ class LaneRun(NamedTuple):
 
 #: The default runs: 1, 2 and 4 lanes on the iCE40 HX8K (the largest that fits is its
 #: answer), 1 to 16 lanes on the big ECP5 and the opencv preset beside kraft2008 at 8, and the
-#: IP core at 1 lane on both. Not checked here: ``cornerpipe report`` checks each run's lanes
-#: against the processor's when it starts.
+#: IP core at 1 lane on both, as wide as the processor run beside it. Not checked here:
+#: ``cornerpipe report`` checks each run's lanes against the processor's when it starts.
 LANE_RUNS = (
     *(LaneRun("kraft2008", "ice40-hx8k", lanes, 512) for lanes in (1, 2, 4)),
     *(LaneRun("kraft2008", "ecp5-85k", lanes, 1024) for lanes in (1, 2, 4, 8, 16)),
     LaneRun("opencv", "ecp5-85k", 8, 1024),
     LaneRun("kraft2008", "ice40-hx8k", 1, 512, "ip"),
-    LaneRun("kraft2008", "ecp5-85k", 1, 512, "ip"),
+    LaneRun("kraft2008", "ecp5-85k", 1, 1024, "ip"),
 )
 
 

@@ -182,8 +182,11 @@ def place_and_route(target, device, seed, goal_mhz, work, synth_digest, versions
     tool = f"yowasp-nextpnr-{target.nextpnr}"
     unconstrained = "--pcf-allow-unconstrained" if target.nextpnr == "ice40" \
         else "--lpf-allow-unconstrained"
+    # On ECP5 nextpnr's default router (router1) spent over 20 minutes on an 8-lane
+    # processor that router2 routes in about 3; on iCE40 router1 is quick and stays.
+    router = ("--router", "router2") if target.nextpnr == "ecp5" else ()
     arguments = [*device, "--json", "netlist.json", "--freq", f"{goal_mhz:g}",
-                 "--timing-allow-fail", unconstrained, "--seed", str(seed)]
+                 "--timing-allow-fail", unconstrained, *router, "--seed", str(seed)]
     step_digest = digest(synth_digest, arguments, versions[tool])
     step = f"nextpnr-{target.name}-seed{seed}-{step_digest[:8]}"
     report = work / f"{step}.report.json"
