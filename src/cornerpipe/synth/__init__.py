@@ -82,7 +82,7 @@ from .targets import (
     read_resources,
 )
 
-__all__ = ["TARGETS", "TOPS", "FAMILIES", "ECP5_SPEEDS", "LABELS", "Target", "Family",
+__all__ = ["TARGETS", "TOPS", "ROUTERS", "FAMILIES", "ECP5_SPEEDS", "LABELS", "Target", "Family",
            "Resources",
            "SynthResult", "PinLimitedTop", "synthesize", "Design", "Placement", "CycleCount",
            "run_job", "TimedOut", "sweep", "tool_versions", "format_result", "ToolError",
@@ -116,6 +116,7 @@ class SynthResult:
     top: str = "processor"    # what was synthesised: one of TOPS
     timed_out_seeds: tuple = ()   # the seeds whose placement ran past ``timeout``
     timeout: float | None = None  # the time limit, when some seeds ran past it
+    router: str | None = None     # nextpnr's router (None: no place and route)
 
     @property
     def median_fmax_mhz(self):
@@ -178,6 +179,8 @@ class PinLimitedTop(wiring.Component):
 
 #: What ``cornerpipe synth --top`` takes: the bare processor, or the IP core around it.
 TOPS = ("processor", "ip")
+#: nextpnr's routers (see :meth:`Design.nextpnr_router`).
+ROUTERS = ("router1", "router2")
 #: The processor's streams.
 _STREAMS = ("i", "o", "keypoints")
 
@@ -223,7 +226,7 @@ def frame_image(width, height):
 def synthesize(target, *, max_width=512, max_height=None, preset=spec.DEFAULT_PRESET,
                arc_length=None, score=None, nms=None, nms_ties=None, lanes=1,
                registered_rams=None, keypoints=True, seeds=(1,), speed=None, goal_mhz=None,
-               work_dir=None, progress=None, top="processor"):
+               work_dir=None, progress=None, top="processor", router=None):
     """Synthesise (and place and route) the processor for ``target`` (a key of
     :data:`TARGETS`), and simulate one ``max_width`` x ``max_height`` frame for its cycle count.
 
@@ -239,14 +242,15 @@ def synthesize(target, *, max_width=512, max_height=None, preset=spec.DEFAULT_PR
     per core (this is a :func:`sweep` of one design). ``progress`` (a callable taking
     a message) hears about each step. ``top`` is ``"processor"`` (the bare processor) or
     ``"ip"`` (the IP core around it, :class:`~cornerpipe.gateware.axi.FastIP`, which needs
-    ``keypoints``); the cycles per frame are the processor's either way.
+    ``keypoints``); the cycles per frame are the processor's either way. ``router`` is
+    nextpnr's (``"router1"`` or ``"router2"``; default: see :meth:`Design.nextpnr_router`).
 
     Raises ValueError for bad arguments (the processor's from
     :meth:`ProcessorConfig.create <cornerpipe.gateware.ProcessorConfig.create>`) and
     :class:`~cornerpipe.tools.ToolError` when a tool is missing or fails.
     """
     design = Design(target, max_width, max_height, preset, arc_length, score, nms, nms_ties,
-                    lanes, registered_rams, keypoints, top, speed, goal_mhz)
+                    lanes, registered_rams, keypoints, top, speed, goal_mhz, router)
     outcome, = sweep([design], seeds, work_dir=work_dir, progress=progress)
     if isinstance(outcome, str):
         raise ToolError(outcome)
@@ -271,6 +275,7 @@ class Design(NamedTuple):
     top: str = "processor"
     speed: int | None = None
     goal_mhz: float | None = None
+    router: str | None = None
 
     def label(self):
         """The design in a few words: for progress messages of several designs at once, and
@@ -297,6 +302,9 @@ class Design(NamedTuple):
         goal_mhz = target.goal_mhz if self.goal_mhz is None else self.goal_mhz
         if target.placed and not (isinstance(goal_mhz, int | float) and goal_mhz > 0):
             raise ValueError(f"goal_mhz must be a positive number, not {goal_mhz!r}")
+        if self.router is not None and self.router not in ROUTERS:
+            raise ValueError(f"router must be one of {', '.join(ROUTERS)}, not "
+                             f"{self.router!r}")
         registered_rams = target.nextpnr == "ecp5" if self.registered_rams is None \
             else self.registered_rams
         # On ECP5 the register behind each read is the DP16KD's own output register: Yosys
@@ -310,6 +318,21 @@ class Design(NamedTuple):
             keypoints=self.keypoints,
             ecp5_block_rams=registered_rams and target.family == "ecp5")
         return target, config, speed, goal_mhz
+
+    def nextpnr_router(self):
+        """The nextpnr router the design is routed with (None: no place and route).
+
+        router1, nextpnr's default, gives the best Fmax (the 1-lane processor on the
+        ECP5-85k: 237.3 MHz, against 179.6 with router2 and 199.4 with router2 and
+        --tmg-ripup), but it ran for over 20 minutes on the 8-lane processor on ECP5, which
+        router2 routes in about 3: so ECP5 designs of 8 lanes and more take router2 unless
+        ``router`` says otherwise."""
+        target = TARGETS[self.target]
+        if not target.placed:
+            return None
+        if self.router is not None:
+            return self.router
+        return "router2" if target.nextpnr == "ecp5" and self.lanes >= 8 else "router1"
 
     def device_name(self):
         target, _, speed, _ = self.resolved()
@@ -360,7 +383,8 @@ class Placement(NamedTuple):
                 device = target.device + (("--speed", str(speed))
                                           if target.nextpnr == "ecp5" else ())
                 report = place_and_route(target, device, self.seed, goal_mhz, work,
-                                         synth_digest, versions, progress, self.timeout)
+                                         synth_digest, versions, progress, self.timeout,
+                                         router=self.design.nextpnr_router())
                 fmax = achieved_mhz(report, work)
         except ToolTimeout as problem:
             progress(str(problem))
@@ -494,7 +518,8 @@ def _outcome(design, seeds, timeout, placements, count):
         goal_mhz=goal_mhz if target.placed else None,
         frame=(config.max_width, config.max_height), cycles_per_frame=count["cycles"],
         tools=first["tools"], work_dir=first["work_dir"], top=design.top,
-        timed_out_seeds=timed_out, timeout=timeout if timed_out else None)
+        timed_out_seeds=timed_out, timeout=timeout if timed_out else None,
+        router=design.nextpnr_router())
 
 
 def _check_seeds(seeds):
@@ -556,7 +581,8 @@ def format_result(result):
         per_seed = ", ".join(f"{mhz:.1f}" for mhz in result.fmax_mhz)
         lines += [
             f"  {'Fmax (MHz)':<22}{result.median_fmax_mhz:>10.1f}   median of {per_seed} "
-            f"(seeds {', '.join(map(str, result.seeds))}; goal {result.goal_mhz:g} MHz)",
+            f"(seeds {', '.join(map(str, result.seeds))}; goal {result.goal_mhz:g} MHz; "
+            f"nextpnr {result.router})",
             f"  {'Mpixel/s':<22}{result.mpixels_per_second:>10.1f}   {result.lanes} pixel(s) "
             f"per clock",
             f"  {'frames/s':<22}{result.frames_per_second:>10.0f}   "

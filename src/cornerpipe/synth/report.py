@@ -321,6 +321,11 @@ def render_markdown(outcomes, *, command, seeds, versions, date, timeout, plot,
         "median is over the seeds that finished within the time limit of "
         f"{timeout:g} s per placement run (a run past it is killed, and its row says so). "
         "Mpixel/s is the median Fmax times the pixels per clock.",
+        "- nextpnr's router: router1 (its default), except for the ECP5 runs of 8 lanes and "
+        "more, which use router2. router1 gives the best Fmax (the 1-lane processor on the "
+        "ECP5-85k, seed 1: 237.3 MHz, against 179.6 with router2), but it ran for over 20 "
+        "minutes on the 8-lane processor on ECP5, which router2 routes in a few minutes "
+        "(each result's `router` in the JSON).",
         "- ECP5 rows are generated with `registered_rams`: a register behind every block RAM "
         "read, there the output register of the DP16KD blocks, instantiated by the processor "
         "(without it an ECP5 block RAM delivers its data over 4 ns after the clock). The other "

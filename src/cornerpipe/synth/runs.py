@@ -175,18 +175,18 @@ def serialised(progress):
 
 
 def place_and_route(target, device, seed, goal_mhz, work, synth_digest, versions, progress,
-                    timeout=None):
-    """nextpnr's ``--report`` for one seed, as a dict. A run past ``timeout`` seconds is
-    killed and raises :class:`~cornerpipe.tools.ToolTimeout`; it is not marked done, so the
-    next call runs it again (with a larger limit, say)."""
+                    timeout=None, router="router1"):
+    """nextpnr's ``--report`` for one seed, as a dict, routed with ``router``. A run past
+    ``timeout`` seconds is killed and raises :class:`~cornerpipe.tools.ToolTimeout`; it is
+    not marked done, so the next call runs it again (with a larger limit, say)."""
     tool = f"yowasp-nextpnr-{target.nextpnr}"
     unconstrained = "--pcf-allow-unconstrained" if target.nextpnr == "ice40" \
         else "--lpf-allow-unconstrained"
-    # On ECP5 nextpnr's default router (router1) spent over 20 minutes on an 8-lane
-    # processor that router2 routes in about 3; on iCE40 router1 is quick and stays.
-    router = ("--router", "router2") if target.nextpnr == "ecp5" else ()
+    # router1, nextpnr's default, is left off the command line, so that runs routed with it
+    # keep the digests (and the cached results) they had before the router was a choice.
+    routing = () if router == "router1" else ("--router", router)
     arguments = [*device, "--json", "netlist.json", "--freq", f"{goal_mhz:g}",
-                 "--timing-allow-fail", unconstrained, *router, "--seed", str(seed)]
+                 "--timing-allow-fail", unconstrained, *routing, "--seed", str(seed)]
     step_digest = digest(synth_digest, arguments, versions[tool])
     step = f"nextpnr-{target.name}-seed{seed}-{step_digest[:8]}"
     report = work / f"{step}.report.json"
