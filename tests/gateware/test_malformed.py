@@ -1,9 +1,10 @@
 """Malformed input and resets: the processor never hangs, counts each malformed frame on
 ``errors``, keeps its output well-formed, and the next good frame is bit-exact.
 
-A frame broken by a short line, a long line or an SOF inside it still comes out at its full
-size (its content is undefined, its SOF/EOL flags are not); a frame announced with a width or
-height out of range, and beats outside any frame, give no output at all.
+A frame broken by a short line (the first one too, down to an EOL on the SOF beat), a long
+line or an SOF inside it still comes out at its full size (its content is undefined, its
+SOF/EOL flags are not); a frame announced with a width or height out of range, and beats
+outside any frame, give no output at all.
 """
 
 import numpy as np
@@ -11,6 +12,7 @@ import pytest
 from amaranth.hdl import ResetInserter, Signal
 
 from cornerpipe.gateware import FastProcessor
+from cornerpipe.gateware.layouts import input_layout
 from cornerpipe.sim.amaranth import RESET, run_stream_bench, settings_hook
 from cornerpipe.sim.codec import decode_frame, frame_beats, line_beats
 from oracles import check_frame
@@ -47,6 +49,13 @@ def broken(image, kind, threshold=20, where=None):
     if kind == "short-line":
         lines[where] = lines[where][:-1 - (where % 3)]
         return Segment(line_beats(lines), settings, "padded", 1)
+    if kind == "one-pixel-first-line":  # the first line ends on its SOF beat
+        lines[0] = lines[0][:1]
+        return Segment(line_beats(lines), settings, "padded", 1)
+    if kind == "eol-on-sof":  # an EOL ends the first line on its SOF beat; the pixels go on
+        beats = line_beats(lines)
+        beats[0] |= 1 << input_layout(1)["eol"].offset
+        return Segment(beats, settings, "padded", 1)
     if kind == "long-line":
         lines[where] = lines[where] + [17] * (1 + where % 3)
         return Segment(line_beats(lines), settings, "padded", 1)
@@ -97,7 +106,8 @@ def images(seed, count, sizes=((18, 11), (13, 9), (20, 16), (9, 12))):
             for k in range(count)]
 
 
-FAULTS = [("short-line", 0), ("short-line", 5), ("short-line", 10), ("long-line", 3),
+FAULTS = [("short-line", 0), ("short-line", 5), ("short-line", 10),
+          ("one-pixel-first-line", None), ("eol-on-sof", None), ("long-line", 3),
           ("long-line", 10), ("early-sof", 1), ("early-sof", 47), ("narrow", None),
           ("wide", None), ("short", None), ("tall", None), ("stray", None)]
 

@@ -47,10 +47,8 @@ class FrameSource:
         last_x = x == line_beats - 1
         at_line_end = at_x == line_beats - 1
         at_start = (at_x == 0) & (at_y == 0)
-        # A short line ends at a beat before the line's last, after the frame's first beat:
-        # FrameSync does not look at the eol of an SOF beat (docs/verification.md, what the
-        # checks found), so an eol there is not placed.
-        short_ok = ~at_line_end & ~at_start
+        # A short line ends at any beat before the line's last, the frame's first one too.
+        short_ok = ~at_line_end
         short = here & (kind == DEFECTS["short line"]) & short_ok
         long = here & (kind == DEFECTS["long line"]) & at_line_end
         early_sof = here & (kind == DEFECTS["early sof"]) & ~at_start

@@ -53,9 +53,10 @@ class FrameSync(wiring.Component):
     the window centre and the output beat. The tags are worked out here, once per lane, so that
     no later stage needs counters or the frame size.
 
-    A malformed frame (a line shorter or longer than ``width``, or an SOF inside a frame) is
-    counted on ``errors``, padded out to its full size so that the output stays a well-formed
-    frame, and then input is dropped until the next SOF. So is an SOF that arrives while
+    A malformed frame (a line shorter or longer than ``width``, down to a first line that ends
+    on its SOF beat, or an SOF inside a frame) is counted on ``errors``, padded out to its full
+    size so that the output stays a well-formed frame, and then input is dropped until the
+    next SOF. So is an SOF that arrives while
     ``width``/``height`` are out of range (or ``width`` is not a multiple of ``lanes``), and a
     run of beats outside any frame.
 
@@ -185,10 +186,17 @@ class FrameSync(wiring.Component):
                 # tags are constant; the positions after it are set up from the width being
                 # sampled now. A frame whose geometry is out of range is counted and dropped;
                 # its SOF beat goes in, but none of its output positions is ever emitted.
+                # An EOL on the SOF beat ends a first line of one beat, always a short line (a
+                # line is at least three beats, see min_width): like any other it is counted,
+                # the frame padded out from the beat after it and the rest dropped. The EOL
+                # goes only into the data of the state registers, not into their enables: the
+                # SOF path is the design's critical one.
                 sof_tags = Tags.const({"line_start": 1})
-                m.d.comb += [tags.eq(Cat([sof_tags] * lanes)), count_error.eq(~geometry_ok)]
+                fault = ~geometry_ok | eol
+                m.d.comb += [tags.eq(Cat([sof_tags] * lanes)), count_error.eq(fault)]
                 m.d.sync += [
-                    waiting.eq(~geometry_ok), in_frame.eq(geometry_ok), quiet.eq(~geometry_ok),
+                    waiting.eq(~geometry_ok), in_frame.eq(geometry_ok & ~eol),
+                    padding.eq(geometry_ok & eol), quiet.eq(fault),
                 ]
             with m.Elif(waiting & self.i.valid & ~quiet):
                 m.d.comb += count_error.eq(1)      # the first of a run of stray beats
