@@ -9,7 +9,9 @@ from amaranth.lib import wiring
 from amaranth.lib.wiring import In
 
 from cornerpipe.gateware.axi.lite import SLVERR
+from cornerpipe.gateware.properties.window import FreeArcMinima
 from cornerpipe.gateware.stages.candidate import Candidate
+from cornerpipe.gateware.stages.score import arc_minima
 from cornerpipe.gateware.stages.segment_test import SegmentTest
 from unused_elaboratables import never_elaborated
 
@@ -110,3 +112,16 @@ def arc_off_by_one(*, score, arc_length):
         candidate = Candidate(score=score, arc_length=arc_length)
         candidate.segment_test = SegmentTest(arc_length=arc_length - 1)
     return candidate
+
+
+def arc_minimum_one_short(m, beat, *, arc_length):
+    """The max-threshold score's arc minima over arcs one pixel short of the arc length."""
+    return arc_minima(m, beat, arc_length=arc_length - 1)
+
+
+class ScoreOffByOne(FreeArcMinima):
+    """The max-threshold score (from free arc minima) one too high."""
+
+    def tree(self, m, beat):
+        score, latency = super().tree(m, beat)
+        return score + 1, latency

@@ -18,7 +18,7 @@ from cornerpipe.gateware.properties.axi_lite import AxiLiteBench
 from cornerpipe.gateware.properties.conservation import FrameSyncBench, KeypointListBench
 from cornerpipe.gateware.properties.recovery import RecoveryBench
 from cornerpipe.gateware.properties.streams import IpStreamBench, ProcessorStreamBench
-from cornerpipe.gateware.properties.window import CandidateBench
+from cornerpipe.gateware.properties.window import ArcMinimaBench, BestArcBench, CandidateBench
 from cornerpipe.gateware.stages.frame_sync import FrameSync
 from cornerpipe.gateware.stages.keypoints import KeypointList
 
@@ -77,6 +77,11 @@ MUTANTS = {
     "arc_off_by_one": (lambda: CandidateBench(
         score="sad", arc_length=9,
         candidate=mutants.arc_off_by_one(score="sad", arc_length=9)), "prove", 7),
+    # set 4: max-threshold's arc minima one pixel short, and its score one too high
+    "arc_minimum_one_short": (lambda: ArcMinimaBench(
+        arc_length=9, minima=mutants.arc_minimum_one_short), "bmc", 18),
+    "max_threshold_off_by_one": (lambda: BestArcBench(
+        arc_length=9, score=mutants.ScoreOffByOne(arc_length=9)), "prove", 6),
     # set 5: a response doubled, and an SLVERR that still writes
     "response_doubled": (lambda: AxiLiteBench(
         small_config(1), dut=mutants.response_doubled(_slave(small_config(1)))), "bmc", 12),

@@ -8,7 +8,12 @@ from ..gateware.properties.axi_lite import AxiLiteBench
 from ..gateware.properties.conservation import FrameSyncBench, KeypointListBench
 from ..gateware.properties.recovery import RecoveryBench
 from ..gateware.properties.streams import IpStreamBench, ProcessorStreamBench
-from ..gateware.properties.window import CandidateBench, ThresholderBench
+from ..gateware.properties.window import (
+    ArcMinimaBench,
+    BestArcBench,
+    CandidateBench,
+    ThresholderBench,
+)
 from .driver import run_sby
 
 __all__ = ["Check", "CHECKS", "small_config", "run_check"]
@@ -49,6 +54,13 @@ CHECKS = (
           ThresholderBench, "prove", 2),
     Check("window_sad_n9", "4 per-window logic", "Candidate: SegmentTest n = 9, SadScore",
           lambda: CandidateBench(score="sad", arc_length=9), "prove", 7),
+    # max-threshold in two halves (properties/window.py): the arc minima one arc a step,
+    # complete in a bounded check of the pipeline's latency + 16 steps; then the maximum
+    # over the arcs from free arc minima.
+    Check("window_max_threshold_arcs_n9", "4 per-window logic", "MaxThresholdScore's arc "
+          "minima, n = 9, one arc a step", lambda: ArcMinimaBench(arc_length=9), "bmc", 18),
+    Check("window_max_threshold_best", "4 per-window logic", "MaxThresholdScore from free "
+          "arc minima", lambda: BestArcBench(arc_length=9), "prove", 6),
     Check("conservation_framesync", "2 conservation", "FrameSync, lanes 4, lag 3 (nms 0), "
           "12 x 7 frames, max_width 12", lambda: FrameSyncBench(**FRAME_SYNC), "bmc", 34),
     Check("conservation_keypoints", "2 conservation", "KeypointList, lanes 1, sad, "

@@ -6,17 +6,24 @@ direct, combinational reading of docs/spec.md, delayed by the stage's latency. I
 of the gateware's arithmetic: the bright/dark rule on integers, the 16 arcs as indices
 modulo 16, the scores as plain sums, minima and maxima. A proof covers all 17 pixel values
 (the centre and the 16 circle pixels), every threshold and both interior values.
+
+The max-threshold score is checked in two halves, as the whole did not close: its arc minima
+arc by arc (:class:`ArcMinimaBench`), then the maximum over the arcs from free arc minima
+(:class:`BestArcBench`); there the spec adds t once to the best arc's smallest term (the
+margins' common offset), where the solver does not find that shift through the minima.
 """
 
 from amaranth.hdl import Assert, Assume, C, Cat, Elaboratable, Module, Mux, ResetSignal, Signal
 
-from ..layouts import BOUND_COPIES, CIRCLE_SIZE, PIXEL_BITS, term
+from ..layouts import BOUND_COPIES, CIRCLE_SIZE, PIXEL_BITS, term, terms_layout
 from ..pipeline import delayed
 from ..stages.candidate import Candidate
+from ..stages.score import MaxThresholdScore, arc_minima
 from ..stages.thresholder import Thresholder
 from .common import counting_up_to, free
 
-__all__ = ["SpecWindow", "SpecTerms", "ThresholderBench", "CandidateBench"]
+__all__ = ["SpecWindow", "SpecTerms", "ThresholderBench", "CandidateBench", "ArcMinimaBench",
+           "FreeArcMinima", "BestArcBench"]
 
 
 def _integer(value):
@@ -147,7 +154,6 @@ class SpecTerms:
     reading composes with it into the spec on pixels."""
 
     def __init__(self, bright, dark, bright_terms, dark_terms, threshold, arc_length):
-        t = _integer(threshold)
         arcs = [[(start + k) % CIRCLE_SIZE for k in range(arc_length)]
                 for start in range(CIRCLE_SIZE)]
 
@@ -157,16 +163,39 @@ class SpecTerms:
         self.segment = Cat(complete(flags, arc)
                            for flags in (bright, dark) for arc in arcs).any()
         self.sad = _maximum([_sum(bright_terms), _sum(dark_terms)])
-        # On a bright pixel I_x - I_p is its term + t, on a dark one I_p - I_x is.
-        candidates = []
-        for flags, terms in ((bright, bright_terms), (dark, dark_terms)):
-            for arc in arcs:
-                margin = _minimum([_integer(terms[k]) + t for k in arc])
-                candidates.append(Mux(complete(flags, arc), margin, 0))
-        self.max_threshold = _maximum(candidates) - 1
+        # An arc's best term: its smallest, where the arc is complete in a polarity (the better
+        # of the two), else 0. On a bright pixel I_x - I_p is its term + t, on a dark one
+        # I_p - I_x is: t is common to every margin, so the best arc's smallest margin is the
+        # best arc's smallest term plus t, added once here (the solver does not find that
+        # shift through the minima and maxima itself, see ArcMinimaBench).
+        self.arc_best = [
+            _maximum([Mux(complete(flags, arc), _minimum([terms[k] for k in arc]), 0)
+                      for flags, terms in ((bright, bright_terms), (dark, dark_terms))])
+            for arc in arcs]
+        self.max_threshold = self.best_arc_score(self.arc_best, threshold)
+
+    @staticmethod
+    def best_arc_score(arc_best, threshold):
+        """max-threshold from the arcs' best terms: the best arc's margin, minus 1."""
+        return _integer(_maximum(arc_best)) + _integer(threshold) - 1
 
     def score(self, name):
         return {"sad": self.sad, "max-threshold": self.max_threshold}[name]
+
+
+def _thresholded(m):
+    """Free flags, margins and threshold on every cycle, as the thresholder gives them
+    (ThresholderBench): a pixel is never bright and dark at once, and a flagged pixel's term is
+    I_x - I_p - t >= 1 with I_x - I_p <= 255. Returns (bright, dark, margins, threshold)."""
+    bright = free(m, CIRCLE_SIZE, "bright")
+    dark = free(m, CIRCLE_SIZE, "dark")
+    margins = [free(m, PIXEL_BITS, f"margin{k}") for k in range(CIRCLE_SIZE)]
+    threshold = free(m, PIXEL_BITS, "threshold")
+    for k, margin in enumerate(margins):
+        with m.If(bright[k] | dark[k]):
+            m.d.comb += Assume((margin != 0) & (_integer(margin) + _integer(threshold) <= 255))
+    m.d.comb += Assume((bright & dark) == 0)
+    return bright, dark, margins, threshold
 
 
 class CandidateBench(Elaboratable):
@@ -187,18 +216,9 @@ class CandidateBench(Elaboratable):
         m.submodules.candidate = candidate = self.candidate
         m.d.comb += Assume(~ResetSignal())
         beat = candidate.i.payload
-        bright = free(m, CIRCLE_SIZE, "bright")
-        dark = free(m, CIRCLE_SIZE, "dark")
-        margins = [free(m, PIXEL_BITS, f"margin{k}") for k in range(CIRCLE_SIZE)]
-        threshold = free(m, PIXEL_BITS, "threshold")
+        bright, dark, margins, threshold = _thresholded(m)
         interior = free(m, 1, "interior")
-        # What the thresholder gives (ThresholderBench): a pixel is never bright and dark at
-        # once, and a flagged pixel's term is I_x - I_p - t >= 1 with I_x - I_p <= 255.
-        for k, margin in enumerate(margins):
-            with m.If(bright[k] | dark[k]):
-                m.d.comb += Assume((margin != 0) & (_integer(margin) + _integer(threshold) <= 255))
         m.d.comb += [
-            Assume((bright & dark) == 0),
             candidate.i.valid.eq(1),
             candidate.o.ready.eq(1),
             beat.is_bright.eq(bright),
@@ -223,4 +243,111 @@ class CandidateBench(Elaboratable):
                 Assert(result.corner == corner),
                 Assert(result.score == Mux(corner, expected_score, 0)),
             ]
+        return m
+
+
+def _terms(bright, dark, margins):
+    """The thresholder's terms from its flags and margins: (bright terms, dark terms)."""
+    return ([Mux(bright[k], margins[k], 0) for k in range(CIRCLE_SIZE)],
+            [Mux(dark[k], margins[k], 0) for k in range(CIRCLE_SIZE)])
+
+
+class ArcMinimaBench(Elaboratable):
+    """The max-threshold score's arc minima (:meth:`MaxThresholdScore.arc_minima`, the first
+    half of its tree) against :class:`SpecTerms`, arc by arc: for free flags, margins and
+    threshold as the thresholder gives them, each arc's minimum is the spec's best term of
+    that arc (its smallest where complete, else 0). ``minima`` replaces
+    :func:`~..stages.score.arc_minima` (a test passes a broken one here).
+
+    The whole score against the spec did not close (the solver ran for more than 400 s), nor
+    did all 16 arcs at once in 120 s; one arc takes a second. So the arc starting at pixel s
+    is asserted only in cycle latency + s: each step of the bounded check asks about one arc,
+    and the depth latency + 16 reaches them all. The arc minima are a feed-forward pipeline
+    of ``latency`` cycles, always enabled, on inputs free in every cycle: what leaves it in a
+    cycle depends on the inputs of one earlier cycle only, so each step covers every input.
+    """
+
+    def __init__(self, *, arc_length, minima=arc_minima):
+        self.arc_length = arc_length
+        self.minima = minima
+
+    def elaborate(self, platform):
+        m = Module()
+        m.d.comb += Assume(~ResetSignal())
+        bright, dark, margins, threshold = _thresholded(m)
+        beat = Signal(terms_layout)
+        m.d.comb += [
+            beat.is_bright.eq(bright),
+            beat.is_dark.eq(dark),
+            *(beat.margin[k].eq(margin) for k, margin in enumerate(margins)),
+            beat.threshold.eq(threshold),
+        ]
+        # The stage's own code for its arc minima, on this bench's beat (the stage as a whole
+        # is BestArcBench's).
+        minima, latency = self.minima(m, beat, arc_length=self.arc_length)
+        spec = SpecTerms(bright, dark, *_terms(bright, dark, margins), threshold,
+                         self.arc_length)
+        step = counting_up_to(m, latency + CIRCLE_SIZE, "step")
+        for start, minimum in enumerate(minima):
+            best = Signal(PIXEL_BITS, name=f"arc_best{start}")
+            m.d.comb += best.eq(spec.arc_best[start])
+            expected = delayed(m, best, latency, f"arc_best{start}")
+            with m.If(step == latency + start):
+                m.d.comb += Assert(minimum == expected)
+        return m
+
+
+class FreeArcMinima(MaxThresholdScore):
+    """MaxThresholdScore whose arc minima are ``minima``, values a bench chooses: the
+    minima of the beat that came in ``ARC_LATENCY`` cycles before (the arc minima's own
+    latency), so that the rest of the tree runs as in the stage."""
+
+    ARC_LATENCY = 2
+
+    def __init__(self, *, arc_length):
+        self.minima = [Signal(PIXEL_BITS, name=f"arc_minimum{k}") for k in range(CIRCLE_SIZE)]
+        super().__init__(arc_length=arc_length)
+
+    def arc_minima(self, m, beat):
+        return ([delayed(m, minimum, self.ARC_LATENCY, f"free_arc{k}")
+                 for k, minimum in enumerate(self.minima)], self.ARC_LATENCY)
+
+
+class BestArcBench(Elaboratable):
+    """The rest of the max-threshold score's tree, from the arc minima on, against the spec's
+    last step (:class:`SpecTerms`: the best arc's margin, minus 1): for free arc minima as
+    :class:`ArcMinimaBench` proves them (0 where the arc is not complete, else 1 .. 255 - t)
+    and some arc complete, the score is the largest of the arcs' minimum plus t (0 where not
+    complete), minus 1. With ArcMinimaBench this is the whole score, arc by arc and then over
+    the arcs. ``score`` replaces the stage (a test passes a broken one here)."""
+
+    def __init__(self, *, arc_length, score=None):
+        self.score = score if score is not None else FreeArcMinima(arc_length=arc_length)
+
+    def elaborate(self, platform):
+        m = Module()
+        m.submodules.score = score = self.score
+        m.d.comb += Assume(~ResetSignal())
+        threshold = free(m, PIXEL_BITS, "threshold")
+        complete = free(m, CIRCLE_SIZE, "complete")
+        t = _integer(threshold)
+        for k, minimum in enumerate(score.minima):
+            m.d.comb += minimum.eq(free(m, PIXEL_BITS, f"minimum{k}"))
+            with m.If(complete[k]):
+                m.d.comb += Assume((minimum != 0) & (_integer(minimum) + t <= 255))
+            with m.Else():
+                m.d.comb += Assume(minimum == 0)
+        m.d.comb += [
+            score.i.valid.eq(1),
+            score.o.ready.eq(1),
+            score.i.payload.threshold.eq(threshold),
+        ]
+        best = Signal(range(-1, 256))
+        m.d.comb += best.eq(SpecTerms.best_arc_score(score.minima, threshold))
+        latency = score.latency
+        age = counting_up_to(m, latency, "age")
+        expected = delayed(m, best, latency, "best")
+        corner = delayed(m, complete != 0, latency, "corner", shape=1)
+        with m.If((age >= latency) & corner):
+            m.d.comb += [Assert(score.o.valid), Assert(score.o.payload.score == expected)]
         return m

@@ -9,7 +9,7 @@ from ...spec import SCORE_BITS, SCORES
 from ..layouts import CIRCLE_SIZE, PIXEL_BITS, score_layout, term, terms_layout
 from ..pipeline import Stage, delayed, maximum, minimum, pipelined_tree
 
-__all__ = ["SadScore", "MaxThresholdScore", "SCORE_STAGES", "score_stage"]
+__all__ = ["SadScore", "MaxThresholdScore", "arc_minima", "SCORE_STAGES", "score_stage"]
 
 
 class _ScoreStage(Stage):
@@ -86,36 +86,48 @@ class MaxThresholdScore(_ScoreStage):
         return 5
 
     def tree(self, m, beat):
-        size = CIRCLE_SIZE
-        # (the minimum margin, and per polarity whether all flags are set) of each run
-        runs = [beat.margin[k] for k in range(size)]
-        complete = {"bright": [beat.is_bright[k] for k in range(size)],
-                    "dark": [beat.is_dark[k] for k in range(size)]}
-        for span in (1, 2, 4):  # runs of 2, 4, 8
-            runs = [minimum(runs[k], runs[(k + span) % size]) for k in range(size)]
-            for polarity, flags in complete.items():
-                complete[polarity] = [flags[k] & flags[(k + span) % size] for k in range(size)]
-            if span == 2:
-                runs = [delayed(m, run, 1, f"run4_{k}") for k, run in enumerate(runs)]
-                for polarity, flags in complete.items():
-                    complete[polarity] = [delayed(m, flag, 1, f"{polarity}_run4_{k}", shape=1)
-                                          for k, flag in enumerate(flags)]
-        shift = self.arc_length - 8
-        arc_minima = []
-        for start in range(size):
-            other = (start + shift) % size
-            one_polarity = ((complete["bright"][start] & complete["bright"][other])
-                            | (complete["dark"][start] & complete["dark"][other]))
-            arc_minimum = minimum(runs[start], runs[other]) & one_polarity.replicate(PIXEL_BITS)
-            arc_minima.append(delayed(m, arc_minimum, 1, f"arc_{start}", shape=PIXEL_BITS))
-        latency = 2  # the two registered doubling steps above
-        best, tree_latency = pipelined_tree(m, arc_minima, maximum, "best_arc",
+        minima, latency = self.arc_minima(m, beat)
+        best, tree_latency = pipelined_tree(m, minima, maximum, "best_arc",
                                             register_after={1, 3})
         threshold = delayed(m, beat.threshold, latency + tree_latency, "threshold",
                             shape=PIXEL_BITS)
         score = Signal(SCORE_BITS[self.score])
         m.d.comb += score.eq(best + threshold - 1)
         return score, latency + tree_latency
+
+    def arc_minima(self, m, beat):
+        # A method of its own, so that the formal bench of the rest of the tree can put free
+        # values in their place (properties/window.py, BestArcBench).
+        return arc_minima(m, beat, arc_length=self.arc_length)
+
+
+def arc_minima(m, beat, *, arc_length):
+    """The first half of :class:`MaxThresholdScore`'s tree, on ``beat`` (a ``terms_layout``
+    value): each arc's smallest margin where the arc is all of one polarity, else 0, in the
+    order of the arcs' first pixels; and the cycles they took."""
+    size = CIRCLE_SIZE
+    # (the minimum margin, and per polarity whether all flags are set) of each run
+    runs = [beat.margin[k] for k in range(size)]
+    complete = {"bright": [beat.is_bright[k] for k in range(size)],
+                "dark": [beat.is_dark[k] for k in range(size)]}
+    for span in (1, 2, 4):  # runs of 2, 4, 8
+        runs = [minimum(runs[k], runs[(k + span) % size]) for k in range(size)]
+        for polarity, flags in complete.items():
+            complete[polarity] = [flags[k] & flags[(k + span) % size] for k in range(size)]
+        if span == 2:
+            runs = [delayed(m, run, 1, f"run4_{k}") for k, run in enumerate(runs)]
+            for polarity, flags in complete.items():
+                complete[polarity] = [delayed(m, flag, 1, f"{polarity}_run4_{k}", shape=1)
+                                      for k, flag in enumerate(flags)]
+    shift = arc_length - 8
+    minima = []
+    for start in range(size):
+        other = (start + shift) % size
+        one_polarity = ((complete["bright"][start] & complete["bright"][other])
+                        | (complete["dark"][start] & complete["dark"][other]))
+        arc_minimum = minimum(runs[start], runs[other]) & one_polarity.replicate(PIXEL_BITS)
+        minima.append(delayed(m, arc_minimum, 1, f"arc_{start}", shape=PIXEL_BITS))
+    return minima, 2  # the two registered steps above
 
 
 #: The score stage for each score name of the spec.
