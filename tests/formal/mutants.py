@@ -87,6 +87,17 @@ def beat_swallowed(dut):
     return Shim(dut, mutate)
 
 
+def output_beat_swallowed(dut):
+    """The processor loses its third dense beat: valid low in the cycle it is taken."""
+    def mutate(m, outer, inner):
+        taken = Signal(2)
+        beat = inner.o.valid & inner.o.ready
+        with m.If(beat & (taken != 3)):
+            m.d.sync += taken.eq(taken + 1)
+        m.d.comb += outer.o.valid.eq(inner.o.valid & ~(beat & (taken == 2)))
+    return Shim(dut, mutate)
+
+
 def count_off_by_one(dut):
     """The keypoint list's end beat counts one keypoint too many."""
     def mutate(m, outer, inner):

@@ -8,14 +8,18 @@ import mutants
 import pytest
 
 from cornerpipe.formal import CHECKS, run_check, run_sby
-from cornerpipe.formal.checks import FRAME_SYNC, small_config
+from cornerpipe.formal.checks import FRAME_PROCESSOR, FRAME_SYNC, small_config
 from cornerpipe.formal.driver import work_root
 from cornerpipe.gateware import FastProcessor
 from cornerpipe.gateware.axi.core import FastIP, register_checks
 from cornerpipe.gateware.axi.lite import AxiLiteRegisters
 from cornerpipe.gateware.axi.registers import register_map
 from cornerpipe.gateware.properties.axi_lite import AxiLiteBench
-from cornerpipe.gateware.properties.conservation import FrameSyncBench, KeypointListBench
+from cornerpipe.gateware.properties.conservation import (
+    FrameSyncBench,
+    KeypointListBench,
+    ProcessorFrameBench,
+)
 from cornerpipe.gateware.properties.recovery import RecoveryBench
 from cornerpipe.gateware.properties.streams import IpStreamBench, ProcessorStreamBench
 from cornerpipe.gateware.properties.window import ArcMinimaBench, BestArcBench, CandidateBench
@@ -64,9 +68,13 @@ MUTANTS = {
     # set 1: the IP's B channel drops valid before ready
     "b_valid_dropped": (lambda: IpStreamBench(
         small_config(1), dut=mutants.b_valid_dropped(FastIP(small_config(1)))), "bmc", 12),
-    # set 2: a beat swallowed, and a keypoint count off by one
+    # set 2: a beat swallowed (by FrameSync, by the processor), a keypoint count off by one
     "beat_swallowed": (lambda: FrameSyncBench(
         **FRAME_SYNC, dut=mutants.beat_swallowed(_frame_sync())), "bmc", 34),
+    "output_beat_swallowed": (lambda: ProcessorFrameBench(
+        FRAME_PROCESSOR, width=12, height=7,
+        dut=mutants.output_beat_swallowed(FastProcessor(FRAME_PROCESSOR))), "bmc",
+        FRAME_PROCESSOR.cycles_per_frame(12, 7) + 2),
     "count_off_by_one": (lambda: KeypointListBench(
         score="sad", lanes=1, max_width=8, max_height=8,
         dut=mutants.count_off_by_one(_keypoint_list())), "bmc", 20),

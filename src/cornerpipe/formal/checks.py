@@ -5,7 +5,11 @@ from dataclasses import dataclass
 
 from ..gateware import ProcessorConfig
 from ..gateware.properties.axi_lite import AxiLiteBench
-from ..gateware.properties.conservation import FrameSyncBench, KeypointListBench
+from ..gateware.properties.conservation import (
+    FrameSyncBench,
+    KeypointListBench,
+    ProcessorFrameBench,
+)
 from ..gateware.properties.recovery import RecoveryBench
 from ..gateware.properties.streams import IpStreamBench, ProcessorStreamBench
 from ..gateware.properties.window import (
@@ -23,6 +27,12 @@ __all__ = ["Check", "CHECKS", "small_config", "run_check"]
 #: 3 beats a line, the shortest frames (in beats) any configuration takes, so that a bounded
 #: check reaches a whole frame, its padding and the next SOF.
 FRAME_SYNC = dict(max_width=12, max_height=8, lanes=4, lag=3, width=12, height=7)
+
+
+#: The processor with the fewest cycles per frame: 3 beats a line at lanes 4, no NMS (lag 3
+#: lines), no keypoint list; 43 cycles for a 12 x 7 frame.
+FRAME_PROCESSOR = ProcessorConfig.create(max_width=12, max_height=7, lanes=4, nms=0,
+                                         keypoints=False)
 
 
 def small_config(lanes=1):
@@ -66,6 +76,10 @@ CHECKS = (
     Check("conservation_keypoints", "2 conservation", "KeypointList, lanes 1, sad, "
           "max_width 8, max_height 8", lambda: KeypointListBench(
               score="sad", lanes=1, max_width=8, max_height=8), "bmc", 20),
+    Check("conservation_processor_frame", "2 conservation", "processor, lanes 4, nms 0, no "
+          "keypoint list, max_width 12, max_height 7: one 12 x 7 frame, no gaps or stalls",
+          lambda: ProcessorFrameBench(FRAME_PROCESSOR, width=12, height=7), "bmc",
+          FRAME_PROCESSOR.cycles_per_frame(12, 7) + 2),
     Check("recovery_framesync", "3 recovery", "FrameSync, lanes 4, lag 3 (nms 0), 6 cycles "
           "of garbage, then 12 x 7 frames", lambda: RecoveryBench(**FRAME_SYNC, garbage=6),
           "bmc", 30),

@@ -18,11 +18,12 @@ simulations cover):
 
 from amaranth.hdl import Assert, Assume, C, Elaboratable, Module, Mux, ResetSignal, Signal
 
+from ..processor import FastProcessor
 from ..stages.frame_sync import FrameSync
 from ..stages.keypoints import KeypointList
-from .common import free
+from .common import counting_up_to, free
 
-__all__ = ["DEFECTS", "FrameSource", "FrameSyncBench", "KeypointListBench"]
+__all__ = ["DEFECTS", "FrameSource", "FrameSyncBench", "KeypointListBench", "ProcessorFrameBench"]
 
 #: What the first frame may do wrong (0: nothing).
 DEFECTS = {"none": 0, "short line": 1, "long line": 2, "early sof": 3}
@@ -203,4 +204,59 @@ class KeypointListBench(Elaboratable):
             m.d.sync += [first.eq(second), level.eq(level - 1)]
         with m.Elif(end_sent & pushed):
             m.d.sync += [first.eq(Mux(level == 1, so_far, second)), second.eq(so_far)]
+        return m
+
+
+class ProcessorFrameBench(Elaboratable):
+    """The whole processor of ``config`` (without the keypoint list, whose counts are
+    :class:`KeypointListBench`'s, and whose hold-ups would make the frame's time inexact) on
+    one well-formed frame of ``width`` x ``height`` (any pixels, any threshold) sent without
+    gaps and taken without stalls, from reset: its dense beats form that frame (``sof`` on
+    lane 0 of the first beat, ``eol`` on the last lane of each line's last beat, nowhere
+    else), and all ``width x height / lanes`` of them are out by ``config.cycles_per_frame``,
+    none more. A bounded check of ``cycles_per_frame + 2`` steps reaches that cycle.
+
+    With gaps and stalls free the check did not reach the end of the frame in 120 s (33 of
+    its 44 steps; 39 with free gaps only), so they are left to FrameSync's bench and the
+    stall rule. ``dut`` replaces the processor (a test passes a broken one here)."""
+
+    def __init__(self, config, *, width, height, dut=None):
+        if config.keypoints:
+            raise ValueError("ProcessorFrameBench takes a processor without the keypoint "
+                             "list (keypoints=False)")
+        config.check_frame(width, height)
+        self.config, self.width, self.height = config, width, height
+        self.dut = dut if dut is not None else FastProcessor(config)
+
+    def elaborate(self, platform):
+        m = Module()
+        m.submodules.dut = dut = self.dut
+        lanes, width, height = self.config.lanes, self.width, self.height
+        m.d.comb += Assume(~ResetSignal())
+        source = FrameSource(m, dut.i, lanes=lanes, width=width, height=height, defects=False)
+        m.d.comb += [
+            # One frame without gaps, and nothing after it.
+            Assume(dut.i.valid == (source.frame == 0)),
+            dut.threshold.eq(free(m, 8, "threshold", constant=True)),
+            dut.width.eq(width),
+            dut.height.eq(height),
+            dut.o.ready.eq(1),
+        ]
+        beat = dut.o.payload
+        emitted = dut.o.valid & dut.o.ready
+        with m.If(dut.o.valid):
+            m.d.comb += [Assert(~beat[lane].sof) for lane in range(1, lanes)]
+            m.d.comb += [Assert(~beat[lane].eol) for lane in range(lanes - 1)]
+        assert_frames(m, emitted, beat[0].sof, beat[lanes - 1].eol,
+                      line_beats=width // lanes, height=height, name="dense")
+        beats = width * height // lanes
+        count = Signal(range(beats + 2))
+        with m.If(emitted & (count != beats + 1)):
+            m.d.sync += count.eq(count + 1)
+        # The age counts from 0 in the reset's cycle; the frame's first beat goes in a cycle
+        # after it.
+        done = self.config.cycles_per_frame(width, height) + 1
+        age = counting_up_to(m, done, "age")
+        with m.If(age == done):
+            m.d.comb += Assert(count == beats)
         return m
