@@ -253,11 +253,11 @@ def _terms(bright, dark, margins):
 
 
 class ArcMinimaBench(Elaboratable):
-    """The max-threshold score's arc minima (:meth:`MaxThresholdScore.arc_minima`, the first
+    """The max-threshold score's arc minima (:func:`~..stages.score.arc_minima`, the first
     half of its tree) against :class:`SpecTerms`, arc by arc: for free flags, margins and
     threshold as the thresholder gives them, each arc's minimum is the spec's best term of
-    that arc (its smallest where complete, else 0). ``minima`` replaces
-    :func:`~..stages.score.arc_minima` (a test passes a broken one here).
+    that arc (its smallest where complete, else 0). ``minima`` replaces that function (a
+    test passes a broken one here).
 
     The whole score against the spec did not close (the solver ran for more than 400 s), nor
     did all 16 arcs at once in 120 s; one arc takes a second. So the arc starting at pixel s
