@@ -189,8 +189,8 @@ class FrameSync(wiring.Component):
                 # An EOL on the SOF beat ends a first line of one beat, always a short line (a
                 # line is at least three beats, see min_width): like any other it is counted,
                 # the frame padded out from the beat after it and the rest dropped. The EOL
-                # goes only into the data of the state registers, not into their enables: the
-                # SOF path is the design's critical one.
+                # goes only into the data of the state registers, not into their enables,
+                # which decide those of the whole stage.
                 sof_tags = Tags.const({"line_start": 1})
                 fault = ~geometry_ok | eol
                 m.d.comb += [tags.eq(Cat([sof_tags] * lanes)), count_error.eq(fault)]
