@@ -9,7 +9,9 @@ from amaranth.lib import wiring
 from amaranth.lib.wiring import In
 
 from cornerpipe.gateware.axi.lite import SLVERR
+from cornerpipe.gateware.properties.window import FreeArcMinima
 from cornerpipe.gateware.stages.candidate import Candidate
+from cornerpipe.gateware.stages.score import arc_minima
 from cornerpipe.gateware.stages.segment_test import SegmentTest
 from unused_elaboratables import never_elaborated
 
@@ -85,6 +87,17 @@ def beat_swallowed(dut):
     return Shim(dut, mutate)
 
 
+def output_beat_swallowed(dut):
+    """The processor loses its third dense beat: valid low in the cycle it is taken."""
+    def mutate(m, outer, inner):
+        taken = Signal(2)
+        beat = inner.o.valid & inner.o.ready
+        with m.If(beat & (taken != 3)):
+            m.d.sync += taken.eq(taken + 1)
+        m.d.comb += outer.o.valid.eq(inner.o.valid & ~(beat & (taken == 2)))
+    return Shim(dut, mutate)
+
+
 def count_off_by_one(dut):
     """The keypoint list's end beat counts one keypoint too many."""
     def mutate(m, outer, inner):
@@ -110,3 +123,16 @@ def arc_off_by_one(*, score, arc_length):
         candidate = Candidate(score=score, arc_length=arc_length)
         candidate.segment_test = SegmentTest(arc_length=arc_length - 1)
     return candidate
+
+
+def arc_minimum_one_short(m, beat, *, arc_length):
+    """The max-threshold score's arc minima over arcs one pixel short of the arc length."""
+    return arc_minima(m, beat, arc_length=arc_length - 1)
+
+
+class ScoreOffByOne(FreeArcMinima):
+    """The max-threshold score (from free arc minima) one too high."""
+
+    def tree(self, m, beat):
+        score, latency = super().tree(m, beat)
+        return score + 1, latency
