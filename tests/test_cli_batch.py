@@ -356,7 +356,7 @@ def test_report_output_to_standard_output_is_refused(capsys):
     status, out, err = run(capsys, "report", "--output", "-")
     assert status == 2 and out == ""
     assert only_error(err) == ("--output needs a file: the report is a Markdown file with its "
-                               "JSON beside it, not one stream")
+                               "JSON and its plot beside it, not one stream")
 
 
 def test_vcd_paths_are_checked_like_every_output(capsys, tmp_path):
