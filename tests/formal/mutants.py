@@ -107,8 +107,8 @@ def count_off_by_one(dut):
 
 
 def hangs_after_garbage(dut):
-    """FrameSync stops emitting for good once it has taken a beat with both SOF and EOL set,
-    something only garbage has: a core that never recovers."""
+    """FrameSync (or the processor) stops emitting for good once it has taken a beat with
+    both SOF and EOL set, something only garbage has: a core that never recovers."""
     def mutate(m, outer, inner):
         hung = Signal()
         with m.If(outer.i.valid & outer.i.ready & outer.i.payload.sof & outer.i.payload.eol):

@@ -21,3 +21,9 @@ def test_sby_text_rejects_bad_parameters(mode, depth, message):
     with pytest.raises(ValueError) as error:
         sby_text(mode, depth, 60)
     assert str(error.value) == message
+
+
+def test_sby_text_cuts_the_design_to_the_cone_when_asked():
+    text = sby_text("bmc", 7, 60, cone=True)
+    assert ("read_rtlil top.il\nprep -flatten -top top\nmemory_map\nopt -fast -keepdc\n"
+            "splitcells\nopt_clean\n\n") in text

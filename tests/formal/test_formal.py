@@ -3,12 +3,18 @@ deliberately broken design, with a counterexample trace."""
 
 import os
 import shutil
+from dataclasses import replace
 
 import mutants
 import pytest
 
-from cornerpipe.formal import CHECKS, run_check, run_sby
-from cornerpipe.formal.checks import FRAME_PROCESSOR, FRAME_SYNC, small_config
+from cornerpipe.formal import CHECKS, run_check
+from cornerpipe.formal.checks import (
+    FRAME_PROCESSOR,
+    FRAME_SYNC,
+    PROCESSOR_GARBAGE,
+    small_config,
+)
 from cornerpipe.formal.driver import work_root
 from cornerpipe.gateware import FastProcessor
 from cornerpipe.gateware.axi.core import FastIP, register_checks
@@ -20,7 +26,7 @@ from cornerpipe.gateware.properties.conservation import (
     KeypointListBench,
     ProcessorFrameBench,
 )
-from cornerpipe.gateware.properties.recovery import RecoveryBench
+from cornerpipe.gateware.properties.recovery import ProcessorRecoveryBench, RecoveryBench
 from cornerpipe.gateware.properties.streams import IpStreamBench, ProcessorStreamBench
 from cornerpipe.gateware.properties.window import ArcMinimaBench, BestArcBench, CandidateBench
 from cornerpipe.gateware.stages.frame_sync import FrameSync
@@ -60,48 +66,56 @@ def _slave(config):
     return AxiLiteRegisters(register_map(config), checks=register_checks(config))
 
 
+#: Each mutant on the bench of a check, run as that check is (mode, depth, cone).
 MUTANTS = {
     # set 1: the processor's dense stream valid right after a reset (unbounded check)
     "valid_after_reset": (lambda: ProcessorStreamBench(
         small_config(1), dut=mutants.valid_after_reset(FastProcessor(small_config(1)))),
-        "prove", 3),
+        "streams_processor_lanes1"),
     # set 1: the IP's B channel drops valid before ready
     "b_valid_dropped": (lambda: IpStreamBench(
-        small_config(1), dut=mutants.b_valid_dropped(FastIP(small_config(1)))), "bmc", 12),
+        small_config(1), dut=mutants.b_valid_dropped(FastIP(small_config(1)))),
+        "streams_ip_lanes1"),
     # set 2: a beat swallowed (by FrameSync, by the processor), a keypoint count off by one
     "beat_swallowed": (lambda: FrameSyncBench(
-        **FRAME_SYNC, dut=mutants.beat_swallowed(_frame_sync())), "bmc", 34),
+        **FRAME_SYNC, dut=mutants.beat_swallowed(_frame_sync())), "conservation_framesync"),
     "output_beat_swallowed": (lambda: ProcessorFrameBench(
         FRAME_PROCESSOR, width=12, height=7,
-        dut=mutants.output_beat_swallowed(FastProcessor(FRAME_PROCESSOR))), "bmc",
-        FRAME_PROCESSOR.cycles_per_frame(12, 7) + 2),
+        dut=mutants.output_beat_swallowed(FastProcessor(FRAME_PROCESSOR))),
+        "conservation_processor_frame"),
     "count_off_by_one": (lambda: KeypointListBench(
         score="sad", lanes=1, max_width=8, max_height=8,
-        dut=mutants.count_off_by_one(_keypoint_list())), "bmc", 20),
-    # set 3: a core that never recovers from garbage
+        dut=mutants.count_off_by_one(_keypoint_list())), "conservation_keypoints"),
+    # set 3: a core that never recovers from garbage (FrameSync, the whole processor)
     "hangs_after_garbage": (lambda: RecoveryBench(
-        **FRAME_SYNC, garbage=6, dut=mutants.hangs_after_garbage(_frame_sync())), "bmc", 30),
+        **FRAME_SYNC, garbage=6, dut=mutants.hangs_after_garbage(_frame_sync())),
+        "recovery_framesync"),
+    "processor_hangs_after_garbage": (lambda: ProcessorRecoveryBench(
+        FRAME_PROCESSOR, width=12, height=7, garbage=PROCESSOR_GARBAGE,
+        dut=mutants.hangs_after_garbage(FastProcessor(FRAME_PROCESSOR))),
+        "recovery_processor"),
     # set 4: an arc off by one
     "arc_off_by_one": (lambda: CandidateBench(
         score="sad", arc_length=9,
-        candidate=mutants.arc_off_by_one(score="sad", arc_length=9)), "prove", 7),
+        candidate=mutants.arc_off_by_one(score="sad", arc_length=9)), "window_sad_n9"),
     # set 4: max-threshold's arc minima one pixel short, and its score one too high
     "arc_minimum_one_short": (lambda: ArcMinimaBench(
-        arc_length=9, minima=mutants.arc_minimum_one_short), "bmc", 18),
+        arc_length=9, minima=mutants.arc_minimum_one_short), "window_max_threshold_arcs_n9"),
     "max_threshold_off_by_one": (lambda: BestArcBench(
-        arc_length=9, score=mutants.ScoreOffByOne(arc_length=9)), "prove", 6),
+        arc_length=9, score=mutants.ScoreOffByOne(arc_length=9)), "window_max_threshold_best"),
     # set 5: a response doubled, and an SLVERR that still writes
     "response_doubled": (lambda: AxiLiteBench(
-        small_config(1), dut=mutants.response_doubled(_slave(small_config(1)))), "bmc", 12),
+        small_config(1), dut=mutants.response_doubled(_slave(small_config(1)))), "axi_lite"),
     "always_slverr": (lambda: AxiLiteBench(
-        small_config(1), dut=mutants.always_slverr(_slave(small_config(1)))), "bmc", 12),
+        small_config(1), dut=mutants.always_slverr(_slave(small_config(1)))), "axi_lite"),
 }
 
 
 @pytest.mark.parametrize("name", MUTANTS)
 def test_mutant_fails_with_a_trace(name, root):
-    bench, mode, depth = MUTANTS[name]
-    result = run_sby(f"mutant_{name}", bench(), mode=mode, depth=depth, root=root)
+    bench, check_name = MUTANTS[name]
+    check = next(check for check in CHECKS if check.name == check_name)
+    result = run_check(replace(check, name=f"mutant_{name}", bench=bench), root=root)
     assert result.status == "FAIL"
     assert result.failed
     assert result.trace is not None and result.trace.exists()

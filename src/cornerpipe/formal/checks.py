@@ -10,7 +10,7 @@ from ..gateware.properties.conservation import (
     KeypointListBench,
     ProcessorFrameBench,
 )
-from ..gateware.properties.recovery import RecoveryBench
+from ..gateware.properties.recovery import ProcessorRecoveryBench, RecoveryBench
 from ..gateware.properties.streams import IpStreamBench, ProcessorStreamBench
 from ..gateware.properties.window import (
     ArcMinimaBench,
@@ -34,6 +34,9 @@ FRAME_SYNC = dict(max_width=12, max_height=8, lanes=4, lag=3, width=12, height=7
 FRAME_PROCESSOR = ProcessorConfig.create(max_width=12, max_height=7, lanes=4, nms=0,
                                          keypoints=False)
 
+#: The cycles of garbage before the frames in the processor's recovery check.
+PROCESSOR_GARBAGE = 6
+
 
 def small_config(lanes=1):
     """The smallest processor worth proving things of: lines of up to 8 pixels, frames of up
@@ -51,6 +54,7 @@ class Check:
     mode: str
     depth: int
     timeout: int = 300
+    cone: bool = False     # cut to what the properties read (driver.CONE)
 
 
 CHECKS = (
@@ -83,6 +87,15 @@ CHECKS = (
     Check("recovery_framesync", "3 recovery", "FrameSync, lanes 4, lag 3 (nms 0), 6 cycles "
           "of garbage, then 12 x 7 frames", lambda: RecoveryBench(**FRAME_SYNC, garbage=6),
           "bmc", 30),
+    # The processor's recovery reads its frame flags and candidates only: run cut to them
+    # (its frame flags alone, 2 cycles of garbage, 76 steps: 163 s uncut, 6 s cut).
+    Check("recovery_processor", "3 recovery", "processor, lanes 4, nms 0, no keypoint "
+          f"list, max_width 12, max_height 7: {PROCESSOR_GARBAGE} cycles of garbage, then "
+          "12 x 7 frames, no gaps or stalls",
+          lambda: ProcessorRecoveryBench(FRAME_PROCESSOR, width=12, height=7,
+                                         garbage=PROCESSOR_GARBAGE),
+          "bmc", ProcessorRecoveryBench.depth_for(FRAME_PROCESSOR, width=12, height=7,
+                                                  garbage=PROCESSOR_GARBAGE), cone=True),
     Check("axi_lite", "5 AXI4-Lite slave", "the IP's register map, max_width 8, max_height 8",
           lambda: AxiLiteBench(small_config(1)), "bmc", 12),
 )
@@ -91,4 +104,4 @@ CHECKS = (
 def run_check(check, root=None):
     """Run ``check``; returns the driver's :class:`~.driver.FormalResult`."""
     return run_sby(check.name, check.bench(), mode=check.mode, depth=check.depth,
-                   timeout=check.timeout, root=root)
+                   timeout=check.timeout, cone=check.cone, root=root)

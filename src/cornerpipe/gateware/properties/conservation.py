@@ -80,7 +80,7 @@ class FrameSource:
 def assert_frames(m, valid, first, last, *, line_beats, height, name):
     """Assert that the beats on which ``valid`` is high form frames of ``line_beats`` x
     ``height`` beats, with ``first`` on each frame's first beat and ``last`` on each line's
-    last beat, and nowhere else. Returns whether the beat ends its frame."""
+    last beat, and nowhere else. Returns the beat's position in its frame, in beats."""
     x = Signal(range(line_beats), name=f"{name}_x")
     y = Signal(range(height), name=f"{name}_y")
     line_end = x == line_beats - 1
@@ -93,7 +93,25 @@ def assert_frames(m, valid, first, last, *, line_beats, height, name):
             m.d.sync += [x.eq(0), y.eq(y + 1)]
         with m.Else():
             m.d.sync += x.eq(x + 1)
-    return frame_end
+    return x, y
+
+
+def assert_dense_frames(m, beat, valid, *, lanes, width, height):
+    """Assert that the processor's dense beats ``beat`` on which ``valid`` is high form frames
+    of ``width`` x ``height``: ``sof`` on lane 0 of each frame's first beat, ``eol`` on the
+    last lane of each line's last beat, nowhere else. Returns how many there were, counted up
+    to one more than a frame's ``width x height / lanes``, and the beat's position in its frame
+    (in beats)."""
+    with m.If(valid):
+        m.d.comb += [Assert(~beat[lane].sof) for lane in range(1, lanes)]
+        m.d.comb += [Assert(~beat[lane].eol) for lane in range(lanes - 1)]
+    position = assert_frames(m, valid, beat[0].sof, beat[lanes - 1].eol,
+                             line_beats=width // lanes, height=height, name="dense")
+    beats = width * height // lanes
+    count = Signal(range(beats + 2), name="dense_count")
+    with m.If(valid & (count != beats + 1)):
+        m.d.sync += count.eq(count + 1)
+    return count, position
 
 
 class FrameSyncBench(Elaboratable):
@@ -242,21 +260,12 @@ class ProcessorFrameBench(Elaboratable):
             dut.height.eq(height),
             dut.o.ready.eq(1),
         ]
-        beat = dut.o.payload
-        emitted = dut.o.valid & dut.o.ready
-        with m.If(dut.o.valid):
-            m.d.comb += [Assert(~beat[lane].sof) for lane in range(1, lanes)]
-            m.d.comb += [Assert(~beat[lane].eol) for lane in range(lanes - 1)]
-        assert_frames(m, emitted, beat[0].sof, beat[lanes - 1].eol,
-                      line_beats=width // lanes, height=height, name="dense")
-        beats = width * height // lanes
-        count = Signal(range(beats + 2))
-        with m.If(emitted & (count != beats + 1)):
-            m.d.sync += count.eq(count + 1)
+        count, _ = assert_dense_frames(m, dut.o.payload, dut.o.valid & dut.o.ready,
+                                       lanes=lanes, width=width, height=height)
         # The age counts from 0 in the reset's cycle; the frame's first beat goes in a cycle
         # after it.
         done = self.config.cycles_per_frame(width, height) + 1
         age = counting_up_to(m, done, "age")
         with m.If(age == done):
-            m.d.comb += Assert(count == beats)
+            m.d.comb += Assert(count == width * height // lanes)
         return m
