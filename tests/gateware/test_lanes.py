@@ -1,9 +1,10 @@
 """Several pixels per clock, and the keypoint list, in Amaranth's simulator.
 
 For 2, 4 and 8 lanes (and 16 where a frame is at least 48 pixels wide, its least), frames of
-different sizes back to back, with steady traffic and with gaps on the input and stalls on both outputs: the dense output equals the golden model on
-every pixel, and the keypoint list holds exactly the model's corners after NMS, in raster
-order, with one end beat per frame that counts them.
+different sizes back to back, with steady traffic and with gaps on the input and stalls on
+both outputs: the dense output equals the golden model on every pixel, and the keypoint list
+holds exactly the model's corners after NMS, in raster order, with one end beat per frame
+that counts them.
 """
 
 import numpy as np

@@ -23,7 +23,8 @@ from ..stages.frame_sync import FrameSync
 from ..stages.keypoints import KeypointList
 from .common import counting_up_to, free
 
-__all__ = ["DEFECTS", "FrameSource", "FrameSyncBench", "KeypointListBench", "ProcessorFrameBench"]
+__all__ = ["DEFECTS", "FrameSource", "FrameSyncUnderTest", "FrameSyncBench", "KeypointListBench",
+           "ProcessorFrameBench"]
 
 #: What the first frame may do wrong (0: nothing).
 DEFECTS = {"none": 0, "short line": 1, "long line": 2, "early sof": 3}
@@ -114,15 +115,20 @@ def assert_dense_frames(m, beat, valid, *, lanes, width, height):
     return count, position
 
 
-class FrameSyncBench(Elaboratable):
-    """FrameSync for ``max_width`` x ``max_height``, ``lanes`` and ``lag`` (a processor's), on
-    frames of ``width`` x ``height``; free stalls of the pipeline behind it. ``dut`` replaces
-    the stage (a test passes a broken one here)."""
+class FrameSyncUnderTest(Elaboratable):
+    """A bench of FrameSync for ``max_width`` x ``max_height``, ``lanes`` and ``lag`` (a
+    processor's), on frames of ``width`` x ``height``. ``dut`` replaces the stage (a test
+    passes a broken one here). Subclasses say what the frames are and what is checked."""
 
     def __init__(self, *, max_width, max_height, lanes, lag, width, height, dut=None):
         self.lanes, self.width, self.height = lanes, width, height
         self.dut = dut if dut is not None else FrameSync(
             max_width=max_width, max_height=max_height, lag=lag, lanes=lanes)
+
+
+class FrameSyncBench(FrameSyncUnderTest):
+    """Conservation on FrameSync (see :class:`FrameSyncUnderTest`), with free stalls of the
+    pipeline behind it."""
 
     def elaborate(self, platform):
         m = Module()

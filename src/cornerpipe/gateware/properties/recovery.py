@@ -19,9 +19,8 @@ from amaranth.hdl import Assert, Assume, Elaboratable, Module, ResetSignal, Sign
 
 from ...spec import BORDER
 from ..processor import FastProcessor
-from ..stages.frame_sync import FrameSync
 from .common import counting_up_to, free, past
-from .conservation import FrameSource, assert_dense_frames, assert_frames
+from .conservation import FrameSource, FrameSyncUnderTest, assert_dense_frames, assert_frames
 
 __all__ = ["Garbage", "RecoveryBench", "ProcessorRecoveryBench"]
 
@@ -68,16 +67,13 @@ class Garbage:
         return first, taken
 
 
-class RecoveryBench(Elaboratable):
-    """FrameSync for ``max_width`` x ``max_height``, ``lanes`` and ``lag``, with ``garbage``
-    cycles of anything before frames of ``width`` x ``height``. ``dut`` replaces the stage (a
-    test passes a broken one here)."""
+class RecoveryBench(FrameSyncUnderTest):
+    """Recovery of FrameSync (see :class:`~.conservation.FrameSyncUnderTest`), with
+    ``garbage`` cycles of anything before the frames."""
 
-    def __init__(self, *, max_width, max_height, lanes, lag, width, height, garbage,
-                 dut=None):
-        self.lanes, self.width, self.height, self.garbage = lanes, width, height, garbage
-        self.dut = dut if dut is not None else FrameSync(
-            max_width=max_width, max_height=max_height, lag=lag, lanes=lanes)
+    def __init__(self, *, garbage, **parameters):
+        super().__init__(**parameters)
+        self.garbage = garbage
 
     def elaborate(self, platform):
         m = Module()
