@@ -1,6 +1,6 @@
 """The per-frame cap on the keypoint list."""
 
-from amaranth.hdl import Module, Mux, Shape, Signal
+from amaranth.hdl import Module, Shape, Signal
 from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -12,14 +12,19 @@ class KeypointCap(wiring.Component):
     no cap) from ``i`` to ``o`` and drops the rest, then the frame's end beat, its ``count``
     replaced by the number of keypoints sent.
 
-    ``limit`` is read when a frame's first beat is taken, and must be the frame's own until
-    then (the IP queues each frame's limit from its SOF). ``dropped`` is 1 in each cycle a
-    keypoint is dropped. A dropped beat is taken whatever ``o.ready`` says, so the cap never
-    holds the processor back.
+    ``limit`` must be the frame's own while any of its beats is at the input (the IP queues
+    each frame's limit from its SOF until its end beat has left). ``dropped`` is 1 in each
+    cycle a keypoint is dropped. A dropped beat is taken whatever ``o.ready`` says, so the cap
+    never holds the processor back.
 
+    The cap counts nothing itself: a keypoint beat's ``count`` (the keypoints before it in
+    its frame, as the keypoint list sends it) says where it stands, and the keypoints sent are
+    the first ones, so after a keypoint has passed, ``count + 1`` of them have been sent (the
+    keypoint list's own ``count + 1``, which synthesis shares once the design is flattened).
     Whether a beat passes is decided by registers alone (the frame's first keypoint always
-    passes, later ones until the count sent reaches the limit), so no comparison of counts
-    sits between the processor's stream and the output's handshake.
+    passes, later ones until the count sent reaches the limit, which a limit of 0 never is),
+    so no comparison of counts sits between the processor's stream and the output's
+    handshake.
 
     Latency: none, ``o`` is ``i`` gated; ``i.ready`` depends on ``o.ready``.
     """
@@ -34,12 +39,7 @@ class KeypointCap(wiring.Component):
 
     def elaborate(self, platform):
         m = Module()
-        sent = Signal.like(self.i.payload.count)
-        # sent + 1, kept in a register of its own, so that whether a beat exhausts the limit
-        # is an equality of two registers, not an adder and then a comparison.
-        sent_after = Signal.like(sent, init=1)
-        first = Signal(init=1)        # the next beat is the frame's first
-        unlimited = Signal()          # the frame's limit is 0
+        sent = Signal.like(self.i.payload.count)   # keypoints of the frame sent so far
         # The frame has sent its limit: the beats before its end beat are dropped. One
         # register, so that the processor's keypoint ready is one gate of it, the end flag
         # and the output's ready.
@@ -56,11 +56,8 @@ class KeypointCap(wiring.Component):
             m.d.comb += self.o.payload.count.eq(sent)
         with m.If(self.o.valid & self.o.ready):
             with m.If(end):
-                m.d.sync += [sent.eq(0), sent_after.eq(1), first.eq(1), dropping.eq(0)]
+                m.d.sync += [sent.eq(0), dropping.eq(0)]
             with m.Else():
-                # The frame's first keypoint always passes, and reads the frame's limit.
-                now_unlimited = Mux(first, self.limit == 0, unlimited)
-                m.d.sync += [sent.eq(sent_after), sent_after.eq(sent_after + 1), first.eq(0),
-                             unlimited.eq(now_unlimited),
-                             dropping.eq(~now_unlimited & (sent_after == self.limit))]
+                sent_after = self.i.payload.count + 1
+                m.d.sync += [sent.eq(sent_after), dropping.eq(sent_after == self.limit)]
         return m
