@@ -42,7 +42,8 @@ class AxiLiteRegisters(wiring.Component):
     register in lower case and laid out by its fields: a ``"rw"`` register is an output (its
     value; a ``pulse`` field is 1 for the one cycle after a 1 is written to it), a ``"ro"``
     register an input (what reads give), a ``"w1c"`` register an output and an input
-    ``<name>_set`` of the bits to set (a set wins over a clear in the same cycle).
+    ``<name>_set`` of the bits to set (a set wins over a clear in the same cycle). An output
+    holds its fields' bits only: the others are 0.
 
     A write takes its address and its data in either order, then answers on B the cycle
     after it has both; a read answers on R the cycle after its address. One write and one
@@ -117,6 +118,8 @@ class AxiLiteRegisters(wiring.Component):
             m.d.sync += [aw_held.eq(0), w_held.eq(0), self.bvalid.eq(1),
                          self.bresp.eq(SLVERR)]
 
+        # A register holds only its fields' bits: the others are never written, so they stay
+        # 0 and synthesis keeps no flip-flop (and no logic reading one) for them.
         for register in self.registers:
             port = getattr(self, _port(register)).as_value()
             selected = write & (address[2:] == register.offset >> 2)
@@ -124,14 +127,14 @@ class AxiLiteRegisters(wiring.Component):
                 m.d.sync += port.eq(port & ~register.pulse_mask)
             if register.access == "rw":
                 with m.If(selected & fits[register.name]):
-                    m.d.sync += [port.eq(wdata), self.bresp.eq(OKAY)]
+                    m.d.sync += [port.eq(wdata & register.mask), self.bresp.eq(OKAY)]
             elif register.access == "w1c":
                 cleared = Signal.like(port, name=f"{_port(register)}_cleared")
                 with m.If(selected):
                     m.d.comb += cleared.eq(wdata)
                     m.d.sync += self.bresp.eq(OKAY)
-                m.d.sync += port.eq(port & ~cleared
-                                    | getattr(self, f"{_port(register)}_set").as_value())
+                set_bits = getattr(self, f"{_port(register)}_set").as_value()
+                m.d.sync += port.eq((port & ~cleared | set_bits) & register.mask)
 
         # The read channels: the address is taken when no answer is pending, and answered on
         # the next cycle.

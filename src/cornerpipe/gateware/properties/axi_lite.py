@@ -5,7 +5,8 @@ taken; nothing valid in reset), any values on the registers' inputs and resets a
 one response per request, each to the request before it (the slave holds at most one write and
 one read, and a read answers what the register held when its address was taken); the
 valid/ready rules on the B and R channels; and the registers change only by an OKAY write (or,
-for IRQ_STATUS, by its set inputs): an SLVERR write changes none.
+for IRQ_STATUS, by its set inputs): an SLVERR write changes none, and no bit outside the
+register's fields is ever set.
 """
 
 from amaranth.hdl import Assert, Assume, Cat, Elaboratable, Module, Mux, ResetSignal, Signal, Value
@@ -122,6 +123,8 @@ class AxiLiteBench(Elaboratable):
                 sets = past(m, Value.cast(getattr(dut, f"{register.name.lower()}_set")),
                             f"{register.name.lower()}_sets")
             # (past() loads every cycle: it is called outside the Ifs.)
+            # The bits outside the fields are never set.
+            m.d.comb += Assert((value & ~register.mask) == 0)
             with m.If(~was_reset):
                 if register.access == "rw":
                     m.d.comb += Assert((value & register.pulse_mask)
@@ -131,5 +134,6 @@ class AxiLiteBench(Elaboratable):
                     with m.Else():
                         m.d.comb += Assert((value & kept) == (before & kept))
                 else:   # w1c: only a set input sets a bit, only an OKAY write clears one
-                    m.d.comb += Assert(value == Mux(this_one, before & ~wdata, before) | sets)
+                    m.d.comb += Assert(value == (Mux(this_one, before & ~wdata, before) | sets)
+                                       & register.mask)
         return m
