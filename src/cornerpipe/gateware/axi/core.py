@@ -36,9 +36,11 @@ SCORE_LSB = 4
 #: (48 bits, not 64: the core's ports then fit the pins of an ECP5-85k's CABGA381 package.)
 KEYPOINT_BITS = 48
 KEYPOINT_FIELD_BITS = 16
-#: Frames whose keypoint cap is kept: one leaving, one entering, and one to spare for the
-#: cycle the input's enable lags behind the queue's level; the input never waits for it.
-FRAMES_IN_FLIGHT = 3
+#: Frames whose keypoint cap is kept: one leaving, one entering. A third frame's SOF comes
+#: only after the second has been taken in whole and FrameSync has sent it on to its last
+#: output beat; by then the first has left the keypoint stream, unless the stream's reader
+#: holds it back (and with it the input).
+FRAMES_IN_FLIGHT = 2
 
 
 def register_checks(config):
@@ -125,12 +127,13 @@ class FastIP(wiring.Component):
                                                                depth=FRAMES_IN_FLIGHT)
         enable = regs.control.enable
         # The input is taken while enabled and the limits' queue has room, decided a cycle
-        # ahead (leaving one entry spare for an SOF in that cycle), so that the processor's
-        # input valid, which enables much of its front end, is one gate of a register and
-        # the port.
+        # ahead from the queue's level after this cycle's SOF and end beat, so that the
+        # processor's input valid, which enables much of its front end, is one gate of a
+        # register and the port.
         taking = Signal()
-        datapath.d.sync += taking.eq(enable & (limits.level < FRAMES_IN_FLIGHT - 1))
         video = processor.i
+        level_after = limits.level + limits.w_en - limits.r_en
+        datapath.d.sync += taking.eq(enable & (level_after < FRAMES_IN_FLIGHT))
         datapath.d.comb += [
             video.valid.eq(self.s_axis_video_tvalid & taking),
             self.s_axis_video_tready.eq(video.ready & taking),
