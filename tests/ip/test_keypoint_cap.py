@@ -1,5 +1,6 @@
-"""The keypoint cap in Amaranth's simulator: the first ``limit`` keypoints of a frame pass,
-the rest are taken and dropped, and the end beat counts what was sent."""
+"""The keypoint cap in Amaranth's simulator: the first ``limit`` keypoints of a frame pass
+(its ``last`` input is ``limit - 1``, all ones for no cap, as the IP queues it), the rest are
+taken and dropped, and the end beat counts what was sent."""
 
 import random
 
@@ -31,7 +32,7 @@ def run_cap(frames, limit, stalls=0.3, seed=1):
 
     async def producer(ctx):
         rng = random.Random(seed)
-        ctx.set(dut.limit, limit)
+        ctx.set(dut.last, (limit - 1) % (1 << len(dut.last)))
         for beat in beats:
             while rng.random() < stalls:
                 ctx.set(dut.i.valid, 0)
@@ -76,6 +77,6 @@ def test_the_first_keypoints_pass_and_the_rest_are_dropped(limit):
     assert dropped == drops
 
 
-def test_the_limit_is_as_wide_as_the_count():
-    [limit] = attributes(KeypointCap, ["limit"], layout=LAYOUT)
-    assert len(limit) == Shape.cast(LAYOUT["count"].shape).width == 19
+def test_last_is_as_wide_as_the_count():
+    [last] = attributes(KeypointCap, ["last"], layout=LAYOUT)
+    assert len(last) == Shape.cast(LAYOUT["count"].shape).width == 19
