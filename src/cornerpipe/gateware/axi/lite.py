@@ -1,6 +1,6 @@
 """An AXI4-Lite slave whose registers are a register map (:mod:`.registers`)."""
 
-from amaranth.hdl import Module, Signal
+from amaranth.hdl import C, Cat, Module, Mux, Signal
 from amaranth.lib import data, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -137,18 +137,32 @@ class AxiLiteRegisters(wiring.Component):
                 m.d.sync += port.eq((port & ~cleared | set_bits) & register.mask)
 
         # The read channels: the address is taken when no answer is pending, and answered on
-        # the next cycle.
+        # the next cycle. The answer is built from groups of four registers: in each group a
+        # 4:1 multiplexer on the address bits 3:2, the groups' words ORed, each zeroed unless
+        # the address bits above name its group. Measured with yosys against a case on the
+        # whole address: about the same on iCE40, about 100 LUTs fewer on ECP5, whose slices
+        # have 4:1 multiplexers built in (two LUTs and a PFUMX).
         m.d.comb += self.arready.eq(~self.rvalid)
         with m.If(self.rvalid & self.rready):
             m.d.sync += self.rvalid.eq(0)
+        index_bits = max(2, max(register.offset >> 2 for register in self.registers).bit_length())
+        words = [C(0, DATA_BITS)] * (1 << index_bits)
+        mapped = [C(0)] * (1 << index_bits)
+        for register in self.registers:
+            readable = register.mask & ~register.pulse_mask
+            words[register.offset >> 2] = getattr(self, _port(register)).as_value() & readable
+            mapped[register.offset >> 2] = C(1)
+        index = self.araddr[2:2 + index_bits]
+        group = index[2:]
+        answer = 0
+        for first in range(0, len(words), 4):
+            picked = Cat(words[first:first + 4]).word_select(index[:2], DATA_BITS)
+            answer |= Mux(group == first >> 2, picked, 0)
+        inside = self.araddr[2 + index_bits:] == 0
         with m.If(self.arvalid & self.arready):
             m.d.sync += [self.rvalid.eq(1), self.rdata.eq(0), self.rresp.eq(SLVERR)]
-            with m.Switch(self.araddr[2:]):
-                for register in self.registers:
-                    with m.Case(register.offset >> 2):
-                        readable = register.mask & ~register.pulse_mask
-                        m.d.sync += [
-                            self.rdata.eq(getattr(self, _port(register)).as_value() & readable),
-                            self.rresp.eq(OKAY),
-                        ]
+            with m.If(inside):
+                m.d.sync += self.rdata.eq(answer)
+                with m.If(Cat(mapped).bit_select(index, 1)):
+                    m.d.sync += self.rresp.eq(OKAY)
         return m
