@@ -36,9 +36,11 @@ SCORE_LSB = 4
 #: (48 bits, not 64: the core's ports then fit the pins of an ECP5-85k's CABGA381 package.)
 KEYPOINT_BITS = 48
 KEYPOINT_FIELD_BITS = 16
-#: Frames whose keypoint cap is kept: one leaving, one entering, and one to spare for the
-#: cycle the input's enable lags behind the queue's level; the input never waits for it.
-FRAMES_IN_FLIGHT = 3
+#: Frames whose keypoint cap is kept: one leaving, one entering. A third frame's SOF comes
+#: only after the second has been taken in whole and FrameSync has sent it on to its last
+#: output beat; by then the first has left the keypoint stream, unless the stream's reader
+#: holds it back (and with it the input).
+FRAMES_IN_FLIGHT = 2
 
 
 def register_checks(config):
@@ -115,22 +117,25 @@ class FastIP(wiring.Component):
         m.submodules.datapath = DomainRenamer("datapath")(datapath)
         datapath.submodules.processor = processor = FastProcessor(config)
         datapath.submodules.cap = cap = KeypointCap(processor.keypoints.payload.shape())
-        # MAX_KEYPOINTS is queued at each SOF and leaves with the frame's end beat: a frame's
-        # first keypoints may leave after the next frame's SOF has been taken. The queue's
-        # head is a register (the buffered FIFO's), not a LUT RAM's read: the cap compares it
-        # with its count on the way to its `dropping` register, the IP's critical path on
-        # ECP5 when it was the RAM's output. A frame's first keypoint comes lines after its
-        # SOF, so the cycle the register adds to an empty queue is never waited for.
-        datapath.submodules.limits = limits = SyncFIFOBuffered(width=len(cap.limit),
+        # MAX_KEYPOINTS - 1 (the count of the frame's last keypoint to pass; all ones for
+        # 0, no cap) is queued at each SOF and leaves with the frame's end beat: a frame's
+        # first keypoints may leave after the next frame's SOF has been taken. The subtraction
+        # sits before the queue, so that the cap's test is an equality of two registers. The
+        # queue's head is a register (the buffered FIFO's), not a LUT RAM's read: the cap
+        # compares it with the count on the way to its `dropping` register, the IP's critical
+        # path on ECP5 when it was the RAM's output. A frame's first keypoint comes lines
+        # after its SOF, so the cycle the register adds to an empty queue is never waited for.
+        datapath.submodules.limits = limits = SyncFIFOBuffered(width=len(cap.last),
                                                                depth=FRAMES_IN_FLIGHT)
         enable = regs.control.enable
         # The input is taken while enabled and the limits' queue has room, decided a cycle
-        # ahead (leaving one entry spare for an SOF in that cycle), so that the processor's
-        # input valid, which enables much of its front end, is one gate of a register and
-        # the port.
+        # ahead from the queue's level after this cycle's SOF and end beat, so that the
+        # processor's input valid, which enables much of its front end, is one gate of a
+        # register and the port.
         taking = Signal()
-        datapath.d.sync += taking.eq(enable & (limits.level < FRAMES_IN_FLIGHT - 1))
         video = processor.i
+        level_after = limits.level + limits.w_en - limits.r_en
+        datapath.d.sync += taking.eq(enable & (level_after < FRAMES_IN_FLIGHT))
         datapath.d.comb += [
             video.valid.eq(self.s_axis_video_tvalid & taking),
             self.s_axis_video_tready.eq(video.ready & taking),
@@ -138,7 +143,7 @@ class FastIP(wiring.Component):
             video.payload.sof.eq(self.s_axis_video_tuser),
             video.payload.eol.eq(self.s_axis_video_tlast),
             limits.w_en.eq(video.valid & video.ready & video.payload.sof),
-            limits.w_data.eq(regs.max_keypoints.value),
+            limits.w_data.eq(regs.max_keypoints.value - 1),
             processor.threshold.eq(regs.threshold.value),
             processor.width.eq(regs.width.value),
             processor.height.eq(regs.height.value),
@@ -161,7 +166,7 @@ class FastIP(wiring.Component):
         end_sent = cap.o.valid & cap.o.ready & keypoint.end
         field = KEYPOINT_FIELD_BITS
         datapath.d.comb += [
-            cap.limit.eq(limits.r_data),
+            cap.last.eq(limits.r_data),
             limits.r_en.eq(end_sent),
             self.m_axis_keypoints_tvalid.eq(cap.o.valid),
             cap.o.ready.eq(self.m_axis_keypoints_tready),
