@@ -1,6 +1,7 @@
 """The keypoint cap in Amaranth's simulator: the first ``limit`` keypoints of a frame pass
-(its ``last`` input is ``limit - 1``, all ones for no cap, as the IP queues it), the rest are
-taken and dropped, and the end beat counts what was sent."""
+(all of them for a limit of 0, which the IP queues with ``capped`` 0), the rest are taken
+and dropped, also while the reader holds its ready low, and the end beat counts what was
+sent."""
 
 import random
 
@@ -23,8 +24,10 @@ def frame(corners):
     return beats + [{"x": 0, "y": 0, "score": 0, "count": corners, "end": 1}]
 
 
-def run_cap(frames, limit, stalls=0.3, seed=1):
-    """(what left the cap, the number of cycles ``dropped`` was high)."""
+def run_cap(frames, limit, stalls=0.3, seed=1, waits_for_valid=False):
+    """(what left the cap, the number of cycles ``dropped`` was high). ``waits_for_valid``:
+    the reader raises its ready only in the cycle after it saw ``o.valid``, as an AXI4-Stream
+    slave may."""
     dut = KeypointCap(LAYOUT)
     sent, dropped = [], [0]
     beats = [encode(LAYOUT, beat) for beats in frames for beat in beats]
@@ -32,7 +35,8 @@ def run_cap(frames, limit, stalls=0.3, seed=1):
 
     async def producer(ctx):
         rng = random.Random(seed)
-        ctx.set(dut.last, (limit - 1) % (1 << len(dut.last)))
+        ctx.set(dut.limit, limit)
+        ctx.set(dut.capped, limit != 0)
         for beat in beats:
             while rng.random() < stalls:
                 ctx.set(dut.i.valid, 0)
@@ -48,16 +52,21 @@ def run_cap(frames, limit, stalls=0.3, seed=1):
 
     async def consumer(ctx):
         rng = random.Random(seed + 1)
-        while sum(beat["end"] for beat in sent) < ends:
-            ctx.set(dut.o.ready, rng.random() >= stalls)
+        saw_valid = False
+        # Bounded, so that a cap that waits for a ready which never comes fails, not hangs.
+        for _ in range(100 * len(beats) + 100):
+            if sum(beat["end"] for beat in sent) == ends:
+                break
+            ctx.set(dut.o.ready, saw_valid if waits_for_valid else rng.random() >= stalls)
             *_, valid, ready, payload = await ctx.tick().sample(
                 dut.o.valid, dut.o.ready, dut.o.payload.as_value())
+            saw_valid = valid and not ready
             if valid and ready:
                 sent.append(decode(LAYOUT, payload))
 
     sim = Simulator(dut)
     sim.add_clock(1e-6)
-    sim.add_testbench(producer)
+    sim.add_testbench(producer, background=True)   # done once the reader has every frame
     sim.add_testbench(consumer)
     sim.run()
     return sent, dropped[0]
@@ -77,6 +86,15 @@ def test_the_first_keypoints_pass_and_the_rest_are_dropped(limit):
     assert dropped == drops
 
 
-def test_last_is_as_wide_as_the_count():
-    [last] = attributes(KeypointCap, ["last"], layout=LAYOUT)
-    assert len(last) == Shape.cast(LAYOUT["count"].shape).width == 19
+def test_limit_is_as_wide_as_the_count():
+    [limit] = attributes(KeypointCap, ["limit"], layout=LAYOUT)
+    assert len(limit) == Shape.cast(LAYOUT["count"].shape).width == 19
+
+
+def test_a_reader_that_waits_for_valid_still_gets_every_frame():
+    # Dropped beats are never offered on o, so they must be taken without the reader's ready.
+    frames = [frame(6), frame(2), frame(4)]
+    sent, dropped = run_cap(frames, limit=2, waits_for_valid=True)
+    assert [beat["count"] for beat in sent if beat["end"]] == [2, 2, 2]
+    assert sum(1 for beat in sent if not beat["end"]) == 6
+    assert dropped == 4 + 0 + 2

@@ -117,15 +117,14 @@ class FastIP(wiring.Component):
         m.submodules.datapath = DomainRenamer("datapath")(datapath)
         datapath.submodules.processor = processor = FastProcessor(config)
         datapath.submodules.cap = cap = KeypointCap(processor.keypoints.payload.shape())
-        # MAX_KEYPOINTS - 1 (the count of the frame's last keypoint to pass; all ones for
-        # 0, no cap) is queued at each SOF and leaves with the frame's end beat: a frame's
-        # first keypoints may leave after the next frame's SOF has been taken. The subtraction
-        # sits before the queue, so that the cap's test is an equality of two registers. The
-        # queue's head is a register (the buffered FIFO's), not a LUT RAM's read: the cap
-        # compares it with the count on the way to its `dropping` register, the IP's critical
-        # path on ECP5 when it was the RAM's output. A frame's first keypoint comes lines
-        # after its SOF, so the cycle the register adds to an empty queue is never waited for.
-        datapath.submodules.limits = limits = SyncFIFOBuffered(width=len(cap.last),
+        # MAX_KEYPOINTS, and whether it is nonzero (0 is no cap), are queued at each SOF and
+        # leave with the frame's end beat: a frame's first keypoints may leave after the next
+        # frame's SOF has been taken. The queue's head is a register (the buffered FIFO's),
+        # not a LUT RAM's read, so that the cap's test is an equality of two registers (the
+        # RAM's output through the cap's test was the IP's critical path on ECP5). A frame's
+        # first keypoint comes lines after its SOF, so the cycle the register adds to an empty
+        # queue is never waited for.
+        datapath.submodules.limits = limits = SyncFIFOBuffered(width=len(cap.limit) + 1,
                                                                depth=FRAMES_IN_FLIGHT)
         enable = regs.control.enable
         # The input is taken while enabled and the limits' queue has room, decided a cycle
@@ -143,7 +142,7 @@ class FastIP(wiring.Component):
             video.payload.sof.eq(self.s_axis_video_tuser),
             video.payload.eol.eq(self.s_axis_video_tlast),
             limits.w_en.eq(video.valid & video.ready & video.payload.sof),
-            limits.w_data.eq(regs.max_keypoints.value - 1),
+            limits.w_data.eq(Cat(regs.max_keypoints.value, regs.max_keypoints.value != 0)),
             processor.threshold.eq(regs.threshold.value),
             processor.width.eq(regs.width.value),
             processor.height.eq(regs.height.value),
@@ -166,7 +165,7 @@ class FastIP(wiring.Component):
         end_sent = cap.o.valid & cap.o.ready & keypoint.end
         field = KEYPOINT_FIELD_BITS
         datapath.d.comb += [
-            cap.last.eq(limits.r_data),
+            Cat(cap.limit, cap.capped).eq(limits.r_data),
             limits.r_en.eq(end_sent),
             self.m_axis_keypoints_tvalid.eq(cap.o.valid),
             cap.o.ready.eq(self.m_axis_keypoints_tready),
