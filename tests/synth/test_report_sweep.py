@@ -12,6 +12,7 @@ import faulthandler
 import io
 import json
 import os
+import re
 import struct
 from pathlib import Path
 
@@ -106,6 +107,29 @@ def test_a_rerun_reuses_every_finished_run_and_runs_only_the_rest(first, tmp_pat
     assert result["fmax_mhz"] == before["fmax_mhz"]
     assert result["median_fmax_mhz"] == before["median_fmax_mhz"]
     assert "(seed 3 timed out after 1 s; the median is of the others)" in output.read_text()
+
+
+def test_a_clone_elsewhere_reuses_the_finished_runs(first, tmp_path, monkeypatch):
+    # The Verilog names the Python source of each statement, path and line: another clone,
+    # or an edit that only moves lines, changes them and nothing the tools make of it.
+    import cornerpipe.synth
+    real_generate = cornerpipe.synth._generate_verilog
+
+    def elsewhere(*arguments):
+        text, pin_limited = real_generate(*arguments)
+        moved = re.sub(r'\(\* src = "[^"]*/cornerpipe/([^":]*):(\d+)" \*\)',
+                       lambda found: f'(* src = "/elsewhere/cornerpipe/{found[1]}:'
+                                     f'{int(found[2]) + 7}" *)', text)
+        assert moved != text
+        return moved, pin_limited
+    calls = []
+    real_run = cornerpipe.synth.runs._run
+    monkeypatch.setattr(cornerpipe.synth, "_generate_verilog", elsewhere)
+    monkeypatch.setattr(cornerpipe.synth.runs, "_run",
+                        lambda tool, *a, **k: calls.append(tool) or real_run(tool, *a, **k))
+    _, again = report(tmp_path / "results.md")
+    assert calls == []
+    assert without_run_details(again) == without_run_details(first[1])
 
 
 def test_a_dask_cluster_gives_the_same_report(first, tmp_path):
