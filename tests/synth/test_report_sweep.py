@@ -79,8 +79,9 @@ def test_the_report_of_the_small_sweep(first):
     assert document["timeout_s"] == 1800 and document["timed_out"] == []
 
 
-def test_a_rerun_reuses_every_finished_run_and_runs_only_the_rest(first, tmp_path,
-                                                                  monkeypatch):
+@pytest.fixture
+def tool_calls(monkeypatch):
+    """The tools run from here on, in order (each is run as before)."""
     calls = []
     real_run = cornerpipe.synth.runs._run
 
@@ -88,6 +89,11 @@ def test_a_rerun_reuses_every_finished_run_and_runs_only_the_rest(first, tmp_pat
         calls.append(tool)
         return real_run(tool, *arguments, **options)
     monkeypatch.setattr(cornerpipe.synth.runs, "_run", counted)
+    return calls
+
+
+def test_a_rerun_reuses_every_finished_run_and_runs_only_the_rest(first, tmp_path, tool_calls):
+    calls = tool_calls
     output, document = first
     err, again = report(tmp_path / "results.md")
     assert calls == []
@@ -109,10 +115,9 @@ def test_a_rerun_reuses_every_finished_run_and_runs_only_the_rest(first, tmp_pat
     assert "(seed 3 timed out after 1 s; the median is of the others)" in output.read_text()
 
 
-def test_a_clone_elsewhere_reuses_the_finished_runs(first, tmp_path, monkeypatch):
+def test_a_clone_elsewhere_reuses_the_finished_runs(first, tmp_path, monkeypatch, tool_calls):
     # The Verilog names the Python source of each statement, path and line: another clone,
     # or an edit that only moves lines, changes them and nothing the tools make of it.
-    import cornerpipe.synth
     real_generate = cornerpipe.synth._generate_verilog
 
     def elsewhere(*arguments):
@@ -122,13 +127,9 @@ def test_a_clone_elsewhere_reuses_the_finished_runs(first, tmp_path, monkeypatch
                                      f'{int(found[2]) + 7}" *)', text)
         assert moved != text
         return moved, pin_limited
-    calls = []
-    real_run = cornerpipe.synth.runs._run
     monkeypatch.setattr(cornerpipe.synth, "_generate_verilog", elsewhere)
-    monkeypatch.setattr(cornerpipe.synth.runs, "_run",
-                        lambda tool, *a, **k: calls.append(tool) or real_run(tool, *a, **k))
     _, again = report(tmp_path / "results.md")
-    assert calls == []
+    assert tool_calls == []
     assert without_run_details(again) == without_run_details(first[1])
 
 

@@ -59,9 +59,10 @@ class LineBuffers(Stage):
                 {"column": data.ArrayLayout(value_shape, count + 1), "rest": rest_shape}))),
         }, registered=registered, ecp5=ecp5)
 
-    def _histories(self):
-        """The memory word, and the lanes' histories in it: [(the lane's part of a value,
-        its lines in the word, oldest last)].
+    def _lanes(self):
+        """The memory word, and per lane a function that takes the lane's part of a value, or
+        of a word (its lines, newest first), or of a column: a word is laid out by lanes, as
+        the value is.
 
         A value that is an array of several lanes (pixels, or the NMS's candidates) keeps each
         lane's history together, its older lines side by side. A wide memory is many blocks
@@ -75,12 +76,11 @@ class LineBuffers(Stage):
         if isinstance(shape, data.ArrayLayout) and shape.length > 1:
             stored = data.ArrayLayout(data.ArrayLayout(shape.elem_shape, self.count),
                                       shape.length)
-            return stored, [(lambda value, lane=lane: value[lane], lambda word, lane=lane:
-                             word[lane]) for lane in range(shape.length)]
-        return data.ArrayLayout(shape, self.count), [(lambda value: value, lambda word: word)]
+            return stored, [lambda part, lane=lane: part[lane] for lane in range(shape.length)]
+        return data.ArrayLayout(shape, self.count), [lambda whole: whole]
 
     def logic(self, m):
-        stored, histories = self._histories()
+        stored, lanes = self._lanes()
         if self.ecp5 and self.depth > ECP5_LUT_RAM_DEPTH:
             memory = DP16KDLineMemory(stored.size, self.depth)
         else:
@@ -113,9 +113,9 @@ class LineBuffers(Stage):
         m.d.comb += older.eq(memory.read_data)
         column = self.o.payload.column
         m.d.comb += column[0].eq(leaving_value)
-        for part, lines in histories:
+        for lane in lanes:
             for age in range(self.count):
-                m.d.comb += part(column[age + 1]).eq(lines(older)[age])
+                m.d.comb += lane(column[age + 1]).eq(lane(older)[age])
 
         # The leaving column is written back one line older, with the new value in front.
         newer = Signal(stored)
@@ -124,7 +124,7 @@ class LineBuffers(Stage):
             memory.write_en.eq(self.o.ready & leaving_valid),
             memory.write_data.eq(newer),
         ]
-        for part, lines in histories:
-            m.d.comb += lines(newer)[0].eq(part(leaving_value))
+        for lane in lanes:
+            m.d.comb += lane(newer)[0].eq(lane(leaving_value))
             for age in range(1, self.count):
-                m.d.comb += lines(newer)[age].eq(lines(older)[age - 1])
+                m.d.comb += lane(newer)[age].eq(lane(older)[age - 1])
