@@ -278,3 +278,38 @@ def test_router_choice():
     assert Design("xc7", lanes=8).nextpnr_router() is None
     with pytest.raises(ValueError, match="router must be one of router1, router2, not 'fast'"):
         Design("ecp5-85k", router="fast").resolved()
+
+
+@pytest.mark.parametrize("target", ["ecp5-25k", "ice40-up5k"])
+def test_registers_marked_keep_stay_apart(tmp_path, target):
+    """The per-lane copies of a flag (cornerpipe.gateware.pipeline.KEEP) are equal to each
+    other by design. Yosys merges equal flip-flops, the mark on their signals
+    notwithstanding, unless the synthesis script moves it onto the cells: four kept copies of
+    a register stay four flip-flops, four unmarked ones become one. A netlist without the mark
+    gets the script it always had."""
+    from amaranth.back import verilog
+    from amaranth.hdl import Module, Signal
+
+    from cornerpipe.gateware.pipeline import KEEP
+    from cornerpipe.synth.runs import TOP, run_yosys, yosys_script
+
+    def flip_flops(attrs):
+        m = Module()
+        flag, data, out = Signal(), Signal(16), Signal(16)
+        copies = [Signal(name=f"copy{k}", attrs=attrs) for k in range(4)]
+        m.d.sync += [copy.eq(flag) for copy in copies]
+        for k, copy in enumerate(copies):
+            with m.If(copy):
+                m.d.sync += out[4 * k:4 * k + 4].eq(data[4 * k:4 * k + 4])
+        text = verilog.convert(m, ports=[flag, data, out], name=TOP)
+        work = tmp_path / f"keep{bool(attrs)}"
+        work.mkdir()
+        stat, _ = run_yosys(TARGETS[target], text, work, "digest", lambda message: None)
+        cells = stat["design"]["num_cells_by_type"]
+        return text, sum(count for cell, count in cells.items() if "FF" in cell)
+
+    kept_text, kept = flip_flops(KEEP)
+    plain_text, plain = flip_flops({})
+    assert (kept, plain) == (16 + 4, 16 + 1)
+    assert "setattr" in yosys_script(TARGETS[target], kept_text)
+    assert "setattr" not in yosys_script(TARGETS[target], plain_text)

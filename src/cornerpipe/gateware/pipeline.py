@@ -16,7 +16,13 @@ place), so the enables reach the block RAMs as one gate, not as a mux per enclos
 from amaranth.hdl import EnableInserter, Module, Mux, Signal
 from amaranth.lib import wiring
 
-__all__ = ["Stage", "delayed", "pipelined_tree", "maximum", "minimum"]
+__all__ = ["Stage", "delayed", "pipelined_tree", "maximum", "minimum", "KEEP"]
+
+#: The attributes of a register that synthesis must not merge with an equal one: copies of a
+#: flag made so that each drives a part of its fanout (see LineBuffers.lane_valid). Yosys
+#: keeps a flip-flop whose cell has ``keep``; the synthesis script moves it there from the
+#: signal (cornerpipe.synth.runs).
+KEEP = {"keep": 1}
 
 
 class _RegisterEnable(EnableInserter):
@@ -68,11 +74,12 @@ class Stage(wiring.Component):
         return m if self.enclosed else _RegisterEnable(self.o.ready)(m)
 
 
-def delayed(m, value, cycles, name, shape=None):
-    """``value`` after ``cycles`` clock cycles (of a stage: pipeline advances)."""
+def delayed(m, value, cycles, name, shape=None, attrs=None):
+    """``value`` after ``cycles`` clock cycles (of a stage: pipeline advances), in registers
+    with ``attrs``."""
     shape = value.shape() if shape is None else shape
     for stage in range(cycles):
-        register = Signal(shape, name=f"{name}_d{stage + 1}")
+        register = Signal(shape, name=f"{name}_d{stage + 1}", attrs=attrs or {})
         m.d.sync += register.eq(value)
         value = register
     return value
