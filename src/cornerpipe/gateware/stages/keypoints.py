@@ -95,9 +95,7 @@ class KeypointList(wiring.Component):
         corners = Cat(pixel.corner for pixel in beat.pixels)
         any_corner = beat.any_corner if lanes > 1 else corners != 0
         to_list = any_corner | beat.eof
-        # With several lanes a register of its own, set below: the queue's read enable (and
-        # the enable of its wide output register) waits for one gate less.
-        idle = ~has_corners & ~end_pending if lanes == 1 else Signal(init=1, name="idle")
+        idle = ~has_corners & ~end_pending
         m.d.comb += self.i.ready.eq(idle | ~to_list)
 
         x = Signal.like(position_x)
@@ -121,8 +119,7 @@ class KeypointList(wiring.Component):
             loaded = self.i.valid & self.i.ready & to_list
             more = (pending & (pending - 1)) != 0    # corners after the one being sent
             with m.If(loaded):
-                m.d.sync += [has_corners.eq(any_corner), idle.eq(0)]
+                m.d.sync += has_corners.eq(any_corner)
             with m.Elif(sent):
-                m.d.sync += [has_corners.eq(more),
-                             idle.eq(~has_corners | ~more & ~end_pending)]
+                m.d.sync += has_corners.eq(more)
         return m
