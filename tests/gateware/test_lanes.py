@@ -175,27 +175,3 @@ def test_lanes_on_real_image_crops(lanes):
         start += beats
         corners += len(model.corners())
     assert corners >= 5
-
-
-@pytest.mark.parametrize("lanes", [2, 4])
-def test_the_output_queue_holds_every_beat_on_its_way(lanes):
-    """With several lanes only the front end stalls: the stages after it run on, and the
-    output queue must hold every beat on its way when the reader stops. Both outputs stall on
-    4 cycles of 5 (a beat leaves only once both have taken it), so the queue fills up and
-    stops the front end again and again; a beat the queue had no room for would be lost, and
-    the frames would not match the model."""
-    rng = np.random.default_rng(lanes + 40)
-    config = ProcessorConfig.create(max_width=24, max_height=16, lanes=lanes)
-    frames = [(pattern("noise", 24, 12, rng), 20), (pattern("blocks", 16, 9, rng), 15)]
-    outputs, listed, _, errors = run_lanes(config, frames, 0.8, seed=lanes)
-    assert errors == 0
-    start = 0
-    for (image, threshold), keypoints in zip(frames, listed, strict=True):
-        beats = image.size // lanes
-        model = cornerpipe.corner_maps(image, threshold, backend="reference")
-        maps = decode_frame(outputs[start:start + beats], image.shape, model.params, lanes)
-        start += beats
-        np.testing.assert_array_equal(maps.corner, model.corner)
-        np.testing.assert_array_equal(maps.score, model.score)
-        assert decode_keypoints(keypoints, image.shape, config, model.params) == model.corners()
-    assert start == len(outputs)

@@ -19,9 +19,9 @@ from amaranth.lib import wiring
 __all__ = ["Stage", "delayed", "pipelined_tree", "maximum", "minimum", "KEEP"]
 
 #: The attributes of a register that synthesis must not merge with an equal one: copies of a
-#: flag made so that each drives a part of its fanout (see LineBuffers.lane_valid). Yosys
-#: keeps a flip-flop whose cell has ``keep``; the synthesis script moves it there from the
-#: signal (cornerpipe.synth.runs).
+#: flag made so that each drives a part of its fanout (the wide pipelines of several lanes,
+#: see the branch lanes-stall-free). Yosys keeps a flip-flop whose cell has ``keep``; the
+#: synthesis script moves it there from the signal (cornerpipe.synth.runs).
 KEEP = {"keep": 1}
 
 

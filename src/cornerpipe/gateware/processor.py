@@ -2,7 +2,7 @@
 
 from dataclasses import dataclass
 
-from amaranth.hdl import Cat, Module, Signal
+from amaranth.hdl import Module, Signal
 from amaranth.lib import stream, wiring
 from amaranth.lib.fifo import SyncFIFOBuffered
 from amaranth.lib.wiring import In, Out
@@ -135,8 +135,7 @@ class ProcessorConfig:
             "window": (Window, dict(max_width=self.max_width, lanes=lanes,
                                     registered_rams=self.registered_rams,
                                     ecp5_block_rams=self.ecp5_block_rams)),
-            "thresholder": (PerLane, dict(stage=Thresholder, lanes=lanes,
-                                          registered_input=lanes > 1)),
+            "thresholder": (PerLane, dict(stage=Thresholder, lanes=lanes)),
             "candidate": (PerLane, dict(stage=Candidate, lanes=lanes, score=options.score,
                                         arc_length=options.arc_length)),
             "nms": (NonMaxSuppression, dict(size=options.nms, ties=options.nms_ties,
@@ -239,55 +238,29 @@ class FastProcessor(wiring.Component):
             self.errors.eq(front.errors),
         ]
         # Beats whose output pixel lies outside the frame (the lag at the start of a frame)
-        # are dropped here; all others go to the queue. The pipeline advances on a registered
-        # enable, decided a cycle ahead from the queue's level: with room for two more beats
-        # it may advance, whatever the queue's reader does meanwhile. The external ready thus
-        # reaches only the queue, and no logic sits before the enable's wide fanout.
+        # are dropped here; all others go to the queue. The whole pipeline advances on one
+        # registered enable, decided a cycle ahead from the queue's level: with room for two
+        # more beats it may advance, whatever the queue's reader does meanwhile. The external
+        # ready thus reaches only the queue, and no logic sits before the enables' wide fanout.
         score, lanes = self.options.score, self.lanes
-        queue_depth = OUTPUT_QUEUE_DEPTH if lanes == 1 else OUTPUT_QUEUE_DEPTH + self.latency
         m.submodules.output_queue = queue = SyncFIFOBuffered(
-            width=queued_layout(score, lanes).size, depth=queue_depth)
-        if lanes == 1:
-            # The whole pipeline stalls, each stage on its own copy of the enable (they are
-            # equal on every cycle), so the ready between two stages is not a wire any more;
-            # valid and payload are.
-            advance = _enable_copies(m, queue.w_level, len(stages))
-            for stage, enable in zip(stages, advance):
-                m.d.comb += stage.o.ready.eq(enable)
-            front_valid = front.o.valid
-            write = nms.o.payload[0].emit & advance[-1]  # emit: valid and inside
-        else:
-            # With several lanes only the front end stalls. Every stage after it advances on
-            # every cycle, bubbles and all, and the queue is deep enough for all the beats
-            # on their way (at most one per cycle of latency) on top of the two it keeps room
-            # for. A stage's enable was a net to thousands of flip-flops, the critical path
-            # however it was copied (8 lanes on the ECP5-85k: 4.6 to 6.8 ns of routing from a
-            # copy per stage, 3.3 to 5.5 from a copy per lane and stage); now no register
-            # waits for one but the front end's, and those that hold a value until the next
-            # valid beat (the line buffers' addresses, the window's taps, the NMS's shift
-            # registers) load on the beat's valid flag, copied per lane (LineBuffers).
-            advance = Signal(init=1, name="advance")
-            m.d.sync += advance.eq(queue.w_level <= OUTPUT_QUEUE_DEPTH - 2)
-            m.d.comb += front.o.ready.eq(advance)
-            for stage in stages[1:]:
-                m.d.comb += stage.o.ready.eq(1)
-            front_valid = front.o.valid & advance   # a beat the front end lets go
-            write = nms.o.payload[0].emit
+            width=queued_layout(score, lanes).size, depth=OUTPUT_QUEUE_DEPTH)
+        advance = _enable_copies(m, queue.w_level, len(stages))
+        # Each stage stalls on its own copy of the enable (they are equal on every cycle), so
+        # the ready between two stages is not a wire any more; valid and payload are.
+        for stage, enable in zip(stages, advance):
+            m.d.comb += stage.o.ready.eq(enable)
         for upstream, downstream in zip(stages, stages[1:]):
-            m.d.comb += [downstream.i.valid.eq(front_valid if upstream is front
-                                               else upstream.o.valid),
+            m.d.comb += [downstream.i.valid.eq(upstream.o.valid),
                          downstream.i.payload.eq(upstream.o.payload)]
         queued = Signal(queued_layout(score, lanes))
         m.d.comb += [
             queued.eof.eq(nms.o.payload[lanes - 1].eof),
             queue.w_data.eq(queued),
-            queue.w_en.eq(write),
+            queue.w_en.eq(nms.o.payload[0].emit & advance[-1]),  # emit: valid and inside
         ]
         for lane in range(lanes):
             m.d.comb += queued.pixels[lane].eq(nms.o.payload[lane].pixel)
-        if lanes > 1:
-            m.d.comb += queued.any_corner.eq(
-                Cat(beat.pixel.corner for beat in nms.o.payload).any())
         head = Signal(queued_layout(score, lanes))
         m.d.comb += head.eq(queue.r_data)
         if not self.config.keypoints:

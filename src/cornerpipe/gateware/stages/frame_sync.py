@@ -169,17 +169,10 @@ class FrameSync(wiring.Component):
         m.d.comb += [
             self.i.ready.eq(advance & (waiting | in_frame & ~sof)),
             beat_out.eq(accept_sof | frame_beat | padding),
-        ]
-        if lanes == 1:
             # The SOF pixels go in with it; a padding beat (including the one an SOF inside
             # a frame produces) carries 0.
-            m.d.comb += pixels_out.eq(Mux(accept_sof | frame_beat & ~sof,
-                                          self.i.payload.pixels, 0))
-        else:
-            # With several lanes a padding beat carries whatever the input holds: no output
-            # depends on a padding pixel (the border rule), and the multiplexer of all the
-            # lanes' pixels by the state and i.valid was the critical path (8 lanes, ECP5).
-            m.d.comb += pixels_out.eq(self.i.payload.pixels)
+            pixels_out.eq(Mux(accept_sof | frame_beat & ~sof, self.i.payload.pixels, 0)),
+        ]
 
         with m.If(advance):
             # Under the If of ``advance``, so that the positions' next values are chosen by the

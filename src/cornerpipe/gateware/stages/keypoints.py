@@ -11,11 +11,8 @@ __all__ = ["KeypointList", "queued_layout"]
 
 def queued_layout(score, lanes):
     """A dense output beat as it waits in the output queue: the lanes, and whether the beat
-    ends its frame; with several lanes also whether any of them is a corner, worked out
-    before the queue, so that the keypoint list's handshake does not wait for an OR of the
-    lanes."""
-    corners = {"any_corner": 1} if lanes > 1 else {}
-    return data.StructLayout({"pixels": dense_layout(score, lanes), "eof": 1, **corners})
+    ends its frame."""
+    return data.StructLayout({"pixels": dense_layout(score, lanes), "eof": 1})
 
 
 class KeypointList(wiring.Component):
@@ -82,9 +79,7 @@ class KeypointList(wiring.Component):
             m.d.sync += count.eq(count + 1)
             with m.If(~has_corners):     # the end beat
                 m.d.sync += [end_pending.eq(0), count.eq(0)]
-        m.d.sync += pending.eq(next_pending)
-        if lanes == 1:
-            m.d.sync += has_corners.eq(next_pending != 0)
+        m.d.sync += [pending.eq(next_pending), has_corners.eq(next_pending != 0)]
 
         # A beat without corners that does not end the frame only moves the position on, so
         # it is taken at any time; a beat to list is taken once the last one is listed
@@ -93,8 +88,7 @@ class KeypointList(wiring.Component):
         # reader's ready: no logic path runs from it through the fork into the output queue.
         beat = self.i.payload
         corners = Cat(pixel.corner for pixel in beat.pixels)
-        any_corner = beat.any_corner if lanes > 1 else corners != 0
-        to_list = any_corner | beat.eof
+        to_list = (corners != 0) | beat.eof
         idle = ~has_corners & ~end_pending
         m.d.comb += self.i.ready.eq(idle | ~to_list)
 
@@ -113,13 +107,4 @@ class KeypointList(wiring.Component):
                 m.d.comb += next_pending.eq(corners)
                 m.d.sync += [scores.eq(Cat(pixel.score for pixel in beat.pixels)),
                              end_pending.eq(beat.eof), beat_x.eq(x), beat_y.eq(y)]
-        if lanes > 1:
-            # From registers and the queued flag, not from next_pending: the multiplexer in
-            # front of it waits for the handshake.
-            loaded = self.i.valid & self.i.ready & to_list
-            more = (pending & (pending - 1)) != 0    # corners after the one being sent
-            with m.If(loaded):
-                m.d.sync += has_corners.eq(any_corner)
-            with m.Elif(sent):
-                m.d.sync += has_corners.eq(more)
         return m

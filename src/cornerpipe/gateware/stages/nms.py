@@ -5,10 +5,10 @@ from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
 from ..layouts import Tags, candidate_layout, nms_input_layout, output_layout
-from ..pipeline import KEEP, Stage, delayed, maximum, pipelined_tree
+from ..pipeline import Stage, delayed, maximum, pipelined_tree
 from .frame_sync import beats_behind
 from .line_buffers import LineBuffers
-from .window import nearest, pixel_age
+from .window import pixel_age
 
 __all__ = ["NonMaxSuppression", "nms_output_layout"]
 
@@ -35,24 +35,16 @@ class NonMaxSuppression(Stage):
     comparisons, which would otherwise wait for the block RAM (``ecp5_block_rams``: in ECP5
     DP16KD blocks, see :class:`LineBuffers`).
 
-    With several lanes the line buffers' read address and their column read are registered,
-    and the shift registers
-    of each lane's centre (those of the column maxima and candidates nearest it) load on a
-    copy of the valid flag of their own (see :class:`LineBuffers`).
-
     Latency: 1 cycle for size 0; 7 cycles for 3 x 3 and 8 cycles for 5 x 5 (line buffers 2,
-    column maxima 2 or 3, shift register, the comparisons with the centre, the outcome); two
-    cycles more with several lanes (the read address, the column read). Stall rule: the
-    :class:`~..pipeline.Stage`'s.
+    column maxima 2 or 3, shift register, the comparisons with the centre, the outcome).
+    Stall rule: the :class:`~..pipeline.Stage`'s.
     """
 
     @staticmethod
-    def latency_for(*, size, lanes=1, **_):
+    def latency_for(*, size, **_):
         if size == 0:
             return 1
-        return {3: 5, 5: 6}[size] + LineBuffers.latency_for(registered=True,
-                                                            registered_address=lanes > 1,
-                                                            registered_output=lanes > 1)
+        return {3: 5, 5: 6}[size] + LineBuffers.latency_for(registered=True)
 
     def __init__(self, *, size, ties, score, max_width, lanes=1, ecp5_block_rams=False):
         self.size = size
@@ -64,7 +56,7 @@ class NonMaxSuppression(Stage):
         super().__init__({
             "i": In(stream.Signature(data.ArrayLayout(nms_input_layout(score), lanes))),
             "o": Out(stream.Signature(data.ArrayLayout(nms_output_layout(score), lanes))),
-        }, size=size, lanes=lanes)
+        }, size=size)
 
     def logic(self, m):
         if self.size == 0:
@@ -95,8 +87,7 @@ class NonMaxSuppression(Stage):
         m.submodules.line_buffers = lines = self.enclose(LineBuffers(
             data.ArrayLayout(candidate, lanes), count=size - 1,
             depth=self.max_width // lanes, rest_shape=lane_tags,
-            registered=True, ecp5=self.ecp5_block_rams, registered_address=lanes > 1,
-            registered_output=lanes > 1))
+            registered=True, ecp5=self.ecp5_block_rams))
         m.d.comb += [
             lines.i.valid.eq(self.i.valid),
             lines.i.payload.line_start.eq(self.i.payload[0].tags.line_start),
@@ -141,23 +132,15 @@ class NonMaxSuppression(Stage):
                   ("centre", centre, max(centre_ages))]
         if not keep:
             chains.append(("other_max", without_centre, max(centre_ages)))
-        # Each register shifts on the valid flag of the lane whose centre is nearest: a
-        # copy per lane (the line buffers' lane_valid, delayed as the column maxima are).
-        lane_valid = [valid] if lanes == 1 else [
-            delayed(m, lines.lane_valid[lane], column_latency, f"column_valid_{lane}",
-                    attrs=KEEP) for lane in range(lanes)]
         shifted = {}
-        for lane in range(lanes):
-            with m.If(lane_valid[lane]):
-                for name, newest, oldest in chains:
-                    chain = shifted.setdefault(name, [
-                        Signal.like(newest[0], name=f"{name}_p{age}")
-                        for age in range(oldest + 1)])
-                    for age, register in enumerate(chain):
-                        if nearest(centre_ages, age) == lane:
-                            source = newest[lanes - 1 - age] if age < lanes \
-                                else chain[age - lanes]
-                            m.d.sync += register.eq(source)
+        with m.If(valid):
+            for name, newest, oldest in chains:
+                chain = [Signal.like(newest[0], name=f"{name}_p{age}")
+                         for age in range(oldest + 1)]
+                for age, register in enumerate(chain):
+                    source = newest[lanes - 1 - age] if age < lanes else chain[age - lanes]
+                    m.d.sync += register.eq(source)
+                shifted[name] = chain
         valid = delayed(m, valid, 1, "window_valid")
         tags = delayed(m, tags, 1, "window_tags", shape=lane_tags)
 

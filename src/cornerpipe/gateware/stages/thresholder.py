@@ -1,6 +1,6 @@
 """The thresholder: 16 bright and 16 dark comparisons against the centre (Kraft 2008)."""
 
-from amaranth.hdl import Mux, Signal
+from amaranth.hdl import Mux
 from amaranth.lib import stream
 from amaranth.lib.wiring import In, Out
 
@@ -18,33 +18,22 @@ class Thresholder(Stage):
     ``sad`` score, and what the ``max-threshold`` score's minima are taken over; the flags
     feed the contiguity test. ``I_p + t`` and ``I_p - t`` come ready-made from the window.
 
-    With ``registered_input``, the window's beat is registered first: with several lanes the
-    window's taps and bounds are shared by neighbouring lanes and spread over a wide area, and
-    the register, a copy per lane, gives the route from them a cycle of its own, so that the
-    comparisons start from flip-flops beside them.
-
-    Latency: 1 cycle, 2 with ``registered_input``. Stall rule: the
-    :class:`~..pipeline.Stage`'s.
+    Latency: 1 cycle. Stall rule: the :class:`~..pipeline.Stage`'s.
     """
 
-    def __init__(self, *, registered_input=False):
-        self.registered_input = registered_input
+    def __init__(self):
         super().__init__({"i": In(stream.Signature(window_layout)),
-                          "o": Out(stream.Signature(terms_layout))},
-                         registered_input=registered_input)
+                          "o": Out(stream.Signature(terms_layout))})
 
     @staticmethod
-    def latency_for(*, registered_input=False):
-        return 2 if registered_input else 1
+    def latency_for():
+        return 1
 
     def logic(self, m):
-        beat, valid = self.i.payload, self.i.valid
-        if self.registered_input:
-            beat, valid = Signal.like(beat, name="window"), Signal(name="window_valid")
-            m.d.sync += [beat.eq(self.i.payload), valid.eq(self.i.valid)]
+        beat = self.i.payload
         share = CIRCLE_SIZE // BOUND_COPIES   # circle pixels per copy of the bounds
         m.d.sync += [
-            self.o.valid.eq(valid),
+            self.o.valid.eq(self.i.valid),
             self.o.payload.threshold.eq(beat.threshold),
             self.o.payload.tags.eq(beat.tags),
         ]

@@ -10,14 +10,9 @@ from ..pipeline import Stage
 from .frame_sync import beats_behind
 from .line_buffers import LineBuffers
 
-__all__ = ["Window", "pixel_age", "nearest"]
+__all__ = ["Window", "pixel_age"]
 
 SIZE = 2 * RADIUS + 1
-
-
-def nearest(centre_ages, age):
-    """The lane whose centre is nearest to the pixel ``age`` pixels behind the newest."""
-    return min(range(len(centre_ages)), key=lambda lane: abs(centre_ages[lane] - age))
 
 
 def pixel_age(lanes, lag_beats, lane, dx):
@@ -37,17 +32,12 @@ class Window(Stage):
     ``lower`` = I_p - t for the thresholder.
 
     Latency: 2 cycles (line buffers, shift registers); 3 with ``registered_rams`` (see
-    :class:`LineBuffers`); two cycles more with several lanes, whose line buffers register
-    their read address and the column read. With several lanes each tap loads on the valid
-    flag of the lane whose centre is nearest, a copy per lane (``LineBuffers.lane_valid``).
-    Stall rule: the :class:`~..pipeline.Stage`'s.
+    :class:`LineBuffers`). Stall rule: the :class:`~..pipeline.Stage`'s.
     """
 
     @staticmethod
-    def latency_for(*, registered_rams=False, ecp5_block_rams=False, lanes=1, **_):
-        return LineBuffers.latency_for(registered=registered_rams, ecp5=ecp5_block_rams,
-                                       registered_address=lanes > 1,
-                                       registered_output=lanes > 1) + 1
+    def latency_for(*, registered_rams=False, ecp5_block_rams=False, **_):
+        return LineBuffers.latency_for(registered=registered_rams, ecp5=ecp5_block_rams) + 1
 
     def __init__(self, *, max_width, lanes=1, registered_rams=False, ecp5_block_rams=False):
         self.max_width = max_width
@@ -57,7 +47,7 @@ class Window(Stage):
         super().__init__({
             "i": In(stream.Signature(beat_layout(lanes))),
             "o": Out(stream.Signature(data.ArrayLayout(window_layout, lanes))),
-        }, registered_rams=registered_rams, ecp5_block_rams=ecp5_block_rams, lanes=lanes)
+        }, registered_rams=registered_rams, ecp5_block_rams=ecp5_block_rams)
 
     def logic(self, m):
         lanes = self.lanes
@@ -66,8 +56,7 @@ class Window(Stage):
         m.submodules.line_buffers = lines = self.enclose(LineBuffers(
             data.ArrayLayout(PIXEL_BITS, lanes), count=SIZE - 1,
             depth=self.max_width // lanes, rest_shape=rest, registered=self.registered_rams,
-            ecp5=self.ecp5_block_rams, registered_address=lanes > 1,
-            registered_output=lanes > 1))
+            ecp5=self.ecp5_block_rams))
         m.d.comb += [
             lines.i.valid.eq(self.i.valid),
             lines.i.payload.value.eq(self.i.payload.pixels),
@@ -96,11 +85,8 @@ class Window(Stage):
                 # of the enable (on iCE40 a flip-flop's reset acts only while it is enabled).
                 taps[line, age] = Signal(PIXEL_BITS, name=f"tap_l{line}_p{age}",
                                          reset_less=True)
-        centre_ages = [pixel_age(lanes, lag_beats, lane, 0) for lane in range(lanes)]
-        for lane, valid in enumerate(lines.lane_valid):
-            with m.If(valid):
-                m.d.sync += [tap.eq(source(line, age)) for (line, age), tap in taps.items()
-                             if nearest(centre_ages, age) == lane]
+        with m.If(lines.o.valid):
+            m.d.sync += [tap.eq(source(*key)) for key, tap in taps.items()]
 
         threshold = lines.o.payload.rest.threshold
         for lane in range(lanes):
@@ -123,7 +109,7 @@ class Window(Stage):
                                     reset_less=True)
                 bounds = [upper.eq(next_centre + threshold), lower.eq(next_centre - threshold)]
                 if copy == 0:
-                    with m.If(lines.lane_valid[lane]):
+                    with m.If(lines.o.valid):
                         m.d.sync += bounds
                 else:
                     m.d.sync += bounds
