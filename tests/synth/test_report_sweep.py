@@ -93,10 +93,9 @@ def tool_calls(monkeypatch):
 
 
 def test_a_rerun_reuses_every_finished_run_and_runs_only_the_rest(first, tmp_path, tool_calls):
-    calls = tool_calls
     output, document = first
     err, again = report(tmp_path / "results.md")
-    assert calls == []
+    assert tool_calls == []
     assert "nextpnr-ice40 ice40-hx8k seed 2: reusing" in err
     assert without_run_details(again) == without_run_details(document)
     assert table(tmp_path / "results.md") == table(output)
@@ -104,7 +103,7 @@ def test_a_rerun_reuses_every_finished_run_and_runs_only_the_rest(first, tmp_pat
     # this short, past a limit of a second; the row then has the seeds that finished).
     output = tmp_path / "more" / "results.md"
     err, again = report(output, "--timeout", "1", seeds="1,2,3")
-    assert calls == [NEXTPNR]
+    assert tool_calls == [NEXTPNR]
     assert "seed 1: reusing" in err and "seed 2: reusing" in err
     assert "timed out in nextpnr-ice40 ice40-hx8k seed 3: killed after 1 s" in err
     result, before = again["lanes"][0]["result"], document["lanes"][0]["result"]

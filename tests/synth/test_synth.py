@@ -10,10 +10,14 @@ import re
 import statistics
 
 import pytest
+from amaranth.back import verilog
+from amaranth.hdl import Module, Signal
 
 from cornerpipe.cli import main
+from cornerpipe.gateware.pipeline import KEEP
 from cornerpipe.synth import TARGETS
 from cornerpipe.synth.report import PAPER, PRESETS
+from cornerpipe.synth.runs import TOP, run_yosys, yosys_script
 
 pytestmark = pytest.mark.synth
 
@@ -287,12 +291,6 @@ def test_registers_marked_keep_stay_apart(tmp_path, target):
     notwithstanding, unless the synthesis script moves it onto the cells: four kept copies of
     a register stay four flip-flops, four unmarked ones become one. A netlist without the mark
     gets the script it always had."""
-    from amaranth.back import verilog
-    from amaranth.hdl import Module, Signal
-
-    from cornerpipe.gateware.pipeline import KEEP
-    from cornerpipe.synth.runs import TOP, run_yosys, yosys_script
-
     def flip_flops(attrs):
         m = Module()
         flag, data, out = Signal(), Signal(16), Signal(16)

@@ -18,10 +18,9 @@ from amaranth.lib import wiring
 
 __all__ = ["Stage", "delayed", "pipelined_tree", "maximum", "minimum", "KEEP"]
 
-#: The attributes of a register that synthesis must not merge with an equal one: copies of a
-#: flag made so that each drives a part of its fanout (the wide pipelines of several lanes,
-#: see the branch lanes-stall-free). Yosys keeps a flip-flop whose cell has ``keep``; the
-#: synthesis script moves it there from the signal (cornerpipe.synth.runs).
+#: The attributes of a register that synthesis must not merge with an equal one: a copy of a
+#: flag made so that each copy drives a part of its fanout. Yosys keeps a flip-flop whose cell
+#: has ``keep``; the synthesis script moves it there from the signal (cornerpipe.synth.runs).
 KEEP = {"keep": 1}
 
 
@@ -74,12 +73,11 @@ class Stage(wiring.Component):
         return m if self.enclosed else _RegisterEnable(self.o.ready)(m)
 
 
-def delayed(m, value, cycles, name, shape=None, attrs=None):
-    """``value`` after ``cycles`` clock cycles (of a stage: pipeline advances), in registers
-    with ``attrs``."""
+def delayed(m, value, cycles, name, shape=None):
+    """``value`` after ``cycles`` clock cycles (of a stage: pipeline advances)."""
     shape = value.shape() if shape is None else shape
     for stage in range(cycles):
-        register = Signal(shape, name=f"{name}_d{stage + 1}", attrs=attrs or {})
+        register = Signal(shape, name=f"{name}_d{stage + 1}")
         m.d.sync += register.eq(value)
         value = register
     return value
