@@ -136,13 +136,14 @@ def frame_sync_reference(image, threshold, lag):
     and the tags from the three raster positions (newest, window centre, output pixel)."""
     height, width = image.shape
     beats = []
-    for k in range(width * height + lag * width + lag):
+    count = width * height + lag * width + lag
+    for k in range(count):
         centre, out = k - (spec.RADIUS * width + spec.RADIUS), k - (lag * width + lag)
         cx, cy = centre % width, centre // width
         ox, oy = out % width, out // width
         border = spec.BORDER
         tags = {
-            "line_start": int(k % width == 0),
+            "line_end": int(k % width == width - 1 or k == count - 1),
             "interior": int(border <= cx < width - border and border <= cy < height - border),
             "emit": int(0 <= oy < height),
             "sof": int(ox == 0 and oy == 0),
@@ -222,7 +223,7 @@ def test_line_buffers_columns(value_shape, count, depth, width, registered, traf
                       registered=registered)
     assert dut.latency == 1 + registered
     layout = dut.i.payload.shape()
-    beats = [encode(layout, {"value": image[y, x], "line_start": int(x == 0),
+    beats = [encode(layout, {"value": image[y, x], "line_end": int(x == width - 1),
                              "rest": y * width + x})
              for y in range(height) for x in range(width)]
     run = run_stage(dut, beats, traffic, seed=count)
@@ -254,8 +255,8 @@ def test_line_buffers_any_line_length(registered, lengths, seed):
     beats, addresses = [], []
     for length in lengths:
         for x in range(length):
-            beats.append(encode(layout, {"value": values[len(beats)], "line_start": int(x == 0),
-                                         "rest": 0}))
+            beats.append(encode(layout, {"value": values[len(beats)],
+                                         "line_end": int(x == length - 1), "rest": 0}))
             addresses.append(x)
     run = run_stream_bench(dut, beats, gaps=0.3, stalls=0.3, seed=seed, ready_follows=True)
     assert len(run.outputs) == len(beats)
@@ -282,7 +283,7 @@ def test_window_circle_and_centre(max_width, width, traffic):
     dut = Window(max_width=max_width)
     count = width * height
     thresholds = rng.integers(0, 256, count)
-    tags = random_tags(rng, count, line_start=[k % width == 0 for k in range(count)])
+    tags = random_tags(rng, count, line_end=[k % width == width - 1 for k in range(count)])
     beats = [encode(beat_layout(1), {"pixels": [image.flat[k]], "threshold": thresholds[k],
                                      "tags": [tags[k]]}) for k in range(count)]
     run = run_stage(dut, beats, traffic, seed=width)
@@ -529,7 +530,7 @@ def test_non_max_suppression(size, ties, score, traffic):
     assert survivor.sum() > 0 and (size == 0 or survivor.sum() < corner.sum())
 
     count = width * height + half * width + half       # then padding, as FrameSync sends
-    tags = random_tags(rng, count, line_start=[k % width == 0 for k in range(count)])
+    tags = random_tags(rng, count, line_end=[k % width == width - 1 for k in range(count)])
     beats = [encode(data.ArrayLayout(nms_input_layout(score), 1),
                     [{"candidate": {"corner": corner.flat[k] if k < corner.size else 0,
                                     "score": scores.flat[k] if k < corner.size else 0},

@@ -29,11 +29,12 @@ def input_layout(lanes):
 
 
 #: What the front end (FrameSync) works out for each pixel of a beat and the later stages carry
-#: along: ``line_start`` marks column 0 of the newest beat (it drives the line buffers'
-#: addresses), ``interior`` says this lane's window centre may be a corner, and
+#: along: ``line_end`` says the beat after the newest one is at column 0 (the newest is the last
+#: of its line, or of a frame: the line buffers read the next beat's column at address 0),
+#: ``interior`` says this lane's window centre may be a corner, and
 #: ``emit``/``sof``/``eol``/``eof`` describe this lane's output pixel, the one that leaves the
 #: processor with this beat (``eof``: the frame's last pixel).
-Tags = data.StructLayout({"line_start": 1, "interior": 1, "emit": 1, "sof": 1, "eol": 1,
+Tags = data.StructLayout({"line_end": 1, "interior": 1, "emit": 1, "sof": 1, "eol": 1,
                           "eof": 1})
 
 

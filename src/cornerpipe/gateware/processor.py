@@ -2,7 +2,7 @@
 
 from dataclasses import dataclass
 
-from amaranth.hdl import Module, Signal
+from amaranth.hdl import Cat, Module, Signal
 from amaranth.lib import stream, wiring
 from amaranth.lib.fifo import SyncFIFOBuffered
 from amaranth.lib.wiring import In, Out
@@ -256,6 +256,7 @@ class FastProcessor(wiring.Component):
         queued = Signal(queued_layout(score, lanes))
         m.d.comb += [
             queued.eof.eq(nms.o.payload[lanes - 1].eof),
+            queued.any_corner.eq(Cat(out.pixel.corner for out in nms.o.payload) != 0),
             queue.w_data.eq(queued),
             queue.w_en.eq(nms.o.payload[0].emit & advance[-1]),  # emit: valid and inside
         ]

@@ -16,7 +16,7 @@ simulations cover):
   bits of that frame's beats, and as many keypoint beats came before it.
 """
 
-from amaranth.hdl import Assert, Assume, C, Elaboratable, Module, Mux, ResetSignal, Signal
+from amaranth.hdl import Assert, Assume, C, Cat, Elaboratable, Module, Mux, ResetSignal, Signal
 
 from ..processor import FastProcessor
 from ..stages.frame_sync import FrameSync
@@ -182,6 +182,8 @@ class KeypointListBench(Elaboratable):
             beat.as_value().eq(free(m, len(beat.as_value()), "beat")),
             dut.o.ready.eq(free(m, 1, "o_ready")),
         ]
+        # The processor works out any_corner as it queues a beat.
+        m.d.comb += Assume(beat.any_corner == (Cat(pixel.corner for pixel in beat.pixels) != 0))
         # Frames: an SOF on the beat after an end beat (and on the first), nowhere else.
         starts = Signal(init=1)
         taken = dut.i.valid & dut.i.ready

@@ -146,9 +146,13 @@ class FrameSync(wiring.Component):
         quiet = Signal()           # the current run of stray beats has been counted already
         count_error = Signal()
 
+        # The line buffers read each beat at an address they work out from the beat before,
+        # so a beat says whether the next one starts a line: after the last beat of a line,
+        # and after a frame's last (padding) beat, as the next frame's SOF beat is column 0.
+        frame_ends = Signal()
         for lane in range(lanes):
             m.d.comb += [
-                tags[lane].line_start.eq(newest.x == 0),
+                tags[lane].line_end.eq(newest.line_end | frame_ends),
                 tags[lane].interior.eq(centre.inside_rows & centre.inside_columns[lane]),
                 tags[lane].emit.eq(out.inside_rows),
             ]
@@ -191,9 +195,11 @@ class FrameSync(wiring.Component):
                 # the frame padded out from the beat after it and the rest dropped. The EOL
                 # goes only into the data of the state registers, not into their enables,
                 # which decide those of the whole stage.
-                sof_tags = Tags.const({"line_start": 1})
+                # The SOF beat is column 0 of a line of at least three beats; of a frame whose
+                # geometry is out of range it is the only beat, and the next SOF follows it.
                 fault = ~geometry_ok | eol
-                m.d.comb += [tags.eq(Cat([sof_tags] * lanes)), count_error.eq(fault)]
+                m.d.comb += [tags.eq(Cat([Tags.const({})] * lanes)), count_error.eq(fault)]
+                m.d.comb += [tags[lane].line_end.eq(~geometry_ok) for lane in range(lanes)]
                 m.d.sync += [
                     waiting.eq(~geometry_ok), in_frame.eq(geometry_ok & ~eol),
                     padding.eq(geometry_ok & eol), quiet.eq(fault),
@@ -210,6 +216,7 @@ class FrameSync(wiring.Component):
                     m.d.comb += count_error.eq(sof | line_mismatch)
                     m.d.sync += [in_frame.eq(0), padding.eq(1), quiet.eq(line_mismatch)]
             with m.If(padding & out.line_end & out.last_line):
+                m.d.comb += frame_ends.eq(1)
                 m.d.sync += [padding.eq(0), waiting.eq(1)]
         # After a reset the stage starts waiting a cycle later, once the size registers hold
         # the inputs.

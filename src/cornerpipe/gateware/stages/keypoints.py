@@ -10,9 +10,10 @@ __all__ = ["KeypointList", "queued_layout"]
 
 
 def queued_layout(score, lanes):
-    """A dense output beat as it waits in the output queue: the lanes, and whether the beat
-    ends its frame."""
-    return data.StructLayout({"pixels": dense_layout(score, lanes), "eof": 1})
+    """A dense output beat as it waits in the output queue: the lanes, whether the beat ends
+    its frame, and whether any of its lanes is a corner (worked out before the queue, so that
+    the keypoint list's decisions on the queue's head wait for no OR of the lanes)."""
+    return data.StructLayout({"pixels": dense_layout(score, lanes), "eof": 1, "any_corner": 1})
 
 
 class KeypointList(wiring.Component):
@@ -73,13 +74,20 @@ class KeypointList(wiring.Component):
 
         sent = self.o.valid & self.o.ready
         next_pending = Signal.like(pending)
-        m.d.comb += next_pending.eq(pending)
+        # has_corners follows next_pending != 0, worked out for each way next_pending can go,
+        # from registers and the queue's any_corner: only the choice between them waits for
+        # the handshakes. It holds while pending does, so that a keypoint that waits stays
+        # the same even where the queue's flag disagreed with its corners (a state the proofs
+        # start from, never reached).
+        next_has_corners = Signal()
+        after_lowest = pending & (pending - 1)                     # the lowest bit cleared
+        m.d.comb += [next_pending.eq(pending), next_has_corners.eq(has_corners)]
         with m.If(sent):
-            m.d.comb += next_pending.eq(pending & (pending - 1))   # clears the lowest bit
+            m.d.comb += [next_pending.eq(after_lowest), next_has_corners.eq(after_lowest != 0)]
             m.d.sync += count.eq(count + 1)
             with m.If(~has_corners):     # the end beat
                 m.d.sync += [end_pending.eq(0), count.eq(0)]
-        m.d.sync += [pending.eq(next_pending), has_corners.eq(next_pending != 0)]
+        m.d.sync += [pending.eq(next_pending), has_corners.eq(next_has_corners)]
 
         # A beat without corners that does not end the frame only moves the position on, so
         # it is taken at any time; a beat to list is taken once the last one is listed
@@ -88,7 +96,7 @@ class KeypointList(wiring.Component):
         # reader's ready: no logic path runs from it through the fork into the output queue.
         beat = self.i.payload
         corners = Cat(pixel.corner for pixel in beat.pixels)
-        to_list = (corners != 0) | beat.eof
+        to_list = beat.any_corner | beat.eof
         idle = ~has_corners & ~end_pending
         m.d.comb += self.i.ready.eq(idle | ~to_list)
 
@@ -104,7 +112,7 @@ class KeypointList(wiring.Component):
             m.d.sync += [position_x.eq(x), position_y.eq(y),
                          line_ended.eq(beat.pixels[lanes - 1].eol)]
             with m.If(to_list):
-                m.d.comb += next_pending.eq(corners)
+                m.d.comb += [next_pending.eq(corners), next_has_corners.eq(beat.any_corner)]
                 m.d.sync += [scores.eq(Cat(pixel.score for pixel in beat.pixels)),
                              end_pending.eq(beat.eof), beat_x.eq(x), beat_y.eq(y)]
         return m

@@ -17,8 +17,10 @@ class LineBuffers(Stage):
     and the values at the same column on the ``count`` previous lines (element k is k lines
     old). All buffers share one address, so they live side by side in one memory ``count``
     elements wide: each beat reads the column at its address and writes it back shifted by one
-    line, with the new value in front. ``line_start`` marks column 0; the address counts from
-    there, so a line may be any length up to ``depth``.
+    line, with the new value in front. ``line_end`` marks a line's last beat: the address counts
+    from 0 after it (and after a reset), so a line may be any length up to ``depth``. The
+    address a beat reads is thus a register, worked out from the beats before it: with many
+    lanes one address drives dozens of block RAMs, and must not wait for an adder first.
 
     ``rest`` is carried along unchanged, so that the caller's tags stay with their column.
 
@@ -54,7 +56,7 @@ class LineBuffers(Stage):
         self._value_shape = value_shape
         super().__init__({
             "i": In(stream.Signature(data.StructLayout(
-                {"value": value_shape, "line_start": 1, "rest": rest_shape}))),
+                {"value": value_shape, "line_end": 1, "rest": rest_shape}))),
             "o": Out(stream.Signature(data.StructLayout(
                 {"column": data.ArrayLayout(value_shape, count + 1), "rest": rest_shape}))),
         }, registered=registered, ecp5=ecp5)
@@ -87,11 +89,11 @@ class LineBuffers(Stage):
             memory = LineMemory(stored.size, self.depth, registered=self.registered)
         m.submodules.memory = memory
 
-        address = Signal(range(self.depth))      # of the beat now read
-        next_address = Mux(self.i.payload.line_start, 0, address + 1)
+        read_address = Signal(range(self.depth))  # of the next beat to come in
+        address = Signal(range(self.depth))       # of the beat now read
         value = Signal(self._value_shape)
         # The read port is enabled as the stage is: a stall holds the column being read.
-        m.d.comb += [memory.read_addr.eq(next_address), memory.read_en.eq(self.o.ready)]
+        m.d.comb += [memory.read_addr.eq(read_address), memory.read_en.eq(self.o.ready)]
         valid = Signal()                          # of the beat now read
         rest = Signal.like(self.o.payload.rest)
         m.d.sync += [
@@ -100,7 +102,8 @@ class LineBuffers(Stage):
             rest.eq(self.i.payload.rest),
         ]
         with m.If(self.i.valid):
-            m.d.sync += address.eq(next_address)
+            m.d.sync += [address.eq(read_address),
+                         read_address.eq(Mux(self.i.payload.line_end, 0, read_address + 1))]
 
         # The beat whose column the memory delivers now, and so leaves now.
         wait = self.latency - 1

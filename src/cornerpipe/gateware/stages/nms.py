@@ -90,7 +90,7 @@ class NonMaxSuppression(Stage):
             registered=True, ecp5=self.ecp5_block_rams))
         m.d.comb += [
             lines.i.valid.eq(self.i.valid),
-            lines.i.payload.line_start.eq(self.i.payload[0].tags.line_start),
+            lines.i.payload.line_end.eq(self.i.payload[0].tags.line_end),
             lines.o.ready.eq(self.o.ready),
         ]
         for lane in range(lanes):

@@ -60,7 +60,7 @@ class Window(Stage):
         m.d.comb += [
             lines.i.valid.eq(self.i.valid),
             lines.i.payload.value.eq(self.i.payload.pixels),
-            lines.i.payload.line_start.eq(self.i.payload.tags[0].line_start),
+            lines.i.payload.line_end.eq(self.i.payload.tags[0].line_end),
             lines.i.payload.rest.threshold.eq(self.i.payload.threshold),
             lines.i.payload.rest.tags.eq(self.i.payload.tags),
             lines.o.ready.eq(self.o.ready),
