@@ -271,14 +271,14 @@ def test_tool_failure_is_one_error_line(capsys, tmp_path, monkeypatch):
 
 
 def test_router_choice():
-    """router1 (the best Fmax) everywhere but the ECP5 runs of 8 lanes and more, which take
-    router2 (router1 ran for over 20 minutes on the 8-lane processor); an explicit router
+    """router1 (the best Fmax) for every placed design, whatever its lanes; an explicit router
     wins; no router without place and route."""
     from cornerpipe.synth import Design
     assert Design("ecp5-85k", lanes=4).nextpnr_router() == "router1"
-    assert Design("ecp5-85k", lanes=8, max_width=1024).nextpnr_router() == "router2"
+    assert Design("ecp5-85k", lanes=8, max_width=1024).nextpnr_router() == "router1"
+    assert Design("ecp5-85k", lanes=16, max_width=1024).nextpnr_router() == "router1"
     assert Design("ice40-hx8k", lanes=8, max_width=1024).nextpnr_router() == "router1"
-    assert Design("ecp5-85k", lanes=16, router="router1").nextpnr_router() == "router1"
+    assert Design("ecp5-85k", lanes=16, router="router2").nextpnr_router() == "router2"
     assert Design("xc7", lanes=8).nextpnr_router() is None
     with pytest.raises(ValueError, match="router must be one of router1, router2, not 'fast'"):
         Design("ecp5-85k", router="fast").resolved()

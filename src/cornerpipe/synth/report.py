@@ -321,11 +321,13 @@ def render_markdown(outcomes, *, command, seeds, versions, date, timeout, plot,
         "median is over the seeds that finished within the time limit of "
         f"{timeout:g} s per placement run (a run past it is killed, and its row says so). "
         "Mpixel/s is the median Fmax times the pixels per clock.",
-        "- nextpnr's router: router1 (its default), except for the ECP5 runs of 8 lanes and "
-        "more, which use router2. router1 gives the best Fmax (the 1-lane processor on the "
-        "ECP5-85k, seed 1: 237.3 MHz, against 179.6 with router2), but it ran for over 20 "
-        "minutes on the 8-lane processor on ECP5, which router2 routes in a few minutes "
-        "(each result's `router` in the JSON).",
+        "- nextpnr's router: router1, its default, for every run (each result's `router` in "
+        "the JSON). It gives the best Fmax: the 1-lane processor on the ECP5-85k, seed 1, "
+        "237.3 MHz against 179.6 with router2; the 8-lane one, seeds 1, 2, 3, 168.0, 177.2, "
+        "179.1 MHz against 140.7, 138.7, 119.4 with router2. router2 routes wide designs "
+        "faster (3 to 5 minutes at 8 lanes, where router1 takes 5 to 8, and has taken over "
+        "20 on an earlier netlist): `cornerpipe.synth.synthesize(router=\"router2\")` takes "
+        "it on request.",
         "- ECP5 rows are generated with `registered_rams`: a register behind every block RAM "
         "read, there the output register of the DP16KD blocks, instantiated by the processor "
         "(without it an ECP5 block RAM delivers its data over 4 ns after the clock). The other "
