@@ -103,8 +103,9 @@ def _bounds(m, window, centre, threshold):
 
 class ThresholderBench(Elaboratable):
     """The thresholder against :class:`SpecWindow`: for free pixels and threshold on every
-    cycle, its flags and terms (margins masked by the flags) are the spec's a cycle later.
-    ``thresholder`` replaces the stage under test (a test passes a broken one here)."""
+    cycle, its flags and terms (margins masked by the flags) are the spec's, the stage's
+    latency later. ``thresholder`` replaces the stage under test (a test passes a broken one
+    here)."""
 
     def __init__(self, *, thresholder=None):
         self.thresholder = thresholder or Thresholder()

@@ -1,11 +1,11 @@
 """The thresholder: 16 bright and 16 dark comparisons against the centre (Kraft 2008)."""
 
-from amaranth.hdl import Mux
-from amaranth.lib import stream
+from amaranth.hdl import Cat, Mux, Signal, signed
+from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
 from ..layouts import BOUND_COPIES, CIRCLE_SIZE, PIXEL_BITS, terms_layout, window_layout
-from ..pipeline import Stage
+from ..pipeline import Stage, delayed
 
 __all__ = ["Thresholder"]
 
@@ -18,7 +18,7 @@ class Thresholder(Stage):
     ``sad`` score, and what the ``max-threshold`` score's minima are taken over; the flags
     feed the contiguity test. ``I_p + t`` and ``I_p - t`` come ready-made from the window.
 
-    Latency: 1 cycle. Stall rule: the :class:`~..pipeline.Stage`'s.
+    Latency: 2 cycles. Stall rule: the :class:`~..pipeline.Stage`'s.
     """
 
     def __init__(self):
@@ -27,37 +27,49 @@ class Thresholder(Stage):
 
     @staticmethod
     def latency_for():
-        return 1
+        return 2
 
     def logic(self, m):
         beat = self.i.payload
         share = CIRCLE_SIZE // BOUND_COPIES   # circle pixels per copy of the bounds
+        # Two cycles: the subtractions, then the flags and margins from their results. In one,
+        # the subtractor and the tests behind it were five levels of logic fed by the window's
+        # taps, each of which reaches several lanes' circles: the critical path at 8 lanes on
+        # the ECP5 (5.3 ns, 187.7 MHz).
+        differences = Signal(data.ArrayLayout(data.StructLayout({
+            "above": signed(PIXEL_BITS + 1), "below": signed(PIXEL_BITS + 1)}), CIRCLE_SIZE))
+        no_bright = Signal(BOUND_COPIES)
+        no_dark = Signal(BOUND_COPIES)
         m.d.sync += [
-            self.o.valid.eq(self.i.valid),
-            self.o.payload.threshold.eq(beat.threshold),
-            self.o.payload.tags.eq(beat.tags),
+            no_bright.eq(Cat(upper[PIXEL_BITS] for upper in beat.upper)),
+            no_dark.eq(Cat(lower[PIXEL_BITS] for lower in beat.lower)),
         ]
+        # A bound outside 0..255 (upper >= 256, lower < 0) makes no pixel of its polarity,
+        # which its top bit says; so one 8-bit subtractor per polarity, on the bounds' low
+        # bytes, is all the comparison needs.
         for index in range(CIRCLE_SIZE):
             pixel = beat.circle[index]
-            upper = beat.upper[index // share]     # I_p + t, from the window
-            lower = beat.lower[index // share]     # I_p - t
-            # One 8-bit subtractor per polarity, on the bounds' low bytes: a bound outside
-            # 0..255 (upper >= 256, lower < 0) makes no pixel of its polarity, which its top
-            # bit, a register, says beside the subtractor. A pixel is bright where its
-            # difference above the upper bound is positive, dark where the one below the
-            # lower bound is, and the margin is whichever is not negative: that waits for a
-            # sign bit only. A flag also needs its difference to be non-zero: that is tested
-            # on the operands, beside the subtractor, so that it too waits for the sign only.
-            no_bright, no_dark = upper[PIXEL_BITS], lower[PIXEL_BITS]
-            above = pixel - upper[:PIXEL_BITS]     # > 0: bright, and the margin
-            below = lower[:PIXEL_BITS] - pixel     # > 0: dark, and the margin
-            above_sign, below_sign = above[-1], below[-1]
+            m.d.sync += [
+                differences[index].above.eq(pixel - beat.upper[index // share][:PIXEL_BITS]),
+                differences[index].below.eq(beat.lower[index // share][:PIXEL_BITS] - pixel),
+            ]
+        m.d.sync += [
+            self.o.valid.eq(delayed(m, self.i.valid, 1, "valid")),
+            self.o.payload.threshold.eq(delayed(m, beat.threshold, 1, "threshold")),
+            self.o.payload.tags.eq(delayed(m, beat.tags, 1, "tags")),
+        ]
+        for index in range(CIRCLE_SIZE):
+            above, below = differences[index].above, differences[index].below
+            no_bright_here, no_dark_here = no_bright[index // share], no_dark[index // share]
+            # A pixel is bright where its difference above the upper bound is positive (not
+            # negative, and not 0: the 8 bits of an equal pixel's difference are 0), dark
+            # where the one below the lower bound is; the margin is whichever is not negative.
             m.d.sync += [
                 # A dark pixel lies below the upper bound, or no pixel is bright.
                 self.o.payload.margin[index].eq(
-                    Mux(above_sign | no_bright, below[:PIXEL_BITS], above[:PIXEL_BITS])),
+                    Mux(above[-1] | no_bright_here, below[:PIXEL_BITS], above[:PIXEL_BITS])),
                 self.o.payload.is_bright[index].eq(
-                    ~no_bright & ~above_sign & (pixel != upper[:PIXEL_BITS])),
+                    ~no_bright_here & ~above[-1] & above[:PIXEL_BITS].any()),
                 self.o.payload.is_dark[index].eq(
-                    ~no_dark & ~below_sign & (pixel != lower[:PIXEL_BITS])),
+                    ~no_dark_here & ~below[-1] & below[:PIXEL_BITS].any()),
             ]
