@@ -55,7 +55,7 @@ class KeypointList(wiring.Component):
         line_ended = Signal()
 
         # pending != 0, kept in a register of its own: with many lanes the OR of the pending
-        # bits, then the handshake through the fork, then the enables of the scores'
+        # bits, then the handshake with the output queue, then the enables of the scores'
         # registers was the critical path (8 lanes on ECP5).
         has_corners = Signal()
 
@@ -73,31 +73,42 @@ class KeypointList(wiring.Component):
         ]
 
         sent = self.o.valid & self.o.ready
-        next_pending = Signal.like(pending)
-        # has_corners follows next_pending != 0, worked out for each way next_pending can go,
-        # from registers and the queue's any_corner: only the choice between them waits for
-        # the handshakes. It holds while pending does, so that a keypoint that waits stays
-        # the same even where the queue's flag disagreed with its corners (a state the proofs
-        # start from, never reached).
-        next_has_corners = Signal()
-        after_lowest = pending & (pending - 1)                     # the lowest bit cleared
-        m.d.comb += [next_pending.eq(pending), next_has_corners.eq(has_corners)]
+        # The pending corners after the lowest is sent, kept in a register beside them, and
+        # has_corners, which follows pending != 0: each is worked out from registers (or from
+        # the queue's head, any_corner too) for each way pending can go, and only the choice
+        # between them waits for the handshakes. Clearing the lowest bit, then testing the
+        # rest, then choosing was the critical path at 8 lanes on the ECP5 (5.5 ns). All hold
+        # while pending does, so that a keypoint that waits stays the same even where the
+        # queue's flag or the rest disagrees with its corners (states the proofs start from,
+        # never reached).
+        rest = Signal.like(pending)
+
+        def without_lowest(bits):
+            return bits & (bits - 1)
+
+        # Nothing to send: ~has_corners & ~end_pending, kept in a register of its own, since
+        # the input's ready, and with it the keypoint queue's read enable, wait for it
+        # (with one gate more, this was the critical path at 8 lanes on the ECP5: 5.0 ns).
+        # Worked out again from those registers whenever they hold, not held itself, so that
+        # it never stays out of step with them (the proofs start from such states).
+        idle = Signal(init=1)
+        m.d.sync += idle.eq(~has_corners & ~end_pending)
+
         with m.If(sent):
-            m.d.comb += [next_pending.eq(after_lowest), next_has_corners.eq(after_lowest != 0)]
-            m.d.sync += count.eq(count + 1)
+            m.d.sync += [pending.eq(rest), rest.eq(without_lowest(rest)),
+                         has_corners.eq(rest != 0), count.eq(count + 1),
+                         idle.eq((rest == 0) & ~(has_corners & end_pending))]
             with m.If(~has_corners):     # the end beat
                 m.d.sync += [end_pending.eq(0), count.eq(0)]
-        m.d.sync += [pending.eq(next_pending), has_corners.eq(next_has_corners)]
 
         # A beat without corners that does not end the frame only moves the position on, so
         # it is taken at any time; a beat to list is taken once the last one is listed
         # completely, a cycle after its last keypoint left. The ready thus depends on
         # registers only (this list's state and the queue's head), never on the keypoint
-        # reader's ready: no logic path runs from it through the fork into the output queue.
+        # reader's ready: no logic path runs from it into the keypoint queue.
         beat = self.i.payload
         corners = Cat(pixel.corner for pixel in beat.pixels)
         to_list = beat.any_corner | beat.eof
-        idle = ~has_corners & ~end_pending
         m.d.comb += self.i.ready.eq(idle | ~to_list)
 
         x = Signal.like(position_x)
@@ -112,7 +123,8 @@ class KeypointList(wiring.Component):
             m.d.sync += [position_x.eq(x), position_y.eq(y),
                          line_ended.eq(beat.pixels[lanes - 1].eol)]
             with m.If(to_list):
-                m.d.comb += [next_pending.eq(corners), next_has_corners.eq(beat.any_corner)]
-                m.d.sync += [scores.eq(Cat(pixel.score for pixel in beat.pixels)),
+                m.d.sync += [pending.eq(corners), rest.eq(without_lowest(corners)),
+                             has_corners.eq(beat.any_corner), idle.eq(0),
+                             scores.eq(Cat(pixel.score for pixel in beat.pixels)),
                              end_pending.eq(beat.eof), beat_x.eq(x), beat_y.eq(y)]
         return m
