@@ -33,10 +33,13 @@ class NonMaxSuppression(Stage):
 
     The line buffers' reads always have a register behind them: the column maxima start with
     comparisons, which would otherwise wait for the block RAM (``ecp5_block_rams``: in ECP5
-    DP16KD blocks, see :class:`LineBuffers`).
+    DP16KD blocks, see :class:`LineBuffers`). A second one, in the fabric, takes the route
+    from the block RAMs out of the comparisons' cycle: with 8 lanes on the ECP5-85k that
+    route (2.5 ns) and the first comparison were the critical path (185.0 MHz, seed 2).
 
-    Latency: 1 cycle for size 0; 7 cycles for 3 x 3 and 8 cycles for 5 x 5 (line buffers 2,
-    column maxima 2 or 3, shift register, the comparisons with the centre, the outcome).
+    Latency: 1 cycle for size 0; 8 cycles for 3 x 3 and 9 cycles for 5 x 5 (line buffers 2,
+    the fabric's register, column maxima 2 or 3, shift register, the comparisons with the
+    centre, the outcome).
     Stall rule: the :class:`~..pipeline.Stage`'s.
     """
 
@@ -44,7 +47,7 @@ class NonMaxSuppression(Stage):
     def latency_for(*, size, **_):
         if size == 0:
             return 1
-        return {3: 5, 5: 6}[size] + LineBuffers.latency_for(registered=True)
+        return {3: 6, 5: 7}[size] + LineBuffers.latency_for(registered=True)
 
     def __init__(self, *, size, ties, score, max_width, lanes=1, ecp5_block_rams=False):
         self.size = size
@@ -98,7 +101,10 @@ class NonMaxSuppression(Stage):
                 lines.i.payload.value[lane].eq(self.i.payload[lane].candidate),
                 lines.i.payload.rest[lane].eq(self.i.payload[lane].tags),
             ]
-        column = lines.o.payload.column
+        # The fabric's register behind the block RAMs' (see the class's docstring).
+        column = delayed(m, lines.o.payload.column, 1, "column_read")
+        read_valid = delayed(m, lines.o.valid, 1, "read_valid")
+        read_tags = delayed(m, lines.o.payload.rest, 1, "read_tags", shape=lane_tags)
 
         # Column maxima, per lane. With ties kept, p survives when V_p >= the maximum of the
         # whole window, p included, so one maximum per column is all that travels. With ties
@@ -120,8 +126,8 @@ class NonMaxSuppression(Stage):
             column_max.append(lane_max)
             centre.append(delayed(m, column[half][lane], column_latency, f"centre_{lane}",
                                   shape=candidate))
-        valid = delayed(m, lines.o.valid, column_latency, "column_valid")
-        tags = delayed(m, lines.o.payload.rest, column_latency, "column_tags", shape=lane_tags)
+        valid = delayed(m, read_valid, column_latency, "column_valid")
+        tags = delayed(m, read_tags, column_latency, "column_tags", shape=lane_tags)
 
         # The shift registers, ``lanes`` columns per beat: ``maxima[age]`` is the column
         # ``age`` pixels behind the newest one of the beat. The centres and (ties suppressed)
