@@ -16,7 +16,7 @@ from .stages.line_memory import DP16KD_MAX_DEPTH
 from .stages.nms import NonMaxSuppression
 from .stages.thresholder import Thresholder
 from .stages.window import Window
-from .streams import Fork, PerLane
+from .streams import PerLane
 
 __all__ = ["FastProcessor", "ProcessorConfig", "MAX_WIDTH_LIMIT", "MAX_HEIGHT_LIMIT",
            "TOP_NAME"]
@@ -151,15 +151,17 @@ class ProcessorConfig:
                    for stage, parameters in self.stages().values()) + 2
 
 
-def _enable_copies(m, level, count):
-    """``count`` registers, each 1 in the cycle after the output queue's ``level`` left room
-    for two more beats: the pipeline's enable, one copy per stage.
+def _enable_copies(m, levels, count):
+    """``count`` registers, each 1 in the cycle after the output queues' ``levels`` left room
+    for two more beats in each: the pipeline's enable, one copy per stage.
 
     One register driving the enables of every stage was the critical path with several lanes
     (at 8 lanes on ECP5, 7.9 ns of routing to the window's thousands of flip-flops); a copy per
     stage lets placement put each beside its stage. Yosys merges registers that compute the
-    same function of the same inputs, so copy k also reads the levels the queue never reaches
-    (above its depth) as the bits of k: equal wherever it matters, distinct to the tools."""
+    same function of the same inputs, so copy k also reads the levels the first queue never
+    reaches (above its depth) as the bits of k: equal wherever it matters, distinct to the
+    tools."""
+    level = levels[0]
     unreached = range(OUTPUT_QUEUE_DEPTH + 1, 1 << len(level))
     if count > 1 << len(unreached):
         raise ValueError(f"{count} enable copies need more unreached queue levels than "
@@ -167,7 +169,7 @@ def _enable_copies(m, level, count):
     copies = []
     for index in range(count):
         copy = Signal(init=1, name=f"advance_{index}")
-        room = level <= OUTPUT_QUEUE_DEPTH - 2
+        room = Cat(other <= OUTPUT_QUEUE_DEPTH - 2 for other in levels).all()
         for bit, unreached_level in enumerate(unreached):
             if index >> bit & 1:
                 room |= level == unreached_level
@@ -188,8 +190,9 @@ class FastProcessor(wiring.Component):
     ``sof`` on the first beat and ``eol`` on the last beat of each line; ``o``, one beat per
     input beat in the same order, per lane: ``corner`` (after NMS), ``candidate`` (the segment
     test before NMS), ``score``, ``sof`` and ``eol``; ``keypoints``, one beat per corner that
-    survives NMS (x, y, score, count) and an end beat per frame. A frame's beats leave on
-    ``o`` and ``keypoints`` together: a stall on either holds both back, and the input too.
+    survives NMS (x, y, score, count) and an end beat per frame. Each output has a queue of
+    its own: a stall on either holds the other back once its queue is full (a few beats), and
+    the input too.
     ``threshold``, ``width`` (a multiple of ``lanes``) and ``height`` are runtime inputs
     sampled with each SOF: a frame takes them as they were in the cycle before its SOF is
     taken. ``errors`` counts malformed frames.
@@ -238,14 +241,24 @@ class FastProcessor(wiring.Component):
             self.errors.eq(front.errors),
         ]
         # Beats whose output pixel lies outside the frame (the lag at the start of a frame)
-        # are dropped here; all others go to the queue. The whole pipeline advances on one
-        # registered enable, decided a cycle ahead from the queue's level: with room for two
-        # more beats it may advance, whatever the queue's reader does meanwhile. The external
-        # ready thus reaches only the queue, and no logic sits before the enables' wide fanout.
+        # are dropped here; all others go to the output queues: one for the dense stream and,
+        # with the keypoint list, one in front of the list. The whole pipeline advances on one
+        # registered enable, decided a cycle ahead from the queues' levels: with room for two
+        # more beats in each it may advance, whatever their readers do meanwhile. The external
+        # readies thus reach only the queues, and no logic sits before the enables' wide
+        # fanout. A queue per reader, rather than one queue forked to both, keeps each
+        # queue's read enable a gate or two from registers: through a fork, the list's ready,
+        # the fork's handshake and the queue's read enable were the critical path at 8 lanes
+        # on the ECP5 (5.0 ns).
         score, lanes = self.options.score, self.lanes
         m.submodules.output_queue = queue = SyncFIFOBuffered(
-            width=queued_layout(score, lanes).size, depth=OUTPUT_QUEUE_DEPTH)
-        advance = _enable_copies(m, queue.w_level, len(stages))
+            width=dense_layout(score, lanes).size, depth=OUTPUT_QUEUE_DEPTH)
+        queues = [queue]
+        if self.config.keypoints:
+            m.submodules.keypoint_queue = keypoint_queue = SyncFIFOBuffered(
+                width=queued_layout(score, lanes).size, depth=OUTPUT_QUEUE_DEPTH)
+            queues.append(keypoint_queue)
+        advance = _enable_copies(m, [each.w_level for each in queues], len(stages))
         # Each stage stalls on its own copy of the enable (they are equal on every cycle), so
         # the ready between two stages is not a wire any more; valid and payload are.
         for stage, enable in zip(stages, advance):
@@ -253,35 +266,35 @@ class FastProcessor(wiring.Component):
         for upstream, downstream in zip(stages, stages[1:]):
             m.d.comb += [downstream.i.valid.eq(upstream.o.valid),
                          downstream.i.payload.eq(upstream.o.payload)]
-        queued = Signal(queued_layout(score, lanes))
-        m.d.comb += [
-            queued.eof.eq(nms.o.payload[lanes - 1].eof),
-            queued.any_corner.eq(Cat(out.pixel.corner for out in nms.o.payload) != 0),
-            queue.w_data.eq(queued),
-            queue.w_en.eq(nms.o.payload[0].emit & advance[-1]),  # emit: valid and inside
-        ]
+        pixels = Signal(dense_layout(score, lanes))
         for lane in range(lanes):
-            m.d.comb += queued.pixels[lane].eq(nms.o.payload[lane].pixel)
-        head = Signal(queued_layout(score, lanes))
-        m.d.comb += head.eq(queue.r_data)
+            m.d.comb += pixels[lane].eq(nms.o.payload[lane].pixel)
+        emit = nms.o.payload[0].emit & advance[-1]      # emit: valid and inside
+        m.d.comb += [
+            queue.w_data.eq(pixels),
+            queue.w_en.eq(emit),
+            self.o.valid.eq(queue.r_rdy),
+            self.o.payload.eq(queue.r_data),
+            queue.r_en.eq(self.o.ready),
+        ]
         if not self.config.keypoints:
-            m.d.comb += [self.o.valid.eq(queue.r_rdy), self.o.payload.eq(head.pixels),
-                         queue.r_en.eq(self.o.ready)]
             return m
 
-        # Each queued beat goes to both outputs, the dense stream and the keypoint list, and
-        # leaves the queue once both have taken it, in the same cycle or not.
+        # The keypoint list reads its own copy of each beat, with whether it ends its frame
+        # and whether any of its lanes is a corner. A stall of either reader holds the other
+        # back once that one's queue is full, and the pipeline and the input with it.
         m.submodules.keypoint_list = keypoints = KeypointList(
             score=score, lanes=lanes, max_width=self.max_width, max_height=self.max_height)
-        m.submodules.fork = fork = Fork(queued_layout(score, lanes), ("dense", "keypoints"))
+        queued = Signal(queued_layout(score, lanes))
         m.d.comb += [
-            fork.i.valid.eq(queue.r_rdy),
-            fork.i.payload.eq(head),
-            queue.r_en.eq(fork.i.ready),
-            self.o.valid.eq(fork.dense.valid),
-            self.o.payload.eq(fork.dense.payload.pixels),
-            fork.dense.ready.eq(self.o.ready),
+            queued.pixels.eq(pixels),
+            queued.eof.eq(nms.o.payload[lanes - 1].eof),
+            queued.any_corner.eq(Cat(out.pixel.corner for out in nms.o.payload) != 0),
+            keypoint_queue.w_data.eq(queued),
+            keypoint_queue.w_en.eq(emit),
+            keypoints.i.valid.eq(keypoint_queue.r_rdy),
+            keypoints.i.payload.eq(keypoint_queue.r_data),
+            keypoint_queue.r_en.eq(keypoints.i.ready),
         ]
-        wiring.connect(m, fork.keypoints, keypoints.i)
         wiring.connect(m, keypoints.o, wiring.flipped(self.keypoints))
         return m

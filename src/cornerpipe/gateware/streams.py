@@ -1,13 +1,11 @@
-"""Small stream pieces the processor is assembled from: a single-pixel stage per lane, and the
-fork of the output stream into the dense stream and the keypoint list."""
+"""A small stream piece the processor is assembled from: a single-pixel stage per lane."""
 
-from amaranth.hdl import Cat, Module, Signal
-from amaranth.lib import data, stream, wiring
+from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
 from .pipeline import Stage
 
-__all__ = ["PerLane", "Fork"]
+__all__ = ["PerLane"]
 
 
 class PerLane(Stage):
@@ -44,33 +42,3 @@ class PerLane(Stage):
                 self.o.payload[lane].eq(stage.o.payload),
             ]
         m.d.comb += self.o.valid.eq(self.stages[0].o.valid)
-
-
-class Fork(wiring.Component):
-    """Each beat of ``i`` goes to every output stream named in ``outputs``, and leaves ``i``
-    once all of them have taken it, in the same cycle or not.
-
-    A flag per output remembers that it has taken the current beat, so an output that is
-    ready never waits for a stalled one, and none sees a beat twice.
-
-    Latency: none (a wire while no output stalls). ``i.ready`` depends on the outputs' ready.
-    """
-
-    def __init__(self, shape, outputs):
-        self._outputs = tuple(outputs)
-        super().__init__({"i": In(stream.Signature(shape)),
-                          **{name: Out(stream.Signature(shape)) for name in self._outputs}})
-
-    def elaborate(self, platform):
-        m = Module()
-        flags = []
-        for name in self._outputs:
-            port = getattr(self, name)
-            taken = Signal(name=f"{name}_taken")
-            done = taken | port.valid & port.ready
-            m.d.comb += [port.valid.eq(self.i.valid & ~taken), port.payload.eq(self.i.payload)]
-            flags.append((taken, done))
-        m.d.comb += self.i.ready.eq(Cat(done for _, done in flags).all())
-        with m.If(self.i.valid):
-            m.d.sync += [taken.eq(done & ~self.i.ready) for taken, done in flags]
-        return m
