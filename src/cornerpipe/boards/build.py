@@ -69,7 +69,9 @@ def _overrides(board):
     """The reports: yosys statistics of the RTL and of the netlist as JSON, nextpnr's report;
     nextpnr may miss the clock (the build then says so itself, from the report)."""
     overrides = {
-        "script_after_read": f"hierarchy -top {NAME}\ntee -q -o rtl-stat.json stat -json",
+        # The aliases Amaranth names like bits made internal: see cornerpipe.synth.runs.
+        "script_after_read": f"hierarchy -top {NAME}\ntee -q -o rtl-stat.json stat -json\n"
+                             "rename -hide w:*\\[*",
         "script_after_synth": "tee -q -o stat.json stat -json",
         "nextpnr_opts": f"--report {NAME}.report.json --timing-allow-fail",
     }

@@ -145,6 +145,13 @@ def yosys_script(target, text):
         f"hierarchy -top {TOP}",
         "tee -q -o rtl-stat.json stat -json",
         *keep,
+        # Amaranth names the elements of an array-shaped signal ``name[index]`` (aliases of
+        # its bits, for debugging), and ABC9 names the bits it maps back ``name[bit]``: the
+        # same name twice is an internal error in yosys (YosysHQ/yosys#4349, #4451; the
+        # assertion that keeps ECP5 on the classic abc, below), which a signal of output
+        # pixels beside the output queues set off on iCE40 and Xilinx. The aliases' names are
+        # made internal, so nothing is named like a bit any more.
+        "rename -hide w:*\\[*",
         *_synth_commands(target),
         "tee -q -o stat.json stat -json",
     ]) + "\n"
