@@ -613,9 +613,9 @@ def _target_list(text):
 
 
 def _lane_runs(text):
-    """target:lanes:max_width[:top[:preset]],... (or 'none'): the syntax here, the values in
-    _cmd_report."""
-    from .synth import TARGETS, TOPS
+    """target:lanes:max_width[:top[:preset[:router]]],... (or 'none'): the syntax here, the
+    values in _cmd_report."""
+    from .synth import ROUTERS, TARGETS, TOPS
     from .synth.report import PRESETS, LaneRun
     if text == "none":
         return ()
@@ -625,14 +625,14 @@ def _lane_runs(text):
         try:
             target, lanes, width, *rest = fields
             lanes, width = int(lanes), int(width)
-            if len(rest) > 2:
+            if len(rest) > 3:
                 raise ValueError
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"expected target:lanes:max_width[:top[:preset]] such as ecp5-85k:8:1024, "
-                f"ice40-hx8k:1:512:ip or ecp5-85k:8:1024:processor:opencv, not "
-                f"{part!r}") from None
-        top, preset = (*rest, *("processor", spec.DEFAULT_PRESET)[len(rest):])
+                f"expected target:lanes:max_width[:top[:preset[:router]]] such as "
+                f"ecp5-85k:8:1024, ice40-hx8k:1:512:ip or "
+                f"ecp5-85k:8:1024:processor:opencv:router2, not {part!r}") from None
+        top, preset, router = (*rest, *("processor", spec.DEFAULT_PRESET, "")[len(rest):])
         if target not in TARGETS:
             raise argparse.ArgumentTypeError(f"unknown target {target!r} (choose from "
                                              f"{', '.join(TARGETS)})")
@@ -642,7 +642,10 @@ def _lane_runs(text):
         if preset not in PRESETS:
             raise argparse.ArgumentTypeError(f"{part}: unknown preset {preset!r} (choose "
                                              f"from {', '.join(PRESETS)})")
-        runs.append(LaneRun(preset, target, lanes, width, top))
+        if router not in ("", *ROUTERS):
+            raise argparse.ArgumentTypeError(f"{part}: unknown router {router!r} (choose "
+                                             f"from {', '.join(ROUTERS)})")
+        runs.append(LaneRun(preset, target, lanes, width, top, router or None))
     return tuple(runs)
 
 
@@ -960,11 +963,12 @@ def _add_report(commands):
     report.add_argument("--max-width", type=_positive_int, default=512, metavar="W",
                         help="line buffer depth and frame size W x W (default 512)")
     report.add_argument("--lane-runs", type=_lane_runs,
-                        default=LANE_RUNS, metavar="T:N:W[:TOP[:PRESET]],...",
+                        default=LANE_RUNS, metavar="T:N:W[:TOP[:PRESET[:ROUTER]]],...",
                         help="the runs with the keypoint list, target:lanes:max_width of the "
-                             "processor, with :ip the IP core around it, and with a preset "
-                             "after the top (processor or ip) opencv instead of kraft2008; or "
-                             "'none' (default "
+                             "processor, with :ip the IP core around it, with a preset "
+                             "after the top (processor or ip) opencv instead of kraft2008, "
+                             "and after that nextpnr's router (router1, the default, or "
+                             "router2); or 'none' (default "
                              + ",".join(run.argument for run in LANE_RUNS) + ")")
     report.add_argument("--output", default="docs/results.md", metavar="FILE.md",
                         help="the Markdown report; the JSON and the PNG plot go beside it "

@@ -230,8 +230,11 @@ def test_bad_synth_option_is_one_error_line(capsys, argv, message):
     (["--lane-runs", "ecp5-85k:3:1024"],
      "argument --lane-runs: ecp5-85k:3:1024: lanes must be one of 1, 2, 4, 8, 16, not 3"),
     (["--lane-runs", "ecp5-85k:8"], "argument --lane-runs: expected target:lanes:max_width"),
+    (["--lane-runs", "ecp5-85k:8:1024:ip:opencv:router2:2"],
+     "argument --lane-runs: expected target:lanes:max_width[:top[:preset[:router]]]"),
     (["--lane-runs", "ecp5-85k:8:1024:ip:opencv:2"],
-     "argument --lane-runs: expected target:lanes:max_width[:top[:preset]]"),
+     "argument --lane-runs: ecp5-85k:8:1024:ip:opencv:2: unknown router '2' (choose from "
+     "router1, router2)"),
     (["--lane-runs", "ecp5-85k:8:1024:soc"],
      "argument --lane-runs: ecp5-85k:8:1024:soc: unknown top 'soc' (choose from processor, ip)"),
     (["--lane-runs", "ecp5-85k:8:1024:processor:orb"],
@@ -311,3 +314,13 @@ def test_registers_marked_keep_stay_apart(tmp_path, target):
     assert (kept, plain) == (16 + 4, 16 + 1)
     assert "setattr" in yosys_script(TARGETS[target], kept_text)
     assert "setattr" not in yosys_script(TARGETS[target], plain_text)
+
+
+def test_lane_run_arguments_round_trip():
+    """A lane run spelt with its router comes back as it was given, and routes with it;
+    one without routes with the default."""
+    from cornerpipe.cli import _lane_runs
+    text = "ecp5-85k:8:1024:processor:opencv:router2,ice40-hx8k:1:512:ip,ecp5-85k:16:1024"
+    runs = _lane_runs(text)
+    assert ",".join(run.argument for run in runs) == text
+    assert [run.design().nextpnr_router() for run in runs] == ["router2", "router1", "router1"]

@@ -45,23 +45,28 @@ DEFAULT_TIMEOUT_SECONDS = 1800
 
 class LaneRun(NamedTuple):
     """A run with the keypoint list: the processor (``top`` "processor") or the IP core around
-    it (``top`` "ip", see :func:`~cornerpipe.synth.synthesize`)."""
+    it (``top`` "ip", see :func:`~cornerpipe.synth.synthesize`), routed by nextpnr's
+    ``router`` (None: :meth:`~cornerpipe.synth.Design.nextpnr_router`'s choice)."""
     preset: str
     target: str
     lanes: int
     max_width: int
     top: str = "processor"
+    router: str | None = None
 
     @property
     def argument(self):
-        """The run as ``--lane-runs`` spells it: target:lanes:max_width[:top[:preset]]."""
-        suffix = ("" if self.top == "processor" else f":{self.top}") \
-            if self.preset == spec.DEFAULT_PRESET else f":{self.top}:{self.preset}"
-        return f"{self.target}:{self.lanes}:{self.max_width}{suffix}"
+        """The run as ``--lane-runs`` spells it: target:lanes:max_width[:top[:preset[:router]]]."""
+        fields = [self.target, str(self.lanes), str(self.max_width), self.top, self.preset,
+                  self.router or ""]
+        defaults = ["", "", "", "processor", spec.DEFAULT_PRESET, ""]
+        while len(fields) > 3 and fields[-1] == defaults[len(fields) - 1]:
+            fields.pop()
+        return ":".join(fields)
 
     def design(self):
         return Design(self.target, max_width=self.max_width, preset=self.preset,
-                      lanes=self.lanes, top=self.top)
+                      lanes=self.lanes, top=self.top, router=self.router)
 
 
 #: The default runs: 1, 2 and 4 lanes on the iCE40 HX8K (the largest that fits is its
@@ -71,7 +76,8 @@ class LaneRun(NamedTuple):
 LANE_RUNS = (
     *(LaneRun("kraft2008", "ice40-hx8k", lanes, 512) for lanes in (1, 2, 4)),
     *(LaneRun("kraft2008", "ecp5-85k", lanes, 1024) for lanes in (1, 2, 4, 8, 16)),
-    LaneRun("opencv", "ecp5-85k", 8, 1024),
+    # router1 did not route it within 25 minutes; router2 takes a few.
+    LaneRun("opencv", "ecp5-85k", 8, 1024, "processor", "router2"),
     LaneRun("kraft2008", "ice40-hx8k", 1, 512, "ip"),
     LaneRun("kraft2008", "ecp5-85k", 1, 1024, "ip"),
 )
@@ -237,6 +243,7 @@ def render_markdown(outcomes, *, command, seeds, versions, date, timeout, plot,
     frame = _frame(outcomes)
     size = f"{frame[0]} x {frame[1]}" if frame else "-"
     targets = list(dict.fromkeys(target for _, target in outcomes))
+    routed = [run for run in (lane_outcomes or {}) if run.router is not None]
     lines = [
         "# Synthesis results",
         "",
@@ -321,13 +328,17 @@ def render_markdown(outcomes, *, command, seeds, versions, date, timeout, plot,
         "median is over the seeds that finished within the time limit of "
         f"{timeout:g} s per placement run (a run past it is killed, and its row says so). "
         "Mpixel/s is the median Fmax times the pixels per clock.",
-        "- nextpnr's router: router1, its default, for every run (each result's `router` in "
-        "the JSON). It gives the best Fmax: the 1-lane processor on the ECP5-85k, seed 1, "
-        "237.3 MHz against 179.6 with router2; the 8-lane one, seeds 1, 2, 3, 168.0, 177.2, "
+        "- nextpnr's router: router1, its default, for every run "
+        + (f"but {', '.join(f'`{run.argument}`' for run in routed)}, where `--lane-runs` "
+           "names another" if routed else "")
+        + " (each result's `router` in the JSON). It gives the best Fmax: the 1-lane "
+        "processor on the ECP5-85k, seed 1, 237.3 MHz against 179.6 with router2; the "
+        "8-lane one, seeds 1, 2, 3, 168.0, 177.2, "
         "179.1 MHz against 140.7, 138.7, 119.4 with router2. router2 routes wide designs "
         "faster (3 to 5 minutes at 8 lanes, where router1 takes 5 to 8, and has taken over "
-        "20 on an earlier netlist): `cornerpipe.synth.synthesize(router=\"router2\")` takes "
-        "it on request.",
+        "20 on an earlier netlist, and over 25 on the 8-lane opencv processor): "
+        "`cornerpipe.synth.synthesize(router=\"router2\")` takes it on request, and so "
+        "does a lane run that ends in `:router2`.",
         "- ECP5 rows are generated with `registered_rams`: a register behind every block RAM "
         "read, there the output register of the DP16KD blocks, instantiated by the processor "
         "(without it an ECP5 block RAM delivers its data over 4 ns after the clock). The other "
