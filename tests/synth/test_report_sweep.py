@@ -178,8 +178,10 @@ def test_runs_past_the_time_limit_are_killed_and_reported(first, tmp_path, cache
     assert (f"| processor | kraft2008 | ice40-hx8k | 1 | {WIDTH} | timed out after 1 s "
             f"(kraft2008 on ice40-hx8k, 1 lane(s), max_width {WIDTH}, the processor; "
             "seeds 3, 4) |") in output.read_text()
-    # Not stamped done, so that a rerun with a larger limit runs them again.
-    assert list(cache.glob("synth/*/nextpnr-*-seed[34]-*.log"))
+    # Not stamped done, so that a rerun with a larger limit runs them again. (Whether a killed
+    # run got as far as its log depends on the machine's load: within a second nextpnr may not
+    # have started. The design's work directory, where the stamps would be, is there.)
+    assert list(cache.glob("synth/*/netlist.json"))
     assert not list(cache.glob("synth/*/nextpnr-*-seed[34]-*.done"))
 
 
