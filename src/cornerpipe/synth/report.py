@@ -328,8 +328,8 @@ def render_markdown(outcomes, *, command, seeds, versions, date, timeout, plot,
         "median is over the seeds that finished within the time limit of "
         f"{timeout:g} s per placement run (a run past it is killed, and its row says so). "
         "Mpixel/s is the median Fmax times the pixels per clock.",
-        "- nextpnr's router: router1, its default, for every run "
-        + (f"but {', '.join(f'`{run.argument}`' for run in routed)}, where `--lane-runs` "
+        "- nextpnr's router: router1, its default, for every run"
+        + (f" but {', '.join(f'`{run.argument}`' for run in routed)}, where `--lane-runs` "
            "names another" if routed else "")
         + " (each result's `router` in the JSON). It gives the best Fmax: the 1-lane "
         "processor on the ECP5-85k, seed 1, 237.3 MHz against 179.6 with router2; the "
