@@ -10,7 +10,7 @@ __all__ = ["KeypointList", "queued_layout"]
 
 
 def queued_layout(score, lanes):
-    """A dense output beat as it waits in the output queue: the lanes, whether the beat ends
+    """A dense output beat as it waits in the keypoint queue: the lanes, whether the beat ends
     its frame, and whether any of its lanes is a corner (worked out before the queue, so that
     the keypoint list's decisions on the queue's head wait for no OR of the lanes)."""
     return data.StructLayout({"pixels": dense_layout(score, lanes), "eof": 1, "any_corner": 1})
@@ -55,7 +55,7 @@ class KeypointList(wiring.Component):
         line_ended = Signal()
 
         # pending != 0, kept in a register of its own: with many lanes the OR of the pending
-        # bits, then the handshake with the output queue, then the enables of the scores'
+        # bits, then the handshake with the keypoint queue, then the enables of the scores'
         # registers was the critical path (8 lanes on ECP5).
         has_corners = Signal()
 
