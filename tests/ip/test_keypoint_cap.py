@@ -25,19 +25,24 @@ def frame(corners):
 
 
 def run_cap(frames, limit, stalls=0.3, seed=1, waits_for_valid=False):
-    """(what left the cap, the number of cycles ``dropped`` was high). ``waits_for_valid``:
-    the reader raises its ready only in the cycle after it saw ``o.valid``, as an AXI4-Stream
-    slave may."""
+    """(what left the cap, the number of cycles ``dropped`` was high). ``limit``: one for
+    every frame, or a list of one per frame, each set in the cycle its frame's first beat is
+    offered, as the IP's queue of caps may change at the end beat of the frame before.
+    ``waits_for_valid``: the reader raises its ready only in the cycle after it saw
+    ``o.valid``, as an AXI4-Stream slave may."""
     dut = KeypointCap(LAYOUT)
     sent, dropped = [], [0]
-    beats = [encode(LAYOUT, beat) for beats in frames for beat in beats]
+    limits = limit if isinstance(limit, list) else [limit] * len(frames)
+    beats = [(encode(LAYOUT, beat), limits[index] if number == 0 else None)
+             for index, beats in enumerate(frames) for number, beat in enumerate(beats)]
     ends = sum(1 for beats in frames)
 
     async def producer(ctx):
         rng = random.Random(seed)
-        ctx.set(dut.limit, limit)
-        ctx.set(dut.capped, limit != 0)
-        for beat in beats:
+        for beat, frame_limit in beats:
+            if frame_limit is not None:
+                ctx.set(dut.limit, frame_limit)
+                ctx.set(dut.capped, frame_limit != 0)
             while rng.random() < stalls:
                 ctx.set(dut.i.valid, 0)
                 await ctx.tick()
@@ -98,3 +103,18 @@ def test_a_reader_that_waits_for_valid_still_gets_every_frame():
     assert [beat["count"] for beat in sent if beat["end"]] == [2, 2, 2]
     assert sum(1 for beat in sent if not beat["end"]) == 6
     assert dropped == 4 + 0 + 2
+
+
+@pytest.mark.parametrize("stalls", [0.0, 0.3])
+def test_each_frame_is_capped_by_its_own_limit(stalls):
+    # Each limit is set as its frame's first beat is offered, with no stall in between when
+    # stalls is 0: the first keypoint's test must read that limit, not one from before.
+    frames = [frame(5), frame(4), frame(6), frame(3), frame(2), frame(7)]
+    limits = [1, 3, 0, 2, 1, 4]
+    sent, dropped = run_cap(frames, limits, stalls=stalls)
+    counts = [beat["count"] for beat in sent if beat["end"]]
+    assert counts == [1, 3, 6, 2, 1, 4]
+    assert dropped == (5 - 1) + (4 - 3) + 0 + (3 - 2) + (2 - 1) + (7 - 4)
+    expected_keypoints = [beat for beats, cap in zip(frames, limits)
+                          for beat in (beats[:-1] if cap == 0 else beats[:-1][:cap])]
+    assert [beat for beat in sent if not beat["end"]] == expected_keypoints

@@ -1,6 +1,6 @@
 """The per-frame cap on the keypoint list."""
 
-from amaranth.hdl import Module, Shape, Signal
+from amaranth.hdl import Module, Mux, Shape, Signal
 from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -21,14 +21,21 @@ class KeypointCap(wiring.Component):
 
     The cap counts nothing itself: a keypoint beat's ``count`` (the keypoints before it in
     its frame, as the keypoint list sends it) says where it stands, and the keypoints sent are
-    the first ones, so the beat whose count equals ``limit`` is the first to drop, and after
-    a keypoint has passed, ``count + 1`` of them have been sent (the keypoint list's own
-    ``count + 1``, which synthesis shares once the design is flattened). That equality of two
-    registers (the count and the queued limit) decides the first beat to drop; a flag then
-    drops the rest of the frame. The equality sits in the handshake: deciding from a
-    register instead needed ``MAX_KEYPOINTS - 1`` worked out before the queue, whose carry
-    chain cost more LUTs than the IP's goal left, while the equality here kept its Fmax goal
-    (docs/ip.md).
+    the first ones, so the beat whose count equals ``limit`` is the first to drop, and the end
+    beat's count is the frame's keypoints, of which ``limit`` were sent if any was dropped.
+    Whether the beat at the input has reached the limit is a flag worked out a cycle ahead:
+    when a keypoint is taken, the next one's count is ``count + 1``, so the flag is raised
+    where ``count`` equals ``limit - 1`` (a register too, as ``limit`` holds for the frame),
+    and it stays up for the rest of the frame; for a frame's first keypoint the test is
+    ``limit`` == 1, so a limit set just before its frame counts from its first keypoint. An
+    end beat lowers the flag: the next frame's first count is 0, which reaches no limit that
+    caps (``capped`` 1 needs ``limit`` >= 1; the IP's ``capped`` is MAX_KEYPOINTS != 0).
+
+    In the handshake, the count and the limit through their equality into the keypoint
+    list's enables were the IP's critical path on the ECP5 (192.2 MHz, against the bare
+    processor's 252.7); ``count + 1`` compared with ``limit`` into the flag was still 5.2 ns
+    of carry chain and equality. ``limit - 1`` costs a carry chain, paid for by the registers
+    the cap no longer has (a count of the keypoints sent and a second flag).
 
     Latency: none, ``o`` is ``i`` gated; ``i.ready`` depends on ``o.ready``.
     """
@@ -44,26 +51,28 @@ class KeypointCap(wiring.Component):
 
     def elaborate(self, platform):
         m = Module()
-        sent = Signal.like(self.i.payload.count)   # keypoints of the frame sent so far
-        dropping = Signal()                         # the frame has reached its cap
         end = self.i.payload.end
-        reached = self.capped & (self.i.payload.count == self.limit)
-        passes = end | ~(dropping | reached)
+        count = self.i.payload.count
+        limit_before = Signal.like(self.limit)   # limit - 1, a cycle late
+        m.d.sync += limit_before.eq(self.limit - 1)
+        listing = Signal()    # a keypoint of this frame has been taken
+        over = Signal()       # the beat at the input has count >= limit
+        dropping = self.capped & over
+        passes = end | ~dropping
         m.d.comb += [
             self.o.valid.eq(self.i.valid & passes),
             self.o.payload.eq(self.i.payload),
             self.i.ready.eq(self.o.ready | ~passes),
             self.dropped.eq(self.i.valid & ~passes),
         ]
-        with m.If(end):
-            m.d.comb += self.o.payload.count.eq(sent)
-        with m.If(self.o.valid & self.o.ready):
+        with m.If(end & dropping):
+            m.d.comb += self.o.payload.count.eq(self.limit)
+        with m.If(self.i.valid & self.i.ready):
             with m.If(end):
-                m.d.sync += sent.eq(0)
+                m.d.sync += [listing.eq(0), over.eq(0)]
             with m.Else():
-                m.d.sync += sent.eq(self.i.payload.count + 1)
-        with m.If(self.dropped):
-            m.d.sync += dropping.eq(1)
-        with m.If(self.i.valid & self.i.ready & end):
-            m.d.sync += dropping.eq(0)
+                m.d.sync += [
+                    listing.eq(1),
+                    over.eq(over | Mux(listing, count == limit_before, self.limit == 1)),
+                ]
         return m
