@@ -55,7 +55,9 @@ class KeypointCap(wiring.Component):
         count = self.i.payload.count
         limit_before = Signal.like(self.limit)   # limit - 1, a cycle late
         m.d.sync += limit_before.eq(self.limit - 1)
-        listing = Signal()    # a keypoint of this frame has been taken
+        # A keypoint of this frame has been taken: for a keypoint beat that is count != 0,
+        # kept as a register so that no zero test of the count joins the flag's path.
+        listing = Signal()
         over = Signal()       # the beat at the input has count >= limit
         dropping = self.capped & over
         passes = end | ~dropping
