@@ -1,6 +1,6 @@
 """The front end: frame checking, padding at the end of a frame, and per-beat tags."""
 
-from amaranth.hdl import C, Cat, Module, Mux, Signal
+from amaranth.hdl import C, Cat, Module, Signal
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -173,9 +173,12 @@ class FrameSync(wiring.Component):
         m.d.comb += [
             self.i.ready.eq(advance & (waiting | in_frame & ~sof)),
             beat_out.eq(accept_sof | frame_beat | padding),
-            # The SOF pixels go in with it; a padding beat (including the one an SOF inside
-            # a frame produces) carries 0.
-            pixels_out.eq(Mux(accept_sof | frame_beat & ~sof, self.i.payload.pixels, 0)),
+            # The SOF pixels go in with it. A padding beat (including the one an SOF inside
+            # a frame produces) carries whatever the input holds: no output depends on it
+            # (see the class's docstring), and choosing 0 for it put a gate of i.valid and
+            # the state in front of every pixel bit, the critical path of all three seeds at
+            # 16 lanes on the ECP5 (5 ns of routing to 128 multiplexers: 138 to 153 MHz).
+            pixels_out.eq(self.i.payload.pixels),
         ]
 
         with m.If(advance):
