@@ -16,12 +16,20 @@ place), so the enables reach the block RAMs as one gate, not as a mux per enclos
 from amaranth.hdl import EnableInserter, Module, Mux, Signal
 from amaranth.lib import wiring
 
-__all__ = ["Stage", "delayed", "pipelined_tree", "maximum", "minimum", "KEEP"]
+__all__ = ["Stage", "delayed", "pipelined_tree", "maximum", "minimum", "KEEP", "DATA"]
 
 #: The attributes of a register that synthesis must not merge with an equal one: a copy of a
 #: flag made so that each copy drives a part of its fanout. Yosys keeps a flip-flop whose cell
 #: has ``keep``; the synthesis script moves it there from the signal (cornerpipe.synth.runs).
 KEEP = {"keep": 1}
+
+#: The arguments of a datapath register: one that is read only beside a valid flag (margins,
+#: sums, minima), so its value after a reset does not matter and it takes no reset. A reset
+#: on every register is one net to the reset input of each flip-flop: at 8 lanes on the ECP5
+#: it reached 9164 of them, and routing it around the datapath was what left nextpnr's router
+#: unable to finish some placements. The valid flags, tags and control registers keep theirs.
+#: ``pipelined_tree``'s registers are all of this kind.
+DATA = {"reset_less": True}
 
 
 class _RegisterEnable(EnableInserter):
@@ -73,11 +81,13 @@ class Stage(wiring.Component):
         return m if self.enclosed else _RegisterEnable(self.o.ready)(m)
 
 
-def delayed(m, value, cycles, name, shape=None):
-    """``value`` after ``cycles`` clock cycles (of a stage: pipeline advances)."""
+def delayed(m, value, cycles, name, shape=None, reset_less=False):
+    """``value`` after ``cycles`` clock cycles (of a stage: pipeline advances).
+
+    ``reset_less`` for data that only matters beside a valid flag (see :data:`DATA`)."""
     shape = value.shape() if shape is None else shape
     for stage in range(cycles):
-        register = Signal(shape, name=f"{name}_d{stage + 1}")
+        register = Signal(shape, name=f"{name}_d{stage + 1}", reset_less=reset_less)
         m.d.sync += register.eq(value)
         value = register
     return value
@@ -106,7 +116,7 @@ def pipelined_tree(m, values, combine, name, levels_per_stage=1, register_after=
         if stage_ends or len(values) == 1:
             registered = []
             for index, value in enumerate(values):
-                register = Signal(value.shape(), name=f"{name}_l{level}_{index}")
+                register = Signal(value.shape(), name=f"{name}_l{level}_{index}", **DATA)
                 m.d.sync += register.eq(value)
                 registered.append(register)
             values = registered

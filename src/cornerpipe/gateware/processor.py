@@ -9,6 +9,7 @@ from amaranth.lib.wiring import In, Out
 
 from .. import spec
 from .layouts import LANES, THRESHOLD_BITS, dense_layout, input_layout, keypoint_layout
+from .pipeline import KEEP
 from .stages.candidate import Candidate
 from .stages.frame_sync import MIN_SIZE, FrameSync, beats_behind, min_width
 from .stages.keypoints import KeypointList, queued_layout
@@ -24,8 +25,13 @@ __all__ = ["FastProcessor", "ProcessorConfig", "MAX_WIDTH_LIMIT", "MAX_HEIGHT_LI
 #: The Verilog module name the processor is generated under unless told otherwise.
 TOP_NAME = "cornerpipe_fast"
 
-#: Output queue depth: the pipeline stalls as a whole when it is nearly full.
-OUTPUT_QUEUE_DEPTH = 4
+#: Output queue depth: the pipeline stalls as a whole when it is nearly full. Six beats: the
+#: enable is decided two cycles ahead with room for three (_enable_copies), so a stall comes
+#: once a queue holds four, where the decision a cycle ahead with 4 beats stalled at three.
+#: (With 5, a queue read on every cycle never stalls the pipeline either, but the keypoint
+#: list's waits for clustered corners cost more: 132341 cycles for the 8-lane 1024 x 1024
+#: frame of cornerpipe.synth.frame_image, against 131959 with 6 and 132148 before.)
+OUTPUT_QUEUE_DEPTH = 6
 #: The widest line the line buffers may be generated for: the deepest an ECP5 DP16KD block
 #: holds, and far more block RAM per line buffer than the iCE40 parts have. A bound checked
 #: before anything is elaborated, so that a mistyped width cannot take all memory.
@@ -152,28 +158,26 @@ class ProcessorConfig:
 
 
 def _enable_copies(m, levels, count):
-    """``count`` registers, each 1 in the cycle after the output queues' ``levels`` left room
-    for two more beats in each: the pipeline's enable, one copy per stage.
+    """``count`` registers, each 1 two cycles after the output queues' ``levels`` left room
+    for three more beats in each: the pipeline's enable, one copy per stage.
 
-    One register driving the enables of every stage was the critical path with several lanes
-    (at 8 lanes on ECP5, 7.9 ns of routing to the window's thousands of flip-flops); a copy per
-    stage lets placement put each beside its stage. Yosys merges registers that compute the
-    same function of the same inputs, so copy k also reads the levels the first queue never
-    reaches (above its depth) as the bits of k: equal wherever it matters, distinct to the
-    tools."""
-    level = levels[0]
-    unreached = range(OUTPUT_QUEUE_DEPTH + 1, 1 << len(level))
-    if count > 1 << len(unreached):
-        raise ValueError(f"{count} enable copies need more unreached queue levels than "
-                         f"{list(unreached)}")
+    The decision is a register beside the queues, at the end of the pipeline; each stage's
+    copy is a register of it, which placement puts beside the stage, so the enable has a
+    cycle to cross the chip and another to fan out across its stage. Decided from the queues
+    one cycle ahead, each copy sat between the queues and its stage: at 8 lanes on the ECP5
+    the copy of the front end (FrameSync) was 2.7 to 2.9 ns of routing from its sinks, and
+    with the gates behind it the critical path (192.4 MHz on seeds 1 and 2). And before a
+    copy per stage, one register driving every stage's enable was (7.9 ns of routing to the
+    window's thousands of flip-flops). The copies are equal, so the synthesis script keeps
+    them apart (pipeline.KEEP). Two cycles ahead, a queue may take two more beats before a
+    stall arrives, hence the room for three."""
+    decided = Signal(init=1, name="advance")
+    m.d.sync += decided.eq(
+        Cat(level <= OUTPUT_QUEUE_DEPTH - 3 for level in levels).all())
     copies = []
     for index in range(count):
-        copy = Signal(init=1, name=f"advance_{index}")
-        room = Cat(other <= OUTPUT_QUEUE_DEPTH - 2 for other in levels).all()
-        for bit, unreached_level in enumerate(unreached):
-            if index >> bit & 1:
-                room |= level == unreached_level
-        m.d.sync += copy.eq(room)
+        copy = Signal(init=1, name=f"advance_{index}", attrs=KEEP)
+        m.d.sync += copy.eq(decided)
         copies.append(copy)
     return copies
 
@@ -243,8 +247,9 @@ class FastProcessor(wiring.Component):
         # Beats whose output pixel lies outside the frame (the lag at the start of a frame)
         # are dropped here; all others go to the output queues: one for the dense stream and,
         # with the keypoint list, one in front of the list. The whole pipeline advances on one
-        # registered enable, decided a cycle ahead from the queues' levels: with room for two
-        # more beats in each it may advance, whatever their readers do meanwhile. The external
+        # registered enable, decided two cycles ahead from the queues' levels: with room for
+        # three more beats in each it may advance, whatever their readers do meanwhile (see
+        # _enable_copies and OUTPUT_QUEUE_DEPTH). The external
         # readies thus reach only the queues, and no logic sits before the enables' wide
         # fanout. A queue per reader, rather than one queue forked to both, keeps each
         # queue's read enable a gate or two from registers: through a fork, the list's ready,

@@ -4,7 +4,7 @@ from amaranth.hdl import Mux, Signal
 from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
-from ..pipeline import Stage, delayed
+from ..pipeline import DATA, Stage, delayed
 from .line_memory import ECP5_LUT_RAM_DEPTH, DP16KDLineMemory, LineMemory
 
 __all__ = ["LineBuffers"]
@@ -91,7 +91,7 @@ class LineBuffers(Stage):
 
         read_address = Signal(range(self.depth))  # of the next beat to come in
         address = Signal(range(self.depth))       # of the beat now read
-        value = Signal(self._value_shape)
+        value = Signal(self._value_shape, **DATA)
         # The read port is enabled as the stage is: a stall holds the column being read.
         m.d.comb += [memory.read_addr.eq(read_address), memory.read_en.eq(self.o.ready)]
         valid = Signal()                          # of the beat now read
@@ -108,7 +108,7 @@ class LineBuffers(Stage):
         # The beat whose column the memory delivers now, and so leaves now.
         wait = self.latency - 1
         leaving_valid = delayed(m, valid, wait, "valid")
-        leaving_value = delayed(m, value, wait, "value")
+        leaving_value = delayed(m, value, wait, "value", **DATA)
         leaving_address = delayed(m, address, wait, "address")
         m.d.comb += [self.o.valid.eq(leaving_valid),
                      self.o.payload.rest.eq(delayed(m, rest, wait, "rest"))]
@@ -121,10 +121,16 @@ class LineBuffers(Stage):
                 m.d.comb += lane(column[age + 1]).eq(lane(older)[age])
 
         # The leaving column is written back one line older, with the new value in front.
+        # The write is not gated by the stall: while the pipeline stands, the leaving beat,
+        # its address and the column read for it all hold, so a stalled write stores the same
+        # word at the same address as the one when the pipeline moves on, and no read comes
+        # in between (the read port is disabled while stalled). Gated, the enable was the
+        # pipeline's enable register through a gate to every block RAM of the buffers: the
+        # critical path at 8 lanes on the ECP5 (2.4 + 2.2 ns of routing, 189.9 MHz).
         newer = Signal(stored)
         m.d.comb += [
             memory.write_addr.eq(leaving_address),
-            memory.write_en.eq(self.o.ready & leaving_valid),
+            memory.write_en.eq(leaving_valid),
             memory.write_data.eq(newer),
         ]
         for lane in lanes:

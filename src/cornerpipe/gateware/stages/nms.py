@@ -5,7 +5,7 @@ from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
 from ..layouts import Tags, candidate_layout, nms_input_layout, output_layout
-from ..pipeline import Stage, delayed, maximum, pipelined_tree
+from ..pipeline import DATA, Stage, delayed, maximum, pipelined_tree
 from .frame_sync import beats_behind
 from .line_buffers import LineBuffers
 from .window import pixel_age
@@ -102,7 +102,7 @@ class NonMaxSuppression(Stage):
                 lines.i.payload.rest[lane].eq(self.i.payload[lane].tags),
             ]
         # The fabric's register behind the block RAMs' (see the class's docstring).
-        column = delayed(m, lines.o.payload.column, 1, "column_read")
+        column = delayed(m, lines.o.payload.column, 1, "column_read", **DATA)
         read_valid = delayed(m, lines.o.valid, 1, "read_valid")
         read_tags = delayed(m, lines.o.payload.rest, 1, "read_tags", shape=lane_tags)
 
@@ -118,14 +118,14 @@ class NonMaxSuppression(Stage):
                 m, [column[age][lane].score for age in rows], maximum, f"column_max_{lane}")
             if not keep:
                 centre_score = delayed(m, column[half][lane].score, column_latency,
-                                       f"centre_score_{lane}", shape=lane_max.shape())
-                without_centre.append(delayed(m, lane_max, 1, f"column_max_other_{lane}"))
+                                       f"centre_score_{lane}", shape=lane_max.shape(), **DATA)
+                without_centre.append(delayed(m, lane_max, 1, f"column_max_other_{lane}", **DATA))
                 lane_max = delayed(m, maximum(lane_max, centre_score), 1,
-                                   f"column_max_all_{lane}", shape=lane_max.shape())
+                                   f"column_max_all_{lane}", shape=lane_max.shape(), **DATA)
                 column_latency += 1
             column_max.append(lane_max)
             centre.append(delayed(m, column[half][lane], column_latency, f"centre_{lane}",
-                                  shape=candidate))
+                                  shape=candidate, **DATA))
         valid = delayed(m, read_valid, column_latency, "column_valid")
         tags = delayed(m, read_tags, column_latency, "column_tags", shape=lane_tags)
 
@@ -160,11 +160,11 @@ class NonMaxSuppression(Stage):
             if not keep:
                 neighbours.append(shifted["other_max"][age])
             lane_centre = delayed(m, shifted["centre"][age], window_latency,
-                                  f"window_centre_{lane}", shape=candidate)
+                                  f"window_centre_{lane}", shape=candidate, **DATA)
             score = shifted["centre"][age].score
             beats = delayed(m, Cat(score >= neighbour if keep else score > neighbour
                                    for neighbour in neighbours),
-                            window_latency, f"beats_{lane}", shape=len(neighbours))
+                            window_latency, f"beats_{lane}", shape=len(neighbours), **DATA)
             survivors.append(lane_centre.corner & beats.all())
             centres.append(lane_centre)
         valid = delayed(m, valid, window_latency, "neighbours_valid")

@@ -7,7 +7,7 @@ from amaranth.lib.wiring import In, Out
 
 from ...spec import SCORE_BITS, SCORES
 from ..layouts import CIRCLE_SIZE, PIXEL_BITS, score_layout, term, terms_layout
-from ..pipeline import Stage, delayed, maximum, minimum, pipelined_tree
+from ..pipeline import DATA, Stage, delayed, maximum, minimum, pipelined_tree
 
 __all__ = ["SadScore", "MaxThresholdScore", "arc_minima", "SCORE_STAGES", "score_stage"]
 
@@ -90,7 +90,7 @@ class MaxThresholdScore(_ScoreStage):
         best, tree_latency = pipelined_tree(m, minima, maximum, "best_arc",
                                             register_after={1, 3})
         threshold = delayed(m, beat.threshold, latency + tree_latency, "threshold",
-                            shape=PIXEL_BITS)
+                            shape=PIXEL_BITS, **DATA)
         score = Signal(SCORE_BITS[self.score])
         m.d.comb += score.eq(best + threshold - 1)
         return score, latency + tree_latency
@@ -115,9 +115,9 @@ def arc_minima(m, beat, *, arc_length):
         for polarity, flags in complete.items():
             complete[polarity] = [flags[k] & flags[(k + span) % size] for k in range(size)]
         if span == 2:
-            runs = [delayed(m, run, 1, f"run4_{k}") for k, run in enumerate(runs)]
+            runs = [delayed(m, run, 1, f"run4_{k}", **DATA) for k, run in enumerate(runs)]
             for polarity, flags in complete.items():
-                complete[polarity] = [delayed(m, flag, 1, f"{polarity}_run4_{k}", shape=1)
+                complete[polarity] = [delayed(m, flag, 1, f"{polarity}_run4_{k}", shape=1, **DATA)
                                       for k, flag in enumerate(flags)]
     shift = arc_length - 8
     minima = []
@@ -126,7 +126,7 @@ def arc_minima(m, beat, *, arc_length):
         one_polarity = ((complete["bright"][start] & complete["bright"][other])
                         | (complete["dark"][start] & complete["dark"][other]))
         arc_minimum = minimum(runs[start], runs[other]) & one_polarity.replicate(PIXEL_BITS)
-        minima.append(delayed(m, arc_minimum, 1, f"arc_{start}", shape=PIXEL_BITS))
+        minima.append(delayed(m, arc_minimum, 1, f"arc_{start}", shape=PIXEL_BITS, **DATA))
     return minima, 2  # the two registered steps above
 
 

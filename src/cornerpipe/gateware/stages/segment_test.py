@@ -6,7 +6,7 @@ from amaranth.lib.wiring import In, Out
 
 from ...spec import arcs
 from ..layouts import flags_layout
-from ..pipeline import Stage
+from ..pipeline import DATA, Stage
 
 __all__ = ["SegmentTest"]
 
@@ -47,7 +47,7 @@ class SegmentTest(Stage):
         def found(flags, group):
             return Cat(Cat(flags[k] for k in arc).all() for arc in group).any()
 
-        partial = Signal(2 * len(groups))     # an arc in the group, bright then dark
+        partial = Signal(2 * len(groups), **DATA)   # an arc in the group, bright then dark
         interior = Signal()
         valid = Signal()
         m.d.sync += [partial[index].eq(found(flags, group))

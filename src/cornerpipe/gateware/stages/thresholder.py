@@ -5,7 +5,7 @@ from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
 from ..layouts import BOUND_COPIES, CIRCLE_SIZE, PIXEL_BITS, terms_layout, window_layout
-from ..pipeline import Stage, delayed
+from ..pipeline import DATA, Stage, delayed
 
 __all__ = ["Thresholder"]
 
@@ -37,9 +37,10 @@ class Thresholder(Stage):
         # taps, each of which reaches several lanes' circles: the critical path at 8 lanes on
         # the ECP5 (5.3 ns, 187.7 MHz).
         differences = Signal(data.ArrayLayout(data.StructLayout({
-            "above": signed(PIXEL_BITS + 1), "below": signed(PIXEL_BITS + 1)}), CIRCLE_SIZE))
-        no_bright = Signal(BOUND_COPIES)
-        no_dark = Signal(BOUND_COPIES)
+            "above": signed(PIXEL_BITS + 1), "below": signed(PIXEL_BITS + 1)}), CIRCLE_SIZE),
+            **DATA)
+        no_bright = Signal(BOUND_COPIES, **DATA)
+        no_dark = Signal(BOUND_COPIES, **DATA)
         m.d.sync += [
             no_bright.eq(Cat(upper[PIXEL_BITS] for upper in beat.upper)),
             no_dark.eq(Cat(lower[PIXEL_BITS] for lower in beat.lower)),
@@ -55,9 +56,15 @@ class Thresholder(Stage):
             ]
         m.d.sync += [
             self.o.valid.eq(delayed(m, self.i.valid, 1, "valid")),
-            self.o.payload.threshold.eq(delayed(m, beat.threshold, 1, "threshold")),
+            self.o.payload.threshold.eq(delayed(m, beat.threshold, 1, "threshold", **DATA)),
             self.o.payload.tags.eq(delayed(m, beat.tags, 1, "tags")),
         ]
+        # The margins and flags, registers without a reset (pipeline.DATA) behind the port.
+        margin = Signal.like(self.o.payload.margin, **DATA)
+        is_bright = Signal.like(self.o.payload.is_bright, **DATA)
+        is_dark = Signal.like(self.o.payload.is_dark, **DATA)
+        m.d.comb += [self.o.payload.margin.eq(margin), self.o.payload.is_bright.eq(is_bright),
+                     self.o.payload.is_dark.eq(is_dark)]
         for index in range(CIRCLE_SIZE):
             above, below = differences[index].above, differences[index].below
             no_bright_here, no_dark_here = no_bright[index // share], no_dark[index // share]
@@ -66,10 +73,10 @@ class Thresholder(Stage):
             # where the one below the lower bound is; the margin is whichever is not negative.
             m.d.sync += [
                 # A dark pixel lies below the upper bound, or no pixel is bright.
-                self.o.payload.margin[index].eq(
+                margin[index].eq(
                     Mux(above[-1] | no_bright_here, below[:PIXEL_BITS], above[:PIXEL_BITS])),
-                self.o.payload.is_bright[index].eq(
+                is_bright[index].eq(
                     ~no_bright_here & ~above[-1] & above[:PIXEL_BITS].any()),
-                self.o.payload.is_dark[index].eq(
+                is_dark[index].eq(
                     ~no_dark_here & ~below[-1] & below[:PIXEL_BITS].any()),
             ]
