@@ -249,12 +249,11 @@ class FastProcessor(wiring.Component):
         # with the keypoint list, one in front of the list. The whole pipeline advances on one
         # registered enable, decided two cycles ahead from the queues' levels: with room for
         # three more beats in each it may advance, whatever their readers do meanwhile (see
-        # _enable_copies and OUTPUT_QUEUE_DEPTH). The external
-        # readies thus reach only the queues, and no logic sits before the enables' wide
-        # fanout. A queue per reader, rather than one queue forked to both, keeps each
-        # queue's read enable a gate or two from registers: through a fork, the list's ready,
-        # the fork's handshake and the queue's read enable were the critical path at 8 lanes
-        # on the ECP5 (5.0 ns).
+        # _enable_copies and OUTPUT_QUEUE_DEPTH). The external readies thus reach only the
+        # queues, and no logic sits before the enables' wide fanout. A queue per reader,
+        # rather than one queue forked to both, keeps each queue's read enable a gate or two
+        # from registers: through a fork, the list's ready, the fork's handshake and the
+        # queue's read enable were the critical path at 8 lanes on the ECP5 (5.0 ns).
         score, lanes = self.options.score, self.lanes
         m.submodules.output_queue = queue = SyncFIFOBuffered(
             width=dense_layout(score, lanes).size, depth=OUTPUT_QUEUE_DEPTH)
