@@ -472,6 +472,22 @@ def test_a_dask_cluster_gives_results_identical_to_the_local_run(capsys, tmp_pat
                for n in overlays)
 
 
+@pytest.mark.parametrize("address, reason", [
+    ("nonsense", "missing port number"),
+    ("foo://host:8786", "unknown address scheme 'foo'"),
+    ("tcp://no-such-host.invalid:8786", "")])
+def test_a_scheduler_address_that_leads_nowhere_is_one_line_at_once(tmp_path, address, reason):
+    # In a process of its own: a Dask Client that failed to start used to spend a minute
+    # closing itself at exit, then print its traceback.
+    folder_of_pictures(tmp_path / "set", 2)
+    done = subprocess.run([sys.executable, "-m", "cornerpipe", "detect", tmp_path / "set",
+                           "--scheduler", address], capture_output=True, text=True, timeout=45,
+                          env={**os.environ, "PYTHONPATH": str(SOURCE)})
+    assert done.returncode == 2
+    message = only_error(done.stderr.splitlines())
+    assert message.startswith(f"--scheduler {address!r}: ") and reason in message
+
+
 def peak_rss_kib(argv):
     """Peak resident memory (KiB) of ``python -m cornerpipe ARGV``, in a wrapper process of
     its own so that no other child's peak is mixed in."""

@@ -47,7 +47,9 @@ def ordered_map(function, arguments, *, jobs=None, scheduler=None, window=None):
         Threads to run on locally (default: every CPU; 1 runs each call in the caller's
         thread). Ignored with ``scheduler``.
     scheduler : str, optional
-        The address of a Dask distributed scheduler to run the calls on instead.
+        The address of a Dask distributed scheduler to run the calls on instead. An address
+        that is not one, names an unknown host or has no scheduler answering (within Dask's
+        connect timeout) raises :class:`ConnectionError` naming it.
     window : int, optional
         Calls in flight at most (default: twice the threads, locally or on the cluster).
 
@@ -94,7 +96,16 @@ def _windowed(submit, function, arguments, window, cancel):
 
 def _on_cluster(function, arguments, scheduler, window):
     from distributed import Client
-    with Client(scheduler, set_as_default=False) as client:
+    from distributed.comm import resolve_address
+    try:
+        # The address is checked first: a Client given one it cannot parse raises, then
+        # spends a minute failing to close itself.
+        resolve_address(scheduler)
+        client = Client(scheduler, set_as_default=False)
+    except (OSError, ValueError) as problem:   # not an address, an unknown host, no scheduler
+        reason = getattr(problem, "strerror", None) or problem
+        raise ConnectionError(f"scheduler {scheduler!r}: {reason}") from None
+    with client:
         threads = sum(client.nthreads().values()) or 1
         yield from _windowed(
             lambda function, argument: client.submit(function, argument, pure=False),
