@@ -120,7 +120,8 @@ def test_width_not_a_multiple_of_lanes_is_counted():
 @pytest.mark.parametrize("options, message", [
     (dict(lanes=3), "lanes must be one of 1, 2, 4, 8, 16, not 3"),
     (dict(lanes=True), "lanes must be one of 1, 2, 4, 8, 16, not True"),
-    (dict(lanes=8, max_width=16), "max_width must be an integer of at least 24, not 16"),
+    (dict(lanes=8, max_width=16),
+     "max_width must be an integer of at least 24 (three beats at lanes 8), not 16"),
     (dict(lanes=4, max_width=30), "max_width must be a multiple of lanes (4), not 30"),
     (dict(registered_rams=1), "registered_rams must be True or False, not 1"),
     (dict(keypoints="yes"), "keypoints must be True or False, not 'yes'"),

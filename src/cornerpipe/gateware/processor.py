@@ -40,9 +40,9 @@ MAX_WIDTH_LIMIT = DP16KD_MAX_DEPTH
 MAX_HEIGHT_LIMIT = 1 << 16
 
 
-def _check_size(name, value, least, most):
+def _check_size(name, value, least, most, why=""):
     if isinstance(value, bool) or not isinstance(value, int) or value < least:
-        raise ValueError(f"{name} must be an integer of at least {least}, not {value!r}")
+        raise ValueError(f"{name} must be an integer of at least {least}{why}, not {value!r}")
     if value > most:
         raise ValueError(f"{name} must be at most {most}, not {value}")
     return value
@@ -80,7 +80,8 @@ class ProcessorConfig:
         if isinstance(lanes, bool) or lanes not in LANES:
             raise ValueError(f"lanes must be one of {', '.join(map(str, LANES))}, "
                              f"not {lanes!r}")
-        _check_size("max_width", max_width, min_width(lanes), MAX_WIDTH_LIMIT)
+        _check_size("max_width", max_width, min_width(lanes), MAX_WIDTH_LIMIT,
+                    f" (three beats at lanes {lanes})" if min_width(lanes) > MIN_SIZE else "")
         _check_size("max_height", max_height, MIN_SIZE, MAX_HEIGHT_LIMIT)
         if max_width % lanes:
             raise ValueError(f"max_width must be a multiple of lanes ({lanes}), "
