@@ -175,7 +175,7 @@ def test_runs_past_the_time_limit_are_killed_and_reported(first, tmp_path, cache
     assert lane["timed_out"] == {"status": "timed out", "target": "ice40-hx8k",
                                  "preset": "kraft2008", "lanes": 1, "max_width": WIDTH,
                                  "top": "processor", "seeds": [3, 4], "timeout_s": 1}
-    assert (f"| processor | kraft2008 | ice40-hx8k | 1 | {WIDTH} | timed out after 1 s "
+    assert (f"| processor | kraft2008 | iCE40 HX8K, CT256 | 1 | {WIDTH} | timed out after 1 s "
             f"(kraft2008 on ice40-hx8k, 1 lane(s), max_width {WIDTH}, the processor; "
             "seeds 3, 4) |") in output.read_text()
     # Not stamped done, so that a rerun with a larger limit runs them again. (Whether a killed

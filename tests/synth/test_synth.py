@@ -16,7 +16,7 @@ from amaranth.hdl import Module, Signal
 from cornerpipe.cli import main
 from cornerpipe.gateware.pipeline import KEEP
 from cornerpipe.synth import TARGETS
-from cornerpipe.synth.report import PAPER, PRESETS
+from cornerpipe.synth.report import PAPER, PRESETS, LaneRun, render_markdown
 from cornerpipe.synth.runs import TOP, _run, run_yosys, yosys_script
 
 pytestmark = pytest.mark.synth
@@ -359,3 +359,17 @@ def test_the_reset_reaches_control_registers_only(tmp_path):
     assert added_per_lane > 300, added_per_lane
     assert reset_per_lane < 0.5 * added_per_lane, (reset_per_lane, added_per_lane)
     assert reset_1 < 0.5 * all_1, (reset_1, all_1)
+
+
+def test_a_failed_lane_run_is_a_row_naming_its_device_and_the_tools_message():
+    # The lane table's failed row: the device as the finished rows name it, and a "|" in the
+    # tool's message escaped, so that the row keeps its 13 cells.
+    run = LaneRun("kraft2008", "ice40-hx8k", 4, 512)
+    message = "ERROR: Failed to expand region (0, 0) |_> (33, 33) of 9215 ICESTORM_LCs"
+    text = render_markdown({}, command="cornerpipe report", seeds=(1,), versions={},
+                           date="2026-12-24", timeout=60, plot="results.png",
+                           lane_outcomes={run: message})
+    [row] = [line for line in text.splitlines() if line.startswith("| processor |")]
+    assert row.startswith("| processor | kraft2008 | iCE40 HX8K, CT256 | 4 | 512 | failed: ")
+    assert "region (0, 0) \\|_> (33, 33) of 9215" in row
+    assert len(re.split(r"(?<!\\)\|", row)) == 13 + 2

@@ -123,8 +123,8 @@ def timed_out_note(result):
 
 
 def _unfinished(outcome):
-    """A table cell of :func:`unfinished_text`."""
-    return unfinished_text(outcome).replace("|", "/")
+    """A table cell of :func:`unfinished_text` (a tool's "|" escaped, not a cell border)."""
+    return unfinished_text(outcome).replace("|", "\\|")
 
 
 def _per_seed(result):
@@ -166,8 +166,8 @@ def _lane_section(lane_outcomes, plot):
     for run, result in lane_outcomes.items():
         design = _DESIGNS[run.top]
         if not isinstance(result, SynthResult):
-            lines.append(f"| {design} | {run.preset} | {run.target} | {run.lanes} | "
-                         f"{run.max_width} | {_unfinished(result)} | | | | | | | |")
+            lines.append(f"| {design} | {run.preset} | {run.design().device_name()} | "
+                         f"{run.lanes} | {run.max_width} | {_unfinished(result)} | | | | | | | |")
             continue
         r = result.resources
         wrapped = " (pin-limited wrapper)" if result.pin_limited else ""
