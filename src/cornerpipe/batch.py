@@ -17,7 +17,16 @@ import os
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 
-__all__ = ["ordered_map", "default_jobs"]
+__all__ = ["ordered_map", "default_jobs", "SchedulerUnreachable"]
+
+
+class SchedulerUnreachable(ConnectionError):
+    """No Dask scheduler to be reached at ``address``: not an address, an unknown host, or
+    nothing answering there; ``reason`` says which."""
+
+    def __init__(self, address, reason):
+        super().__init__(f"scheduler {address!r}: {reason}")
+        self.address, self.reason = address, reason
 
 
 def default_jobs():
@@ -49,7 +58,7 @@ def ordered_map(function, arguments, *, jobs=None, scheduler=None, window=None):
     scheduler : str, optional
         The address of a Dask distributed scheduler to run the calls on instead. An address
         that is not one, names an unknown host or has no scheduler answering (within Dask's
-        connect timeout) raises :class:`ConnectionError` naming it.
+        connect timeout) raises :class:`SchedulerUnreachable` (a ConnectionError).
     window : int, optional
         Calls in flight at most (default: twice the threads, locally or on the cluster).
 
@@ -103,8 +112,8 @@ def _on_cluster(function, arguments, scheduler, window):
         resolve_address(scheduler)
         client = Client(scheduler, set_as_default=False)
     except (OSError, ValueError) as problem:   # not an address, an unknown host, no scheduler
-        reason = getattr(problem, "strerror", None) or problem
-        raise ConnectionError(f"scheduler {scheduler!r}: {reason}") from None
+        raise SchedulerUnreachable(scheduler, getattr(problem, "strerror", None) or str(problem)
+                                   ) from None
     with client:
         threads = sum(client.nthreads().values()) or 1
         yield from _windowed(

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from . import spec
-from .batch import default_jobs, ordered_map
+from .batch import SchedulerUnreachable, default_jobs, ordered_map
 from .files import (
     CsvWriter,
     JsonLinesWriter,
@@ -60,7 +60,7 @@ _OPTION_NAMES = {"arc_length": "--arc-length", "nms_ties": "--nms-ties",
 
 #: Parameters whose names are common words: replaced only where a message starts with them.
 _LEADING_NAMES = {"threshold": "--threshold", "score": "--score", "nms": "--nms",
-                  "preset": "--preset", "scheduler": "--scheduler"}
+                  "preset": "--preset"}
 #: Each option's destination and how this call's command line spelled it ("-t", "--thr").
 _typed = {}
 
@@ -1261,9 +1261,12 @@ def main(argv=None):
         # flush at exit find nothing to write.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
-    except OSError as problem:  # an output file that cannot be written, a scheduler not there
-        error(_option_names(f"{getattr(problem, 'filename', None) or ''}: "
-                            f"{problem.strerror or problem}".lstrip(": ")))
+    except SchedulerUnreachable as problem:
+        error(f"{_typed.get('scheduler', '--scheduler')} {problem.address!r}: {problem.reason}")
+        return EXIT_USAGE
+    except OSError as problem:  # an output file that cannot be written, and the like
+        error(f"{getattr(problem, 'filename', None) or ''}: {problem.strerror or problem}"
+              .lstrip(": "))
         return EXIT_USAGE
     except KeyboardInterrupt:
         error("interrupted")
