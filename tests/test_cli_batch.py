@@ -478,14 +478,23 @@ def test_a_dask_cluster_gives_results_identical_to_the_local_run(capsys, tmp_pat
     ("tcp://no-such-host.invalid:8786", "")])
 def test_a_scheduler_address_that_leads_nowhere_is_one_line_at_once(tmp_path, address, reason):
     # In a process of its own: a Dask Client that failed to start used to spend a minute
-    # closing itself at exit, then print its traceback.
+    # closing itself at exit, then print its traceback. And the outputs of an earlier run
+    # stay as they were: the cluster is reached before they are opened.
     folder_of_pictures(tmp_path / "set", 2)
+    earlier = {tmp_path / "corners.csv": "image,x,y,score\nold,1,2,3\n",
+               tmp_path / "corners.jsonl": '{"image": "old"}\n'}
+    for path, text in earlier.items():
+        path.write_text(text)
     done = subprocess.run([sys.executable, "-m", "cornerpipe", "detect", tmp_path / "set",
+                           "--csv", tmp_path / "corners.csv", "--jsonl",
+                           tmp_path / "corners.jsonl", "--overlay", tmp_path / "o" / "x.png",
                            "--scheduler", address], capture_output=True, text=True, timeout=45,
                           env={**os.environ, "PYTHONPATH": str(SOURCE)})
     assert done.returncode == 2
     message = only_error(done.stderr.splitlines())
     assert message.startswith(f"--scheduler {address!r}: ") and reason in message
+    assert {path: path.read_text() for path in earlier} == earlier
+    assert not (tmp_path / "o").exists()
 
 
 def peak_rss_kib(argv):

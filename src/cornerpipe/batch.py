@@ -17,7 +17,7 @@ import os
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 
-__all__ = ["ordered_map", "default_jobs", "SchedulerUnreachable"]
+__all__ = ["ordered_map", "connect", "default_jobs", "SchedulerUnreachable"]
 
 
 class SchedulerUnreachable(ConnectionError):
@@ -55,10 +55,11 @@ def ordered_map(function, arguments, *, jobs=None, scheduler=None, window=None):
     jobs : int, optional
         Threads to run on locally (default: every CPU; 1 runs each call in the caller's
         thread). Ignored with ``scheduler``.
-    scheduler : str, optional
-        The address of a Dask distributed scheduler to run the calls on instead. An address
-        that is not one, names an unknown host or has no scheduler answering (within Dask's
-        connect timeout) raises :class:`SchedulerUnreachable` (a ConnectionError).
+    scheduler : str or distributed.Client, optional
+        The address of a Dask distributed scheduler to run the calls on instead, or a Client
+        of one (:func:`connect`; left open). An address that is not one, names an unknown host
+        or has no scheduler answering (within Dask's connect timeout) raises
+        :class:`SchedulerUnreachable` (a ConnectionError).
     window : int, optional
         Calls in flight at most (default: twice the threads, locally or on the cluster).
 
@@ -103,20 +104,30 @@ def _windowed(submit, function, arguments, window, cancel):
             cancel(future)
 
 
-def _on_cluster(function, arguments, scheduler, window):
+def connect(scheduler):
+    """A ``dask.distributed.Client`` of the scheduler at the address ``scheduler``, for
+    :func:`ordered_map` (use it as a context manager, which closes it); raises
+    :class:`SchedulerUnreachable` when there is none to be reached."""
     from distributed import Client
     from distributed.comm import resolve_address
     try:
         # The address is checked first: a Client given one it cannot parse raises, then
         # spends a minute failing to close itself.
         resolve_address(scheduler)
-        client = Client(scheduler, set_as_default=False)
+        return Client(scheduler, set_as_default=False)
     except (OSError, ValueError) as problem:   # not an address, an unknown host, no scheduler
         raise SchedulerUnreachable(scheduler, getattr(problem, "strerror", None) or str(problem)
                                    ) from None
-    with client:
-        threads = sum(client.nthreads().values()) or 1
-        yield from _windowed(
-            lambda function, argument: client.submit(function, argument, pure=False),
-            function, arguments, 2 * threads if window is None else window,
-            cancel=lambda future: future.cancel())
+
+
+def _on_cluster(function, arguments, scheduler, window):
+    if isinstance(scheduler, str):
+        with connect(scheduler) as client:
+            yield from _on_cluster(function, arguments, client, window)
+        return
+    client = scheduler
+    threads = sum(client.nthreads().values()) or 1
+    yield from _windowed(
+        lambda function, argument: client.submit(function, argument, pure=False),
+        function, arguments, 2 * threads if window is None else window,
+        cancel=lambda future: future.cancel())

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from . import spec
-from .batch import SchedulerUnreachable, default_jobs, ordered_map
+from .batch import SchedulerUnreachable, connect, default_jobs, ordered_map
 from .files import (
     CsvWriter,
     JsonLinesWriter,
@@ -378,6 +378,19 @@ def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
     outputs.update(paths)
     check_outputs([source.path for source in sources if source.path is not None], outputs,
                   pictures=("--overlay",))
+    if scheduler is None:
+        return _run_and_write(args, task, summary_lines, sources, paths, total, feedback,
+                              jobs=jobs)
+    # The cluster is reached before any output is opened: an address that leads nowhere
+    # must not cost the results an earlier run left in those files.
+    with connect(scheduler) as client:
+        return _run_and_write(args, task, summary_lines, sources, paths, total, feedback,
+                              scheduler=client)
+
+
+def _run_and_write(args, task, summary_lines, sources, paths, total, feedback, *, jobs=1,
+                   scheduler=None):
+    """:func:`run_on_images` once its outputs are checked: open them, run, write."""
     writers = []
     try:
         if args.csv:
