@@ -485,13 +485,12 @@ def test_a_scheduler_address_that_leads_nowhere_is_one_line_at_once(tmp_path, ad
                tmp_path / "corners.jsonl": '{"image": "old"}\n'}
     for path, text in earlier.items():
         path.write_text(text)
-    done = subprocess.run([sys.executable, "-m", "cornerpipe", "detect", tmp_path / "set",
-                           "--csv", tmp_path / "corners.csv", "--jsonl",
-                           tmp_path / "corners.jsonl", "--overlay", tmp_path / "o" / "x.png",
-                           "--scheduler", address], capture_output=True, text=True, timeout=45,
-                          env={**os.environ, "PYTHONPATH": str(SOURCE)})
-    assert done.returncode == 2
-    message = only_error(done.stderr.splitlines())
+    child = process("detect", tmp_path / "set", "--csv", tmp_path / "corners.csv",
+                    "--jsonl", tmp_path / "corners.jsonl", "--overlay", tmp_path / "o" / "x.png",
+                    "--scheduler", address)
+    _, err = child.communicate(timeout=45)
+    assert child.returncode == 2
+    message = only_error(err.splitlines())
     assert message.startswith(f"--scheduler {address!r}: ") and reason in message
     assert {path: path.read_text() for path in earlier} == earlier
     assert not (tmp_path / "o").exists()

@@ -14,6 +14,7 @@ from amaranth.back import verilog
 from amaranth.hdl import Module, Signal
 
 from cornerpipe.cli import main
+from cornerpipe.gateware import FastProcessor, ProcessorConfig
 from cornerpipe.gateware.pipeline import KEEP
 from cornerpipe.synth import TARGETS
 from cornerpipe.synth.report import PAPER, PRESETS, LaneRun, render_markdown
@@ -330,8 +331,6 @@ def _reset_flip_flops(tmp_path, lanes):
     """(flip-flop bits with a synchronous reset, all flip-flop bits) of the 16-wide processor
     at ``lanes``, as yosys's generic flow infers them (``stat -json`` after ``splitcells``,
     so each count is of bits)."""
-    from cornerpipe.gateware import FastProcessor, ProcessorConfig
-
     config = ProcessorConfig.create(max_width=WIDTH, max_height=WIDTH, lanes=lanes)
     work = tmp_path / f"lanes{lanes}"
     work.mkdir()

@@ -80,8 +80,9 @@ class ProcessorConfig:
         if isinstance(lanes, bool) or lanes not in LANES:
             raise ValueError(f"lanes must be one of {', '.join(map(str, LANES))}, "
                              f"not {lanes!r}")
-        _check_size("max_width", max_width, min_width(lanes), MAX_WIDTH_LIMIT,
-                    f" (three beats at lanes {lanes})" if min_width(lanes) > MIN_SIZE else "")
+        least = min_width(lanes)
+        _check_size("max_width", max_width, least, MAX_WIDTH_LIMIT,
+                    f" (three beats at lanes {lanes})" if least > MIN_SIZE else "")
         _check_size("max_height", max_height, MIN_SIZE, MAX_HEIGHT_LIMIT)
         if max_width % lanes:
             raise ValueError(f"max_width must be a multiple of lanes ({lanes}), "
