@@ -28,7 +28,7 @@ from amaranth.lib.wiring import In, Out
 
 from ..gateware import FastProcessor
 from ..gateware.layouts import keypoint_layout
-from ..gateware.stages.frame_sync import MIN_SIZE, min_width
+from ..gateware.geometry import MIN_SIZE, min_width
 from . import protocol
 from .protocol import INFO, RECORD, REPLY, REQUEST, TRAILER, Status
 

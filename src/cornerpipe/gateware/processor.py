@@ -11,7 +11,8 @@ from .. import spec
 from .layouts import LANES, THRESHOLD_BITS, dense_layout, input_layout, keypoint_layout
 from .pipeline import KEEP
 from .stages.candidate import Candidate
-from .stages.frame_sync import MIN_SIZE, FrameSync, beats_behind, min_width
+from .geometry import MIN_SIZE, beats_behind, min_width
+from .stages.frame_sync import FrameSync
 from .stages.keypoints import KeypointList, queued_layout
 from .stages.line_memory import DP16KD_MAX_DEPTH
 from .stages.nms import NonMaxSuppression

@@ -19,7 +19,7 @@ from amaranth.lib.wiring import In, Out
 
 from ..layouts import PIXEL_BITS
 from ..processor import FastProcessor
-from ..stages.frame_sync import height_fits, width_fits
+from ..geometry import height_fits, width_fits
 from .cap import KeypointCap
 from .lite import AXI_LITE_MEMBERS, AxiLiteRegisters
 from .registers import register_map

@@ -5,36 +5,10 @@ from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from ...spec import BORDER, RADIUS
+from ..geometry import beats_behind, min_width, width_fits, height_fits
 from ..layouts import PIXEL_BITS, THRESHOLD_BITS, Tags, beat_layout, input_layout
 
-__all__ = ["FrameSync", "MIN_SIZE", "beats_behind", "min_width", "width_fits", "height_fits"]
-
-MIN_SIZE = 2 * RADIUS + 1
-
-
-def beats_behind(pixels, lanes):
-    """The beats a window reaching ``pixels`` to the right must wait for."""
-    return -(-pixels // lanes)
-
-
-def min_width(lanes):
-    """The narrowest frame: 7 pixels, and at least three beats per line (the line buffers
-    write a column back up to two cycles after reading it, and must not meet the read of the
-    same address on the next line; see LineBuffers)."""
-    return max(MIN_SIZE, 3 * lanes)
-
-
-def width_fits(width, *, lanes, max_width):
-    """Whether the frame width ``width`` (an Amaranth value) is one the processor takes: the
-    gateware's reading of :meth:`~..processor.ProcessorConfig.check_frame`."""
-    lane_bits = (lanes - 1).bit_length()
-    return (width >= min_width(lanes)) & (width <= max_width) & (width[:lane_bits] == 0)
-
-
-def height_fits(height, *, max_height):
-    """Whether the frame height ``height`` (an Amaranth value) is one the processor takes."""
-    return (height >= MIN_SIZE) & (height <= max_height)
-
+__all__ = ["FrameSync"]
 
 class FrameSync(wiring.Component):
     """Turns the input pixel stream into the beat stream the pipeline runs on.

@@ -6,9 +6,8 @@ from amaranth.lib.wiring import In, Out
 
 from ..layouts import Tags, candidate_layout, nms_input_layout, output_layout
 from ..pipeline import DATA, Stage, delayed, maximum, pipelined_tree
-from .frame_sync import beats_behind
+from ..geometry import beats_behind, pixel_age
 from .line_buffers import LineBuffers
-from .window import pixel_age
 
 __all__ = ["NonMaxSuppression", "nms_output_layout"]
 

@@ -5,20 +5,14 @@ from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
 from ...spec import CIRCLE, RADIUS
+from ..geometry import beats_behind, pixel_age
 from ..layouts import BOUND_COPIES, PIXEL_BITS, THRESHOLD_BITS, Tags, beat_layout, window_layout
 from ..pipeline import Stage
-from .frame_sync import beats_behind
 from .line_buffers import LineBuffers
 
-__all__ = ["Window", "pixel_age"]
+__all__ = ["Window"]
 
 SIZE = 2 * RADIUS + 1
-
-
-def pixel_age(lanes, lag_beats, lane, dx):
-    """How many pixels the pixel ``dx`` right of lane ``lane``'s centre is behind the newest
-    pixel of the beat (its last lane), when the centres are ``lag_beats`` beats behind."""
-    return lag_beats * lanes + (lanes - 1 - lane) - dx
 
 
 class Window(Stage):
