@@ -27,8 +27,8 @@ from amaranth.lib.fifo import SyncFIFOBuffered
 from amaranth.lib.wiring import In, Out
 
 from ..gateware import FastProcessor
-from ..gateware.layouts import keypoint_layout
 from ..gateware.geometry import MIN_SIZE, min_width
+from ..gateware.layouts import keypoint_layout
 from . import protocol
 from .protocol import INFO, RECORD, REPLY, REQUEST, TRAILER, Status
 

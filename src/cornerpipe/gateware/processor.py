@@ -8,10 +8,10 @@ from amaranth.lib.fifo import SyncFIFOBuffered
 from amaranth.lib.wiring import In, Out
 
 from .. import spec
+from .geometry import MIN_SIZE, beats_behind, min_width
 from .layouts import LANES, THRESHOLD_BITS, dense_layout, input_layout, keypoint_layout
 from .pipeline import KEEP
 from .stages.candidate import Candidate
-from .geometry import MIN_SIZE, beats_behind, min_width
 from .stages.frame_sync import FrameSync
 from .stages.keypoints import KeypointList, queued_layout
 from .stages.line_memory import DP16KD_MAX_DEPTH

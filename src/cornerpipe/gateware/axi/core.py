@@ -17,9 +17,9 @@ from amaranth.lib import wiring
 from amaranth.lib.fifo import SyncFIFOBuffered
 from amaranth.lib.wiring import In, Out
 
+from ..geometry import height_fits, width_fits
 from ..layouts import PIXEL_BITS
 from ..processor import FastProcessor
-from ..geometry import height_fits, width_fits
 from .cap import KeypointCap
 from .lite import AXI_LITE_MEMBERS, AxiLiteRegisters
 from .registers import register_map

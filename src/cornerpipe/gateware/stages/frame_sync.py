@@ -5,7 +5,7 @@ from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from ...spec import BORDER, RADIUS
-from ..geometry import beats_behind, min_width, width_fits, height_fits
+from ..geometry import MIN_SIZE, beats_behind, width_fits
 from ..layouts import PIXEL_BITS, THRESHOLD_BITS, Tags, beat_layout, input_layout
 
 __all__ = ["FrameSync"]

@@ -4,9 +4,9 @@ from amaranth.hdl import Cat, Signal
 from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
+from ..geometry import beats_behind, pixel_age
 from ..layouts import Tags, candidate_layout, nms_input_layout, output_layout
 from ..pipeline import DATA, Stage, delayed, maximum, pipelined_tree
-from ..geometry import beats_behind, pixel_age
 from .line_buffers import LineBuffers
 
 __all__ = ["NonMaxSuppression", "nms_output_layout"]
