@@ -50,17 +50,6 @@ def test_crc_is_crc16_ccitt_false():
     assert crc16(b"") == 0xFFFF
 
 
-def test_the_crc_matrix_is_the_crc():
-    """The XOR table the gateware is built from gives the same CRC for any (CRC, byte)."""
-    matrix = protocol.crc16_matrix()
-    rng = np.random.default_rng(0)
-    for crc, byte in zip(rng.integers(0, 1 << 16, 200), rng.integers(0, 256, 200)):
-        bits = int(crc) | int(byte) << 16
-        step = sum((sum(bits >> index & 1 for index in row) & 1) << out
-                   for out, row in enumerate(matrix))
-        assert step == crc16(bytes([int(byte)]), int(crc))
-
-
 def test_layout_sizes():
     assert (REQUEST.size, REPLY.size, RECORD.size, TRAILER.size, INFO.size) == (16, 4, 6, 16, 24)
     # The trailer starts where a record would, with a mark no x reaches.

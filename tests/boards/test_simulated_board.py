@@ -3,10 +3,7 @@
 behind a TCP socket, driven by the same host code a real board gets."""
 
 import json
-import os
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -17,34 +14,27 @@ from cornerpipe.boards import protocol
 from cornerpipe.boards.host import Board, ReplyReader, open_port
 from cornerpipe.boards.protocol import FRAME, Status
 from real_images import gray_image
+from support import ERROR, process, run_process
 
 pytestmark = pytest.mark.verilator
 
 MAX_WIDTH, MAX_HEIGHT, FIFO_DEPTH = 48, 64, 8
-ERROR = "cornerpipe: error: "
-
-
-def cornerpipe(*argv, **kwargs):
-    return subprocess.run([sys.executable, "-m", "cornerpipe", *map(str, argv)],
-                          capture_output=True, text=True, env=dict(os.environ), **kwargs)
 
 
 @pytest.fixture(scope="module", params=["kraft2008", "opencv"])
 def simulated_board(request):
     """(preset, "127.0.0.1:PORT") of a running `board simulate`, stopped after the module."""
-    process = subprocess.Popen(
-        [sys.executable, "-m", "cornerpipe", "board", "simulate", "--board", "icebreaker",
-         "--listen", "127.0.0.1:0", "--max-width", str(MAX_WIDTH), "--max-height",
-         str(MAX_HEIGHT), "--fifo-depth", str(FIFO_DEPTH), "--preset", request.param],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    board = process("board", "simulate", "--board", "icebreaker", "--listen", "127.0.0.1:0",
+                    "--max-width", MAX_WIDTH, "--max-height", MAX_HEIGHT, "--fifo-depth",
+                    FIFO_DEPTH, "--preset", request.param)
     try:
-        line = process.stdout.readline()
+        line = board.stdout.readline()
         listening = re.search(r"listening on ([\d.]+:\d+)", line)
-        assert listening, process.stderr.read()
+        assert listening, board.stderr.read()
         yield request.param, listening[1]
     finally:
-        process.terminate()
-        process.wait(timeout=30)
+        board.terminate()
+        board.wait(timeout=30)
 
 
 def crops():
@@ -60,13 +50,13 @@ def test_board_run_matches_the_golden_model(simulated_board, tmp_path):
     for name, pixels in crops().items():
         paths.append(tmp_path / f"{name}.png")
         Image.fromarray(pixels).save(paths[-1])
-    result = cornerpipe("board", "run", "--port", f"socket://{address}", "--preset", preset,
+    result = run_process("board", "run", "--port", f"socket://{address}", "--preset", preset,
                         "-t", 20, "--check", "--json", tmp_path / "board.json",
                         "--csv", tmp_path / "board.csv", *paths)
     assert result.returncode == 0, result.stderr
     assert "the same as the CPU detector" in result.stderr + result.stdout
     images = json.loads((tmp_path / "board.json").read_text())["images"]
-    detected = cornerpipe("detect", "--preset", preset, "-t", 20, "--json",
+    detected = run_process("detect", "--preset", preset, "-t", 20, "--json",
                           tmp_path / "cpu.json", "--csv", tmp_path / "cpu.csv", *paths)
     assert detected.returncode == 0, detected.stderr
     for board_record, cpu_record, (name, pixels) in zip(
@@ -162,7 +152,7 @@ def test_more_keypoints_than_the_fifo_and_link_carry_are_counted_as_dropped(simu
     for record in reply.records:
         position = listed.index(record, position) + 1
     Image.fromarray(pixels).save(tmp_path / "dots.png")
-    result = cornerpipe("board", "run", "--port", f"socket://{address}", "--preset", preset,
+    result = run_process("board", "run", "--port", f"socket://{address}", "--preset", preset,
                         "-t", 10, tmp_path / "dots.png")
     assert result.returncode == 1
     assert f"dropped {reply.dropped} of its {reply.count} keypoints" in result.stderr
@@ -172,7 +162,7 @@ def test_a_bitstream_for_another_preset_is_refused_in_one_line(simulated_board, 
     preset, address = simulated_board
     other = "opencv" if preset == "kraft2008" else "kraft2008"
     Image.fromarray(crops()["camera"]).save(tmp_path / "camera.png")
-    result = cornerpipe("board", "run", "--port", f"socket://{address}", "--preset", other,
+    result = run_process("board", "run", "--port", f"socket://{address}", "--preset", other,
                         tmp_path / "camera.png")
     assert result.returncode == 2
     assert result.stderr.splitlines() == [
@@ -184,7 +174,7 @@ def test_a_bitstream_for_another_preset_is_refused_in_one_line(simulated_board, 
 def test_a_picture_larger_than_the_build_is_refused(simulated_board, tmp_path):
     preset, address = simulated_board
     Image.fromarray(gray_image("camera")[:40, :64]).save(tmp_path / "wide.png")
-    result = cornerpipe("board", "run", "--port", f"socket://{address}", "--preset", preset,
+    result = run_process("board", "run", "--port", f"socket://{address}", "--preset", preset,
                         tmp_path / "wide.png")
     assert result.returncode == 2
     assert result.stderr.strip().endswith(

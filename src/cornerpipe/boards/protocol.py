@@ -1,6 +1,6 @@
 """The UART link's framed protocol, defined once: the host program, the tests and the board's
-gateware (:mod:`.engine`) all take their magic numbers, layouts and CRC from here, and
-docs/boards.md shows the same tables.
+gateware (:mod:`.engine` and its parts) all take their magic numbers, layouts and CRC from
+here, and docs/boards.md shows the same tables.
 
 Every multi-byte field is little-endian. A request is a 16-byte header (:data:`REQUEST`), then
 for a frame ``width x height`` pixels in raster order and the payload's CRC (2 bytes). Each
@@ -13,18 +13,20 @@ request gets one reply: a 4-byte reply header (:data:`REPLY`), then
 - for a request refused before any pixel reached the processor: the trailer alone, its
   ``status`` saying why.
 
-The CRC is CRC-16/CCITT-FALSE (polynomial 0x1021, initial value 0xFFFF, no reflection): the
-header's covers its bytes 0..13, the payload's the pixels, the reply's every reply byte
-before it.
+The CRC is CRC-16/CCITT-FALSE (polynomial 0x1021, initial value 0xFFFF, no reflection) from
+Amaranth's catalogue (:data:`CRC`): the header's covers its bytes 0..13, the payload's the
+pixels, the reply's every reply byte before it.
 """
 
 from dataclasses import dataclass
+
+from amaranth.lib.crc import catalog
 
 from .. import spec
 
 __all__ = ["REQUEST_MAGIC", "REPLY_MAGIC", "FRAME", "INFO_REQUEST", "END_MARK", "Layout",
            "REQUEST", "REPLY", "RECORD", "TRAILER", "INFO", "Status", "SCORES", "TIES",
-           "VERSION", "crc16", "crc16_matrix", "options_code", "options_of", "Request",
+           "VERSION", "CRC", "crc16", "options_code", "options_of", "Request",
            "request_bytes", "frame_request", "info_request", "parse_request_header",
            "reply_bytes", "ProtocolError"]
 
@@ -38,8 +40,8 @@ INFO_REQUEST = 0x49   # "I": describe the build (no payload)
 #: Where a record's x would be, the trailer's first field: no frame is this wide.
 END_MARK = 0xFFFF
 
-CRC_POLY = 0x1021
-CRC_INIT = 0xFFFF
+#: The CRC on bytes: ``CRC.compute(data)`` on the host, ``CRC.create()`` in the gateware.
+CRC = catalog.CRC16_CCITT_FALSE(8)
 
 
 class ProtocolError(Exception):
@@ -129,34 +131,9 @@ class Status:
         return ", ".join(name for bit, name in cls.NAMES.items() if status & bit) or "ok"
 
 
-def _crc16_byte(crc, byte):
-    crc ^= byte << 8
-    for _ in range(8):
-        crc = ((crc << 1) ^ CRC_POLY) if crc & 0x8000 else crc << 1
-    return crc & 0xFFFF
-
-
-def crc16(data, crc=CRC_INIT):
-    """CRC-16/CCITT-FALSE of ``data``, continuing from ``crc``."""
-    for byte in data:
-        crc = _crc16_byte(crc, byte)
-    return crc
-
-
-def crc16_matrix():
-    """The CRC's byte step as XOR sets: for each of the 16 new CRC bits, the bits of the
-    (old CRC, byte) pair (0..15 the CRC's, 16..23 the byte's) that it is the XOR of. The step
-    is linear, so the gateware builds it from this table and cannot disagree with
-    :func:`crc16`."""
-    rows = [set() for _ in range(16)]
-    for bit in range(24):
-        crc, byte = (1 << bit, 0) if bit < 16 else (0, 1 << (bit - 16))
-        # _crc16_byte is linear over GF(2) (no initial value in one step).
-        out = _crc16_byte(crc, byte)
-        for index in range(16):
-            if out >> index & 1:
-                rows[index].add(bit)
-    return [sorted(row) for row in rows]
+def crc16(data):
+    """CRC-16/CCITT-FALSE of ``data``."""
+    return CRC.compute(data)
 
 
 @dataclass(frozen=True)
