@@ -37,9 +37,10 @@ class ReplyTransmitter(wiring.Component):
     there (at once, for a request refused: it has no keypoints), the trailer; last the CRC of
     every reply byte. An order without ``done`` is taken at once; the ``done`` order and the
     end beat are taken with the reply's last byte, so that the receiver takes no new request
-    while a reply is still going out. ``errors`` and ``processor_errors`` are the trailer's
-    and the info block's counts, read as they are sent.
+    while a reply is still going out. ``errors`` (in the trailer and the info block) and
+    ``processor_errors`` (in the trailer) are read as they are sent.
     """
+
     def __init__(self, config, *, info):
         self.info = info
         super().__init__({
