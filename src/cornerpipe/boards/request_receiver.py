@@ -72,6 +72,7 @@ class RequestReceiver(wiring.Component):
     ``error`` pulses for each request refused or failed, and ``errors`` counts them (16 bits,
     wrapping). ``busy`` is high from a request's magic to its ``done`` beat taken.
     """
+
     def __init__(self, *, max_width, max_height, timeout):
         if isinstance(timeout, bool) or not isinstance(timeout, int) or timeout < MIN_TIMEOUT:
             raise ValueError(f"timeout must be an integer of at least {MIN_TIMEOUT}, not "
