@@ -10,6 +10,7 @@ from cornerpipe import spec
 from cornerpipe.boards import protocol
 from cornerpipe.boards.host import Board, BoardError, ReplyReader
 from cornerpipe.boards.protocol import (
+    CRC,
     FRAME,
     INFO,
     INFO_REQUEST,
@@ -48,6 +49,15 @@ class FakePort:
 def test_crc_is_crc16_ccitt_false():
     assert crc16(b"123456789") == 0x29B1     # the catalogue's check value
     assert crc16(b"") == 0xFFFF
+
+
+def test_the_hosts_crc_is_the_catalogues():
+    """crc16 (the C implementation) and CRC.compute (Amaranth's, the one the gateware is
+    generated from) agree on random messages of every length up to 300 bytes."""
+    rng = np.random.default_rng(7)
+    for length in range(300):
+        data = rng.integers(0, 256, length, dtype=np.uint8).tobytes()
+        assert crc16(data) == CRC.compute(data), length
 
 
 def test_layout_sizes():

@@ -14,10 +14,12 @@ request gets one reply: a 4-byte reply header (:data:`REPLY`), then
   ``status`` saying why.
 
 The CRC is CRC-16/CCITT-FALSE (polynomial 0x1021, initial value 0xFFFF, no reflection) from
-Amaranth's catalogue (:data:`CRC`): the header's covers its bytes 0..13, the payload's the
-pixels, the reply's every reply byte before it.
+Amaranth's catalogue (:data:`CRC`, the gateware's; the host computes the same CRC with the
+standard library's ``binascii.crc_hqx``): the header's covers its bytes 0..13, the payload's
+the pixels, the reply's every reply byte before it.
 """
 
+import binascii
 from dataclasses import dataclass
 
 from amaranth.lib.crc import catalog
@@ -132,8 +134,10 @@ class Status:
 
 
 def crc16(data):
-    """CRC-16/CCITT-FALSE of ``data``."""
-    return CRC.compute(data)
+    """CRC-16/CCITT-FALSE of ``data``: the catalogue's CRC, computed by the standard library's
+    C implementation of it (``binascii.crc_hqx`` from 0xFFFF), which keeps the host's CRC of a
+    frame well inside the time its bytes take on the link (``CRC.compute`` is a Python loop)."""
+    return binascii.crc_hqx(bytes(data), 0xFFFF)
 
 
 @dataclass(frozen=True)

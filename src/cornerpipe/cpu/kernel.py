@@ -22,12 +22,22 @@ one by one (:mod:`cornerpipe.cpu.driver` starts the threads); a band also scores
 """
 
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
+from numba import njit
 
 from .. import spec
+from .intrinsics import (
+    add,
+    adds,
+    claim,
+    on_stack,
+    subs,
+    trailing_zeros,
+    umax,
+    umin,
+    uncounted,
+    widen,
+    xor,
+)
 
 __all__ = ["BLOCK", "RADIUS", "WINDOW", "SAD", "MAX_THRESHOLD", "SCORE_KINDS", "detect_bands",
            "overflowed", "unpack"]
@@ -56,116 +66,6 @@ _COL = tuple(np.uint64(dx + RADIUS) for dx, _ in spec.CIRCLE)
 # A corner leaves the kernel as one int64: flat pixel index, survivor flag, score.
 _SCORE_BITS = max(spec.SCORE_BITS.values())
 _INDEX_SHIFT = _SCORE_BITS + 1
-
-
-# --- integer lanes -------------------------------------------------------------------------
-# numba widens arithmetic on small integers to 64 bits; LLVM would then put 4 pixels in a
-# 256-bit register instead of 32. These keep same-type arithmetic at its own width.
-
-def _same_type_operation(llvm_name):
-    @intrinsic
-    def operation(typingctx, a, b):
-        if not (isinstance(a, types.Integer) and a == b):
-            return None
-
-        def codegen(context, builder, signature, args):
-            if llvm_name in ("add", "xor"):
-                return getattr(builder, llvm_name)(*args)
-            kind = args[0].type
-            function = cgutils.get_or_insert_function(
-                builder.module, ir.FunctionType(kind, [kind, kind]),
-                f"{llvm_name}.i{kind.width}")
-            return builder.call(function, args)
-
-        return a(a, b), codegen
-
-    return operation
-
-
-_add = _same_type_operation("add")  # wraps around
-_xor = _same_type_operation("xor")
-_umin = _same_type_operation("llvm.umin")
-_umax = _same_type_operation("llvm.umax")
-_adds = _same_type_operation("llvm.uadd.sat")  # saturates at the type's maximum
-_subs = _same_type_operation("llvm.usub.sat")  # saturates at 0
-
-
-@intrinsic
-def _widen(typingctx, value):
-    if value != types.uint8:
-        return None
-
-    def codegen(context, builder, signature, args):
-        return builder.zext(args[0], ir.IntType(16))
-
-    return types.uint16(value), codegen
-
-
-@intrinsic
-def _on_stack(typingctx, length, dtype):
-    """An uninitialised 1-D array of a constant ``length`` in the caller's stack frame: LLVM
-    then knows that it overlaps no other array, and checks no overlap at run time. Never let
-    it outlive the function."""
-    if not (isinstance(length, types.IntegerLiteral) and isinstance(dtype, types.NumberClass)):
-        return None
-    array_type = types.Array(dtype.dtype, 1, "C")
-
-    def codegen(context, builder, signature, args):
-        element = context.get_data_type(dtype.dtype)
-        intp = context.get_value_type(types.intp)
-        with builder.goto_entry_block():
-            data = builder.alloca(element, size=ir.Constant(intp, length.literal_value))
-            data.align = 64
-        array = context.make_array(array_type)(context, builder)
-        itemsize = ir.Constant(intp, context.get_abi_sizeof(element))
-        context.populate_array(array, data=data, shape=[ir.Constant(intp, length.literal_value)],
-                               strides=[itemsize], itemsize=itemsize, meminfo=None)
-        return array._getvalue()
-
-    return array_type(length, dtype), codegen
-
-
-@intrinsic
-def _trailing_zeros(typingctx, word):
-    if word != types.uint64:
-        return None
-
-    def codegen(context, builder, signature, args):
-        kind = args[0].type
-        function = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(kind, [kind, ir.IntType(1)]), "llvm.cttz.i64")
-        return builder.call(function, [args[0], ir.Constant(ir.IntType(1), 0)])
-
-    return types.uint64(word), codegen
-
-
-@intrinsic
-def _uncounted(typingctx, array):
-    """``array`` with no reference count (a null meminfo, as _on_stack's arrays have): numba
-    then adds no atomic operations where it passes it on (see _band). Only for an array that
-    something else keeps alive while the result is in use."""
-    if not isinstance(array, types.Array):
-        return None
-
-    def codegen(context, builder, signature, args):
-        uncounted = context.make_array(signature.args[0])(context, builder, args[0])
-        uncounted.meminfo = cgutils.get_null_value(uncounted.meminfo.type)
-        return uncounted._getvalue()
-
-    return array(array), codegen
-
-
-@intrinsic
-def _claim(typingctx, counter):
-    """Atomically counter[0] += 1; returns the value before."""
-    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
-        return None
-
-    def codegen(context, builder, signature, args):
-        array = context.make_array(signature.args[0])(context, builder, args[0])
-        return builder.atomic_rmw("add", array.data, ir.Constant(ir.IntType(64), 1), "seq_cst")
-
-    return types.int64(counter), codegen
 
 
 # --- one pixel -----------------------------------------------------------------------------
@@ -211,22 +111,22 @@ def _run_step(v, hi, lo, state):
     zero = np.uint8(0)
     bright = v > hi
     dark = v < lo
-    run_b = _add(run_b, one) if bright else zero
-    run_d = _add(run_d, one) if dark else zero
+    run_b = add(run_b, one) if bright else zero
+    run_d = add(run_d, one) if dark else zero
     all_b = all_b & bright
     all_d = all_d & dark
-    lead_b = _add(lead_b, one) if all_b else lead_b
-    lead_d = _add(lead_d, one) if all_d else lead_d
-    return (run_b, _umax(long_b, run_b), lead_b, all_b,
-            run_d, _umax(long_d, run_d), lead_d, all_d)
+    lead_b = add(lead_b, one) if all_b else lead_b
+    lead_d = add(lead_d, one) if all_d else lead_d
+    return (run_b, umax(long_b, run_b), lead_b, all_b,
+            run_d, umax(long_d, run_d), lead_d, all_d)
 
 
 @njit(cache=True, inline="always")
 def _segment_test(v, p, t8, n8):
     """1 if the circle values v have a circular run of at least n8 pixels brighter than
     p + t8, 2 if of pixels darker than p - t8, else 0 (never both: 2 * 9 > 16)."""
-    hi = _adds(p, t8)
-    lo = _subs(p, t8)
+    hi = adds(p, t8)
+    lo = subs(p, t8)
     zero = np.uint8(0)
     s = (zero, zero, zero, True, zero, zero, zero, True)
     # Unrolled by hand, so that LLVM vectorises the loop around it (see "one pixel" above).
@@ -249,33 +149,33 @@ def _segment_test(v, p, t8, n8):
     run_b, long_b, lead_b, _, run_d, long_d, lead_d, _ = s
     # The run through pixel 15 -> pixel 0 is the last run plus the leading one. (When all 16
     # qualify, that sum counts them twice; the longest run is 16 anyway.)
-    dark = np.uint8(_umax(long_d, _add(run_d, lead_d)) >= n8)
-    return np.uint8(_umax(long_b, _add(run_b, lead_b)) >= n8) | _add(dark, dark)
+    dark = np.uint8(umax(long_d, add(run_d, lead_d)) >= n8)
+    return np.uint8(umax(long_b, add(run_b, lead_b)) >= n8) | add(dark, dark)
 
 
 @njit(cache=True)
 def _margins(v, p, flip):
     """max(v - p, 0) for the 16 circle values v, on pixels xor-ed with ``flip`` (255 turns
     p - v into the inverted image's v - p)."""
-    p = _xor(p, flip)
-    return (_subs(_xor(v[0], flip), p), _subs(_xor(v[1], flip), p),
-            _subs(_xor(v[2], flip), p), _subs(_xor(v[3], flip), p),
-            _subs(_xor(v[4], flip), p), _subs(_xor(v[5], flip), p),
-            _subs(_xor(v[6], flip), p), _subs(_xor(v[7], flip), p),
-            _subs(_xor(v[8], flip), p), _subs(_xor(v[9], flip), p),
-            _subs(_xor(v[10], flip), p), _subs(_xor(v[11], flip), p),
-            _subs(_xor(v[12], flip), p), _subs(_xor(v[13], flip), p),
-            _subs(_xor(v[14], flip), p), _subs(_xor(v[15], flip), p))
+    p = xor(p, flip)
+    return (subs(xor(v[0], flip), p), subs(xor(v[1], flip), p),
+            subs(xor(v[2], flip), p), subs(xor(v[3], flip), p),
+            subs(xor(v[4], flip), p), subs(xor(v[5], flip), p),
+            subs(xor(v[6], flip), p), subs(xor(v[7], flip), p),
+            subs(xor(v[8], flip), p), subs(xor(v[9], flip), p),
+            subs(xor(v[10], flip), p), subs(xor(v[11], flip), p),
+            subs(xor(v[12], flip), p), subs(xor(v[13], flip), p),
+            subs(xor(v[14], flip), p), subs(xor(v[15], flip), p))
 
 
 @njit(cache=True)
 def _sum(m):
     """The 16 uint8 terms summed as uint16."""
-    return _add(_add(_add(_add(_widen(m[0]), _widen(m[1])), _add(_widen(m[2]), _widen(m[3]))),
-                     _add(_add(_widen(m[4]), _widen(m[5])), _add(_widen(m[6]), _widen(m[7])))),
-                _add(_add(_add(_widen(m[8]), _widen(m[9])), _add(_widen(m[10]), _widen(m[11]))),
-                     _add(_add(_widen(m[12]), _widen(m[13])),
-                          _add(_widen(m[14]), _widen(m[15])))))
+    return add(add(add(add(widen(m[0]), widen(m[1])), add(widen(m[2]), widen(m[3]))),
+                     add(add(widen(m[4]), widen(m[5])), add(widen(m[6]), widen(m[7])))),
+                add(add(add(widen(m[8]), widen(m[9])), add(widen(m[10]), widen(m[11]))),
+                     add(add(widen(m[12]), widen(m[13])),
+                          add(widen(m[14]), widen(m[15])))))
 
 
 # Windows of circle pixels by doubling: _join(a, k)[i] = min(a[i], a[i + k]) (indices mod 16)
@@ -283,14 +183,14 @@ def _sum(m):
 
 @njit(cache=True, inline="always")
 def _join(a, k):
-    return (_umin(a[0], a[k & 15]), _umin(a[1], a[(1 + k) & 15]),
-            _umin(a[2], a[(2 + k) & 15]), _umin(a[3], a[(3 + k) & 15]),
-            _umin(a[4], a[(4 + k) & 15]), _umin(a[5], a[(5 + k) & 15]),
-            _umin(a[6], a[(6 + k) & 15]), _umin(a[7], a[(7 + k) & 15]),
-            _umin(a[8], a[(8 + k) & 15]), _umin(a[9], a[(9 + k) & 15]),
-            _umin(a[10], a[(10 + k) & 15]), _umin(a[11], a[(11 + k) & 15]),
-            _umin(a[12], a[(12 + k) & 15]), _umin(a[13], a[(13 + k) & 15]),
-            _umin(a[14], a[(14 + k) & 15]), _umin(a[15], a[(15 + k) & 15]))
+    return (umin(a[0], a[k & 15]), umin(a[1], a[(1 + k) & 15]),
+            umin(a[2], a[(2 + k) & 15]), umin(a[3], a[(3 + k) & 15]),
+            umin(a[4], a[(4 + k) & 15]), umin(a[5], a[(5 + k) & 15]),
+            umin(a[6], a[(6 + k) & 15]), umin(a[7], a[(7 + k) & 15]),
+            umin(a[8], a[(8 + k) & 15]), umin(a[9], a[(9 + k) & 15]),
+            umin(a[10], a[(10 + k) & 15]), umin(a[11], a[(11 + k) & 15]),
+            umin(a[12], a[(12 + k) & 15]), umin(a[13], a[(13 + k) & 15]),
+            umin(a[14], a[(14 + k) & 15]), umin(a[15], a[(15 + k) & 15]))
 
 
 @njit(cache=True, inline="always")
@@ -302,23 +202,23 @@ def _windows_of_8(m):
 @njit(cache=True)
 def _best_union(a, b):
     """max over i of min(a[i], b[i])."""
-    return _umax(_umax(_umax(_umax(_umin(a[0], b[0]), _umin(a[1], b[1])),
-                             _umax(_umin(a[2], b[2]), _umin(a[3], b[3]))),
-                       _umax(_umax(_umin(a[4], b[4]), _umin(a[5], b[5])),
-                             _umax(_umin(a[6], b[6]), _umin(a[7], b[7])))),
-                 _umax(_umax(_umax(_umin(a[8], b[8]), _umin(a[9], b[9])),
-                             _umax(_umin(a[10], b[10]), _umin(a[11], b[11]))),
-                       _umax(_umax(_umin(a[12], b[12]), _umin(a[13], b[13])),
-                             _umax(_umin(a[14], b[14]), _umin(a[15], b[15])))))
+    return umax(umax(umax(umax(umin(a[0], b[0]), umin(a[1], b[1])),
+                             umax(umin(a[2], b[2]), umin(a[3], b[3]))),
+                       umax(umax(umin(a[4], b[4]), umin(a[5], b[5])),
+                             umax(umin(a[6], b[6]), umin(a[7], b[7])))),
+                 umax(umax(umax(umin(a[8], b[8]), umin(a[9], b[9])),
+                             umax(umin(a[10], b[10]), umin(a[11], b[11]))),
+                       umax(umax(umin(a[12], b[12]), umin(a[13], b[13])),
+                             umax(umin(a[14], b[14]), umin(a[15], b[15])))))
 
 
 @njit(cache=True, inline="always")
 def _score_sad(v, p, t8):
     """Kraft 2008 eq. 1. Over the bright x, I_x - I_p - t is max(I_x - hi, 0) with
     hi = I_p + t (saturated: no x is bright when hi passes 255); likewise over the dark x."""
-    bright = _sum(_margins(v, _adds(p, t8), np.uint8(0)))
-    dark = _sum(_margins(v, _subs(p, t8), np.uint8(255)))
-    return _umax(bright, dark)
+    bright = _sum(_margins(v, adds(p, t8), np.uint8(0)))
+    dark = _sum(_margins(v, subs(p, t8), np.uint8(255)))
+    return umax(bright, dark)
 
 
 @njit(cache=True, inline="always")
@@ -373,8 +273,8 @@ def _screen(flat, top, count, width, centre, t8, screened_blocks):
         for j in range(np.uint64(BLOCK)):
             i = first + j
             p = flat[i + centre]
-            hi = _adds(p, t8)
-            lo = _subs(p, t8)
+            hi = adds(p, t8)
+            lo = subs(p, t8)
             a, b = flat[i + north], flat[i + east]
             c, d = flat[i + south], flat[i + west]
             bright = ((a > hi) | (c > hi)) & ((b > hi) | (d > hi))
@@ -429,7 +329,7 @@ def _score_block(flat, first, width, centre, rotated_rows, rotated_columns, t8, 
                 w = _gather(flat, i, width, rotated_rows, rotated_columns)
                 arcs[j] = _best_margin(v, w, flat[i + centre], result[j])
         for j in range(lanes):
-            score = _add(np.uint16(arcs[j]), np.uint16(65535))  # minus 1
+            score = add(np.uint16(arcs[j]), np.uint16(65535))  # minus 1
             scores[row + j] = score if result[j] else np.uint16(0)
 
 
@@ -441,7 +341,7 @@ def _list_corners(result_words, own, x, columns, slot, corners):
     for q in range(BLOCK // 8):
         word = result_words[q]
         while word:
-            j = q * 8 + np.int64(_trailing_zeros(word) >> np.uint64(3))
+            j = q * 8 + np.int64(trailing_zeros(word) >> np.uint64(3))
             word &= word - np.uint64(1)
             if j >= own:
                 columns[slot, corners[slot]] = x + j
@@ -465,16 +365,16 @@ def _suppress_row(q, width, half, keep, scores, stride, columns, corners, all_co
             above = np.uint64(((q - 1) % 3) * stride + _PAD - 1 + x)
             level = np.uint64(middle * stride + _PAD - 1 + x)
             below = np.uint64(((q + 1) % 3) * stride + _PAD - 1 + x)
-            best = _umax(_umax(_umax(scores[above], scores[above + 1]),
-                               _umax(scores[above + 2], scores[level])),
-                         _umax(_umax(scores[level + 2], scores[below]),
-                               _umax(scores[below + 1], scores[below + 2])))
+            best = umax(umax(umax(scores[above], scores[above + 1]),
+                               umax(scores[above + 2], scores[level])),
+                         umax(umax(scores[level + 2], scores[below]),
+                               umax(scores[below + 1], scores[below + 2])))
         elif half == 2:
             for d in range(5):
                 window = np.uint64(((q - 2 + d) % 5) * stride + _PAD - 2 + x)
-                sides = _umax(_umax(scores[window], scores[window + 1]),
-                              _umax(scores[window + 3], scores[window + 4]))
-                best = _umax(best, sides if d == 2 else _umax(sides, scores[window + 2]))
+                sides = umax(umax(scores[window], scores[window + 1]),
+                              umax(scores[window + 3], scores[window + 4]))
+                best = umax(best, sides if d == 2 else umax(sides, scores[window + 2]))
         survivor = half == 0 or (score >= best if keep else score > best)
         # Written whether it is kept or not: a branch on that would be mispredicted often.
         if written < stop:
@@ -512,15 +412,15 @@ def _band(flat, height, width, xlim, t, n, kind, nms, keep, y0, y1, all_corners,
     into this function at the level of numba's IR (``inline="always"``): compiled, the loops
     are all in one function, without calls. An inlined phase still gets its arrays as
     variables of its own, whose references numba counts as well; so the arrays here are all
-    uncounted (_uncounted), which their owners, the caller's, allow as they outlive the call.
+    uncounted (uncounted), which their owners, the caller's, allow as they outlive the call.
     (Counted, they made the kernel about 10% slower.)
     """
-    flat = _uncounted(flat)
-    out = _uncounted(out)
-    screened_blocks = _uncounted(scratch[0])
-    scores = _uncounted(scratch[1])
-    columns = _uncounted(scratch[2])
-    corners = _uncounted(scratch[3])
+    flat = uncounted(flat)
+    out = uncounted(out)
+    screened_blocks = uncounted(scratch[0])
+    scores = uncounted(scratch[1])
+    columns = uncounted(scratch[2])
+    corners = uncounted(scratch[3])
     half = nms // 2
     ring = 2 * half + 1
     stride = len(scores) // ring  # of the score rows (see _scratch)
@@ -533,10 +433,10 @@ def _band(flat, height, width, xlim, t, n, kind, nms, keep, y0, y1, all_corners,
     t8 = np.uint8(t)
     n8 = np.uint8(n)
     # One block's segment test results, and its scores before they go to the score row.
-    result = _on_stack(BLOCK, np.uint8)
+    result = on_stack(BLOCK, np.uint8)
     result_words = result.view(np.uint64)
-    sums = _on_stack(BLOCK, np.uint16)
-    arcs = _on_stack(BLOCK, np.uint8)
+    sums = on_stack(BLOCK, np.uint16)
+    arcs = on_stack(BLOCK, np.uint8)
     # BLOCK, but not known to the compiler: it unrolls a loop over a constant 32 pixels into
     # scalar code before it could vectorise it.
     lanes = np.uint64(min(BLOCK, count))
@@ -591,7 +491,7 @@ def detect_bands(flat, height, width, xlim, t, n, kind, nms, keep, all_corners, 
     corners to out[_band_room(.., b):_band_room(.., b + 1)] and their number to counts[1 + b]."""
     scratch = _scratch(width, nms)
     while True:
-        b = _claim(counts)
+        b = claim(counts)
         if b >= n_bands:
             return
         counts[1 + b] = _band(flat, height, width, xlim, t, n, kind, nms, keep,
