@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	test -x $(PYTHON) || python3 -m venv $(VENV)
 	$(PYTHON) -m pip install --quiet --upgrade pip
-	$(PYTHON) -m pip install --quiet -e '.[test]'
+	$(PYTHON) -m pip install --quiet -e '.[all,test]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -16,6 +16,7 @@ demo: $(STAMP)
 	$(PYTHON) -m cornerpipe.demo
 
 test: $(STAMP)
+	$(PYTHON) -m ruff check src tests benchmarks
 	$(PYTHON) -m pytest -q -n 2
 
 formal: $(STAMP)

@@ -17,6 +17,8 @@ import os
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 
+from .extras import need
+
 __all__ = ["ordered_map", "connect", "default_jobs", "SchedulerUnreachable"]
 
 
@@ -108,6 +110,7 @@ def connect(scheduler):
     """A ``dask.distributed.Client`` of the scheduler at the address ``scheduler``, for
     :func:`ordered_map` (use it as a context manager, which closes it); raises
     :class:`SchedulerUnreachable` when there is none to be reached."""
+    need("cluster")
     from distributed import Client
     from distributed.comm import resolve_address
     try:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import spec
+from . import extras, spec
 from .batch import SchedulerUnreachable, connect, default_jobs, ordered_map
 from .files import (
     CsvWriter,
@@ -48,8 +48,15 @@ class UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
+    missing = None   # the MissingExtra of a subcommand whose options need an absent extra
+
     def error(self, message):
         raise UsageError(message)
+
+    def parse_known_args(self, args=None, namespace=None):
+        if self.missing is not None:
+            raise self.missing
+        return super().parse_known_args(args, namespace)
 
 
 #: The library's parameter names and the options that set them.
@@ -527,6 +534,7 @@ def _simulate_task(work, *, params, args, progress):
 
 
 def _cmd_simulate(args):
+    extras.need("sim" if args.simulator == "verilator" else "hdl")
     params = params_from_args(args)
     if args.max_width is not None:
         # The processor's own checks, before any image is read.
@@ -664,6 +672,7 @@ def _lane_runs(text):
 
 def _cmd_synth(args):
     from .synth import TARGETS, format_result, synthesize
+    extras.need("synth" if TARGETS[args.target].placed else "hdl")
     options = options_from_args(args)
     if args.speed is not None and TARGETS[args.target].nextpnr != "ecp5":
         raise UsageError(f"--speed applies to the ECP5 targets only, not {args.target}")
@@ -700,6 +709,7 @@ def _cmd_report(args):
         unfinished_text,
         write_report,
     )
+    extras.need("synth", "plot")
     processor_config(spec.resolve_options(spec.DEFAULT_PRESET), max_width=args.max_width,
                      max_height=args.max_width)
     for run in args.lane_runs:
@@ -823,9 +833,21 @@ def build_parser():
                                      parser_class=_Parser)
     parser.commands = {}
     commands.parent = parser
-    for add_command in (_add_detect, _add_simulate, _add_verilog, _add_ip, _add_synth,
-                        _add_report, _add_board):
-        add_command(commands)
+    # The options of all but detect come from the gateware (its lanes, names, targets and
+    # boards): without the hdl extra such a command only says, whatever its arguments, which
+    # extra to install.
+    for name, add_command, needs in (
+            ("detect", _add_detect, ()), ("simulate", _add_simulate, ("hdl",)),
+            ("verilog", _add_verilog, ("hdl",)), ("ip", _add_ip, ("hdl",)),
+            ("synth", _add_synth, ("hdl",)), ("report", _add_report, ("hdl",)),
+            ("board", _add_board, ("hdl",))):
+        try:
+            extras.need(*needs)
+        except extras.MissingExtra as missing:
+            _command(commands, name, None, f"(needs pip install 'cornerpipe[{missing.extra}]')"
+                     ).missing = missing
+        else:
+            add_command(commands)
     return parser
 
 
@@ -1099,6 +1121,7 @@ def _board_dir(args, board):
 def _cmd_board_build(args):
     from .boards.build import build_bitstream
     from .boards.tops import board_spec
+    extras.need("boards")
     board = board_spec(args.board)
     config = _board_config(args, board, board.max_width)
     folder = _board_dir(args, board)
@@ -1194,6 +1217,7 @@ def _board_task(work, *, board, info, params, check, formats, from_16_bit):
 def _cmd_board_run(args):
     from .boards.host import Board, BoardError, open_port
     from .boards.protocol import ProtocolError
+    extras.need("boards")
     params = params_from_args(args)
     try:
         port = open_port(args.port, None if args.port.startswith(("socket:", "loop:"))
@@ -1237,6 +1261,7 @@ def _cmd_board_run(args):
 def _cmd_board_simulate(args):
     from .boards.simulate import start_simulation
     from .boards.tops import board_spec
+    extras.need("sim")
     board = board_spec(args.board)
     config = _board_config(args, board, 64)
     host, port = args.listen
@@ -1263,7 +1288,7 @@ def main(argv=None):
     try:
         args = parser.parse_args(argv)
         return args.run(args)
-    except (UsageError, ToolError) as problem:
+    except (UsageError, ToolError, extras.MissingExtra) as problem:
         error(str(problem))
         return EXIT_USAGE
     except ValueError as problem:   # a library check this module did not make first

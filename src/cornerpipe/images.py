@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageOps, UnidentifiedImageError
 
+from .extras import need
 from .spec import check_image
 
 __all__ = ["InputImage", "ImageError", "FROM_16_BIT", "VIDEO_EXTENSIONS", "load_image",
@@ -188,6 +189,7 @@ def _av_error(path, error):
 def video_frame_count(path):
     """The frames of ``path``'s first video stream: from its header, else by reading its
     packets (no decoding)."""
+    need("video")
     import av
     try:
         with av.open(str(path)) as container:
@@ -206,6 +208,7 @@ def video_frame_count(path):
 def video_frames(path, indices):
     """(index, (H, W) uint8 luma) for the frames of ``path`` whose index is in ``indices`` (a
     range), decoded one by one by PyAV."""
+    need("video")
     import av
     try:
         with av.open(str(path)) as container:
@@ -220,6 +223,7 @@ def video_frames(path, indices):
 
 def default_image():
     """scikit-image's 512 x 512 ``camera``, shipped in its wheel (no network needed)."""
+    need("pictures")
     import skimage.data
     return InputImage(DEFAULT_IMAGE_NAME, skimage.data.camera())
 
