@@ -52,8 +52,9 @@ def _wheel(folder):
 
 @pytest.mark.install
 def test_a_light_install_detects_and_names_the_extra_it_lacks(tmp_path):
-    """One test, as the install takes the wheel it checks (40 s of one CPU, most of it numba
-    compiling the kernel in the new venv, and pip installing numpy, Pillow and numba)."""
+    """One test, as the install takes the wheel it checks: about 40 s of CPU time, half of it
+    numba compiling the kernel in the new venv, most of the rest pip (the wheel's build, numpy,
+    Pillow and numba into the venv)."""
     wheel = _wheel(tmp_path)
     with zipfile.ZipFile(wheel) as archive:
         carried = {name for name in archive.namelist() if name.startswith("cornerpipe/")}

@@ -534,7 +534,8 @@ def _simulate_task(work, *, params, args, progress):
 
 
 def _cmd_simulate(args):
-    extras.need("sim" if args.simulator == "verilator" else "hdl")
+    if args.simulator == "verilator":
+        extras.need("sim")
     params = params_from_args(args)
     if args.max_width is not None:
         # The processor's own checks, before any image is read.
@@ -672,7 +673,8 @@ def _lane_runs(text):
 
 def _cmd_synth(args):
     from .synth import TARGETS, format_result, synthesize
-    extras.need("synth" if TARGETS[args.target].placed else "hdl")
+    if TARGETS[args.target].placed:
+        extras.need("synth")
     options = options_from_args(args)
     if args.speed is not None and TARGETS[args.target].nextpnr != "ecp5":
         raise UsageError(f"--speed applies to the ECP5 targets only, not {args.target}")
