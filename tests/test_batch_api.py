@@ -10,8 +10,8 @@ from PIL import Image
 
 import cornerpipe
 from cornerpipe.batch import ordered_map
-from cornerpipe.cli import main
 from pictures import picture
+from support import run, save
 
 # --- the batch engine --------------------------------------------------------------------------
 
@@ -109,11 +109,11 @@ def test_max_corners_keeps_the_best_ties_in_raster_order():
 def test_read_corners_reads_back_json_jsonl_and_csv(tmp_path, capsys):
     paths = []
     for seed in range(3):
-        paths.append(tmp_path / f"p{seed}.png")
-        Image.fromarray(picture(50, 40, seed)).save(paths[-1])
+        paths.append(save(tmp_path / f"p{seed}.png", picture(50, 40, seed)))
     outputs = [tmp_path / "c.json", tmp_path / "c.jsonl", tmp_path / "c.csv"]
-    assert main(["detect", *map(str, paths), "-t", "20", "--json", str(outputs[0]),
-                 "--jsonl", str(outputs[1]), "--csv", str(outputs[2]), "-q"]) == 0
+    status, _, _ = run(capsys, "detect", *paths, "-t", "20", "--json", outputs[0], "--jsonl",
+                       outputs[1], "--csv", outputs[2], "-q")
+    assert status == 0
     expected = {str(path): cornerpipe.detect(cornerpipe.load_image(path), 20) for path in paths}
     for output in outputs[:2]:
         assert cornerpipe.read_corners(output) == expected

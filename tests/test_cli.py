@@ -3,8 +3,6 @@
 import csv
 import json
 import struct
-import subprocess
-import sys
 import zlib
 
 import numpy as np
@@ -15,22 +13,7 @@ import cornerpipe
 from cornerpipe.cli import main
 from naive import PRESETS, naive_corners, naive_maps
 from pictures import picture
-
-ERROR = "cornerpipe: error: "
-
-
-def run(capsys, *argv):
-    status = main(["detect", *map(str, argv)])
-    captured = capsys.readouterr()
-    return status, captured.out, captured.err.splitlines()
-
-
-def save(path, pixels, mode=None):
-    picture = Image.fromarray(pixels)
-    if mode is not None:
-        picture = picture.convert(mode)
-    picture.save(path)
-    return path
+from support import ERROR, process, run, run_process, save
 
 
 def expected_corners(pixels, threshold=35, preset="kraft2008", **options):
@@ -76,7 +59,7 @@ def write_png16(path, width, height, colour_type, channels):
 
 def test_default_image(capsys):
     import skimage.data
-    status, out, err = run(capsys)
+    status, out, err = run(capsys, "detect")
     assert status == 0
     assert err == ["no image given: using the built-in default, scikit-image's 512 x 512 "
                    "'camera'"]
@@ -90,7 +73,7 @@ def test_default_image(capsys):
 
 def test_default_image_json_to_stdout(capsys):
     import skimage.data
-    status, out, err = run(capsys, "--json", "-", "--preset", "opencv", "-t", "20")
+    status, out, err = run(capsys, "detect", "--json", "-", "--preset", "opencv", "-t", "20")
     assert status == 0
     [record] = images_of(out)  # stdout holds the JSON and nothing else
     assert record["image"] == "camera" and (record["width"], record["height"]) == (512, 512)
@@ -104,7 +87,7 @@ def test_default_image_json_to_stdout(capsys):
 def test_json_file_one_image(capsys, tmp_path, good):
     (path, pixels), _ = good
     out_file = tmp_path / "out" / "corners.json"  # the directory is created
-    status, out, err = run(capsys, path, "--json", out_file)
+    status, out, err = run(capsys, "detect", path, "--json", out_file)
     assert status == 0 and err == []
     [record] = images_of(out_file.read_text())
     assert list(record) == ["image", "width", "height", "params", "corners"]
@@ -119,7 +102,7 @@ def test_json_file_one_image(capsys, tmp_path, good):
 
 
 def test_json_to_stdout_several_images_has_the_same_shape(capsys, good):
-    status, out, err = run(capsys, good[0][0], good[1][0], "--json", "-", "-t", "20",
+    status, out, err = run(capsys, "detect", good[0][0], good[1][0], "--json", "-", "-t", "20",
                            "--preset", "opencv", "--nms", "0")
     assert status == 0
     records = images_of(out)
@@ -136,7 +119,7 @@ def test_json_to_stdout_several_images_has_the_same_shape(capsys, good):
 def test_options_reach_the_detector(capsys, tmp_path, good):
     path, pixels = good[1]
     out_file = tmp_path / "c.json"
-    status, _, _ = run(capsys, path, "--json", out_file, "-t", "10", "--arc-length", "12",
+    status, _, _ = run(capsys, "detect", path, "--json", out_file, "-t", "10", "--arc-length", "12",
                        "--score", "max-threshold", "--nms", "3", "--nms-ties", "suppress")
     assert status == 0
     [record] = images_of(out_file.read_text())
@@ -151,7 +134,7 @@ def test_options_reach_the_detector(capsys, tmp_path, good):
 
 def test_csv(capsys, tmp_path, good):
     out_file = tmp_path / "corners.csv"
-    status, _, err = run(capsys, good[0][0], good[1][0], "--csv", out_file)
+    status, _, err = run(capsys, "detect", good[0][0], good[1][0], "--csv", out_file)
     assert status == 0 and err == []
     with open(out_file, newline="") as file:
         rows = list(csv.reader(file))
@@ -180,7 +163,7 @@ def check_overlay(path, pixels, corners):
 def test_overlay_one_image(capsys, tmp_path, good):
     path, pixels = good[0]
     overlay = tmp_path / "marks" / "overlay.png"
-    status, _, _ = run(capsys, path, "--overlay", overlay)
+    status, _, _ = run(capsys, "detect", path, "--overlay", overlay)
     assert status == 0
     assert sorted(p.name for p in overlay.parent.iterdir()) == ["overlay.png"]
     check_overlay(overlay, pixels, expected_corners(pixels))
@@ -188,7 +171,7 @@ def test_overlay_one_image(capsys, tmp_path, good):
 
 def test_overlay_one_file_per_image(capsys, tmp_path, good):
     overlay = tmp_path / "marks" / "overlay.png"
-    status, _, _ = run(capsys, good[0][0], good[1][0], "--overlay", overlay)
+    status, _, _ = run(capsys, "detect", good[0][0], good[1][0], "--overlay", overlay)
     assert status == 0
     written = sorted(p.name for p in overlay.parent.iterdir())
     assert written == ["overlay-first.png", "overlay-second.png"]
@@ -203,7 +186,7 @@ def test_overlay_images_with_the_same_name_do_not_overwrite_each_other(capsys, t
         pixels = picture(40, 30 + index, index)
         images.append((save(tmp_path / folder / "img.png", pixels), pixels))
     overlay = tmp_path / "marks" / "o.png"
-    status, _, _ = run(capsys, *[path for path, _ in images], "--overlay", overlay)
+    status, _, _ = run(capsys, "detect", *[path for path, _ in images], "--overlay", overlay)
     assert status == 0
     written = sorted(overlay.parent.iterdir())
     assert len(written) == 3
@@ -225,7 +208,7 @@ def test_colour_input_is_converted_with_a_note(capsys, tmp_path, mode):
         assert reread.mode == mode
         gray = np.asarray(reread.convert("L"))  # SPEC.md: Pillow's convert("L")
     out_file = tmp_path / "c.json"
-    status, _, err = run(capsys, path, "--json", out_file, "-t", "20")
+    status, _, err = run(capsys, "detect", path, "--json", out_file, "-t", "20")
     assert status == 0
     assert err == [f"{path}: converted {mode} to 8-bit gray (ITU-R 601-2 luma)"]
     [record] = images_of(out_file.read_text())
@@ -233,7 +216,7 @@ def test_colour_input_is_converted_with_a_note(capsys, tmp_path, mode):
 
 
 def test_gray_input_has_no_note(capsys, good):
-    status, _, err = run(capsys, good[0][0], "--json", "-")
+    status, _, err = run(capsys, "detect", good[0][0], "--json", "-")
     assert status == 0 and len(err) == 1 and "converted" not in err[0]
 
 
@@ -291,7 +274,7 @@ def check_good_outputs(tmp_path, good, json_file, csv_file, overlay):
 def test_bad_file_is_one_error_line_and_the_others_are_processed(capsys, tmp_path, good, kind):
     bad, problem = make_bad(kind, tmp_path)
     json_file, csv_file, overlay = tmp_path / "c.json", tmp_path / "c.csv", tmp_path / "ov/o.png"
-    status, out, err = run(capsys, good[0][0], bad, good[1][0], "--json", json_file,
+    status, out, err = run(capsys, "detect", good[0][0], bad, good[1][0], "--json", json_file,
                            "--csv", csv_file, "--overlay", overlay)
     assert status == 2
     assert len(err) == 1, err
@@ -306,7 +289,7 @@ def test_all_bad_files_in_one_call(capsys, tmp_path, good):
     bads = [make_bad(kind, tmp_path) for kind in BAD_KINDS]
     json_file, csv_file, overlay = tmp_path / "c.json", tmp_path / "c.csv", tmp_path / "ov/o.png"
     argv = [good[0][0], *[path for path, _ in bads], good[1][0]]
-    status, _, err = run(capsys, *argv, "--json", json_file, "--csv", csv_file,
+    status, _, err = run(capsys, "detect", *argv, "--json", json_file, "--csv", csv_file,
                          "--overlay", overlay)
     assert status == 2
     assert len(err) == len(bads)
@@ -317,14 +300,14 @@ def test_all_bad_files_in_one_call(capsys, tmp_path, good):
 
 def test_only_a_bad_file(capsys, tmp_path):
     bad, _ = make_bad("text", tmp_path)
-    status, out, err = run(capsys, bad, "--json", tmp_path / "c.json")
+    status, out, err = run(capsys, "detect", bad, "--json", tmp_path / "c.json")
     assert status == 2 and out == "" and len(err) == 1 and err[0].startswith(ERROR)
 
 
 def test_unwritable_output_is_one_error_line(capsys, tmp_path, good):
     blocker = tmp_path / "file"
     blocker.write_text("")
-    status, _, err = run(capsys, good[0][0], "--json", blocker / "c.json")
+    status, _, err = run(capsys, "detect", good[0][0], "--json", blocker / "c.json")
     assert status == 2
     assert len(err) == 1 and err[0].startswith(ERROR) and str(blocker) in err[0]
 
@@ -363,18 +346,13 @@ def test_bad_option_is_one_error_line(capsys, tmp_path, good, argv, message):
 
 # --- as a separate process --------------------------------------------------------------------
 
-def run_process(*argv, cwd):
-    return subprocess.run([sys.executable, "-m", "cornerpipe", *map(str, argv)], cwd=cwd,
-                          capture_output=True, text=True, timeout=120)
-
-
 def test_subprocess_bad_files(tmp_path, good):
     missing, _ = make_bad("missing", tmp_path)
     truncated, _ = make_bad("truncated", tmp_path)
     deep, _ = make_bad("16-bit gray", tmp_path)
     json_file = tmp_path / "c.json"
     result = run_process("detect", good[0][0], missing, truncated, deep, "--json", json_file,
-                         cwd=tmp_path)
+                         cwd=tmp_path, timeout=120)
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
     err = result.stderr.splitlines()
@@ -388,7 +366,7 @@ def test_subprocess_bad_files(tmp_path, good):
 @pytest.mark.parametrize("argv", [["detect", "--threshold", "300"], ["detect", "--nms", "4"],
                                   []])
 def test_subprocess_bad_option(tmp_path, argv):
-    result = run_process(*argv, cwd=tmp_path)
+    result = run_process(*argv, cwd=tmp_path, timeout=120)
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
     assert result.stdout == ""
@@ -409,7 +387,7 @@ def only_error(err):
 def test_an_output_that_is_an_input_is_refused(capsys, good, option, several):
     (first, pixels), (second, _) = good
     before = first.read_bytes()
-    status, out, err = run(capsys, *([second] if several else []), first, option, first)
+    status, out, err = run(capsys, "detect", *([second] if several else []), first, option, first)
     assert status == 2 and out == ""
     assert only_error(err) == f"{option} {first} is an input image: it would be overwritten"
     assert first.read_bytes() == before
@@ -418,7 +396,7 @@ def test_an_output_that_is_an_input_is_refused(capsys, good, option, several):
 def test_two_outputs_to_one_file_are_refused(capsys, tmp_path, good):
     (first, _), _ = good
     target = tmp_path / "out.txt"
-    status, out, err = run(capsys, first, "--json", target, "--csv", target)
+    status, out, err = run(capsys, "detect", first, "--json", target, "--csv", target)
     assert status == 2 and out == "" and not target.exists()
     assert only_error(err) == f"--csv {target} is also written by --json: it would be overwritten"
 
@@ -430,7 +408,7 @@ def test_two_outputs_to_one_file_are_refused(capsys, tmp_path, good):
 def test_an_overlay_without_a_picture_extension_is_refused_before_any_work(capsys, tmp_path,
                                                                           good, name, problem):
     (first, _), _ = good
-    status, out, err = run(capsys, first, "--overlay", tmp_path / name)
+    status, out, err = run(capsys, "detect", first, "--overlay", tmp_path / name)
     assert status == 2 and out == ""
     assert only_error(err).startswith(f"--overlay {tmp_path / name} {problem}; use one of ")
     assert list(tmp_path.glob("ov*")) == []
@@ -439,14 +417,14 @@ def test_an_overlay_without_a_picture_extension_is_refused_before_any_work(capsy
 def test_an_output_that_cannot_be_made_is_refused_before_any_work(capsys, tmp_path, good):
     (first, _), _ = good
     target = first / "corners.json"   # first is a file, not a folder
-    status, out, err = run(capsys, first, "--json", target)
+    status, out, err = run(capsys, "detect", first, "--json", target)
     assert status == 2 and out == ""
     assert only_error(err) == f"--json {target} cannot be made: {first} is not a directory"
 
 
 def test_csv_to_standard_output(capsys, good):
     (first, pixels), _ = good
-    status, out, err = run(capsys, first, "--csv", "-")
+    status, out, err = run(capsys, "detect", first, "--csv", "-")
     assert status == 0
     rows = list(csv.reader(out.splitlines()))
     assert rows[0] == ["image", "x", "y", "score"]
@@ -458,7 +436,7 @@ def test_csv_to_standard_output(capsys, good):
 
 def test_two_outputs_to_standard_output_are_refused(capsys, good):
     (first, _), _ = good
-    status, out, err = run(capsys, first, "--csv", "-", "--json", "-")
+    status, out, err = run(capsys, "detect", first, "--csv", "-", "--json", "-")
     assert status == 2 and out == ""
     assert only_error(err) == ("--json and --csv both write to standard output ('-'); give "
                                "all but one of them a file")
@@ -484,11 +462,9 @@ def test_verilog_to_standard_output(capsys):
 def test_a_closed_pipe_ends_quietly(tmp_path):
     noise = np.random.default_rng(5).integers(0, 256, (256, 256), dtype=np.uint8)
     image = save(tmp_path / "noise.png", noise)   # tens of thousands of corners at t = 5
-    process = subprocess.Popen([sys.executable, "-m", "cornerpipe", "detect", str(image),
-                                "-t", "5", "--nms", "0", "--csv", "-"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    assert process.stdout.read(20).startswith(b"image,x,y,score")
-    process.stdout.close()            # like `| head`: the reader goes away
-    err = process.stderr.read().decode()
-    assert process.wait(timeout=120) == 141
+    started = process("detect", image, "-t", "5", "--nms", "0", "--csv", "-", text=False)
+    assert started.stdout.read(20).startswith(b"image,x,y,score")
+    started.stdout.close()            # like `| head`: the reader goes away
+    err = started.stderr.read().decode()
+    assert started.wait(timeout=120) == 141
     assert "Traceback" not in err and ERROR not in err

@@ -18,34 +18,9 @@ import pytest
 from PIL import Image
 
 import cornerpipe
-from cornerpipe import cli
-from cornerpipe.cli import main
+from cornerpipe.cli import runner
 from pictures import picture
-
-ERROR = "cornerpipe: error: "
-SOURCE = Path(cornerpipe.__file__).parents[1]   # the src folder these tests import from
-
-
-COMMANDS = ("detect", "simulate", "verilog", "ip", "synth", "report")
-
-
-def run(capsys, *argv):
-    """``cornerpipe ARGV`` in this process; ``detect`` unless ARGV names a command."""
-    argv = [*map(str, argv)]
-    status = main(argv if argv and argv[0] in COMMANDS else ["detect", *argv])
-    captured = capsys.readouterr()
-    return status, captured.out, captured.err.splitlines()
-
-
-def only_error(err):
-    [line] = err
-    assert line.startswith(ERROR) and "Traceback" not in line
-    return line[len(ERROR):]
-
-
-def save(path, pixels, **options):
-    Image.fromarray(pixels).save(path, **options)
-    return path
+from support import ERROR, SOURCE, only_error, process, run, save
 
 
 def detect(pixels, threshold=35, **options):
@@ -60,15 +35,6 @@ def json_images(path):
 
 def jsonl_images(path):
     return [json.loads(line) for line in Path(path).read_text().splitlines()]
-
-
-def process(*argv, **options):
-    """``python -m cornerpipe ARGV`` with these tests' cornerpipe."""
-    env = {**os.environ, "PYTHONPATH": f"{SOURCE}{os.pathsep}{os.environ.get('PYTHONPATH', '')}",
-           **options.pop("env", {})}
-    return subprocess.Popen([sys.executable, "-m", "cornerpipe", *map(str, argv)], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=options.pop("text", True), **options)
 
 
 def folder_of_pictures(folder, count, size=24):
@@ -87,13 +53,13 @@ def test_a_folder_gives_its_pictures_in_name_order_and_recursive_its_subfolders(
     top = folder_of_pictures(tmp_path / "set", 3)
     deep = folder_of_pictures(tmp_path / "set" / "sub", 2)
     (tmp_path / "set" / "notes.txt").write_text("not a picture\n")
-    status, out, err = run(capsys, tmp_path / "set", "--jsonl", tmp_path / "flat.jsonl")
+    status, out, err = run(capsys, "detect", tmp_path / "set", "--jsonl", tmp_path / "flat.jsonl")
     assert status == 0, err
     records = jsonl_images(tmp_path / "flat.jsonl")
     assert [r["image"] for r in records] == [str(tmp_path / "set" / f"img{k:04d}.png")
                                              for k in range(3)]
     assert [r["corners"] for r in records] == [detect(p).to_dict()["corners"] for p in top]
-    status, _, err = run(capsys, "--recursive", tmp_path / "set", "--jsonl",
+    status, _, err = run(capsys, "detect", "--recursive", tmp_path / "set", "--jsonl",
                          tmp_path / "deep.jsonl")
     assert status == 0, err
     names = [r["image"] for r in jsonl_images(tmp_path / "deep.jsonl")]
@@ -104,7 +70,7 @@ def test_a_folder_gives_its_pictures_in_name_order_and_recursive_its_subfolders(
 
 def test_an_empty_folder_is_one_line_with_a_hint(capsys, tmp_path):
     (tmp_path / "empty" / "inner").mkdir(parents=True)
-    status, out, err = run(capsys, tmp_path / "empty")
+    status, out, err = run(capsys, "detect", tmp_path / "empty")
     assert status == 2 and out == ""
     assert only_error(err) == (f"{tmp_path / 'empty'}: is a directory with no pictures or "
                                "videos in it (it has subfolders: --recursive looks in them)")
@@ -113,14 +79,14 @@ def test_an_empty_folder_is_one_line_with_a_hint(capsys, tmp_path):
 def test_a_quoted_glob_is_expanded_by_cornerpipe(capsys, tmp_path):
     folder_of_pictures(tmp_path / "a", 2)
     folder_of_pictures(tmp_path / "b" / "c", 1)
-    status, _, err = run(capsys, str(tmp_path / "**" / "img*.png"), "--csv",
+    status, _, err = run(capsys, "detect", str(tmp_path / "**" / "img*.png"), "--csv",
                          tmp_path / "c.csv", "-q")
     assert status == 0 and err == []
     with open(tmp_path / "c.csv", newline="") as file:
         names = list(dict.fromkeys(row[0] for row in list(csv.reader(file))[1:]))
     assert names == [str(tmp_path / "a" / "img0000.png"), str(tmp_path / "a" / "img0001.png"),
                      str(tmp_path / "b" / "c" / "img0000.png")]
-    status, out, err = run(capsys, str(tmp_path / "none*.png"))
+    status, out, err = run(capsys, "detect", str(tmp_path / "none*.png"))
     assert status == 2 and out == ""
     assert only_error(err) == f"{tmp_path / 'none*.png'}: no file matches this pattern"
 
@@ -151,18 +117,19 @@ def test_every_frame_of_an_animated_picture_or_multipage_tiff(capsys, tmp_path, 
         for index in range(4):
             opened.seek(index)
             expected.append(np.asarray(opened.convert("L")))
-    status, _, err = run(capsys, path, "--jsonl", tmp_path / "all.jsonl", "-q")
+    status, _, err = run(capsys, "detect", path, "--jsonl", tmp_path / "all.jsonl", "-q")
     assert status == 0, err
     records = jsonl_images(tmp_path / "all.jsonl")
     assert [r["image"] for r in records] == [f"{path}#{k}" for k in range(4)]
     assert [r["corners"] for r in records] == [detect(p).to_dict()["corners"] for p in expected]
-    status, _, _ = run(capsys, path, "--frames", "1::2", "--jsonl", tmp_path / "some.jsonl")
+    status, _, _ = run(capsys, "detect", path, "--frames", "1::2", "--jsonl",
+                       tmp_path / "some.jsonl")
     assert [r["image"] for r in jsonl_images(tmp_path / "some.jsonl")] == [f"{path}#1",
                                                                            f"{path}#3"]
 
 
 def test_frames_option_is_checked(capsys, tmp_path):
-    status, out, err = run(capsys, "--frames", "5:1:0")
+    status, out, err = run(capsys, "detect", "--frames", "5:1:0")
     assert status == 2 and out == ""
     assert only_error(err) == ("argument --frames: expected START:STOP:STEP with non-negative "
                                "integers (STEP at least 1), not '5:1:0'")
@@ -173,7 +140,7 @@ def test_exif_orientation_is_applied_and_said(capsys, tmp_path):
     exif = Image.Exif()
     exif[0x0112] = 6   # stored turned: rotate 90 degrees clockwise to view
     path = save(tmp_path / "phone.png", pixels, exif=exif)
-    status, _, err = run(capsys, path, "--json", tmp_path / "c.json")
+    status, _, err = run(capsys, "detect", path, "--json", tmp_path / "c.json")
     assert status == 0
     assert err == [f"{path}: turned upright by its EXIF orientation (6)"]
     [record] = json_images(tmp_path / "c.json")
@@ -187,16 +154,18 @@ def test_16_bit_pictures_need_an_explicit_conversion(capsys, tmp_path):
     rng = np.random.default_rng(8)
     deep = (rng.integers(0, 4096, (30, 40)) * 16).astype(np.uint16)   # 12 bits, shifted
     path = save(tmp_path / "deep.png", deep)
-    status, out, err = run(capsys, path)
+    status, out, err = run(capsys, "detect", path)
     assert status == 2 and out == ""
     assert only_error(err) == (f"{path}: 16-bit gray images have more than 8 bits per pixel; "
                                "say how to make them 8-bit with --from-16-bit high-byte or "
                                "--from-16-bit scale (no silent rescaling)")
-    status, _, err = run(capsys, path, "--from-16-bit", "high-byte", "--json", tmp_path / "h.json")
+    status, _, err = run(capsys, "detect", path, "--from-16-bit", "high-byte", "--json",
+                         tmp_path / "h.json")
     assert status == 0 and err == [f"{path}: took the high byte of its 16-bit samples"]
     [record] = json_images(tmp_path / "h.json")
     assert record["corners"] == detect((deep >> 8).astype(np.uint8)).to_dict()["corners"]
-    status, _, err = run(capsys, path, "--from-16-bit", "scale", "--json", tmp_path / "s.json")
+    status, _, err = run(capsys, "detect", path, "--from-16-bit", "scale", "--json",
+                         tmp_path / "s.json")
     low, high = int(deep.min()), int(deep.max())
     assert status == 0 and err == [f"{path}: scaled its 16-bit samples {low}..{high} to 0..255"]
     scaled = np.rint((deep.astype(np.int64) - low) * (255 / (high - low))).astype(np.uint8)
@@ -226,7 +195,7 @@ def test_a_ten_second_video_gives_one_result_per_frame_equal_to_detecting_each_f
         assert float(container.duration / av.time_base) == pytest.approx(10, abs=0.2)
         decoded = [frame.to_ndarray(format="gray") for frame in container.decode(video=0)]
     assert len(decoded) == 100
-    status, _, err = run(capsys, path, "--jsonl", tmp_path / "v.jsonl", "-q")
+    status, _, err = run(capsys, "detect", path, "--jsonl", tmp_path / "v.jsonl", "-q")
     assert status == 0 and err == []
     records = jsonl_images(tmp_path / "v.jsonl")
     assert [r["image"] for r in records] == [f"{path}#{k}" for k in range(100)]
@@ -234,7 +203,8 @@ def test_a_ten_second_video_gives_one_result_per_frame_equal_to_detecting_each_f
         assert (record["width"], record["height"]) == (640, 480)
         assert record["corners"] == detect(frame).to_dict()["corners"]
     assert sum(len(r["corners"]) for r in records) > 100
-    status, _, _ = run(capsys, path, "--frames", "10:40:10", "--jsonl", tmp_path / "s.jsonl")
+    status, _, _ = run(capsys, "detect", path, "--frames", "10:40:10", "--jsonl",
+                       tmp_path / "s.jsonl")
     assert [r["image"] for r in jsonl_images(tmp_path / "s.jsonl")] == [
         f"{path}#{k}" for k in (10, 20, 30)]
 
@@ -274,15 +244,15 @@ def test_an_interrupted_600_image_run_keeps_every_finished_image_in_valid_files(
 
 def test_an_overlay_that_fails_later_loses_no_result(capsys, tmp_path, monkeypatch):
     pixels = folder_of_pictures(tmp_path / "set", 3)
-    real = cli.write_overlay
+    real = runner.write_overlay
 
     def write_overlay(path, *args):
         if "img0001" in str(path):
             raise PermissionError(13, "Permission denied")
         real(path, *args)
 
-    monkeypatch.setattr(cli, "write_overlay", write_overlay)
-    status, out, err = run(capsys, tmp_path / "set", "--jobs", "1", "--overlay",
+    monkeypatch.setattr(runner, "write_overlay", write_overlay)
+    status, out, err = run(capsys, "detect", tmp_path / "set", "--jobs", "1", "--overlay",
                            tmp_path / "ov" / "o.png", "--jsonl", tmp_path / "c.jsonl")
     assert status == 2
     assert only_error([line for line in err if line.startswith(ERROR)]) == \
@@ -295,12 +265,12 @@ def test_an_overlay_that_fails_later_loses_no_result(capsys, tmp_path, monkeypat
 
 def test_jsonl_to_standard_output_and_two_standard_outputs_refused(capsys, tmp_path):
     pixels = folder_of_pictures(tmp_path / "set", 2)
-    status, out, err = run(capsys, tmp_path / "set", "--jsonl", "-")
+    status, out, err = run(capsys, "detect", tmp_path / "set", "--jsonl", "-")
     assert status == 0
     assert [json.loads(line)["corners"] for line in out.splitlines()] == [
         detect(p).to_dict()["corners"] for p in pixels]
     assert len(err) == 2   # the summaries went to stderr
-    status, out, err = run(capsys, tmp_path / "set", "--jsonl", "-", "--csv", "-")
+    status, out, err = run(capsys, "detect", tmp_path / "set", "--jsonl", "-", "--csv", "-")
     assert status == 2 and out == ""
     assert only_error(err) == ("--jsonl and --csv both write to standard output ('-'); give "
                                "all but one of them a file")
@@ -313,7 +283,7 @@ def test_an_overlay_of_a_folder_image_that_is_an_input_is_refused(capsys, tmp_pa
     victim = tmp_path / "set" / "o-img0000.png"
     save(victim, picture(24, 24, 9))
     before = victim.read_bytes()
-    status, out, err = run(capsys, tmp_path / "set" / "img0000.png",
+    status, out, err = run(capsys, "detect", tmp_path / "set" / "img0000.png",
                            tmp_path / "set" / "img0001.png", victim, "--overlay", target)
     assert status == 2 and out == ""
     assert "is an input image: it would be overwritten" in only_error(err)
@@ -393,18 +363,19 @@ def test_simulate_json_records_the_simulation(capsys, tmp_path):
 
 def test_a_progress_bar_on_a_terminal_and_none_with_quiet(capsys, tmp_path, monkeypatch):
     folder_of_pictures(tmp_path / "set", 3)
-    monkeypatch.setattr(cli, "_stderr_is_terminal", lambda: True)
-    status, out, err = run(capsys, tmp_path / "set", "--csv", tmp_path / "c.csv")
+    monkeypatch.setattr(runner, "_stderr_is_terminal", lambda: True)
+    status, out, err = run(capsys, "detect", tmp_path / "set", "--csv", tmp_path / "c.csv")
     assert status == 0
     assert "3/3" in "\n".join(err) and "image/s" in "\n".join(err)
     assert out.count("\n") == 3
-    status, out, err = run(capsys, tmp_path / "set", "--csv", tmp_path / "c.csv", "--quiet")
+    status, out, err = run(capsys, "detect", tmp_path / "set", "--csv", tmp_path / "c.csv",
+                           "--quiet")
     assert status == 0 and out == "" and err == []
 
 
 def test_no_progress_bar_when_stderr_is_not_a_terminal(capsys, tmp_path):
     folder_of_pictures(tmp_path / "set", 3)
-    status, _, err = run(capsys, tmp_path / "set", "--csv", tmp_path / "c.csv")
+    status, _, err = run(capsys, "detect", tmp_path / "set", "--csv", tmp_path / "c.csv")
     assert status == 0 and err == []
 
 
@@ -428,12 +399,12 @@ def test_the_first_cpu_kernel_compile_announces_itself(tmp_path):
 def test_max_corners_keeps_the_best(capsys, tmp_path):
     pixels = picture(64, 48, 2)
     path = save(tmp_path / "p.png", pixels)
-    status, _, _ = run(capsys, path, "--max-corners", "5", "--json", tmp_path / "c.json")
+    status, _, _ = run(capsys, "detect", path, "--max-corners", "5", "--json", tmp_path / "c.json")
     assert status == 0
     [record] = json_images(tmp_path / "c.json")
     assert record["corners"] == detect(pixels, max_corners=5).to_dict()["corners"]
     assert len(record["corners"]) == 5
-    status, out, err = run(capsys, path, "--max-corners", "0")
+    status, out, err = run(capsys, "detect", path, "--max-corners", "0")
     assert status == 2 and only_error(err) == ("argument --max-corners: expected a positive "
                                                "integer, not '0'")
 
@@ -445,7 +416,7 @@ def test_jobs_give_the_same_results_in_input_order(capsys, tmp_path):
     outputs = []
     for jobs in ("1", "2", "5"):
         target = tmp_path / f"c{jobs}.jsonl"
-        status, _, _ = run(capsys, tmp_path / "set", "--jobs", jobs, "--jsonl", target)
+        status, _, _ = run(capsys, "detect", tmp_path / "set", "--jobs", jobs, "--jsonl", target)
         assert status == 0
         outputs.append(target.read_bytes())
     assert outputs[0] == outputs[1] == outputs[2]
@@ -454,12 +425,12 @@ def test_jobs_give_the_same_results_in_input_order(capsys, tmp_path):
 def test_a_dask_cluster_gives_results_identical_to_the_local_run(capsys, tmp_path):
     from distributed import LocalCluster
     pixels = folder_of_pictures(tmp_path / "set", 30)
-    status, _, _ = run(capsys, tmp_path / "set", "--jsonl", tmp_path / "local.jsonl",
+    status, _, _ = run(capsys, "detect", tmp_path / "set", "--jsonl", tmp_path / "local.jsonl",
                        "--overlay", tmp_path / "local" / "o.png")
     assert status == 0
     with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None,
                       processes=True) as cluster:
-        status, out, err = run(capsys, tmp_path / "set", "--scheduler",
+        status, out, err = run(capsys, "detect", tmp_path / "set", "--scheduler",
                                cluster.scheduler_address, "--jsonl", tmp_path / "dask.jsonl",
                                "--overlay", tmp_path / "dask" / "o.png")
     assert status == 0, err

@@ -1,7 +1,5 @@
 """The public detection API: check the arguments, then run a backend."""
 
-import functools
-
 from . import spec
 from .model import reference_maps
 
@@ -12,11 +10,6 @@ __all__ = ["detect", "corner_maps", "BACKENDS", "DEFAULT_BACKEND"]
 BACKENDS = ("cpu", "reference")
 DEFAULT_BACKEND = "cpu"
 
-# Checking and filling in the parameters costs about as much as detecting the corners of a
-# small image, and callers repeat the same few sets: remember them (``typed`` keeps 35 and
-# 35.0 apart, so a float is still refused).
-_resolve_params = functools.lru_cache(maxsize=256, typed=True)(spec.resolve_params)
-
 
 def _cpu():
     from . import cpu  # numba takes a while to import: only when the cpu backend runs
@@ -25,15 +18,12 @@ def _cpu():
 
 
 def _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend):
-    try:
-        params = _resolve_params(threshold, preset, arc_length=arc_length, score=score,
+    params = spec.resolve_params(threshold, preset, arc_length=arc_length, score=score,
                                  nms=nms, nms_ties=nms_ties)
-    except TypeError:  # an unhashable argument: let the checks word the error
-        params = spec.resolve_params(threshold, preset, arc_length=arc_length, score=score,
-                                     nms=nms, nms_ties=nms_ties)
     spec.check_image(image)
     if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
+        raise spec.ParameterError("backend", f"must be one of {', '.join(BACKENDS)}, not "
+                                             f"{backend!r}")
     return params
 
 
@@ -41,7 +31,8 @@ def corner_maps(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None
                 nms=None, nms_ties=None, backend=DEFAULT_BACKEND):
     """Per-pixel maps of a FAST detection: corner flag before NMS, score, flag after NMS.
 
-    Takes the same arguments as :func:`detect` and returns a :class:`CornerMaps`.
+    Takes the same arguments as :func:`detect` (a :class:`~cornerpipe.DetectorParams` too)
+    and returns a :class:`CornerMaps`.
     """
     params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend)
     if backend == "cpu":
@@ -57,8 +48,11 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
     ----------
     image : (H, W) uint8 ndarray
         At least 7 x 7 pixels.
-    threshold : int
+    threshold : int or DetectorParams
         0..255. A circle pixel is bright if ``I_x > I_p + t`` and dark if ``I_x < I_p - t``.
+        Or a :class:`~cornerpipe.DetectorParams` (``spec.resolve_params``), which holds every
+        detection parameter, checked once when it was made: then give none of the four below
+        nor ``preset``.
     preset : {"kraft2008", "opencv"}
         Supplies every parameter left as ``None``.
     arc_length : int, optional
@@ -94,11 +88,14 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
     >>> best = cornerpipe.detect(skimage.data.camera(), 35, max_corners=10)
     >>> len(best), best[0].score >= min(corners.score)
     (10, True)
+    >>> params = cornerpipe.spec.resolve_params(35, "opencv")   # checked once, for many calls
+    >>> cornerpipe.detect(skimage.data.camera(), params) == corners
+    True
     """
     params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend)
-    if max_corners is not None and (isinstance(max_corners, bool) or not isinstance(
-            max_corners, int) or max_corners < 1):
-        raise ValueError(f"max_corners must be a positive integer or None, not {max_corners!r}")
+    if max_corners is not None:
+        spec.check_integer("max_corners", max_corners, least=1,
+                           expected="a positive integer or None")
     if backend == "cpu":
         corners = _cpu().cpu_corners(image, params)
     else:

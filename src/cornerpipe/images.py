@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageOps, UnidentifiedImageError
 
-from .spec import check_image
+from .spec import ParameterError, check_image
 
 __all__ = ["InputImage", "ImageError", "FROM_16_BIT", "VIDEO_EXTENSIONS", "load_image",
            "read_image", "frame_count", "is_video", "video_frame_count", "video_frames",
@@ -43,8 +43,14 @@ def _deep_colour(image):
     return ""
 
 
-class ImageError(ValueError):
-    """A file that cannot be used as a detector input; the message names the problem."""
+class ImageError(ParameterError):
+    """A file that cannot be used as a detector input; the message names the problem, and
+    the parameter that would let the file be read (``from_16_bit``) as one of its
+    ``mentions``, for the caller to name its own way (:meth:`~ParameterError.worded`)."""
+
+    def __init__(self, message, mentions=()):
+        super().__init__(None, message, mentions)
+        self.args = (message, tuple(mentions))   # what pickling calls __init__ with
 
 
 @dataclass(frozen=True)
@@ -69,11 +75,11 @@ def frame_count(source):
         return 1
 
 
-def _16_bit_to_8(samples, how, where, option):
+def _16_bit_to_8(samples, how, where):
     if how is None:
         raise ImageError(f"{where}: 16-bit gray images have more than 8 bits per pixel; say how "
-                         f"to make them 8-bit with {option} high-byte or {option} scale (no "
-                         "silent rescaling)")
+                         "to make them 8-bit with {from_16_bit} high-byte or {from_16_bit} "
+                         "scale (no silent rescaling)", mentions=("from_16_bit",))
     if how == "high-byte":
         return (samples >> 8).astype(np.uint8), "took the high byte of its 16-bit samples"
     low, high = int(samples.min()), int(samples.max())
@@ -83,18 +89,18 @@ def _16_bit_to_8(samples, how, where, option):
     return scaled, f"scaled its 16-bit samples {low}..{high} to 0..255"
 
 
-def read_image(source, *, name=None, frame=None, from_16_bit=None, option="from_16_bit"):
+def read_image(source, *, name=None, frame=None, from_16_bit=None):
     """Read one frame of ``source`` (a path, or a file's bytes) as upright 8-bit gray.
 
     8-bit gray as is, colour or palette through ``Image.convert("L")`` (ITU-R 601-2 luma),
     after the EXIF orientation is applied; 16-bit gray only with ``from_16_bit`` (one of
     FROM_16_BIT), deeper samples never. ``frame`` picks a frame or page (default the first).
     Returns an :class:`InputImage` whose ``note`` says what was done; raises
-    :class:`ImageError`, whose message calls ``from_16_bit`` ``option``.
+    :class:`ImageError`.
     """
     if from_16_bit is not None and from_16_bit not in FROM_16_BIT:
-        raise ValueError(f"from_16_bit must be one of {', '.join(FROM_16_BIT)} or None, not "
-                         f"{from_16_bit!r}")
+        raise ParameterError("from_16_bit", f"must be one of {', '.join(FROM_16_BIT)} or None, "
+                                            f"not {from_16_bit!r}")
     where = name if name is not None else str(source)
     notes = []
     try:
@@ -120,14 +126,15 @@ def read_image(source, *, name=None, frame=None, from_16_bit=None, option="from_
                 if samples.size and (samples.min() < 0 or samples.max() > 65535):
                     raise ImageError(f"{where}: {mode} samples beyond 16 bits; convert to "
                                      "8-bit gray first (no silent rescaling)")
-                pixels, note = _16_bit_to_8(samples, from_16_bit, where, option)
+                pixels, note = _16_bit_to_8(samples, from_16_bit, where)
                 notes.append(note)
             elif deep:
                 if from_16_bit != "high-byte":
                     raise ImageError(
                         f"{where}: {deep} images have more than 8 bits per pixel; Pillow reads "
-                        f"only their high bytes, so {option} high-byte is the one way to take "
-                        "them" + ("" if from_16_bit else " (no silent rescaling)"))
+                        "only their high bytes, so {from_16_bit} high-byte is the one way to "
+                        "take them" + ("" if from_16_bit else " (no silent rescaling)"),
+                        mentions=("from_16_bit",))
                 pixels = np.asarray(upright.convert("L"), dtype=np.uint8)
                 notes.append(f"took the high byte of its {deep} samples, converted to 8-bit "
                              "gray (ITU-R 601-2 luma)")

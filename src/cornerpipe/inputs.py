@@ -82,9 +82,8 @@ class Source:
                 yield Item(f"{self.name}#{index}", pixels=pixels)
 
 
-def load(item, from_16_bit=None, option="from_16_bit"):
-    """The :class:`InputImage` of an :class:`Item`; raises ImageError (which calls
-    ``from_16_bit`` ``option``)."""
+def load(item, from_16_bit=None):
+    """The :class:`InputImage` of an :class:`Item`; raises ImageError."""
     if item.problem is not None:
         raise ImageError(item.problem)
     if item.pixels is not None:
@@ -92,7 +91,7 @@ def load(item, from_16_bit=None, option="from_16_bit"):
     if item.path is None and item.data is None:
         return default_image()
     return read_image(item.data if item.data is not None else item.path, name=item.name,
-                      frame=item.frame, from_16_bit=from_16_bit, option=option)
+                      frame=item.frame, from_16_bit=from_16_bit)
 
 
 def parse_frames(text):

@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .spec import DetectorParams, resolve_params
+from .spec import DetectorParams, check_integer, resolve_params
 
 __all__ = ["CornerMaps", "Corners", "Corner", "read_corners", "JSON_SCHEMA", "CSV_HEADER"]
 
@@ -93,8 +93,7 @@ class Corners:
     def strongest(self, count):
         """The ``count`` corners of highest score (of equal scores, the first in raster order),
         still in raster order."""
-        if isinstance(count, bool) or not isinstance(count, numbers.Integral) or count < 1:
-            raise ValueError(f"max_corners must be a positive integer or None, not {count!r}")
+        check_integer("max_corners", count, least=1, expected="a positive integer or None")
         if count >= len(self):
             return self
         best = np.sort(np.argsort(-self.score.astype(np.int64), kind="stable")[:count])

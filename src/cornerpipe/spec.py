@@ -17,8 +17,8 @@ import numpy as np
 
 __all__ = [
     "CIRCLE", "RADIUS", "BORDER", "SCORES", "NMS_SIZES", "NMS_TIES", "PRESETS",
-    "SCORE_BITS", "DetectorOptions", "DetectorParams", "resolve_options", "resolve_params",
-    "check_image",
+    "SCORE_BITS", "DetectorOptions", "DetectorParams", "ParameterError", "check_integer",
+    "resolve_options", "resolve_params", "check_image",
     "arcs", "is_bright", "is_dark", "arc_test", "score_sad", "score_max_threshold",
     "non_max_suppression",
 ]
@@ -105,43 +105,106 @@ class DetectorParams:
         return self.options.describe(self.threshold)
 
 
-def _check_int(name, value, allowed):
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise TypeError(f"{name} must be an integer in {allowed.start}..{allowed.stop - 1}, "
-                        f"not {value!r}")
-    if value not in allowed:
-        raise ValueError(f"{name} must be an integer in {allowed.start}..{allowed.stop - 1}, "
-                         f"not {value!r}")
+class ParameterError(ValueError):
+    """A value that a parameter does not take.
+
+    ``parameter`` is the parameter's name as the library spells it (``max_width``), ``reason``
+    what is wrong with the value ("must be an integer in 0..255, not 300"); ``str(error)`` is
+    the two together. A reason that names other parameters writes each as ``{name}`` and lists
+    it in ``mentions``, so that a caller who knows
+    the parameters by other names (the command line's ``--max-width``) can word the whole
+    message in its own terms with :meth:`worded`. ``parameter`` is None for a problem that is
+    not one parameter's but names some (a picture that needs ``from_16_bit``).
+    """
+
+    def __init__(self, parameter, reason, mentions=()):
+        super().__init__(parameter, reason, tuple(mentions))
+        self.parameter, self.reason, self.mentions = parameter, reason, tuple(mentions)
+
+    def worded(self, name=str):
+        """The message, with every parameter it names called ``name(parameter)``."""
+        reason = self.reason
+        for each in self.mentions:
+            reason = reason.replace(f"{{{each}}}", name(each))
+        return reason if self.parameter is None else f"{name(self.parameter)} {reason}"
+
+    def __str__(self):
+        return self.worded()
+
+
+def check_integer(name, value, *, least=None, most=None, choices=None, expected=None):
+    """``value`` as an ``int`` if it is one that the integer parameter ``name`` takes; else
+    :class:`ParameterError`: the one check of every integer parameter of the package.
+
+    The one rule: a value that is not an integer (a bool, a float even when whole, a string,
+    None) is as wrong as an integer out of range, and both raise :class:`ParameterError`, a
+    ValueError, whose message says what was expected and what came; numpy integers are
+    integers. TypeError is left for arguments that are no parameter's value at all (an image
+    that is not an array).
+
+    What is expected: one of ``choices``; or an integer in ``least``..``most``; or at least
+    ``least`` ("a positive integer" for 1); ``expected`` words it otherwise ("a positive
+    integer or None", for a caller that takes None itself).
+    """
+    if choices is not None:
+        wanted, fits = f"one of {', '.join(map(str, choices))}", lambda number: number in choices
+    elif most is not None:
+        wanted, fits = f"an integer in {least}..{most}", lambda number: least <= number <= most
+    else:
+        wanted = "a positive integer" if least == 1 else f"an integer of at least {least}"
+        fits = lambda number: number >= least  # noqa: E731
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not fits(value):
+        raise ParameterError(name, f"must be {expected or wanted}, not {value!r}")
     return int(value)
 
 
 def _check_choice(name, value, choices):
     if value not in choices:
-        raise ValueError(f"{name} must be one of {', '.join(map(str, choices))}, not {value!r}")
+        raise ParameterError(name, f"must be one of {', '.join(map(str, choices))}, not "
+                                   f"{value!r}")
     return value
+
+
+def _given_alone(kind, overrides):
+    if any(value is not None for value in overrides):
+        raise TypeError(f"a {kind} comes with every parameter set: give it alone, or the "
+                        "preset and its overrides instead")
 
 
 def resolve_options(preset=DEFAULT_PRESET, *, arc_length=None, score=None, nms=None,
                     nms_ties=None):
-    """Check the options and fill the ones left as ``None`` from ``preset``."""
+    """Check the options and fill the ones left as ``None`` from ``preset``.
+
+    ``preset`` may be a :class:`DetectorOptions` instead, checked when it was made: it is
+    returned as it is (and no override may come with it)."""
+    if isinstance(preset, DetectorOptions):
+        _given_alone("DetectorOptions", (arc_length, score, nms, nms_ties))
+        return preset
     if not isinstance(preset, str) or preset not in PRESETS:
-        raise ValueError(f"preset must be one of {', '.join(PRESETS)}, not {preset!r}")
+        raise ParameterError("preset", f"must be one of {', '.join(PRESETS)}, not {preset!r}")
     base = PRESETS[preset]
-    arc_length = _check_int("arc_length", base["arc_length"] if arc_length is None
-                            else arc_length, ARC_LENGTHS)
+    arc_length = check_integer("arc_length", base["arc_length"] if arc_length is None
+                               else arc_length, least=ARC_LENGTHS[0], most=ARC_LENGTHS[-1])
     score = _check_choice("score", base["score"] if score is None else score, SCORES)
-    nms = base["nms"] if nms is None else nms
-    if isinstance(nms, bool) or not isinstance(nms, numbers.Integral) or nms not in NMS_SIZES:
-        raise ValueError(f"nms must be one of 0, 3, 5, not {nms!r}")
+    nms = check_integer("nms", base["nms"] if nms is None else nms, choices=NMS_SIZES)
     nms_ties = _check_choice("nms_ties", base["nms_ties"] if nms_ties is None else nms_ties,
                              NMS_TIES)
-    return DetectorOptions(arc_length, score, int(nms), nms_ties, preset)
+    return DetectorOptions(arc_length, score, nms, nms_ties, preset)
 
 
 def resolve_params(threshold, preset=DEFAULT_PRESET, *, arc_length=None, score=None, nms=None,
                    nms_ties=None):
-    """Check the parameters and fill the ones left as ``None`` from ``preset``."""
-    threshold = _check_int("threshold", threshold, THRESHOLDS)
+    """Check the parameters and fill the ones left as ``None`` from ``preset``.
+
+    ``threshold`` may be a :class:`DetectorParams` instead, checked when it was made: it is
+    returned as it is (and nothing else may come with it), so that a caller passes one set of
+    parameters down without their being checked again at every level (``preset`` may be a
+    :class:`DetectorOptions` the same way)."""
+    if isinstance(threshold, DetectorParams):
+        _given_alone("DetectorParams", (None if preset == DEFAULT_PRESET else preset,
+                                        arc_length, score, nms, nms_ties))
+        return threshold
+    threshold = check_integer("threshold", threshold, least=THRESHOLDS[0], most=THRESHOLDS[-1])
     options = resolve_options(preset, arc_length=arc_length, score=score, nms=nms,
                               nms_ties=nms_ties)
     return DetectorParams(threshold, options)

@@ -2,9 +2,7 @@
 
 import pytest
 
-from cornerpipe.cli import main
-
-ERROR = "cornerpipe: error: "
+from support import ERROR, run
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -22,14 +20,15 @@ ERROR = "cornerpipe: error: "
      "-t must be an integer in 0..255, not 300"),
 ])
 def test_bad_board_arguments_give_one_line(capsys, argv, message):
-    assert main(["board", *argv]) == 2
-    lines = capsys.readouterr().err.splitlines()
+    status, _, lines = run(capsys, "board", *argv)
+    assert status == 2
     assert len(lines) == 1 and lines[0].startswith(ERROR + message), lines
 
 
 def test_program_without_a_bitstream_says_what_to_run(capsys, tmp_path):
-    assert main(["board", "program", "--board", "ulx3s-85f", "-o", str(tmp_path)]) == 2
-    assert capsys.readouterr().err.splitlines() == [
+    status, _, err = run(capsys, "board", "program", "--board", "ulx3s-85f", "-o", tmp_path)
+    assert status == 2
+    assert err == [
         f"{ERROR}no bitstream at {tmp_path}/top.bit: run cornerpipe board build --board "
         f"ulx3s-85f -o {tmp_path} first"]
 
@@ -38,7 +37,8 @@ def test_program_prints_the_command_when_no_programmer_is_installed(capsys, tmp_
                                                                      monkeypatch):
     (tmp_path / "top.bin").write_bytes(b"\0")
     monkeypatch.setenv("PATH", str(tmp_path))
-    assert main(["board", "program", "--board", "icebreaker", "-o", str(tmp_path)]) == 0
-    assert capsys.readouterr().out.splitlines() == [
+    status, out, _ = run(capsys, "board", "program", "--board", "icebreaker", "-o", tmp_path)
+    assert status == 0
+    assert out.splitlines() == [
         "iceprog is not installed; to program the iCEBreaker (iCE40 UP5K, SG48), run:",
         f"iceprog {tmp_path}/top.bin"]

@@ -23,10 +23,10 @@ from hypothesis import strategies as st
 
 import cornerpipe
 from cornerpipe import cpu, spec
-from cornerpipe.cli import main
 from cornerpipe.cpu import driver, kernel
 from cornerpipe.model import reference_maps
 from real_images import GRAY_IMAGES, gray_image
+from support import only_error, run
 
 SETTINGS = settings(max_examples=300, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
@@ -264,7 +264,7 @@ def test_repeated_parameters_are_still_checked():
     image = real_image("camera")
     assert cornerpipe.detect(image, 35).params.threshold == 35
     for bad in (35.0, True, np.float64(35)):
-        with pytest.raises(TypeError, match="threshold must be an integer"):
+        with pytest.raises(spec.ParameterError, match="threshold must be an integer"):
             cornerpipe.detect(image, bad)
     with pytest.raises(ValueError, match="nms must be one of 0, 3, 5, not"):
         cornerpipe.detect(image, 35, nms=[3])
@@ -361,9 +361,10 @@ def test_cli_detect_backend(capsys):
     outputs = {}
     for backend in (None, "cpu", "reference"):
         argv = ["detect", "--json", "-"] + ([] if backend is None else ["--backend", backend])
-        assert main(argv) == 0
-        [outputs[backend]] = json.loads(capsys.readouterr().out)["images"]
+        status, out, _ = run(capsys, *argv)
+        assert status == 0
+        [outputs[backend]] = json.loads(out)["images"]
     assert outputs[None] == outputs["cpu"] == outputs["reference"]
     assert len(outputs[None]["corners"]) > 0
-    assert main(["detect", "--backend", "gpu"]) == 2
-    assert "--backend" in capsys.readouterr().err
+    status, _, err = run(capsys, "detect", "--backend", "gpu")
+    assert status == 2 and "--backend" in only_error(err)

@@ -1,28 +1,19 @@
 """``cornerpipe simulate`` and ``cornerpipe verilog``: summaries, files, one-line errors."""
 
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from PIL import Image
 
 import cornerpipe
-from cornerpipe.cli import main
 from cornerpipe.gateware import FastProcessor
 from pictures import picture
+from support import ERROR, run, run_process, save
 from unused_elaboratables import attributes, never_elaborated
 
 pytestmark = pytest.mark.verilator
 
-ERROR = "cornerpipe: error: "
 MATCHES = "matches the golden model on every pixel"
-
-
-def save(path, pixels):
-    Image.fromarray(pixels).save(path)
-    return path
 
 
 @pytest.fixture
@@ -30,12 +21,6 @@ def small(tmp_path):
     """A 22 x 14 PNG and its pixels."""
     pixels = picture(22, 14, seed=1)
     return save(tmp_path / "small.png", pixels), pixels
-
-
-def run(capsys, *argv):
-    status = main([*map(str, argv)])
-    captured = capsys.readouterr()
-    return status, captured.out.splitlines(), captured.err.splitlines()
 
 
 def expected_summary(pixels, threshold=35, **options):
@@ -53,7 +38,7 @@ def test_simulate_with_stalls_matches(capsys, small, simulator):
         argv += ["--simulator", simulator]
     status, out, err = run(capsys, *argv)
     assert status == 0, err
-    [line] = out
+    [line] = out.splitlines()
     size, count = expected_summary(pixels, 20)
     assert line.startswith(f"{path}: {size}, ")
     assert count in line and MATCHES in line
@@ -64,8 +49,9 @@ def test_simulate_reports_cycles_per_frame(capsys, small):
     """With no stalls the summary's cycle count is the processor's W*H + lag*W + lag +
     latency, and the corner count is the model's for the chosen preset."""
     path, pixels = small
-    status, [line], _ = run(capsys, "simulate", path, "--simulator", "amaranth", "--preset",
-                            "opencv", "-t", "25", "--clock-mhz", "100")
+    status, out, _ = run(capsys, "simulate", path, "--simulator", "amaranth", "--preset",
+                         "opencv", "-t", "25", "--clock-mhz", "100")
+    [line] = out.splitlines()
     assert status == 0
     size, count = expected_summary(pixels, 25, preset="opencv")
     assert count in line and MATCHES in line
@@ -80,7 +66,7 @@ def test_bad_stalls_is_one_error_line(capsys, small, value):
     status, out, err = run(capsys, "simulate", small[0], "--stalls", value,
                            "--simulator", "amaranth")
     assert status == 2
-    assert out == []
+    assert out == ""
     [line] = err
     assert line.startswith(ERROR) and "--stalls" in line and repr(value) in line
 
@@ -99,7 +85,7 @@ def test_bad_files_are_one_line_each_and_the_others_are_processed(capsys, tmp_pa
     assert len(errors) == len(err) == 4
     for bad, line in zip((missing, text, tiny, deep), errors):
         assert str(bad) in line
-    [line] = out
+    [line] = out.splitlines()
     assert line.startswith(f"{path}: 22 x 14") and MATCHES in line
 
 
@@ -110,7 +96,7 @@ def test_image_wider_than_max_width_is_skipped(capsys, tmp_path, small):
                            "--simulator", "amaranth")
     assert status == 2
     assert err == [f"{ERROR}{wide}: the image is 40 pixels wide, more than --max-width 32"]
-    [line] = out
+    [line] = out.splitlines()
     assert line.startswith(f"{path}: 22 x 14") and "max_width 32" in line and MATCHES in line
 
 
@@ -122,7 +108,7 @@ def test_image_wider_than_max_width_is_skipped(capsys, tmp_path, small):
 ])
 def test_bad_simulate_option_is_one_error_line(capsys, small, argv, message):
     status, out, err = run(capsys, "simulate", small[0], *argv)
-    assert status == 2 and out == []
+    assert status == 2 and out == ""
     [line] = err
     assert line.startswith(ERROR + message)
 
@@ -203,7 +189,7 @@ def test_bad_verilog_option_is_one_error_line(capsys, tmp_path, argv, message):
     target = tmp_path / "fast.v"
     with never_elaborated():  # the processor whose constructor fails
         status, out, err = run(capsys, "verilog", *argv, "-o", target)
-    assert status == 2 and out == []
+    assert status == 2 and out == ""
     assert err == [ERROR + message]
     assert not target.exists()
 
@@ -211,12 +197,11 @@ def test_bad_verilog_option_is_one_error_line(capsys, tmp_path, argv, message):
 def test_subprocess_exit_status(tmp_path, small):
     """The real command: exit 0 on a match, 2 with one line and no traceback on bad input."""
     path, _ = small
-    command = [sys.executable, "-m", "cornerpipe", "simulate", str(path), "--simulator",
-               "amaranth", "--stalls", "0.3"]
-    good = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    command = ["simulate", path, "--simulator", "amaranth", "--stalls", "0.3"]
+    good = run_process(*command, timeout=300)
     assert good.returncode == 0, good.stderr
     assert MATCHES in good.stdout
-    bad = subprocess.run(command[:-1] + ["2"], capture_output=True, text=True, timeout=300)
+    bad = run_process(*command[:-1], "2", timeout=300)
     assert bad.returncode == 2
     assert bad.stdout == ""
     assert bad.stderr.count("\n") == 1 and bad.stderr.startswith(ERROR)
@@ -247,7 +232,8 @@ def test_broken_stream_contract_is_one_line_and_the_other_images_go_on(capsys, t
     assert errors == [f"{ERROR}{small[0]}: the processor broke the stream contract: "
                       "expected 308 output beats, got 307"]
     assert not any("Traceback" in line for line in err)
-    assert len(out) == 1 and out[0].startswith(f"{other}: 24 x 16") and MATCHES in out[0]
+    lines = out.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{other}: 24 x 16") and MATCHES in lines[0]
 
 
 @pytest.mark.parametrize("simulator", ["verilator", "amaranth"])
@@ -257,5 +243,6 @@ def test_vcd_into_a_folder_not_there_yet(capsys, tmp_path, simulator):
     vcd = tmp_path / "waves" / "deep" / "tiny.vcd"
     status, out, err = run(capsys, "simulate", image, "--simulator", simulator, "--vcd", vcd)
     assert status == 0, err
-    assert MATCHES in out[0] and f"in {simulator}" in out[0]
+    first = out.splitlines()[0]
+    assert MATCHES in first and f"in {simulator}" in first
     assert "$enddefinitions" in vcd.read_text()

@@ -29,6 +29,7 @@ from amaranth.lib.wiring import In, Out
 from ..gateware import FastProcessor
 from ..gateware.geometry import MIN_SIZE, min_width
 from ..gateware.layouts import keypoint_layout
+from ..spec import check_integer
 from . import protocol
 from .protocol import INFO, RECORD, REPLY, REQUEST, TRAILER, Status
 
@@ -81,10 +82,8 @@ class ProtocolEngine(wiring.Component):
     def __init__(self, config, *, fifo_depth, timeout, clock_hz, baud):
         if not config.keypoints or config.lanes != 1:
             raise ValueError("the board's processor needs the keypoint list and 1 lane")
-        for name, value, least in (("fifo_depth", fifo_depth, 2), ("timeout", timeout, 16)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < least:
-                raise ValueError(f"{name} must be an integer of at least {least}, not "
-                                 f"{value!r}")
+        fifo_depth = check_integer("fifo_depth", fifo_depth, least=2)
+        timeout = check_integer("timeout", timeout, least=16)
         if fifo_depth >= 1 << 16:
             raise ValueError(f"fifo_depth must be below 65536, not {fifo_depth}")
         self.config, self.fifo_depth, self.timeout = config, fifo_depth, timeout

@@ -7,6 +7,8 @@ from amaranth.lib import stream, wiring
 from amaranth.lib.cdc import FFSynchronizer
 from amaranth.lib.wiring import In, Out
 
+from ..spec import check_integer
+
 __all__ = ["UARTReceiver", "UARTTransmitter", "MIN_DIVISOR"]
 
 #: Fewer clocks per bit leave no middle of a bit to sample.
@@ -14,10 +16,7 @@ MIN_DIVISOR = 4
 
 
 def _check_divisor(divisor):
-    if isinstance(divisor, bool) or not isinstance(divisor, int) or divisor < MIN_DIVISOR:
-        raise ValueError(f"divisor must be an integer of at least {MIN_DIVISOR}, not "
-                         f"{divisor!r}")
-    return divisor
+    return check_integer("divisor", divisor, least=MIN_DIVISOR)
 
 
 class UARTReceiver(wiring.Component):

@@ -42,10 +42,10 @@ MAX_HEIGHT_LIMIT = 1 << 16
 
 
 def _check_size(name, value, least, most, why=""):
-    if isinstance(value, bool) or not isinstance(value, int) or value < least:
-        raise ValueError(f"{name} must be an integer of at least {least}{why}, not {value!r}")
+    value = spec.check_integer(name, value, least=least,
+                               expected=f"an integer of at least {least}{why}")
     if value > most:
-        raise ValueError(f"{name} must be at most {most}, not {value}")
+        raise spec.ParameterError(name, f"must be at most {most}, not {value}")
     return value
 
 
@@ -75,20 +75,22 @@ class ProcessorConfig:
     ecp5_block_rams: bool = False
 
     @classmethod
-    def create(cls, *, max_width=512, max_height=4096, preset=spec.DEFAULT_PRESET,
-               arc_length=None, score=None, nms=None, nms_ties=None, lanes=1,
-               registered_rams=False, keypoints=True, ecp5_block_rams=False):
-        if isinstance(lanes, bool) or lanes not in LANES:
-            raise ValueError(f"lanes must be one of {', '.join(map(str, LANES))}, "
-                             f"not {lanes!r}")
+    def create(cls, *, max_width=512, max_height=4096, options=None,
+               preset=spec.DEFAULT_PRESET, arc_length=None, score=None, nms=None, nms_ties=None,
+               lanes=1, registered_rams=False, keypoints=True, ecp5_block_rams=False):
+        """The checked configuration. ``options`` (a :class:`~cornerpipe.spec.DetectorOptions`,
+        checked when it was made) gives the detector options at once, instead of ``preset``
+        and its overrides."""
+        lanes = spec.check_integer("lanes", lanes, choices=LANES)
         least = min_width(lanes)
         _check_size("max_width", max_width, least, MAX_WIDTH_LIMIT,
                     f" (three beats at lanes {lanes})" if least > MIN_SIZE else "")
         _check_size("max_height", max_height, MIN_SIZE, MAX_HEIGHT_LIMIT)
         if max_width % lanes:
-            raise ValueError(f"max_width must be a multiple of lanes ({lanes}), "
-                             f"not {max_width}")
-        options = spec.resolve_options(preset, arc_length=arc_length, score=score, nms=nms,
+            raise spec.ParameterError("max_width", f"must be a multiple of {{lanes}} ({lanes}), "
+                                                   f"not {max_width}", mentions=("lanes",))
+        options = spec.resolve_options(preset if options is None else options,
+                                       arc_length=arc_length, score=score, nms=nms,
                                        nms_ties=nms_ties)
         for name, value in (("registered_rams", registered_rams), ("keypoints", keypoints),
                             ("ecp5_block_rams", ecp5_block_rams)):

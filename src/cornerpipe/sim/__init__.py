@@ -52,8 +52,9 @@ def simulate(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, s
              lanes=1, vcd=None, progress=None):
     """Stream ``image`` through the FAST processor in a simulator.
 
-    Takes :func:`cornerpipe.detect`'s detection arguments. ``stalls`` is the chance, per clock
-    cycle, of a gap in the input and (independently) of a stall on the output, drawn from
+    Takes :func:`cornerpipe.detect`'s detection arguments (a
+    :class:`~cornerpipe.DetectorParams` for ``threshold`` too). ``stalls`` is the chance, per
+    clock cycle, of a gap in the input and (independently) of a stall on the output, drawn from
     ``seed``; the keypoint list is stalled the same way. The processor is generated with
     ``max_width`` (default: the smallest power of two of at least 16 that holds the image
     width) and ``lanes`` pixels per clock (1, 2, 4 or 8; the image width must be a multiple).
@@ -78,7 +79,7 @@ def simulate(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, s
     # Height costs only counter bits: one generous default keeps one build per width.
     config = ProcessorConfig.create(
         max_width=_fitting_width(width) if max_width is None else max_width,
-        max_height=max(4096, _fitting_width(height)), lanes=lanes, **params.options.to_dict())
+        max_height=max(4096, _fitting_width(height)), lanes=lanes, options=params.options)
     try:
         config.check_frame(width, height)
     except ValueError as problem:

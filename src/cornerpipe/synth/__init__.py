@@ -224,14 +224,16 @@ def frame_image(width, height):
     return np.ascontiguousarray(np.tile(camera, reps)[:height, :width])
 
 
-def synthesize(target, *, max_width=512, max_height=None, preset=spec.DEFAULT_PRESET,
-               arc_length=None, score=None, nms=None, nms_ties=None, lanes=1,
-               registered_rams=None, keypoints=True, seeds=(1,), speed=None, goal_mhz=None,
-               work_dir=None, progress=None, top="processor", router=None):
+def synthesize(target, *, max_width=512, max_height=None, options=None,
+               preset=spec.DEFAULT_PRESET, arc_length=None, score=None, nms=None, nms_ties=None,
+               lanes=1, registered_rams=None, keypoints=True, seeds=(1,), speed=None,
+               goal_mhz=None, work_dir=None, progress=None, top="processor", router=None):
     """Synthesise (and place and route) the processor for ``target`` (a key of
     :data:`TARGETS`), and simulate one ``max_width`` x ``max_height`` frame for its cycle count.
 
-    ``max_height`` defaults to ``max_width``. ``lanes`` is the pixels per clock;
+    ``max_height`` defaults to ``max_width``. ``options`` (a
+    :class:`~cornerpipe.spec.DetectorOptions`) gives the detector options at once, instead of
+    ``preset`` and its overrides. ``lanes`` is the pixels per clock;
     ``registered_rams`` (default: on for the ECP5 targets, whose block RAMs are slow to
     output, off elsewhere) puts a register behind the window's block RAM reads too (the NMS's
     always have one), on ECP5 the DP16KD blocks' own output registers (instantiated, see
@@ -250,6 +252,9 @@ def synthesize(target, *, max_width=512, max_height=None, preset=spec.DEFAULT_PR
     :meth:`ProcessorConfig.create <cornerpipe.gateware.ProcessorConfig.create>`) and
     :class:`~cornerpipe.tools.ToolError` when a tool is missing or fails.
     """
+    if options is not None:
+        preset, arc_length, score, nms, nms_ties = (options.preset, options.arc_length,
+                                                    options.score, options.nms, options.nms_ties)
     design = Design(target, max_width, max_height, preset, arc_length, score, nms, nms_ties,
                     lanes, registered_rams, keypoints, top, speed, goal_mhz, router)
     outcome, = sweep([design], seeds, work_dir=work_dir, progress=progress)

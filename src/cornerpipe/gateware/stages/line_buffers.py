@@ -4,6 +4,7 @@ from amaranth.hdl import Mux, Signal
 from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
+from ...spec import check_integer
 from ..pipeline import DATA, Stage, delayed
 from .line_memory import ECP5_LUT_RAM_DEPTH, DP16KDLineMemory, LineMemory
 
@@ -45,12 +46,8 @@ class LineBuffers(Stage):
         return 2 if registered or ecp5 else 1
 
     def __init__(self, value_shape, *, count, depth, rest_shape, registered=False, ecp5=False):
-        if not isinstance(count, int) or count < 1:
-            raise ValueError(f"count must be a positive integer, not {count!r}")
-        if not isinstance(depth, int) or depth < 2:
-            raise ValueError(f"depth must be an integer of at least 2, not {depth!r}")
-        self.count = count
-        self.depth = depth
+        self.count = check_integer("count", count, least=1)
+        self.depth = check_integer("depth", depth, least=2)
         self.ecp5 = ecp5
         self.registered = registered or ecp5
         self._value_shape = value_shape

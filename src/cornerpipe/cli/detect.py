@@ -1,0 +1,96 @@
+"""``cornerpipe detect``: corners of images on the CPU."""
+
+import functools
+import threading
+import time
+
+from ..batch import default_jobs
+from ..extras import need
+from . import runner
+from .options import (
+    add_command,
+    add_detection_options,
+    add_image_options,
+    add_jobs_option,
+    add_scheduler_option,
+    params_from_args,
+    positive_int,
+)
+
+
+def add_parser(subparsers):
+    add_command(subparsers, "detect", run, "detect corners in images on the CPU", _arguments)
+
+
+def _arguments(parser):
+    from ..detect import BACKENDS, DEFAULT_BACKEND
+    add_image_options(parser)
+    add_detection_options(parser)
+    parser.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
+                        help="cpu (numba, the default) or reference (the numpy golden model); "
+                             "both give the same corners")
+    parser.add_argument("--max-corners", type=positive_int, metavar="N",
+                        help="keep the N corners of highest score per image (of equal "
+                             "scores, the first in raster order)")
+    group = parser.add_argument_group("throughput")
+    add_jobs_option(group, "images detected")
+    add_scheduler_option(group, "the batch", "the files")
+
+
+def run(args):
+    if args.scheduler is not None:
+        need("cluster")
+    params = params_from_args(args)
+    jobs = args.jobs if args.jobs is not None else default_jobs()
+    if args.backend == "cpu" and args.scheduler is None:
+        _warm_up_cpu(runner.Feedback(args.quiet, True))
+    task = functools.partial(_task, params=params, backend=args.backend,
+                             max_corners=args.max_corners, from_16_bit=args.from_16_bit,
+                             formats=runner.output_formats(args))
+
+    def summary(outcome):
+        corners = outcome.corners
+        yield (f"{outcome.name}: {corners.width} x {corners.height}, {params.describe()}: "
+               f"{len(corners)} corners in {outcome.info['seconds'] * 1e3:.1f} ms")
+
+    return runner.run_on_images(args, task, summary, jobs=jobs, scheduler=args.scheduler)
+
+
+def _task(work, *, params, backend, max_corners, from_16_bit, formats):
+    """Load, detect and (for ``--overlay``) draw one image: what runs on a thread or a Dask
+    worker. ``work`` is an (Item, {option: path}) pair."""
+    from ..detect import detect
+    item, paths = work
+    image, unusable = runner.read(item, from_16_bit)
+    if unusable:
+        return unusable
+    start = time.perf_counter()
+    corners = detect(image.pixels, params, backend=backend, max_corners=max_corners)
+    seconds = time.perf_counter() - start
+    outcome = runner.Outcome(image.name, corners, {"seconds": seconds}, image.note)
+    return runner.with_texts(runner.with_overlay(outcome, image, paths.get("--overlay")),
+                             formats)
+
+
+def _warm_up_cpu(feedback):
+    """Load the CPU kernel, or compile it (once per machine, some 15 s), saying so first when
+    it is to be compiled (or, when numba's cache cannot tell, once it takes long enough to be
+    noticed)."""
+    from ..cpu import cache_state, compiled_before, warm_up
+    announced = threading.Event()
+
+    def announce():
+        announced.set()
+        feedback.note("compiling the CPU kernel (once per machine; about 15 s)...")
+
+    cached = compiled_before()
+    timer = threading.Timer(0 if cached is False else 1.5, announce)
+    if not cached:
+        timer.start()
+    try:
+        seconds = warm_up()
+    finally:
+        timer.cancel()
+    where, loaded = cache_state()
+    if announced.is_set() and not loaded:
+        feedback.note(f"compiled the CPU kernel in {seconds:.1f} s; numba keeps it in {where}")

@@ -1,0 +1,50 @@
+"""``cornerpipe ip``: the processor as an IP core's file set."""
+
+from pathlib import Path
+
+from . import ExitStatus
+from .options import (
+    UsageError,
+    add_command,
+    add_detection_options,
+    add_name_option,
+    check_module_name,
+    options_from_args,
+    processor_config,
+)
+from .runner import output_problem, say
+from .verilog import add_size_options
+
+
+def add_parser(subparsers):
+    add_command(subparsers, "ip", run, "write the processor as an IP core: AXI4-Stream and "
+                "AXI4-Lite Verilog, a FuseSoC core, the register map as C, Python and Markdown",
+                _arguments, ("hdl",))
+
+
+def _arguments(parser):
+    from ..gateware.axi import IP_NAME
+    add_detection_options(parser, threshold=False)
+    add_size_options(parser)
+    add_name_option(parser, IP_NAME)
+    parser.add_argument("-o", "--output", required=True, metavar="DIR",
+                        help="the folder to write the files into")
+
+
+def run(args):
+    from ..ip import write_ip
+    options = options_from_args(args)
+    check_module_name(args.name)
+    config = processor_config(options, max_width=args.max_width, max_height=args.max_height,
+                              lanes=args.lanes)
+    folder = Path(args.output)
+    if args.output == "-" or (folder.exists() and not folder.is_dir()):
+        raise UsageError(f"--output {args.output} must be a folder: the IP is a set of files")
+    problem = None if folder.is_dir() else output_problem(folder)
+    if problem:
+        raise UsageError(f"--output {args.output} {problem}")
+    paths = write_ip(config, args.output, name=args.name)
+    say(f"wrote {len(paths)} files to {args.output}: module {args.name}, max_width "
+        f"{args.max_width}, max_height {args.max_height}, {args.lanes} pixel(s) per clock, "
+        f"{options.describe()}", to_stderr=True)
+    return ExitStatus.SUCCESS

@@ -1,0 +1,166 @@
+"""``cornerpipe report``: both presets synthesised for every target, and the lane runs, into
+docs/results.md, its JSON and its plot."""
+
+import argparse
+
+from .. import spec
+from ..extras import need
+from . import ExitStatus
+from .options import (
+    UsageError,
+    add_command,
+    add_jobs_option,
+    add_max_width_option,
+    add_scheduler_option,
+    add_seeds_option,
+    positive_float,
+    processor_config,
+)
+from .runner import check_outputs, progress, say
+
+
+def add_parser(subparsers):
+    add_command(subparsers, "report", run, "synthesise both presets for every target and write "
+                "docs/results.md, docs/results.json and the plot docs/results.png", _arguments,
+                ("hdl", "synth", "plot"))
+
+
+def _arguments(parser):
+    from ..synth import TARGETS
+    from ..synth.report import DEFAULT_TIMEOUT_SECONDS, LANE_RUNS
+    add_seeds_option(parser)
+    parser.add_argument("--targets", type=target_list, default=tuple(TARGETS),
+                        metavar="T,T,...",
+                        help="the targets of the tables beside the paper's, or 'none' for "
+                             f"the lane runs only (default {','.join(TARGETS)})")
+    add_max_width_option(parser, "line buffer depth and frame size W x W")
+    parser.add_argument("--lane-runs", type=lane_runs,
+                        default=LANE_RUNS, metavar="T:N:W[:TOP[:PRESET[:ROUTER]]],...",
+                        help="the runs with the keypoint list, target:lanes:max_width of the "
+                             "processor, with :ip the IP core around it, with a preset "
+                             "after the top (processor or ip) opencv instead of kraft2008, "
+                             "and after that nextpnr's router (router1, the default, or "
+                             "router2); or 'none' (default "
+                             + ",".join(run.argument for run in LANE_RUNS) + ")")
+    parser.add_argument("--output", default="docs/results.md", metavar="FILE.md",
+                        help="the Markdown report; the JSON and the PNG plot go beside it "
+                             "(default %(default)s)")
+    group = parser.add_argument_group("runs")
+    group.add_argument("--timeout", type=positive_float, default=DEFAULT_TIMEOUT_SECONDS,
+                       metavar="SECONDS",
+                       help="kill a placement run (one design, one seed) after this long; "
+                            "its row says it timed out, and a rerun tries it again "
+                            "(default %(default)s)")
+    add_jobs_option(group, "placement runs", "; nextpnr uses one each")
+    add_scheduler_option(group, "them", "the cornerpipe cache, where finished runs are kept")
+
+
+def target_list(text):
+    """target,target,... or 'none' (a report of its lane runs only)."""
+    from ..synth import TARGETS
+    if text == "none":
+        return ()
+    names = tuple(text.split(","))
+    for name in names:
+        if name not in TARGETS:
+            raise argparse.ArgumentTypeError(f"unknown target {name!r} (choose from "
+                                             f"{', '.join(TARGETS)})")
+    return names
+
+
+def lane_runs(text):
+    """target:lanes:max_width[:top[:preset[:router]]],... (or 'none'): the syntax here, the
+    values in run."""
+    from ..synth import ROUTERS, TARGETS, TOPS
+    from ..synth.report import PRESETS, LaneRun
+    if text == "none":
+        return ()
+    runs = []
+    for part in text.split(","):
+        fields = part.split(":")
+        try:
+            target, lanes, width, *rest = fields
+            lanes, width = int(lanes), int(width)
+            if len(rest) > 3:
+                raise ValueError
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected target:lanes:max_width[:top[:preset[:router]]] such as "
+                f"ecp5-85k:8:1024, ice40-hx8k:1:512:ip or "
+                f"ecp5-85k:8:1024:processor:opencv:router2, not {part!r}") from None
+        top, preset, router = (*rest, *("processor", spec.DEFAULT_PRESET, "")[len(rest):])
+        if target not in TARGETS:
+            raise argparse.ArgumentTypeError(f"unknown target {target!r} (choose from "
+                                             f"{', '.join(TARGETS)})")
+        if top not in TOPS:
+            raise argparse.ArgumentTypeError(f"{part}: unknown top {top!r} (choose from "
+                                             f"{', '.join(TOPS)})")
+        if preset not in PRESETS:
+            raise argparse.ArgumentTypeError(f"{part}: unknown preset {preset!r} (choose "
+                                             f"from {', '.join(PRESETS)})")
+        if router not in ("", *ROUTERS):
+            raise argparse.ArgumentTypeError(f"{part}: unknown router {router!r} (choose "
+                                             f"from {', '.join(ROUTERS)})")
+        runs.append(LaneRun(preset, target, lanes, width, top, router or None))
+    return tuple(runs)
+
+
+def run(args):
+    if args.scheduler is not None:
+        need("cluster")
+    from ..synth import SynthResult
+    from ..synth.report import (
+        report_files,
+        run_report,
+        timed_out_note,
+        unfinished_text,
+        write_report,
+    )
+    processor_config(spec.resolve_options(spec.DEFAULT_PRESET), max_width=args.max_width,
+                     max_height=args.max_width)
+    for lane_run in args.lane_runs:
+        processor_config(spec.resolve_options(lane_run.preset), max_width=lane_run.max_width,
+                         max_height=lane_run.max_width, lanes=lane_run.lanes,
+                         argument=f"--lane-runs: {lane_run.argument}")
+    if args.output == "-":
+        raise UsageError("--output needs a file: the report is a Markdown file with its JSON "
+                         "and its plot beside it, not one stream")
+    check_outputs([], {"--output": report_files(args.output)})
+    runs = ",".join(lane_run.argument for lane_run in args.lane_runs)
+    # --jobs and --scheduler say where the runs go, not what they give: not in the command.
+    command = (f"cornerpipe report --seeds {','.join(map(str, args.seeds))} --targets "
+               f"{','.join(args.targets) or 'none'} --max-width {args.max_width} --lane-runs "
+               f"{runs or 'none'} --timeout {args.timeout:g} --output {args.output}")
+    outcomes, lane_outcomes = run_report(args.targets, args.seeds, args.max_width,
+                                         args.lane_runs, timeout=args.timeout,
+                                         jobs=args.jobs, scheduler=args.scheduler,
+                                         progress=progress)
+    _, document, plot = write_report(args.output, outcomes, command=command, seeds=args.seeds,
+                                     timeout=args.timeout, lane_outcomes=lane_outcomes)
+    for (preset, target), result in outcomes.items():
+        if not isinstance(result, SynthResult):
+            say(f"{preset} on {target}: {unfinished_text(result)}")
+            continue
+        fmax = "" if result.median_fmax_mhz is None else \
+            f", {result.median_fmax_mhz:.1f} MHz, {result.frames_per_second:.0f} frames/s"
+        say(f"{preset} on {target}: {result.resources.luts} LUTs, "
+            f"{result.resources.flip_flops} flip-flops, {result.resources.block_rams} block "
+            f"RAMs{fmax}{_note(timed_out_note(result))}")
+    say(f"wrote {args.output}, {document} and {plot}", to_stderr=True)
+    for lane_run, result in lane_outcomes.items():
+        outcome = (unfinished_text(result) if not isinstance(result, SynthResult) else
+                   f"{result.resources.luts} LUTs, {result.median_fmax_mhz:.1f} MHz, "
+                   f"{result.mpixels_per_second:.0f} Mpixel/s{_note(timed_out_note(result))}")
+        what = "the IP core" if lane_run.top == "ip" else lane_run.preset
+        say(f"{what} on {lane_run.target}, {lane_run.lanes} pixels per clock, max_width "
+            f"{lane_run.max_width}: {outcome}")
+    # A lane count that does not fit its device is an answer of the report, not a failure;
+    # a base row without results (failed, or timed out on every seed) is.
+    return ExitStatus.FAILURE if any(not isinstance(result, SynthResult)
+                                     for result in outcomes.values()) else ExitStatus.SUCCESS
+
+
+def _note(text):
+    return f" ({text})" if text else ""
+
+

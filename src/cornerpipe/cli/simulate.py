@@ -1,0 +1,132 @@
+"""``cornerpipe simulate``: images through the FPGA processor in a simulator, checked against
+the golden model."""
+
+import functools
+
+import numpy as np
+
+from . import runner
+from .options import (
+    UsageError,
+    add_command,
+    add_detection_options,
+    add_image_options,
+    add_lanes_option,
+    add_max_width_option,
+    option_name,
+    params_from_args,
+    positive_float,
+    probability,
+    processor_config,
+)
+
+
+def add_parser(subparsers):
+    add_command(subparsers, "simulate", run, "stream images through the FPGA processor in a "
+                "simulator and check it against the golden model", _arguments, ("hdl", "sim"))
+
+
+def _arguments(parser):
+    from ..sim import SIMULATORS
+    add_image_options(parser)
+    add_detection_options(parser)
+    group = parser.add_argument_group("simulation")
+    group.add_argument("--simulator", choices=SIMULATORS, default=SIMULATORS[0],
+                       help="default %(default)s")
+    group.add_argument("--stalls", type=probability, default=0.0, metavar="P",
+                       help="chance per cycle of an input gap and of an output stall "
+                            "(default %(default)s)")
+    group.add_argument("--seed", type=int, default=0,
+                       help="seed for the stalls (default %(default)s)")
+    add_max_width_option(group, "generate the processor for this width", default=None,
+                         default_text="fits the image")
+    add_lanes_option(group)
+    group.add_argument("--clock-mhz", type=positive_float, default=130.0, metavar="F",
+                       help="clock for the frames/s figure (default %(default)g, the paper's)")
+    group.add_argument("--vcd", metavar="FILE.vcd",
+                       help="write a waveform of the simulation (one file per image)")
+
+
+def run(args):
+    params = params_from_args(args)
+    if args.max_width is not None:
+        # The processor's own checks, before any image is read.
+        processor_config(params.options, max_width=args.max_width, lanes=args.lanes)
+    if args.vcd == "-":
+        raise UsageError("--vcd needs a file: a waveform does not go to standard output")
+    task = functools.partial(_task, params=params, args=args,
+                             progress=runner.progress)
+
+    def summary(outcome):
+        info = outcome.info
+        result, corners = info["result"], outcome.corners
+        verdict = ("matches the golden model on every pixel" if not info["mismatches"]
+                   else f"DIFFERS from the golden model on {info['mismatches']} pixels")
+        verdict += (", and so does its keypoint list" if info["keypoints_match"]
+                    else ", but its keypoint list DIFFERS from the model's corners")
+        frames_per_second = args.clock_mhz * 1e6 / result.cycles
+        yield (f"{outcome.name}: {corners.width} x {corners.height}, {params.describe()}: "
+               f"{len(corners)} corners, {result.cycles} cycles per frame "
+               f"({frames_per_second:.0f} frames/s at {args.clock_mhz:g} MHz) in "
+               f"{result.simulator} (max_width {result.max_width}, {result.lanes} pixel(s) "
+               f"per clock); {verdict}")
+
+    return runner.run_on_images(args, task, summary,
+                                per_image_outputs={"--vcd": args.vcd} if args.vcd else None)
+
+
+def _size_problem(width, args):
+    """Why the processor of --lanes and --max-width takes no image ``width`` pixels wide,
+    in the command line's words (None if it takes it): the rule of
+    :meth:`~cornerpipe.gateware.ProcessorConfig.check_frame`, whose message speaks of frames
+    and of the library's parameters."""
+    from ..gateware.geometry import min_width
+    least = min_width(args.lanes)
+    if width % args.lanes or width < least:
+        return (f"the image width {width} must be a multiple of --lanes ({args.lanes}) and at "
+                f"least {least}")
+    if args.max_width is not None and width > args.max_width:
+        return f"the image is {width} pixels wide, more than --max-width {args.max_width}"
+    return None
+
+
+def _task(work, *, params, args, progress):
+    from ..detect import corner_maps
+    from ..sim import HardwareError, simulate
+    from ..spec import ParameterError
+    item, paths = work
+    image, unusable = runner.read(item, args.from_16_bit)
+    if unusable:
+        return unusable
+    problem = _size_problem(image.pixels.shape[1], args)
+    if problem is None:
+        try:
+            result = simulate(image.pixels, params, simulator=args.simulator,
+                              stalls=args.stalls, seed=args.seed, max_width=args.max_width,
+                              lanes=args.lanes, vcd=paths.get("--vcd"), progress=progress)
+        except ParameterError as error:
+            problem = error.worded(option_name)
+        except ValueError as error:
+            problem = str(error)
+        except HardwareError as error:
+            return runner.Outcome(image.name, note=image.note,
+                                  failure=f"{image.name}: the processor broke the stream "
+                                          f"contract: {error}")
+    if problem is not None:
+        return runner.Outcome(image.name, note=image.note, problem=f"{image.name}: {problem}")
+    model = corner_maps(image.pixels, params)
+    mismatches = int(np.count_nonzero((result.maps.survivor != model.survivor)
+                                      | (result.maps.score != model.score)
+                                      | (result.maps.corner != model.corner)))
+    keypoints_match = result.corners == model.corners()
+    outcome = runner.Outcome(image.name, result.corners, {
+        "result": result, "mismatches": mismatches, "keypoints_match": keypoints_match},
+        image.note)
+    outcome.info["failed"] = bool(mismatches) or not keypoints_match  # the summary says how
+    outcome.extra["simulation"] = {
+        "simulator": result.simulator, "cycles": result.cycles, "lanes": result.lanes,
+        "max_width": result.max_width, "stalls": args.stalls, "seed": args.seed,
+        "mismatched_pixels": mismatches, "keypoints_match": keypoints_match,
+        "matches": not mismatches and keypoints_match}
+    return runner.with_texts(runner.with_overlay(outcome, image, paths.get("--overlay")),
+                             runner.output_formats(args))

@@ -1,0 +1,69 @@
+"""``cornerpipe verilog``: the processor as one Verilog module."""
+
+import sys
+
+from ..files import write_text
+from . import ExitStatus
+from .options import (
+    add_command,
+    add_detection_options,
+    add_keypoints_option,
+    add_lanes_option,
+    add_max_height_option,
+    add_max_width_option,
+    add_name_option,
+    check_module_name,
+    options_from_args,
+    processor_config,
+)
+from .runner import check_outputs, say
+
+
+def add_parser(subparsers):
+    add_command(subparsers, "verilog", run, "write the processor as Verilog", _arguments,
+                ("hdl",))
+
+
+def add_size_options(parser):
+    """The generated sizes: the widest and tallest frame, and the lanes (``ip`` too)."""
+    add_max_width_option(parser)
+    add_max_height_option(parser)
+    add_lanes_option(parser)
+
+
+def _arguments(parser):
+    from ..gateware import TOP_NAME
+    add_detection_options(parser, threshold=False)
+    add_size_options(parser)
+    parser.add_argument("--registered-rams", action="store_true",
+                        help="a register behind the window's block RAM reads too (the "
+                             "NMS's always have one), for ECP5")
+    parser.add_argument("--ecp5-block-rams", action="store_true",
+                        help="the line buffers in ECP5 DP16KD blocks, instantiated with their "
+                             "output register (implies --registered-rams)")
+    add_keypoints_option(parser)
+    add_name_option(parser, TOP_NAME)
+    parser.add_argument("-o", "--output", required=True, metavar="FILE.v",
+                        help="where to write it ('-' for stdout)")
+
+
+def run(args):
+    from amaranth.back import verilog
+
+    from ..gateware import FastProcessor
+    options = options_from_args(args)
+    check_module_name(args.name)
+    config = processor_config(options, max_width=args.max_width, max_height=args.max_height,
+                              lanes=args.lanes,
+                              registered_rams=args.registered_rams or args.ecp5_block_rams,
+                              ecp5_block_rams=args.ecp5_block_rams, keypoints=args.keypoints)
+    check_outputs([], {"--output": [args.output]})
+    text = verilog.convert(FastProcessor(config), name=args.name)
+    if args.output == "-":
+        sys.stdout.write(text)
+    else:
+        write_text(args.output, text)
+    where = "standard output" if args.output == "-" else args.output
+    say(f"wrote {where}: module {args.name}, max_width {args.max_width}, "
+        f"{args.lanes} pixel(s) per clock, {options.describe()}", to_stderr=True)
+    return ExitStatus.SUCCESS
