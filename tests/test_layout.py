@@ -13,7 +13,7 @@ ARCHITECTURE = PACKAGE.parents[1] / "docs" / "architecture.md"
 
 #: What each room may import from the package (the table's last column).
 ALLOWED = {
-    "spec": set(), "results": {"spec"}, "model": {"spec", "results"},
+    "extras": set(), "spec": set(), "results": {"spec"}, "model": {"spec", "results"},
     "cpu": {"spec", "results"}, "detect": {"spec", "model", "cpu"},
     "images": {"spec"}, "files": set(), "tools": set(), "batch": set(),
     "inputs": {"spec", "images"},

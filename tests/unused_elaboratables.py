@@ -24,12 +24,13 @@ def never_elaborated():
 
 
 def construction_error(build, **options):
-    """(exception type, message) of what ``build(**options)`` raises."""
+    """(TypeError or ValueError, message) of what ``build(**options)`` raises."""
     with never_elaborated():
         try:
             build(**options)
         except (TypeError, ValueError) as error:
-            return type(error), str(error)
+            # The builtin kind: a cornerpipe.spec.ParameterError is the ValueError it derives from.
+            return (TypeError if isinstance(error, TypeError) else ValueError), str(error)
     raise AssertionError(f"{build.__name__}(**{options!r}) raised nothing")
 
 

@@ -320,9 +320,9 @@ def test_registers_marked_keep_stay_apart(tmp_path, target):
 def test_lane_run_arguments_round_trip():
     """A lane run spelt with its router comes back as it was given, and routes with it;
     one without routes with the default."""
-    from cornerpipe.cli import _lane_runs
+    from cornerpipe.cli.report import lane_runs
     text = "ecp5-85k:8:1024:processor:opencv:router2,ice40-hx8k:1:512:ip,ecp5-85k:16:1024"
-    runs = _lane_runs(text)
+    runs = lane_runs(text)
     assert ",".join(run.argument for run in runs) == text
     assert [run.design().nextpnr_router() for run in runs] == ["router2", "router1", "router1"]
 
