@@ -505,3 +505,16 @@ def test_a_missing_extra_is_one_line(capsys, tmp_path, monkeypatch):
     assert only_error(err) == ("needs cornerpipe's 'hdl' extra (amaranth is not installed): "
                                "pip install 'cornerpipe[hdl]'")
     assert not (tmp_path / "fast.v").exists()
+
+
+def test_a_video_without_the_video_extra_is_one_line(capsys, tmp_path, monkeypatch):
+    """Only a video needs PyAV: without it, a picture is still read, a video says which extra
+    to install."""
+    monkeypatch.setitem(sys.modules, "av", None)   # as if it were not installed
+    picture_file = save(tmp_path / "p.png", picture(24, 20, 1))
+    assert run(capsys, "detect", picture_file, "-q")[0] == 0
+    (tmp_path / "v.mp4").write_bytes(b"")
+    status, out, err = run(capsys, "detect", picture_file, tmp_path / "v.mp4")
+    assert status == 2 and out == ""
+    assert only_error(err) == ("needs cornerpipe's 'video' extra (av is not installed): "
+                               "pip install 'cornerpipe[video]'")

@@ -100,8 +100,7 @@ def _run_arguments(parser):
                         help="the serial device's baud rate (default %(default)s, every "
                              "board's)")
     parser.add_argument("--timeout", type=positive_float, default=10.0, metavar="S",
-                        help="seconds without a byte before a reply counts as lost (default "
-                             "%(default)g)")
+                        help="seconds without a byte before a reply is lost (default %(default)g)")
     parser.add_argument("--check", action="store_true",
                         help="compare every image's corners with the CPU detector's; exit 1 "
                              "on any difference")

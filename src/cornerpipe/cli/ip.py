@@ -3,17 +3,9 @@
 from pathlib import Path
 
 from . import ExitStatus
-from .options import (
-    UsageError,
-    add_command,
-    add_detection_options,
-    add_name_option,
-    check_module_name,
-    options_from_args,
-    processor_config,
-)
+from .options import UsageError, add_command
 from .runner import output_problem, say
-from .verilog import add_size_options
+from .verilog import add_design_options, design_config
 
 
 def add_parser(subparsers):
@@ -24,19 +16,14 @@ def add_parser(subparsers):
 
 def _arguments(parser):
     from ..gateware.axi import IP_NAME
-    add_detection_options(parser, threshold=False)
-    add_size_options(parser)
-    add_name_option(parser, IP_NAME)
+    add_design_options(parser, IP_NAME)
     parser.add_argument("-o", "--output", required=True, metavar="DIR",
                         help="the folder to write the files into")
 
 
 def run(args):
     from ..ip import write_ip
-    options = options_from_args(args)
-    check_module_name(args.name)
-    config = processor_config(options, max_width=args.max_width, max_height=args.max_height,
-                              lanes=args.lanes)
+    options, config = design_config(args)
     folder = Path(args.output)
     if args.output == "-" or (folder.exists() and not folder.is_dir()):
         raise UsageError(f"--output {args.output} must be a folder: the IP is a set of files")

@@ -63,8 +63,9 @@ def option_name(parameter):
 
 def spelled(args, argv):
     """``parameter -> option`` for the messages of this command line: the option as ``argv``
-    typed it ("-t", "--thr") when it gave it, else :func:`option_name`."""
-    actions = {action.dest: action for action in args.parser._actions}
+    typed it ("-t", "--thr") when it gave it, else :func:`option_name` (always, when ``args``
+    is None: a problem met before the command line was read)."""
+    actions = {} if args is None else {action.dest: action for action in args.parser._actions}
 
     def name(parameter):
         action = actions.get(parameter)
@@ -77,11 +78,6 @@ def spelled(args, argv):
         return option_name(parameter)
 
     return name
-
-
-def usage_error(problem, args, argv):
-    """A library's :class:`~cornerpipe.spec.ParameterError` as the command line's error."""
-    return UsageError(problem.worded(spelled(args, argv)))
 
 
 # -- argument types --------------------------------------------------------------------------
@@ -183,17 +179,22 @@ def add_json_option(parser, what="write the results as JSON"):
     parser.add_argument("--json", metavar="FILE", help=f"{what} ('-' for stdout)")
 
 
+def _default(text):
+    """How a help text ends: the default argparse fills in, or ``text`` that says what a
+    default of None means."""
+    return "(default %(default)s)" if text is None else f"(default: {text})"
+
+
 def add_max_width_option(parser, what="line buffer depth, the widest frame", default=512,
-                         default_text="%(default)s"):
-    """``--max-width``; a default of None says its meaning in ``default_text``."""
+                         default_text=None):
+    """``--max-width``; a default of None says what it means in ``default_text``."""
     parser.add_argument("--max-width", type=positive_int, default=default, metavar="W",
-                        help=f"{what} (default {default_text})")
+                        help=f"{what} {_default(default_text)}")
 
 
-def add_max_height_option(parser, what="the tallest frame", default=4096,
-                          default_text="%(default)s"):
+def add_max_height_option(parser, what="the tallest frame", default=4096, default_text=None):
     parser.add_argument("--max-height", type=positive_int, default=default, metavar="H",
-                        help=f"{what} (default {default_text})")
+                        help=f"{what} {_default(default_text)}")
 
 
 def add_lanes_option(parser):
@@ -221,7 +222,8 @@ def add_seeds_option(parser):
 
 def add_jobs_option(parser, what, why=""):
     parser.add_argument("--jobs", "-j", type=positive_int, metavar="N",
-                        help=f"{what} at once (default: every CPU, here {default_jobs()}{why})")
+                        help=f"{what} at once "
+                             f"{_default(f'every CPU, here {default_jobs()}{why}')}")
 
 
 def add_scheduler_option(parser, what, sees):

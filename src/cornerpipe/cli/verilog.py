@@ -24,17 +24,28 @@ def add_parser(subparsers):
                 ("hdl",))
 
 
-def add_size_options(parser):
-    """The generated sizes: the widest and tallest frame, and the lanes (``ip`` too)."""
+def add_design_options(parser, name):
+    """What ``verilog`` and ``ip`` generate: the detector options, the widest and tallest
+    frame, the lanes and the module's ``name`` (its default)."""
+    add_detection_options(parser, threshold=False)
     add_max_width_option(parser)
     add_max_height_option(parser)
     add_lanes_option(parser)
+    add_name_option(parser, name)
+
+
+def design_config(args, **structure):
+    """(the detector options, the ProcessorConfig) of :func:`add_design_options`' options and
+    the ``structure`` given, or a UsageError."""
+    options = options_from_args(args)
+    check_module_name(args.name)
+    return options, processor_config(options, max_width=args.max_width,
+                                     max_height=args.max_height, lanes=args.lanes, **structure)
 
 
 def _arguments(parser):
     from ..gateware import TOP_NAME
-    add_detection_options(parser, threshold=False)
-    add_size_options(parser)
+    add_design_options(parser, TOP_NAME)
     parser.add_argument("--registered-rams", action="store_true",
                         help="a register behind the window's block RAM reads too (the "
                              "NMS's always have one), for ECP5")
@@ -42,7 +53,6 @@ def _arguments(parser):
                         help="the line buffers in ECP5 DP16KD blocks, instantiated with their "
                              "output register (implies --registered-rams)")
     add_keypoints_option(parser)
-    add_name_option(parser, TOP_NAME)
     parser.add_argument("-o", "--output", required=True, metavar="FILE.v",
                         help="where to write it ('-' for stdout)")
 
@@ -51,12 +61,9 @@ def run(args):
     from amaranth.back import verilog
 
     from ..gateware import FastProcessor
-    options = options_from_args(args)
-    check_module_name(args.name)
-    config = processor_config(options, max_width=args.max_width, max_height=args.max_height,
-                              lanes=args.lanes,
-                              registered_rams=args.registered_rams or args.ecp5_block_rams,
-                              ecp5_block_rams=args.ecp5_block_rams, keypoints=args.keypoints)
+    options, config = design_config(
+        args, registered_rams=args.registered_rams or args.ecp5_block_rams,
+        ecp5_block_rams=args.ecp5_block_rams, keypoints=args.keypoints)
     check_outputs([], {"--output": [args.output]})
     text = verilog.convert(FastProcessor(config), name=args.name)
     if args.output == "-":
