@@ -13,8 +13,7 @@ ARCHITECTURE = PACKAGE.parents[1] / "docs" / "architecture.md"
 
 #: What each room may import from the package (the table's last column).
 ALLOWED = {
-    "extras": set(),
-    "spec": set(), "results": {"spec"}, "model": {"spec", "results"},
+    "extras": set(), "spec": set(), "results": {"spec"}, "model": {"spec", "results"},
     "cpu": {"spec", "results"}, "detect": {"spec", "model", "cpu"},
     "images": {"spec", "extras"}, "files": set(), "tools": set(), "batch": {"extras"},
     "inputs": {"spec", "images"},

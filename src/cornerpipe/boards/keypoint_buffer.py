@@ -7,6 +7,7 @@ from amaranth.lib.fifo import SyncFIFOBuffered
 from amaranth.lib.wiring import In, Out
 
 from ..gateware.layouts import keypoint_layout
+from ..spec import check_integer
 
 __all__ = ["KeypointBuffer", "buffered_layout", "MIN_DEPTH", "DEPTH_LIMIT"]
 
@@ -36,10 +37,7 @@ class KeypointBuffer(wiring.Component):
     """
 
     def __init__(self, config, *, fifo_depth):
-        if (isinstance(fifo_depth, bool) or not isinstance(fifo_depth, int)
-                or fifo_depth < MIN_DEPTH):
-            raise ValueError(f"fifo_depth must be an integer of at least {MIN_DEPTH}, not "
-                             f"{fifo_depth!r}")
+        fifo_depth = check_integer("fifo_depth", fifo_depth, least=MIN_DEPTH)
         if fifo_depth >= DEPTH_LIMIT:
             raise ValueError(f"fifo_depth must be below {DEPTH_LIMIT}, not {fifo_depth}")
         self.config, self.fifo_depth = config, fifo_depth

@@ -7,6 +7,7 @@ from amaranth.lib.wiring import In, Out
 
 from ..gateware.geometry import height_fits, width_fits
 from ..gateware.layouts import input_layout
+from ..spec import check_integer
 from . import protocol
 from .protocol import REQUEST, Status
 
@@ -74,9 +75,7 @@ class RequestReceiver(wiring.Component):
     """
 
     def __init__(self, *, max_width, max_height, timeout):
-        if isinstance(timeout, bool) or not isinstance(timeout, int) or timeout < MIN_TIMEOUT:
-            raise ValueError(f"timeout must be an integer of at least {MIN_TIMEOUT}, not "
-                             f"{timeout!r}")
+        timeout = check_integer("timeout", timeout, least=MIN_TIMEOUT)
         self.max_width, self.max_height, self.timeout = max_width, max_height, timeout
         super().__init__({
             "i": In(stream.Signature(8)),
