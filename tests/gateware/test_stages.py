@@ -24,6 +24,7 @@ from cornerpipe.gateware.layouts import (
     flags_layout,
     input_layout,
     nms_input_layout,
+    nms_output_layout,
     score_layout,
     terms_layout,
     window_layout,
@@ -32,7 +33,7 @@ from cornerpipe.gateware.processor import FastProcessor, ProcessorConfig
 from cornerpipe.gateware.stages.candidate import Candidate
 from cornerpipe.gateware.stages.frame_sync import FrameSync
 from cornerpipe.gateware.stages.line_buffers import LineBuffers
-from cornerpipe.gateware.stages.nms import NonMaxSuppression, nms_output_layout
+from cornerpipe.gateware.stages.nms import NonMaxSuppression
 from cornerpipe.gateware.stages.score import MaxThresholdScore, SadScore
 from cornerpipe.gateware.stages.segment_test import SegmentTest
 from cornerpipe.gateware.stages.thresholder import Thresholder
@@ -359,8 +360,8 @@ def run_thresholder(cases, traffic, seed):
         ring = np.array(circle, dtype=np.int16)
         is_bright = list(spec.is_bright(ring, centre, threshold))
         is_dark = list(spec.is_dark(ring, centre, threshold))
-        assert [bool(beat["is_bright"] >> i & 1) for i in range(16)] == is_bright
-        assert [bool(beat["is_dark"] >> i & 1) for i in range(16)] == is_dark
+        assert [bool(beat["bright"] >> i & 1) for i in range(16)] == is_bright
+        assert [bool(beat["dark"] >> i & 1) for i in range(16)] == is_dark
         # The margins, masked by the flags as the scores mask them (layouts.term), are the
         # reference terms.
         assert [margin if flag else 0 for margin, flag in zip(beat["margin"], is_bright)] \
@@ -401,8 +402,8 @@ def terms_beat(circle, centre, threshold, tags, rng):
     bright, dark = reference_terms(centre, circle, threshold)
     margins = [b or d or int(rng.integers(256)) for b, d in zip(bright, dark)]
     return {"margin": margins,
-            "is_bright": sum(int(b != 0) << i for i, b in enumerate(bright)),
-            "is_dark": sum(int(d != 0) << i for i, d in enumerate(dark)),
+            "bright": sum(int(b != 0) << i for i, b in enumerate(bright)),
+            "dark": sum(int(d != 0) << i for i, d in enumerate(dark)),
             "threshold": threshold, "tags": tags}
 
 
@@ -480,13 +481,13 @@ def test_segment_test(arc_length, traffic):
              for k in range(count)]
     run = run_stage(dut, beats, traffic, seed=arc_length)
     assert len(run.outputs) == count
-    corner = interior & (spec.arc_test(bright, arc_length) | spec.arc_test(dark, arc_length))
-    assert 0 < corner.sum() < interior.sum()
-    assert run.outputs == [int(flag) for flag in corner]
+    candidate = interior & (spec.arc_test(bright, arc_length) | spec.arc_test(dark, arc_length))
+    assert 0 < candidate.sum() < interior.sum()
+    assert run.outputs == [int(flag) for flag in candidate]
 
 
 def test_candidate_joins_score_and_segment_test(traffic):
-    """The score and the contiguity test run side by side: the candidate is the corner flag
+    """The score and the contiguity test run side by side: the pixel is the candidate flag
     and the score where it is set, 0 elsewhere, with the beat's tags."""
     rng = np.random.default_rng(11)
     ring, centre, threshold = corner_rings(rng, 160, 9)
@@ -498,14 +499,14 @@ def test_candidate_joins_score_and_segment_test(traffic):
                                                      int(threshold[k]), tags[k], rng)))
     run = run_stage(dut, beats, traffic, seed=11)
     interior = np.array([tag["interior"] for tag in tags], dtype=bool)
-    corner = interior & (spec.arc_test(spec.is_bright(ring, centre, threshold), 9)
-                         | spec.arc_test(spec.is_dark(ring, centre, threshold), 9))
-    assert 0 < corner.sum() < len(corner)
-    score = np.where(corner, spec.score_sad(ring, centre, threshold), 0)
+    candidate = interior & (spec.arc_test(spec.is_bright(ring, centre, threshold), 9)
+                            | spec.arc_test(spec.is_dark(ring, centre, threshold), 9))
+    assert 0 < candidate.sum() < len(candidate)
+    score = np.where(candidate, spec.score_sad(ring, centre, threshold), 0)
     assert len(run.outputs) == len(beats)
     for k, word in enumerate(run.outputs):
         beat = decode(nms_input_layout("sad"), word)
-        assert beat == {"candidate": {"corner": int(corner[k]), "score": int(score[k])},
+        assert beat == {"pixel": {"candidate": int(candidate[k]), "score": int(score[k])},
                         "tags": tags[k]}, k
 
 
@@ -516,24 +517,24 @@ def test_candidate_joins_score_and_segment_test(traffic):
     (5, "keep", "sad"), (5, "suppress", "max-threshold"),
 ])
 def test_non_max_suppression(size, ties, score, traffic):
-    """A dense corner map with many equal scores (border pixels are never corners, as in the
-    processor): survivors equal spec.non_max_suppression; the output pixel is size // 2 lines
-    and pixels behind the input beat, whose tags it leaves with."""
+    """A dense candidate map with many equal scores (border pixels are never candidates, as in
+    the processor): the corners equal spec.non_max_suppression; the output pixel is size // 2
+    lines and pixels behind the input beat, whose tags it leaves with."""
     rng = np.random.default_rng(size)
     width, height, half = 14, 12, size // 2
-    corner = np.zeros((height, width), dtype=bool)
-    corner[3:-3, 3:-3] = rng.random((height - 6, width - 6)) < 0.6
-    levels = np.where(rng.random(corner.shape) < 0.8, rng.integers(0, 4, corner.shape),
-                      rng.integers(0, 1 << spec.SCORE_BITS[score], corner.shape))
-    scores = np.where(corner, levels, 0)
-    survivor = spec.non_max_suppression(scores, corner, size, ties)
-    assert survivor.sum() > 0 and (size == 0 or survivor.sum() < corner.sum())
+    candidate = np.zeros((height, width), dtype=bool)
+    candidate[3:-3, 3:-3] = rng.random((height - 6, width - 6)) < 0.6
+    levels = np.where(rng.random(candidate.shape) < 0.8, rng.integers(0, 4, candidate.shape),
+                      rng.integers(0, 1 << spec.SCORE_BITS[score], candidate.shape))
+    scores = np.where(candidate, levels, 0)
+    corner = spec.non_max_suppression(scores, candidate, size, ties)
+    assert corner.sum() > 0 and (size == 0 or corner.sum() < candidate.sum())
 
     count = width * height + half * width + half       # then padding, as FrameSync sends
     tags = random_tags(rng, count, line_end=[k % width == width - 1 for k in range(count)])
     beats = [encode(data.ArrayLayout(nms_input_layout(score), 1),
-                    [{"candidate": {"corner": corner.flat[k] if k < corner.size else 0,
-                                    "score": scores.flat[k] if k < corner.size else 0},
+                    [{"pixel": {"candidate": candidate.flat[k] if k < candidate.size else 0,
+                                "score": scores.flat[k] if k < candidate.size else 0},
                       "tags": tags[k]}]) for k in range(count)]
     dut = NonMaxSuppression(size=size, ties=ties, score=score, max_width=16)
     run = run_stage(dut, beats, traffic, seed=size)
@@ -546,7 +547,7 @@ def test_non_max_suppression(size, ties, score, traffic):
         centre = k - half * width - half
         if centre >= 0:
             y, x = divmod(centre, width)
-            assert pixel == {"corner": int(survivor[y, x]), "candidate": int(corner[y, x]),
+            assert pixel == {"corner": int(corner[y, x]), "candidate": int(candidate[y, x]),
                              "score": int(scores[y, x]), "sof": pixel["sof"],
                              "eol": pixel["eol"]}, (x, y)
 

@@ -10,9 +10,10 @@ from amaranth.lib import data
 from ..spec import CIRCLE, SCORE_BITS
 
 __all__ = ["PIXEL_BITS", "LANES", "BOUND_COPIES", "input_layout", "Tags", "beat_layout",
-           "window_layout", "terms_layout", "term", "flags_layout", "score_layout",
-           "candidate_layout", "nms_input_layout", "output_layout", "dense_layout",
-           "keypoint_layout"]
+           "beat_rest_layout", "line_buffers_layout", "columns_layout", "window_layout",
+           "terms_layout", "term", "flags_layout", "segment_layout",
+           "score_layout", "candidate_layout", "nms_input_layout", "output_layout",
+           "nms_output_layout", "dense_layout", "queued_layout", "keypoint_layout"]
 
 PIXEL_BITS = 8
 THRESHOLD_BITS = 8
@@ -44,6 +45,24 @@ def beat_layout(lanes):
                               "tags": data.ArrayLayout(Tags, lanes)})
 
 
+def beat_rest_layout(lanes):
+    """A beat without its pixels: what the window's line buffers carry along beside them."""
+    return data.StructLayout({"threshold": THRESHOLD_BITS, "tags": data.ArrayLayout(Tags, lanes)})
+
+
+def line_buffers_layout(value_shape, rest_shape):
+    """A beat into the line buffers: the ``value`` to keep the lines of, whether it ends its
+    line, and the ``rest``, carried along unchanged."""
+    return data.StructLayout({"value": value_shape, "line_end": 1, "rest": rest_shape})
+
+
+def columns_layout(value_shape, count, rest_shape):
+    """A beat out of the line buffers: the ``column`` of values (element k is k lines old) and
+    the beat's ``rest``."""
+    return data.StructLayout({"column": data.ArrayLayout(value_shape, count + 1),
+                              "rest": rest_shape})
+
+
 #: How many copies of the bounds the window presents, each for its share of the circle.
 BOUND_COPIES = 2
 
@@ -65,8 +84,8 @@ window_layout = data.StructLayout({
 #: flag into that polarity's term (0 where the pixel is not of it).
 terms_layout = data.StructLayout({
     "margin": data.ArrayLayout(PIXEL_BITS, CIRCLE_SIZE),
-    "is_bright": CIRCLE_SIZE,
-    "is_dark": CIRCLE_SIZE,
+    "bright": CIRCLE_SIZE,
+    "dark": CIRCLE_SIZE,
     "threshold": THRESHOLD_BITS,
     "tags": Tags,
 })
@@ -75,12 +94,15 @@ terms_layout = data.StructLayout({
 def term(beat, polarity, index):
     """Circle pixel ``index``'s ``"bright"`` or ``"dark"`` term, from a beat of
     ``terms_layout``: its margin where it is of that polarity, else 0."""
-    flag = (beat.is_bright if polarity == "bright" else beat.is_dark)[index]
+    flag = (beat.bright if polarity == "bright" else beat.dark)[index]
     return beat.margin[index] & flag.replicate(PIXEL_BITS)
 
 
 #: What the contiguity test looks at: the flags, and whether the pixel may be a corner at all.
 flags_layout = data.StructLayout({"bright": CIRCLE_SIZE, "dark": CIRCLE_SIZE, "interior": 1})
+
+#: What the contiguity test finds: ``candidate``, the pixel passes the segment test (before NMS).
+segment_layout = data.StructLayout({"candidate": 1})
 
 
 def score_layout(score):
@@ -88,12 +110,13 @@ def score_layout(score):
 
 
 def candidate_layout(score):
-    """A pixel after the segment test: its score (0 unless a corner) and corner flag."""
-    return data.StructLayout({"score": SCORE_BITS[score], "corner": 1})
+    """A pixel after the segment test: its score (0 unless a candidate) and its
+    ``candidate`` flag, the segment test before NMS."""
+    return data.StructLayout({"score": SCORE_BITS[score], "candidate": 1})
 
 
 def nms_input_layout(score):
-    return data.StructLayout({"candidate": candidate_layout(score), "tags": Tags})
+    return data.StructLayout({"pixel": candidate_layout(score), "tags": Tags})
 
 
 def output_layout(score):
@@ -103,9 +126,22 @@ def output_layout(score):
                               "sof": 1, "eol": 1})
 
 
+def nms_output_layout(score):
+    """A pixel leaving the NMS: the processor's output pixel, whether it is emitted (it lies
+    in the frame, and the beat is valid) and whether it ends its frame."""
+    return data.StructLayout({"pixel": output_layout(score), "emit": 1, "eof": 1})
+
+
 def dense_layout(score, lanes):
     """The processor's dense output beat: one :func:`output_layout` per lane."""
     return data.ArrayLayout(output_layout(score), lanes)
+
+
+def queued_layout(score, lanes):
+    """A dense output beat as it waits in the keypoint queue: the lanes, whether the beat ends
+    its frame, and whether any of its lanes is a corner (worked out before the queue, so that
+    the keypoint list's decisions on the queue's head wait for no OR of the lanes)."""
+    return data.StructLayout({"pixels": dense_layout(score, lanes), "eof": 1, "any_corner": 1})
 
 
 def keypoint_layout(score, *, max_width, max_height):

@@ -1,4 +1,5 @@
-"""The stall rule, written once, and the register helpers the stages describe their logic with.
+"""The stall rule, written once, the register helpers the stages describe their logic with,
+and :class:`PerLane`, which makes a stage of ``lanes`` pixels from a stage of one.
 
 Every stage between the front end and the output queue follows one stall rule: ``i.ready`` is
 ``o.ready``, and all of its registers load only while ``o.ready`` is high. A stalled pipeline
@@ -14,9 +15,11 @@ place), so the enables reach the block RAMs as one gate, not as a mux per enclos
 """
 
 from amaranth.hdl import EnableInserter, Module, Mux, Signal
-from amaranth.lib import wiring
+from amaranth.lib import data, stream, wiring
+from amaranth.lib.wiring import In, Out
 
-__all__ = ["Stage", "delayed", "pipelined_tree", "maximum", "minimum", "KEEP", "DATA"]
+__all__ = ["Stage", "PerLane", "delayed", "pipelined_tree", "maximum", "minimum", "KEEP",
+           "DATA"]
 
 #: The attributes of a register that synthesis must not merge with an equal one: a copy of a
 #: flag made so that each copy drives a part of its fanout. Yosys keeps a flip-flop whose cell
@@ -49,8 +52,10 @@ class Stage(wiring.Component):
     and those of its submodules load only while ``o.ready`` is high. Its latency, the cycles
     from a beat entering to its result leaving with no stalls, is declared one way: the static
     :meth:`latency_for` of the constructor's parameters, so that a processor's latency is known
-    without building its stages. ``self.latency`` is that figure for this instance, and
-    tests/gateware/test_stages.py measures it for every stage.
+    without building its stages. It takes exactly the constructor's keywords, those the
+    latency does not depend on too, so that a misspelt one is a TypeError, not a default.
+    ``self.latency`` is that figure for this instance (the subclass passes its keywords on to
+    this constructor), and tests/gateware/test_stages.py measures it for every stage.
     """
 
     def __init__(self, signature, **parameters):
@@ -79,6 +84,43 @@ class Stage(wiring.Component):
         self.logic(m)
         m.d.comb += self.i.ready.eq(self.o.ready)
         return m if self.enclosed else _RegisterEnable(self.o.ready)(m)
+
+
+class PerLane(Stage):
+    """``lanes`` copies of the single-pixel ``stage`` (a :class:`Stage` class, built with
+    ``parameters``), side by side on one beat.
+
+    The stages that look at one pixel at a time (thresholder, score, contiguity test) need
+    nothing from their neighbours, so a beat of ``lanes`` pixels is just ``lanes`` copies fed
+    from the lanes of the beat. All copies follow the stall rule on the one ``o.ready``, so
+    they stay in step and the first copy's ``valid`` stands for all of them.
+
+    Latency: the stage's. Stall rule: the :class:`Stage`'s.
+    """
+
+    def __init__(self, *, stage, lanes, **parameters):
+        self.stages = [stage(**parameters) for _ in range(lanes)]
+        first = self.stages[0]
+        super().__init__({
+            "i": In(stream.Signature(data.ArrayLayout(first.i.payload.shape(), lanes))),
+            "o": Out(stream.Signature(data.ArrayLayout(first.o.payload.shape(), lanes))),
+        }, stage=stage, lanes=lanes, **parameters)
+
+    @staticmethod
+    def latency_for(*, stage, lanes, **parameters):
+        # The stage's own keywords are checked by its latency_for.
+        return stage.latency_for(**parameters)
+
+    def logic(self, m):
+        for lane, stage in enumerate(self.stages):
+            m.submodules[f"lane{lane}"] = self.enclose(stage)
+            m.d.comb += [
+                stage.i.valid.eq(self.i.valid),
+                stage.i.payload.eq(self.i.payload[lane]),
+                stage.o.ready.eq(self.o.ready),
+                self.o.payload[lane].eq(stage.o.payload),
+            ]
+        m.d.comb += self.o.valid.eq(self.stages[0].o.valid)
 
 
 def delayed(m, value, cycles, name, shape=None, reset_less=False):

@@ -9,16 +9,22 @@ from amaranth.lib.wiring import In, Out
 
 from .. import spec
 from .geometry import MIN_SIZE, beats_behind, min_width
-from .layouts import LANES, THRESHOLD_BITS, dense_layout, input_layout, keypoint_layout
-from .pipeline import KEEP
+from .layouts import (
+    LANES,
+    THRESHOLD_BITS,
+    dense_layout,
+    input_layout,
+    keypoint_layout,
+    queued_layout,
+)
+from .pipeline import KEEP, PerLane
 from .stages.candidate import Candidate
 from .stages.frame_sync import FrameSync
-from .stages.keypoints import KeypointList, queued_layout
+from .stages.keypoints import KeypointList
 from .stages.line_memory import DP16KD_MAX_DEPTH
 from .stages.nms import NonMaxSuppression
 from .stages.thresholder import Thresholder
 from .stages.window import Window
-from .streams import PerLane
 
 __all__ = ["FastProcessor", "ProcessorConfig", "MAX_WIDTH_LIMIT", "MAX_HEIGHT_LIMIT",
            "TOP_NAME"]

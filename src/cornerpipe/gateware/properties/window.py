@@ -135,8 +135,8 @@ class ThresholderBench(Elaboratable):
         terms = thresholder.o.payload
         checks = []
         for polarity, got, flags, references in (
-                ("bright", terms.is_bright, spec.bright, spec.bright_terms),
-                ("dark", terms.is_dark, spec.dark, spec.dark_terms)):
+                ("bright", terms.bright, spec.bright, spec.bright_terms),
+                ("dark", terms.dark, spec.dark, spec.dark_terms)):
             for k in range(CIRCLE_SIZE):
                 checks += [
                     got[k] == delayed(m, flags[k], latency, f"{polarity}{k}", shape=1),
@@ -204,7 +204,7 @@ class CandidateBench(Elaboratable):
     score ``score`` and arc length ``arc_length``: for free flags (never bright and dark at
     once, and a flagged term in 1 .. 255 - t, as the thresholder gives them), margins,
     threshold and interior flag on every
-    cycle, the corner flag and the score (0 unless a corner) leave as the spec has them.
+    cycle, the candidate flag and the score (0 unless a candidate) leave as the spec has them.
     ``candidate`` replaces the stage under test (a test passes a broken one here)."""
 
     def __init__(self, *, score, arc_length, candidate=None):
@@ -222,8 +222,8 @@ class CandidateBench(Elaboratable):
         m.d.comb += [
             candidate.i.valid.eq(1),
             candidate.o.ready.eq(1),
-            beat.is_bright.eq(bright),
-            beat.is_dark.eq(dark),
+            beat.bright.eq(bright),
+            beat.dark.eq(dark),
             *(beat.margin[k].eq(margin) for k, margin in enumerate(margins)),
             beat.threshold.eq(threshold),
             beat.tags.interior.eq(interior),
@@ -233,16 +233,16 @@ class CandidateBench(Elaboratable):
         spec = SpecTerms(bright, dark, bright_terms, dark_terms, threshold, self.arc_length)
         latency = candidate.latency
         age = counting_up_to(m, latency, "age")
-        corner = delayed(m, spec.segment & interior, latency, "corner", shape=1)
+        expected_candidate = delayed(m, spec.segment & interior, latency, "candidate", shape=1)
         score = Signal(spec.score(self.score).shape())
         m.d.comb += score.eq(spec.score(self.score))
         expected_score = delayed(m, score, latency, "score")
-        result = candidate.o.payload.candidate
+        result = candidate.o.payload.pixel
         with m.If(age >= latency):
             m.d.comb += [
                 Assert(candidate.o.valid),
-                Assert(result.corner == corner),
-                Assert(result.score == Mux(corner, expected_score, 0)),
+                Assert(result.candidate == expected_candidate),
+                Assert(result.score == Mux(expected_candidate, expected_score, 0)),
             ]
         return m
 
@@ -278,8 +278,8 @@ class ArcMinimaBench(Elaboratable):
         bright, dark, margins, threshold = _thresholded(m)
         beat = Signal(terms_layout)
         m.d.comb += [
-            beat.is_bright.eq(bright),
-            beat.is_dark.eq(dark),
+            beat.bright.eq(bright),
+            beat.dark.eq(dark),
             *(beat.margin[k].eq(margin) for k, margin in enumerate(margins)),
             beat.threshold.eq(threshold),
         ]

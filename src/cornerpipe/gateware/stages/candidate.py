@@ -13,11 +13,11 @@ __all__ = ["Candidate"]
 
 class Candidate(Stage):
     """Forks each beat of terms into the score tree and the contiguity test, and joins their
-    results into a candidate for the NMS: the corner flag, and the score where it is set
-    (non-corners leave with score 0, which is what the NMS must see for them).
+    results into a pixel for the NMS: the candidate flag, and the score where it is set
+    (non-candidates leave with score 0, which is what the NMS must see for them).
 
     The paper runs the contiguity test after the score; here the two run at once, so the 32
-    flags need not be delayed along the score tree, only the single corner flag. Both follow
+    flags need not be delayed along the score tree, only the single candidate flag. Both follow
     the stall rule on the one ``o.ready``, so they stay in step.
 
     Latency: the score tree's (``SadScore`` and ``MaxThresholdScore`` 5 cycles). Stall rule:
@@ -46,17 +46,17 @@ class Candidate(Stage):
             scorer.i.payload.eq(beat),
             scorer.o.ready.eq(self.o.ready),
             segment.i.valid.eq(self.i.valid),
-            segment.i.payload.bright.eq(beat.is_bright),
-            segment.i.payload.dark.eq(beat.is_dark),
+            segment.i.payload.bright.eq(beat.bright),
+            segment.i.payload.dark.eq(beat.dark),
             segment.i.payload.interior.eq(beat.tags.interior),
             segment.o.ready.eq(self.o.ready),
         ]
-        corner = delayed(m, segment.o.payload.corner, self.latency - segment.latency, "corner",
-                         shape=1)
+        candidate = delayed(m, segment.o.payload.candidate, self.latency - segment.latency,
+                            "candidate", shape=1)
         score = scorer.o.payload.score
         m.d.comb += [
             self.o.valid.eq(scorer.o.valid),
-            self.o.payload.candidate.corner.eq(corner),
-            self.o.payload.candidate.score.eq(score & corner.replicate(len(score))),
+            self.o.payload.pixel.candidate.eq(candidate),
+            self.o.payload.pixel.score.eq(score & candidate.replicate(len(score))),
             self.o.payload.tags.eq(scorer.o.payload.tags),
         ]

@@ -45,7 +45,7 @@ class FrameSync(wiring.Component):
     """
 
     @staticmethod
-    def latency_for(**_):
+    def latency_for(*, max_width, max_height, lag, lanes=1):
         return 1
 
     def __init__(self, *, max_width, max_height, lag, lanes=1):
@@ -55,7 +55,8 @@ class FrameSync(wiring.Component):
         self.lag = lag
         self.centre_lag_beats = beats_behind(RADIUS, lanes)
         self.lag_beats = self.centre_lag_beats + beats_behind(lag - RADIUS, lanes)
-        self.latency = self.latency_for()
+        self.latency = self.latency_for(max_width=max_width, max_height=max_height, lag=lag,
+                                        lanes=lanes)
         super().__init__({
             "i": In(stream.Signature(input_layout(lanes))),
             "o": Out(stream.Signature(beat_layout(lanes))),

@@ -4,16 +4,9 @@ from amaranth.hdl import Cat, Module, Mux, Signal
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
-from ..layouts import dense_layout, keypoint_layout
+from ..layouts import keypoint_layout, queued_layout
 
-__all__ = ["KeypointList", "queued_layout"]
-
-
-def queued_layout(score, lanes):
-    """A dense output beat as it waits in the keypoint queue: the lanes, whether the beat ends
-    its frame, and whether any of its lanes is a corner (worked out before the queue, so that
-    the keypoint list's decisions on the queue's head wait for no OR of the lanes)."""
-    return data.StructLayout({"pixels": dense_layout(score, lanes), "eof": 1, "any_corner": 1})
+__all__ = ["KeypointList"]
 
 
 class KeypointList(wiring.Component):

@@ -4,6 +4,7 @@ from amaranth.hdl import Mux, Signal
 from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
+from ..layouts import columns_layout, line_buffers_layout
 from ..pipeline import DATA, Stage, delayed
 from .line_memory import ECP5_LUT_RAM_DEPTH, DP16KDLineMemory, LineMemory
 
@@ -41,7 +42,7 @@ class LineBuffers(Stage):
     """
 
     @staticmethod
-    def latency_for(*, registered=False, ecp5=False, **_):
+    def latency_for(*, count, depth, rest_shape, registered=False, ecp5=False):
         return 2 if registered or ecp5 else 1
 
     def __init__(self, value_shape, *, count, depth, rest_shape, registered=False, ecp5=False):
@@ -55,11 +56,9 @@ class LineBuffers(Stage):
         self.registered = registered or ecp5
         self._value_shape = value_shape
         super().__init__({
-            "i": In(stream.Signature(data.StructLayout(
-                {"value": value_shape, "line_end": 1, "rest": rest_shape}))),
-            "o": Out(stream.Signature(data.StructLayout(
-                {"column": data.ArrayLayout(value_shape, count + 1), "rest": rest_shape}))),
-        }, registered=registered, ecp5=ecp5)
+            "i": In(stream.Signature(line_buffers_layout(value_shape, rest_shape))),
+            "o": Out(stream.Signature(columns_layout(value_shape, count, rest_shape))),
+        }, count=count, depth=depth, rest_shape=rest_shape, registered=registered, ecp5=ecp5)
 
     def _lanes(self):
         """The memory word, and per lane a function that takes the lane's part of a value, or

@@ -5,23 +5,26 @@ from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
 from ..geometry import beats_behind, pixel_age
-from ..layouts import Tags, candidate_layout, nms_input_layout, output_layout
+from ..layouts import Tags, candidate_layout, nms_input_layout, nms_output_layout
 from ..pipeline import DATA, Stage, delayed, maximum, pipelined_tree
 from .line_buffers import LineBuffers
 
-__all__ = ["NonMaxSuppression", "nms_output_layout"]
+__all__ = ["NonMaxSuppression"]
 
 
-def nms_output_layout(score):
-    return data.StructLayout({"pixel": output_layout(score), "emit": 1, "eof": 1})
+def _line_buffers(*, size, max_width, lanes, ecp5_block_rams):
+    """The keywords of the NMS's line buffers (and so of their latency), for ``size`` 3 or 5."""
+    return dict(count=size - 1, depth=max_width // lanes,
+                rest_shape=data.ArrayLayout(Tags, lanes), registered=True, ecp5=ecp5_block_rams)
 
 
 class NonMaxSuppression(Stage):
-    """Keeps a corner only if its score beats every other score in the ``size`` x ``size``
-    window centred on it (``ties="keep"``: ``>=``, ``"suppress"``: ``>``). ``size`` 0 passes
-    the segment test through. Works on beats of ``lanes`` pixels.
+    """Makes a candidate (a pixel that passed the segment test) a corner only if its score
+    beats every other score in the ``size`` x ``size`` window centred on it
+    (``ties="keep"``: ``>=``, ``"suppress"``: ``>``). ``size`` 0 makes every candidate a
+    corner. Works on beats of ``lanes`` pixels.
 
-    Non-corners arrive with score 0, and no interior pixel's window reaches outside the frame,
+    Non-candidates arrive with score 0, and no interior pixel's window reaches outside the frame,
     so the window needs no edge handling. Instead of keeping all ``size`` x ``size`` scores,
     each incoming column is reduced to its maximum (and, for ties suppressed, the maximum
     without the centre line), and only those travel along the shift register: ``V_p`` then
@@ -43,10 +46,11 @@ class NonMaxSuppression(Stage):
     """
 
     @staticmethod
-    def latency_for(*, size, **_):
+    def latency_for(*, size, ties, score, max_width, lanes=1, ecp5_block_rams=False):
         if size == 0:
             return 1
-        return {3: 6, 5: 7}[size] + LineBuffers.latency_for(registered=True)
+        return {3: 6, 5: 7}[size] + LineBuffers.latency_for(**_line_buffers(
+            size=size, max_width=max_width, lanes=lanes, ecp5_block_rams=ecp5_block_rams))
 
     def __init__(self, *, size, ties, score, max_width, lanes=1, ecp5_block_rams=False):
         self.size = size
@@ -58,16 +62,17 @@ class NonMaxSuppression(Stage):
         super().__init__({
             "i": In(stream.Signature(data.ArrayLayout(nms_input_layout(score), lanes))),
             "o": Out(stream.Signature(data.ArrayLayout(nms_output_layout(score), lanes))),
-        }, size=size)
+        }, size=size, ties=ties, score=score, max_width=max_width, lanes=lanes,
+            ecp5_block_rams=ecp5_block_rams)
 
     def logic(self, m):
         if self.size == 0:
-            candidates = [beat.candidate for beat in self.i.payload]
+            candidates = [beat.pixel for beat in self.i.payload]
             tags = [beat.tags for beat in self.i.payload]
-            survivors = [candidate.corner for candidate in candidates]
+            corners = [candidate.candidate for candidate in candidates]
             valid = self.i.valid
         else:
-            survivors, candidates, tags, valid = self._suppress(m)
+            corners, candidates, tags, valid = self._suppress(m)
         m.d.sync += self.o.valid.eq(valid)
         for lane, out in enumerate(self.o.payload):
             m.d.sync += [
@@ -75,8 +80,8 @@ class NonMaxSuppression(Stage):
                 # register and the pipeline's advance, one gate.
                 out.emit.eq(valid & tags[lane].emit),
                 out.eof.eq(tags[lane].eof),
-                out.pixel.corner.eq(survivors[lane]),
-                out.pixel.candidate.eq(candidates[lane].corner),
+                out.pixel.corner.eq(corners[lane]),
+                out.pixel.candidate.eq(candidates[lane].candidate),
                 out.pixel.score.eq(candidates[lane].score),
                 out.pixel.sof.eq(tags[lane].sof),
                 out.pixel.eol.eq(tags[lane].eol),
@@ -87,9 +92,9 @@ class NonMaxSuppression(Stage):
         candidate = candidate_layout(self._score)
         lane_tags = data.ArrayLayout(Tags, lanes)
         m.submodules.line_buffers = lines = self.enclose(LineBuffers(
-            data.ArrayLayout(candidate, lanes), count=size - 1,
-            depth=self.max_width // lanes, rest_shape=lane_tags,
-            registered=True, ecp5=self.ecp5_block_rams))
+            data.ArrayLayout(candidate, lanes), **_line_buffers(
+                size=size, max_width=self.max_width, lanes=lanes,
+                ecp5_block_rams=self.ecp5_block_rams)))
         m.d.comb += [
             lines.i.valid.eq(self.i.valid),
             lines.i.payload.line_end.eq(self.i.payload[0].tags.line_end),
@@ -97,7 +102,7 @@ class NonMaxSuppression(Stage):
         ]
         for lane in range(lanes):
             m.d.comb += [
-                lines.i.payload.value[lane].eq(self.i.payload[lane].candidate),
+                lines.i.payload.value[lane].eq(self.i.payload[lane].pixel),
                 lines.i.payload.rest[lane].eq(self.i.payload[lane].tags),
             ]
         # The fabric's register behind the block RAMs' (see the class's docstring).
@@ -152,7 +157,7 @@ class NonMaxSuppression(Stage):
         # The centre meets the column maxima of its window all at once, one comparison each,
         # rather than their maximum: no tree of maxima, and no copies of the centre waiting
         # beside one. Only the outcomes are registered.
-        survivors, centres, window_latency = [], [], 1
+        corners, centres, window_latency = [], [], 1
         for lane, age in enumerate(centre_ages):
             neighbours = [shifted["column_max"][age - dx] for dx in range(-half, half + 1)
                           if keep or dx != 0]
@@ -164,8 +169,8 @@ class NonMaxSuppression(Stage):
             beats = delayed(m, Cat(score >= neighbour if keep else score > neighbour
                                    for neighbour in neighbours),
                             window_latency, f"beats_{lane}", shape=len(neighbours), **DATA)
-            survivors.append(lane_centre.corner & beats.all())
+            corners.append(lane_centre.candidate & beats.all())
             centres.append(lane_centre)
         valid = delayed(m, valid, window_latency, "neighbours_valid")
         tags = delayed(m, tags, window_latency, "neighbours_tags", shape=lane_tags)
-        return survivors, centres, list(tags), valid
+        return corners, centres, list(tags), valid

@@ -47,7 +47,7 @@ class SadScore(_ScoreStage):
     score = "sad"
 
     @staticmethod
-    def latency_for(**_):
+    def latency_for(*, arc_length):
         return 5
 
     def tree(self, m, beat):
@@ -82,7 +82,7 @@ class MaxThresholdScore(_ScoreStage):
     score = "max-threshold"
 
     @staticmethod
-    def latency_for(**_):
+    def latency_for(*, arc_length):
         return 5
 
     def tree(self, m, beat):
@@ -108,8 +108,8 @@ def arc_minima(m, beat, *, arc_length):
     size = CIRCLE_SIZE
     # (the minimum margin, and per polarity whether all flags are set) of each run
     runs = [beat.margin[k] for k in range(size)]
-    complete = {"bright": [beat.is_bright[k] for k in range(size)],
-                "dark": [beat.is_dark[k] for k in range(size)]}
+    complete = {"bright": [beat.bright[k] for k in range(size)],
+                "dark": [beat.dark[k] for k in range(size)]}
     for span in (1, 2, 4):  # runs of 2, 4, 8
         runs = [minimum(runs[k], runs[(k + span) % size]) for k in range(size)]
         for polarity, flags in complete.items():

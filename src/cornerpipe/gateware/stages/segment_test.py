@@ -1,11 +1,11 @@
 """The contiguity test: n contiguous bright or dark pixels out of 16 (Kraft 2008)."""
 
 from amaranth.hdl import Cat, Signal
-from amaranth.lib import data, stream
+from amaranth.lib import stream
 from amaranth.lib.wiring import In, Out
 
 from ...spec import arcs
-from ..layouts import flags_layout
+from ..layouts import flags_layout, segment_layout
 from ..pipeline import DATA, Stage
 
 __all__ = ["SegmentTest"]
@@ -16,8 +16,8 @@ ARCS_PER_GROUP = 4
 
 
 class SegmentTest(Stage):
-    """A pixel is a corner if one of the 16 arcs of ``arc_length`` pixels is all bright or all
-    dark, and it is an interior pixel.
+    """A pixel is a candidate (a corner before NMS) if one of the 16 arcs of ``arc_length``
+    pixels is all bright or all dark, and it is an interior pixel.
 
     The first cycle finds, per polarity, whether one of each group of ``ARCS_PER_GROUP``
     neighbouring arcs is complete (8 bits in all); the second ORs those. Done in one cycle, the
@@ -31,11 +31,11 @@ class SegmentTest(Stage):
         self.arc_length = arc_length
         super().__init__({
             "i": In(stream.Signature(flags_layout)),
-            "o": Out(stream.Signature(data.StructLayout({"corner": 1}))),
-        })
+            "o": Out(stream.Signature(segment_layout)),
+        }, arc_length=arc_length)
 
     @staticmethod
-    def latency_for(**_):
+    def latency_for(*, arc_length):
         return 2
 
     def logic(self, m):
@@ -55,4 +55,4 @@ class SegmentTest(Stage):
                          (flags, group) for flags in (beat.bright, beat.dark)
                          for group in groups)]
         m.d.sync += [interior.eq(beat.interior), valid.eq(self.i.valid),
-                     self.o.valid.eq(valid), self.o.payload.corner.eq(interior & partial.any())]
+                     self.o.valid.eq(valid), self.o.payload.candidate.eq(interior & partial.any())]

@@ -61,10 +61,10 @@ class Thresholder(Stage):
         ]
         # The margins and flags, registers without a reset (pipeline.DATA) behind the port.
         margin = Signal.like(self.o.payload.margin, **DATA)
-        is_bright = Signal.like(self.o.payload.is_bright, **DATA)
-        is_dark = Signal.like(self.o.payload.is_dark, **DATA)
-        m.d.comb += [self.o.payload.margin.eq(margin), self.o.payload.is_bright.eq(is_bright),
-                     self.o.payload.is_dark.eq(is_dark)]
+        bright = Signal.like(self.o.payload.bright, **DATA)
+        dark = Signal.like(self.o.payload.dark, **DATA)
+        m.d.comb += [self.o.payload.margin.eq(margin), self.o.payload.bright.eq(bright),
+                     self.o.payload.dark.eq(dark)]
         for index in range(CIRCLE_SIZE):
             above, below = differences[index].above, differences[index].below
             no_bright_here, no_dark_here = no_bright[index // share], no_dark[index // share]
@@ -75,8 +75,8 @@ class Thresholder(Stage):
                 # A dark pixel lies below the upper bound, or no pixel is bright.
                 margin[index].eq(
                     Mux(above[-1] | no_bright_here, below[:PIXEL_BITS], above[:PIXEL_BITS])),
-                is_bright[index].eq(
+                bright[index].eq(
                     ~no_bright_here & ~above[-1] & above[:PIXEL_BITS].any()),
-                is_dark[index].eq(
+                dark[index].eq(
                     ~no_dark_here & ~below[-1] & below[:PIXEL_BITS].any()),
             ]

@@ -6,13 +6,19 @@ from amaranth.lib.wiring import In, Out
 
 from ...spec import CIRCLE, RADIUS
 from ..geometry import beats_behind, pixel_age
-from ..layouts import BOUND_COPIES, PIXEL_BITS, THRESHOLD_BITS, Tags, beat_layout, window_layout
+from ..layouts import BOUND_COPIES, PIXEL_BITS, beat_layout, beat_rest_layout, window_layout
 from ..pipeline import Stage
 from .line_buffers import LineBuffers
 
 __all__ = ["Window"]
 
 SIZE = 2 * RADIUS + 1
+
+
+def _line_buffers(*, max_width, lanes, registered_rams, ecp5_block_rams):
+    """The keywords of the window's line buffers (and so of their latency)."""
+    return dict(count=SIZE - 1, depth=max_width // lanes, rest_shape=beat_rest_layout(lanes),
+                registered=registered_rams, ecp5=ecp5_block_rams)
 
 
 class Window(Stage):
@@ -30,8 +36,10 @@ class Window(Stage):
     """
 
     @staticmethod
-    def latency_for(*, registered_rams=False, ecp5_block_rams=False, **_):
-        return LineBuffers.latency_for(registered=registered_rams, ecp5=ecp5_block_rams) + 1
+    def latency_for(*, max_width, lanes=1, registered_rams=False, ecp5_block_rams=False):
+        return LineBuffers.latency_for(**_line_buffers(
+            max_width=max_width, lanes=lanes, registered_rams=registered_rams,
+            ecp5_block_rams=ecp5_block_rams)) + 1
 
     def __init__(self, *, max_width, lanes=1, registered_rams=False, ecp5_block_rams=False):
         self.max_width = max_width
@@ -41,16 +49,15 @@ class Window(Stage):
         super().__init__({
             "i": In(stream.Signature(beat_layout(lanes))),
             "o": Out(stream.Signature(data.ArrayLayout(window_layout, lanes))),
-        }, registered_rams=registered_rams, ecp5_block_rams=ecp5_block_rams)
+        }, max_width=max_width, lanes=lanes, registered_rams=registered_rams,
+            ecp5_block_rams=ecp5_block_rams)
 
     def logic(self, m):
         lanes = self.lanes
-        rest = data.StructLayout({"threshold": THRESHOLD_BITS,
-                                  "tags": data.ArrayLayout(Tags, lanes)})
         m.submodules.line_buffers = lines = self.enclose(LineBuffers(
-            data.ArrayLayout(PIXEL_BITS, lanes), count=SIZE - 1,
-            depth=self.max_width // lanes, rest_shape=rest, registered=self.registered_rams,
-            ecp5=self.ecp5_block_rams))
+            data.ArrayLayout(PIXEL_BITS, lanes), **_line_buffers(
+                max_width=self.max_width, lanes=lanes, registered_rams=self.registered_rams,
+                ecp5_block_rams=self.ecp5_block_rams)))
         m.d.comb += [
             lines.i.valid.eq(self.i.valid),
             lines.i.payload.value.eq(self.i.payload.pixels),
