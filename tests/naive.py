@@ -77,11 +77,12 @@ def max_threshold_score(centre, ring, threshold, arc_length):
 
 
 def naive_maps(image, threshold, arc_length, score, nms, nms_ties):
-    """(corner, score, survivor) as lists of lists, H rows of W entries."""
+    """(candidate, score, corner) as lists of lists, H rows of W entries: the corner flag before
+    NMS, the score and the corner flag after NMS, as :class:`cornerpipe.CornerMaps` names them."""
     pixels = image.tolist()
     height = len(pixels)
     width = len(pixels[0])
-    corner = [[False] * width for _ in range(height)]
+    candidate = [[False] * width for _ in range(height)]
     scores = [[0] * width for _ in range(height)]
     for y in range(3, height - 3):
         for x in range(3, width - 3):
@@ -89,7 +90,7 @@ def naive_maps(image, threshold, arc_length, score, nms, nms_ties):
             ring = ring_of(pixels, x, y)
             if not is_corner(centre, ring, threshold, arc_length):
                 continue
-            corner[y][x] = True
+            candidate[y][x] = True
             if score == "sad":
                 scores[y][x] = sad_score(centre, ring, threshold)
             elif score == "max-threshold":
@@ -97,11 +98,11 @@ def naive_maps(image, threshold, arc_length, score, nms, nms_ties):
             else:
                 raise AssertionError(score)
 
-    survivor = [[False] * width for _ in range(height)]
+    corner = [[False] * width for _ in range(height)]
     half = nms // 2
     for y in range(height):
         for x in range(width):
-            if not corner[y][x]:
+            if not candidate[y][x]:
                 continue
             alive = True
             for dy in range(-half, half + 1):
@@ -115,14 +116,14 @@ def naive_maps(image, threshold, arc_length, score, nms, nms_ties):
                         alive = alive and scores[y][x] >= other
                     else:
                         alive = alive and scores[y][x] > other
-            survivor[y][x] = alive
-    return corner, scores, survivor
+            corner[y][x] = alive
+    return candidate, scores, corner
 
 
-def naive_corners(survivor, scores):
-    """The survivors as (x, y, score) in raster order."""
+def naive_corners(corner, scores):
+    """The corners after NMS as (x, y, score) in raster order."""
     found = []
-    for y, row in enumerate(survivor):
+    for y, row in enumerate(corner):
         for x, alive in enumerate(row):
             if alive:
                 found.append((x, y, scores[y][x]))

@@ -34,7 +34,7 @@ def check_frame(words, image, threshold, options, lanes=1):
     EOL where they belong: decode_frame checks that); returns the model's maps."""
     model = cornerpipe.corner_maps(image, threshold, backend="reference", **options)
     maps = decode_frame(words, image.shape, model.params, lanes)
-    np.testing.assert_array_equal(maps.corner, model.corner, "candidate")
+    np.testing.assert_array_equal(maps.candidate, model.candidate, "candidate")
     np.testing.assert_array_equal(maps.score, model.score, "score")
-    np.testing.assert_array_equal(maps.survivor, model.survivor, "corner")
+    np.testing.assert_array_equal(maps.corner, model.corner, "corner")
     return model

@@ -36,8 +36,8 @@ def save(path, pixels, mode=None):
 def expected_corners(pixels, threshold=35, preset="kraft2008", **options):
     """What SPEC.md says, from the naive model: [{"x", "y", "score"}, ...] in raster order."""
     params = {**PRESETS[preset], **options}
-    _, score, survivor = naive_maps(pixels, threshold, **params)
-    return [{"x": x, "y": y, "score": s} for x, y, s in naive_corners(survivor, score)]
+    _, score, corner = naive_maps(pixels, threshold, **params)
+    return [{"x": x, "y": y, "score": s} for x, y, s in naive_corners(corner, score)]
 
 
 @pytest.fixture

@@ -34,11 +34,11 @@ def centre_result(image, threshold, **options):
     """(is corner, score) of the centre pixel of a 7 x 7 patch, checking nothing else is."""
     options.setdefault("nms", 0)
     maps = cornerpipe.corner_maps(image, threshold, **options)
-    others = maps.corner.copy()
+    others = maps.candidate.copy()
     others[3, 3] = False
     assert not others.any(), "only (3, 3) is interior in a 7 x 7 image"
-    assert not maps.score[others | ~maps.corner].any(), "non-corners have score 0"
-    return bool(maps.corner[3, 3]), int(maps.score[3, 3])
+    assert not maps.score[others | ~maps.candidate].any(), "non-corners have score 0"
+    return bool(maps.candidate[3, 3]), int(maps.score[3, 3])
 
 
 def field(height, width, dots, background=200):
@@ -178,8 +178,8 @@ def test_border_pixels_are_never_corners(x, y, inside, preset):
     for nms in (0, None):
         maps = cornerpipe.corner_maps(image, 20, preset=preset, arc_length=16, nms=nms)
         expected = [(x, y)] if inside else []
+        assert positions(maps.candidate) == expected
         assert positions(maps.corner) == expected
-        assert positions(maps.survivor) == expected
         assert positions(maps.score) == expected
     corners = cornerpipe.detect(image, 20, preset=preset)
     assert list(zip(corners.x.tolist(), corners.y.tolist())) == ([(x, y)] if inside else [])
@@ -264,14 +264,14 @@ def test_nms_equal_scores(offset, nms, ties):
     first, second = (6, 6), (6 + dx, 6 + dy)
     image = field(13, 15, {first: 0, second: 0})
     maps = cornerpipe.corner_maps(image, 20, nms=nms, nms_ties=ties)
-    assert positions(maps.corner) == sorted([first, second])
+    assert positions(maps.candidate) == sorted([first, second])
     score = dot_score(0, offset)
     assert maps.score[6, 6] == maps.score[6 + dy, 6 + dx] == score
     in_window = max(abs(dx), abs(dy)) <= nms // 2
     # keep: V_p >= V_q for all q, so equal neighbours both stay; suppress: V_p > V_q, so both
     # go - unless the other is outside the window.
     survive = ties == "keep" or not in_window
-    assert positions(maps.survivor) == (sorted([first, second]) if survive else [])
+    assert positions(maps.corner) == (sorted([first, second]) if survive else [])
 
 
 @pytest.mark.parametrize("ties", ["keep", "suppress"])
@@ -280,7 +280,7 @@ def test_nms_equal_scores_max_threshold(ties):
     image = field(11, 13, {(5, 5): 0, (6, 5): 0})
     maps = cornerpipe.corner_maps(image, 20, preset="opencv", nms_ties=ties)
     assert maps.score[5, 5] == maps.score[5, 6] == 199
-    assert positions(maps.survivor) == ([(5, 5), (6, 5)] if ties == "keep" else [])
+    assert positions(maps.corner) == ([(5, 5), (6, 5)] if ties == "keep" else [])
 
 
 @pytest.mark.parametrize("offset", [(2, 0), (0, 2), (2, 1), (-2, -1), (2, -2), (-1, -2)])
@@ -293,18 +293,18 @@ def test_nms_5x5_suppresses_a_neighbour_at_distance_2_but_3x3_does_not(offset, t
     maps3 = cornerpipe.corner_maps(image, 20, nms=3, nms_ties=ties)
     assert maps5.score[5, 5] == dot_score(0, offset) > maps5.score[5 + dy, 5 + dx] == dot_score(
         10, offset)
-    assert positions(maps5.survivor) == [strong]
-    assert positions(maps3.survivor) == sorted([strong, weak])
+    assert positions(maps5.corner) == [strong]
+    assert positions(maps3.corner) == sorted([strong, weak])
 
 
 @pytest.mark.parametrize("preset", ["kraft2008", "opencv"])
 def test_nms_0_keeps_every_corner(preset):
     image = field(11, 13, {(5, 5): 0, (6, 5): 0, (7, 6): 10, (5, 7): 30})
     maps = cornerpipe.corner_maps(image, 20, preset=preset, nms=0, nms_ties="suppress")
-    assert positions(maps.corner) == [(5, 5), (5, 7), (6, 5), (7, 6)]
-    assert np.array_equal(maps.survivor, maps.corner)
+    assert positions(maps.candidate) == [(5, 5), (5, 7), (6, 5), (7, 6)]
+    assert np.array_equal(maps.corner, maps.candidate)
     with_nms = cornerpipe.corner_maps(image, 20, preset=preset, nms_ties="suppress")
-    assert with_nms.survivor.sum() < maps.survivor.sum()  # so nms=0 did turn something off
+    assert with_nms.corner.sum() < maps.corner.sum()  # so nms=0 did turn something off
 
 
 def test_nms_window_is_centred():
@@ -312,11 +312,11 @@ def test_nms_window_is_centred():
     # two pixels right; one three pixels away is not (see test_nms_equal_scores for 3 x 3).
     for dx in (-2, 2):
         image = field(11, 15, {(7, 5): 0, (7 + dx, 5): 10})
-        assert positions(cornerpipe.corner_maps(image, 20).survivor) == [(7, 5)]
+        assert positions(cornerpipe.corner_maps(image, 20).corner) == [(7, 5)]
     for dx in (-3, 3):
         image = field(11, 15, {(7, 5): 0, (7 + dx, 5): 10})
-        survivors = positions(cornerpipe.corner_maps(image, 20).survivor)
-        assert survivors == sorted([(7, 5), (7 + dx, 5)])
+        corners = positions(cornerpipe.corner_maps(image, 20).corner)
+        assert corners == sorted([(7, 5), (7 + dx, 5)])
 
 
 # --- the per-pixel maps ----------------------------------------------------------------------
@@ -327,29 +327,39 @@ def test_corner_maps_by_hand():
     # survives.
     image = field(11, 13, {(5, 5): 0, (7, 5): 10})
     maps = cornerpipe.corner_maps(image, 20)
-    assert maps.corner.shape == maps.score.shape == maps.survivor.shape == (11, 13)
-    assert maps.corner.dtype == bool and maps.survivor.dtype == bool
+    assert maps.candidate.shape == maps.score.shape == maps.corner.shape == (11, 13)
+    assert maps.candidate.dtype == bool and maps.corner.dtype == bool
     assert np.issubdtype(maps.score.dtype, np.integer)
-    assert positions(maps.corner) == [(5, 5), (7, 5)]
+    assert positions(maps.candidate) == [(5, 5), (7, 5)]
     expected_score = np.zeros((11, 13), dtype=np.int64)
     expected_score[5, 5] = 2880
     expected_score[5, 7] = 2720
     assert np.array_equal(maps.score, expected_score)
     # (8, 5) has dot (5, 5) on its circle (offset (-3, 0)): one dark pixel worth 180 to a sum,
     # but it is no corner, so its score is 0.
-    assert maps.score[5, 8] == 0 and not maps.corner[5, 8]
-    assert positions(maps.survivor) == [(5, 5)]
+    assert maps.score[5, 8] == 0 and not maps.candidate[5, 8]
+    assert positions(maps.corner) == [(5, 5)]
     assert maps.params == cornerpipe.DetectorParams(
         20, cornerpipe.DetectorOptions(9, "sad", 5, "keep", "kraft2008"))
-    # detect() is the survivor list of the same maps.
+    # detect() is the corner list of the same maps.
     corners = cornerpipe.detect(image, 20)
     assert corners == maps.corners()
     assert (corners.x.tolist(), corners.y.tolist(), corners.score.tolist()) == ([5], [5], [2880])
-    # With 3 x 3 both survive; corner and score maps do not depend on NMS.
+    # With 3 x 3 both survive; candidate and score maps do not depend on NMS.
     maps3 = cornerpipe.corner_maps(image, 20, nms=3)
-    assert positions(maps3.survivor) == [(5, 5), (7, 5)]
-    assert np.array_equal(maps3.corner, maps.corner)
+    assert positions(maps3.corner) == [(5, 5), (7, 5)]
+    assert np.array_equal(maps3.candidate, maps.candidate)
     assert np.array_equal(maps3.score, maps.score)
+
+
+@pytest.mark.parametrize("backend", ["cpu", "reference"])
+def test_survivor_is_the_corner_map_with_a_deprecation_warning(backend):
+    # The maps' old name for the flag after NMS still reads it, and says what it is now.
+    maps = cornerpipe.corner_maps(field(11, 13, {(5, 5): 0, (7, 5): 10}), 20, backend=backend)
+    with pytest.warns(DeprecationWarning, match=r"CornerMaps\.corner .*CornerMaps\.candidate"):
+        survivor = maps.survivor
+    assert survivor is maps.corner
+    assert positions(survivor) == [(5, 5)] != positions(maps.candidate)
 
 
 # --- the corner list -------------------------------------------------------------------------

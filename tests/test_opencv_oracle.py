@@ -38,4 +38,4 @@ def test_corner_set_without_nms_equals_opencv(real_image, threshold, preset):
     assert got == expected, name
     # ... and that set is exactly the pre-NMS corner map.
     maps = cornerpipe.corner_maps(pixels, threshold, preset=preset)
-    assert int(maps.corner.sum()) == len(expected)
+    assert int(maps.candidate.sum()) == len(expected)

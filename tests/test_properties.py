@@ -76,14 +76,14 @@ def check_against_naive(image, threshold, preset, options):
     maps = cornerpipe.corner_maps(image, threshold, preset=preset, **options)
     assert maps.params.to_dict() == dict(threshold=threshold, preset=preset, **params)
 
-    corner, score, survivor = naive_maps(image, threshold, **params)
-    assert np.array_equal(maps.corner, np.array(corner, dtype=bool))
+    candidate, score, corner = naive_maps(image, threshold, **params)
+    assert np.array_equal(maps.candidate, np.array(candidate, dtype=bool))
     assert np.array_equal(maps.score, np.array(score, dtype=np.int64))
-    assert np.array_equal(maps.survivor, np.array(survivor, dtype=bool))
+    assert np.array_equal(maps.corner, np.array(corner, dtype=bool))
 
     corners = cornerpipe.detect(image, threshold, preset=preset, **options)
     got = list(zip(corners.x.tolist(), corners.y.tolist(), corners.score.tolist()))
-    assert got == naive_corners(survivor, score)
+    assert got == naive_corners(corner, score)
     assert (corners.width, corners.height) == (image.shape[1], image.shape[0])
     return maps
 
@@ -116,7 +116,7 @@ def test_real_image_crops_equal_naive(real_images, preset):
     for name, pixels in real_images:
         crop = np.ascontiguousarray(pixels[200:248, 300:364])
         maps = check_against_naive(crop, 12, preset, {})
-        assert maps.corner.any(), name
+        assert maps.candidate.any(), name
 
 
 def test_overrides_that_are_falsy_or_equal_to_the_default_still_apply():
@@ -125,8 +125,8 @@ def test_overrides_that_are_falsy_or_equal_to_the_default_still_apply():
     image[8, 8] = image[8, 9] = 0  # two adjacent corners of equal score
     maps = cornerpipe.corner_maps(image, 20, preset="opencv", nms=0)
     assert maps.params.nms == 0 and maps.params.score == "max-threshold"
-    assert int(maps.survivor.sum()) == 2  # with the preset's 3 x 3 suppress ties: 0
-    assert int(cornerpipe.corner_maps(image, 20, preset="opencv").survivor.sum()) == 0
+    assert int(maps.corner.sum()) == 2  # with the preset's 3 x 3 suppress ties: 0
+    assert int(cornerpipe.corner_maps(image, 20, preset="opencv").corner.sum()) == 0
     maps = cornerpipe.corner_maps(image, 0, preset="kraft2008", nms_ties="suppress", nms=3)
     assert maps.params.threshold == 0
     assert (maps.params.nms, maps.params.nms_ties, maps.params.score) == (3, "suppress", "sad")
@@ -142,9 +142,9 @@ def test_generated_images_have_corners():
     @given(image=images())
     def collect(image):
         maps = cornerpipe.corner_maps(image, 10, preset="opencv")
-        drawn.append((int(maps.corner.sum()), int(maps.survivor.sum())))
+        drawn.append((int(maps.candidate.sum()), int(maps.corner.sum())))
 
     collect()
-    with_corners = sum(1 for corners, _ in drawn if corners)
-    assert with_corners >= len(drawn) // 3, drawn
-    assert any(survivors < corners for corners, survivors in drawn), drawn
+    with_candidates = sum(1 for candidates, _ in drawn if candidates)
+    assert with_candidates >= len(drawn) // 3, drawn
+    assert any(corners < candidates for candidates, corners in drawn), drawn

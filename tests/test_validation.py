@@ -157,7 +157,7 @@ def test_any_uint8_layout_is_accepted_and_gives_the_same_result(make):
     readonly = np.array(view)
     readonly.setflags(write=False)
     expected = cornerpipe.corner_maps(np.ascontiguousarray(view), 10)
-    assert expected.corner.any()
+    assert expected.candidate.any()
     assert cornerpipe.corner_maps(view, 10).equals(expected)
     assert cornerpipe.corner_maps(readonly, 10).equals(expected)
     assert np.array_equal(view, make(base))  # the input was not modified

@@ -510,9 +510,9 @@ def _simulate_task(work, *, params, args, progress):
                         failure=f"{image.name}: the processor broke the stream contract: "
                                 f"{problem}")
     model = corner_maps(image.pixels, params.threshold, **params.options.to_dict())
-    mismatches = int(np.count_nonzero((result.maps.survivor != model.survivor)
+    mismatches = int(np.count_nonzero((result.maps.corner != model.corner)
                                       | (result.maps.score != model.score)
-                                      | (result.maps.corner != model.corner)))
+                                      | (result.maps.candidate != model.candidate)))
     keypoints_match = result.corners == model.corners()
     outcome = _Outcome(image.name, result.corners, {
         "result": result, "mismatches": mismatches, "keypoints_match": keypoints_match},

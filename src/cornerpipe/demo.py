@@ -53,9 +53,9 @@ def main():
         print(f"cornerpipe: error: {problem}", file=sys.stderr)
         return 2
     hardware_seconds = time.perf_counter() - start
-    mismatches = int(((hardware.maps.survivor != model.survivor)
+    mismatches = int(((hardware.maps.corner != model.corner)
                       | (hardware.maps.score != model.score)
-                      | (hardware.maps.corner != model.corner)).sum())
+                      | (hardware.maps.candidate != model.candidate)).sum())
 
     corners = model.corners()
     OUT.mkdir(exist_ok=True)

@@ -39,7 +39,8 @@ def _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend):
 
 def corner_maps(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, score=None,
                 nms=None, nms_ties=None, backend=DEFAULT_BACKEND):
-    """Per-pixel maps of a FAST detection: corner flag before NMS, score, flag after NMS.
+    """Per-pixel maps of a FAST detection: ``candidate`` (the corner flag before NMS),
+    ``score`` and ``corner`` (after NMS).
 
     Takes the same arguments as :func:`detect` and returns a :class:`CornerMaps`.
     """

@@ -4,6 +4,7 @@ reading corner lists back from the files the command line writes."""
 import csv
 import json
 import numbers
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import NamedTuple
@@ -28,27 +29,38 @@ class Corner(NamedTuple):
 
 @dataclass(frozen=True, eq=False)
 class CornerMaps:
-    """Per-pixel outputs, each H x W: what the gateware is checked against pixel by pixel.
+    """Per-pixel outputs, each H x W: what the gateware is checked against pixel by pixel, with
+    the names of its output pixel.
 
-    ``corner`` is the segment test before NMS, ``score`` the corner score (0 for non-corners),
-    ``survivor`` the corner flag after NMS.
+    ``candidate`` is the segment test (the corner flag before NMS), ``score`` the corner score
+    (0 where not a candidate), ``corner`` the corner flag after NMS. (``corner`` used to be the
+    flag before NMS and ``survivor`` the one after; ``survivor`` still reads ``corner``, with a
+    DeprecationWarning.)
     """
-    corner: np.ndarray
+    candidate: np.ndarray
     score: np.ndarray
-    survivor: np.ndarray
+    corner: np.ndarray
     params: DetectorParams
 
+    @property
+    def survivor(self):
+        """Deprecated: the corner flag after NMS, which is :attr:`corner` now."""
+        warnings.warn("CornerMaps.survivor is deprecated: it is CornerMaps.corner now (after "
+                      "NMS), and the flag before NMS is CornerMaps.candidate",
+                      DeprecationWarning, stacklevel=2)
+        return self.corner
+
     def corners(self):
-        y, x = np.nonzero(self.survivor)  # np.nonzero walks in raster order
-        height, width = self.survivor.shape
+        y, x = np.nonzero(self.corner)  # np.nonzero walks in raster order
+        height, width = self.corner.shape
         return Corners(x=x.astype(np.int32), y=y.astype(np.int32),
                        score=self.score[y, x].astype(np.int32), width=width, height=height,
                        params=self.params)
 
     def equals(self, other):
-        return (np.array_equal(self.corner, other.corner)
+        return (np.array_equal(self.candidate, other.candidate)
                 and np.array_equal(self.score, other.score)
-                and np.array_equal(self.survivor, other.survivor))
+                and np.array_equal(self.corner, other.corner))
 
 
 @dataclass(frozen=True, eq=False)

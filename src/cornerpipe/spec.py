@@ -202,22 +202,23 @@ def score_max_threshold(ring, centre, arc_length):
     return best - 1
 
 
-def non_max_suppression(score, corner, size, ties):
-    """Corners that beat every other pixel of the ``size`` x ``size`` window centred on them.
+def non_max_suppression(score, candidate, size, ties):
+    """The corners: the candidates (the segment test's map) that beat every other pixel of the
+    ``size`` x ``size`` window centred on them.
 
-    ``score`` is the full score map (0 for non-corners); pixels outside the image count as 0.
-    ``ties="keep"`` keeps p when V_p >= V_q for all q, ``"suppress"`` needs V_p > V_q.
+    ``score`` is the full score map (0 for non-candidates); pixels outside the image count as
+    0. ``ties="keep"`` keeps p when V_p >= V_q for all q, ``"suppress"`` needs V_p > V_q.
     """
     if size == 0:
-        return corner.copy()
+        return candidate.copy()
     half = size // 2
     height, width = score.shape
     padded = np.pad(score, half)
     beats = np.greater_equal if ties == "keep" else np.greater
-    survivor = corner.copy()
+    corner = candidate.copy()
     for dy in range(-half, half + 1):
         for dx in range(-half, half + 1):
             if dx or dy:
                 neighbour = padded[half + dy:half + dy + height, half + dx:half + dx + width]
-                survivor &= beats(score, neighbour)
-    return survivor
+                corner &= beats(score, neighbour)
+    return corner

@@ -1,6 +1,7 @@
-"""The cpu backend (cornerpipe.cpu) against the golden model, bit for bit: every map (corner
-flag before NMS, score, survivor after NMS) and the corner list, on random images with random
-parameters and on every gray image scikit-image ships, on one thread and cut into bands.
+"""The cpu backend (cornerpipe.cpu) against the golden model, bit for bit: every map
+(candidate, the corner flag before NMS; score; corner, after NMS) and the corner list, on
+random images with random parameters and on every gray image scikit-image ships, on one thread
+and cut into bands.
 
 The tunables are set where they are read, in cornerpipe.cpu.driver (see patched)."""
 
@@ -62,7 +63,7 @@ def assert_same(image, params, reference=None):
     """cpu_maps and cpu_corners equal the golden model's maps and corners."""
     reference = reference_maps(image, params) if reference is None else reference
     maps = cpu.cpu_maps(image, params)
-    for name in ("corner", "score", "survivor"):
+    for name in ("candidate", "score", "corner"):
         got, expected = getattr(maps, name), getattr(reference, name)
         assert got.dtype == expected.dtype and got.shape == expected.shape, name
         mismatch = np.argwhere(got != expected)
@@ -142,7 +143,7 @@ def test_widths_around_the_block_size(width, preset):
     image[rng.random(image.shape) < 0.5] = 128
     for threshold in (10, 40):
         params = spec.resolve_params(threshold, preset)
-        assert reference_maps(image, params).corner.any() or width < 12
+        assert reference_maps(image, params).candidate.any() or width < 12
         assert_same(image, params)
 
 
@@ -152,7 +153,7 @@ def test_more_corners_than_the_first_output_room(threads):
     # for them (OUTPUT_SHARE): the kernel runs again with room for a corner at every pixel.
     image = np.random.default_rng(5).integers(0, 256, (120, 90)).astype(np.uint8)
     params = spec.resolve_params(0, "opencv", nms=0)
-    assert reference_maps(image, params).corner.mean() > 1 / driver.OUTPUT_SHARE
+    assert reference_maps(image, params).candidate.mean() > 1 / driver.OUTPUT_SHARE
     with bands(threads, per_thread=2, min_rows=4):
         assert_same(image, params)
     # And with hardly any room first, for ordinary images and parameters too.
@@ -170,7 +171,7 @@ def test_all_sixteen_bright_or_dark():
     for params in (spec.resolve_params(30, preset, arc_length=n, nms=0)
                    for preset in spec.PRESETS for n in (9, 16)):
         assert_same(image, params)
-        assert cpu.cpu_maps(image, params).corner[4, [10, 20]].all()
+        assert cpu.cpu_maps(image, params).candidate[4, [10, 20]].all()
 
 
 # --- real images -----------------------------------------------------------------------------
@@ -208,12 +209,12 @@ def test_real_images(name, preset, arc_length):
     # arc of 12); at 30 the busy images still have many.
     for threshold in (5, 30):
         base = real_reference(name, threshold, preset, arc_length)
-        assert (base.corner.any() or threshold > 5
+        assert (base.candidate.any() or threshold > 5
                 or (name, arc_length) == ("checkerboard", 12)), "a vacuous comparison"
         for nms in spec.NMS_SIZES:
             params = spec.resolve_params(threshold, preset, arc_length=arc_length, nms=nms)
-            survivor = spec.non_max_suppression(base.score, base.corner, nms, params.nms_ties)
-            reference = dataclasses.replace(base, survivor=survivor, params=params)
+            corner = spec.non_max_suppression(base.score, base.candidate, nms, params.nms_ties)
+            reference = dataclasses.replace(base, corner=corner, params=params)
             assert_same(image, params, reference)
 
 

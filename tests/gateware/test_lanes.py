@@ -57,19 +57,19 @@ def test_lanes_match_the_model(lanes, preset, registered_rams, stalls):
     outputs, listed, _, errors = run_lanes(config, frames, STALLS[stalls], seed=lanes)
     assert errors == 0
     assert len(listed) == len(frames)
-    start = survivors = 0
+    start = corners = 0
     for (image, threshold), keypoints in zip(frames, listed):
         beats = image.size // lanes
         model = cornerpipe.corner_maps(image, threshold, preset=preset, backend="reference")
-        survivors += model.survivor.sum()
+        corners += model.corner.sum()
         maps = decode_frame(outputs[start:start + beats], image.shape, model.params, lanes)
         start += beats
-        np.testing.assert_array_equal(maps.corner, model.corner)
+        np.testing.assert_array_equal(maps.candidate, model.candidate)
         np.testing.assert_array_equal(maps.score, model.score)
-        np.testing.assert_array_equal(maps.survivor, model.survivor)
+        np.testing.assert_array_equal(maps.corner, model.corner)
         assert decode_keypoints(keypoints, image.shape, config, model.params) == model.corners()
     assert start == len(outputs)
-    assert survivors >= 5
+    assert corners >= 5
 
 
 @pytest.mark.parametrize("lanes", [1, 8, 16])
@@ -80,7 +80,7 @@ def test_keypoints_with_nms_off(lanes):
     config = ProcessorConfig.create(max_width=48, max_height=16, nms=0, lanes=lanes)
     outputs, [keypoints], _, _ = run_lanes(config, [(image, 10)], 0.35, seed=3)
     model = cornerpipe.corner_maps(image, 10, nms=0, backend="reference")
-    per_beat = model.survivor.reshape(-1, lanes).sum(axis=1)
+    per_beat = model.corner.reshape(-1, lanes).sum(axis=1)
     assert lanes == 1 or per_beat.max() >= 3
     assert decode_keypoints(keypoints, image.shape, config, model.params) == model.corners()
 
@@ -151,7 +151,7 @@ def test_without_keypoint_list(lanes):
                                       {0: (20, 32, 12)}, stalls=0.35, seed=2,
                                       expected=image.size // lanes)
     model = cornerpipe.corner_maps(image, 20, backend="reference")
-    assert errors == 0 and model.survivor.sum() > 0
+    assert errors == 0 and model.corner.sum() > 0
     assert decode_frame(outputs, image.shape, model.params, lanes).equals(model)
 
 

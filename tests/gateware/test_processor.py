@@ -56,19 +56,19 @@ def random_frames(rng):
 
 def frames_worth_checking(config, seed):
     """The first random_frames from ``seed`` on which the golden model finds many corners,
-    NMS suppresses some of them, and the other tie rule would give other survivors."""
+    NMS suppresses some of them, and the other tie rule would give other corners."""
     rng = np.random.default_rng(seed)
     for _ in range(100):
         frames = random_frames(rng)
         models = [cornerpipe.corner_maps(image, t, **config) for image, t in frames]
         params = models[0].params
         other = "suppress" if params.nms_ties == "keep" else "keep"
-        if (sum(model.corner.sum() for model in models) >= 20
-                and sum(model.survivor.sum() for model in models) >= 3
+        if (sum(model.candidate.sum() for model in models) >= 20
+                and sum(model.corner.sum() for model in models) >= 3
                 and (params.nms == 0 or (
-                    any((model.survivor != model.corner).any() for model in models)
+                    any((model.corner != model.candidate).any() for model in models)
                     and any((cornerpipe.corner_maps(image, t, **{**config, "nms_ties": other})
-                             .survivor != model.survivor).any()
+                             .corner != model.corner).any()
                             for (image, t), model in zip(frames, models))))):
             return frames
     raise AssertionError(f"no frames worth checking in 100 draws from seed {seed}")
@@ -107,7 +107,7 @@ def test_frames_match_the_model(name, stalls):
     models, cycles, processor = run_frames(config, frames, STALLS[stalls], seed)
     if stalls == "steady":
         # Each keypoint may hold the stream back a few cycles (see test_cycles_per_frame).
-        keypoints = sum(int(model.survivor.sum()) for model in models)
+        keypoints = sum(int(model.corner.sum()) for model in models)
         assert cycles <= sum(period(processor, image.shape[1], image.shape[0])
                              for image, _ in frames) + processor.latency + 3 * keypoints
 
@@ -131,7 +131,7 @@ def test_back_to_back_sizes_and_thresholds(preset, stalls):
               (pattern("noise", 7, 7, rng), 10), (pattern("checker", 13, 9, rng), 30)]
     models, _, _ = run_frames(dict(preset=preset), frames, STALLS[stalls], seed=11,
                               max_width=32, max_height=24)
-    assert all(model.corner.any() for model in models[:2])
+    assert all(model.candidate.any() for model in models[:2])
 
 
 @pytest.mark.parametrize("stalls", sorted(STALLS))
@@ -209,7 +209,7 @@ def test_cycles_with_the_keypoint_list():
     dense = pattern("grid", 30, 14, np.random.default_rng(4))
     for image, exact in ((sparse, True), (dense, False)):
         models, cycles, processor = run_frames(config, [(image, 30)], 0.0, seed=1)
-        keypoints = int(models[0].survivor.sum())
+        keypoints = int(models[0].corner.sum())
         bound = period(processor, 30, 14) + processor.latency
         assert keypoints >= 4
         if exact:

@@ -206,8 +206,8 @@ def check(words, beats, image, threshold, cap=0):
     model's number of corners."""
     model = cornerpipe.corner_maps(image, threshold, backend="reference",
                                    **CONFIG.options.to_dict())
-    np.testing.assert_array_equal(words & 1, model.survivor, "corner")
-    np.testing.assert_array_equal((words >> 1) & 1, model.corner, "candidate")
+    np.testing.assert_array_equal(words & 1, model.corner, "corner")
+    np.testing.assert_array_equal((words >> 1) & 1, model.candidate, "candidate")
     np.testing.assert_array_equal(words >> SCORE_LSB, model.score, "score")
     assert words.max() < 1 << DENSE_WORD_BITS
     corners = model.corners()

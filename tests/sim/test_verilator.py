@@ -30,9 +30,9 @@ def test_real_image_is_bit_exact(name, preset):
         for stalls in (0.0, 0.3):
             result = simulate(image, threshold, preset=preset, simulator="verilator",
                               stalls=stalls, seed=threshold, max_width=MAX_WIDTH)
-            mismatched = ((result.maps.survivor != model.survivor)
+            mismatched = ((result.maps.corner != model.corner)
                           | (result.maps.score != model.score)
-                          | (result.maps.corner != model.corner))
+                          | (result.maps.candidate != model.candidate))
             assert not mismatched.any(), (name, preset, threshold, stalls,
                                           np.argwhere(mismatched)[:5])
             height, width = image.shape
@@ -82,7 +82,7 @@ def test_ecp5_block_rams_on_real_images(lanes):
                             stalls=0.3, seed=lanes, expected=width * height // lanes)
         maps = decode_frame(run.outputs, image.shape, model.params, lanes)
         assert maps.equals(model), (name, lanes)
-        assert run.errors == 0 and model.survivor.sum() > 50
+        assert run.errors == 0 and model.corner.sum() > 50
 
 
 def test_stalls_stretch_the_frame():

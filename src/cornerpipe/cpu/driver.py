@@ -56,7 +56,7 @@ def _helper_pool(threads):
         return _helpers
 
 
-def _run(image, params, all_corners):
+def _run(image, params, all_candidates):
     height, width = image.shape
     xlim = width - 2 * RADIUS
     if width < BLOCK + 2 * RADIUS:
@@ -74,7 +74,7 @@ def _run(image, params, all_corners):
     flat.flags.writeable = False
     options = params.options
     args = (flat, height, width, xlim, params.threshold, options.arc_length,
-            SCORE_KINDS[options.score], options.nms, options.nms_ties == "keep", all_corners,
+            SCORE_KINDS[options.score], options.nms, options.nms_ties == "keep", all_candidates,
             n_bands)
     # Room for a corner at every OUTPUT_SHARE-th pixel (real images have far fewer), or at
     # every pixel if that was not enough.
@@ -113,16 +113,16 @@ def cpu_corners(image, params):
 
 
 def cpu_maps(image, params):
-    """Per-pixel corner flag, score and NMS survivor flag of a checked ``image``, exactly as
-    :func:`cornerpipe.model.reference_maps` gives them."""
-    xs, ys, scores, survivors = _run(image, params, True)
-    corner = np.zeros(image.shape, dtype=bool)
+    """Per-pixel candidate flag (the segment test), score and corner flag (after NMS) of a
+    checked ``image``, exactly as :func:`cornerpipe.model.reference_maps` gives them."""
+    xs, ys, scores, corner_flags = _run(image, params, True)
+    candidate = np.zeros(image.shape, dtype=bool)
     score = np.zeros(image.shape, dtype=np.int32)
-    survivor = np.zeros(image.shape, dtype=bool)
-    corner[ys, xs] = True
+    corner = np.zeros(image.shape, dtype=bool)
+    candidate[ys, xs] = True
     score[ys, xs] = scores
-    survivor[ys[survivors], xs[survivors]] = True
-    return CornerMaps(corner=corner, score=score, survivor=survivor, params=params)
+    corner[ys[corner_flags], xs[corner_flags]] = True
+    return CornerMaps(candidate=candidate, score=score, corner=corner, params=params)
 
 
 def warm_up():

@@ -5,13 +5,13 @@ turns into vector instructions, in four phases:
 
 1. *Screening* (:func:`_screen`): circle pixels 0, 4, 8 and 12 (the compass points). An arc of
    9 or more contiguous circle pixels holds two neighbouring compass points, so a pixel without
-   a bright (or dark) neighbouring pair is no corner for any arc length 9..16. The test only
+   a bright (or dark) neighbouring pair is no candidate for any arc length 9..16. The test only
    skips work; it never changes a result.
 2. *Segment test* (:func:`_test_block`) of the blocks that hold a screened pixel: the longest
    circular run of bright (dark) circle pixels (:func:`cornerpipe.spec.arc_test`).
-3. *Scores* (:func:`_score_block`) of the blocks that hold a corner, into a ring of score rows,
-   and the corners' columns (:func:`_list_corners`).
-4. *Non-maximum suppression* (:func:`_suppress_row`) of each corner of a row once the rows
+3. *Scores* (:func:`_score_block`) of the blocks that hold a candidate, into a ring of score
+   rows, and the candidates' columns (:func:`_list_candidates`).
+4. *Non-maximum suppression* (:func:`_suppress_row`) of each candidate of a row once the rows
    below it are scored.
 
 Arcs of 9 pixels, those of both presets, have a shorter score of their own.
@@ -53,7 +53,7 @@ _PAD = max(spec.NMS_SIZES) // 2
 # Circle pixel k is row _ROW[k], column _COL[k] of its pixel's WINDOW x WINDOW window.
 _ROW = tuple(np.uint64(dy + RADIUS) for _, dy in spec.CIRCLE)
 _COL = tuple(np.uint64(dx + RADIUS) for dx, _ in spec.CIRCLE)
-# A corner leaves the kernel as one int64: flat pixel index, survivor flag, score.
+# A candidate leaves the kernel as one int64: flat pixel index, corner flag (after NMS), score.
 _SCORE_BITS = max(spec.SCORE_BITS.values())
 _INDEX_SHIFT = _SCORE_BITS + 1
 
@@ -323,12 +323,12 @@ def _score_sad(v, p, t8):
 
 @njit(cache=True, inline="always")
 def _best_margin(v, w, p, flag):
-    """For a corner of polarity ``flag`` (1 bright, 2 dark): its best arc's smallest margin
+    """For a candidate of polarity ``flag`` (1 bright, 2 dark): its best arc's smallest margin
     (OpenCV's score is that minus 1).
 
     An arc of n = 8 + s pixels starting at i is the union of the windows of 8 starting at i
     and at i + s: w holds the circle values rotated by s, so the same doubling over it gives
-    the second window. Arcs of the other polarity cannot beat the corner's (p would be a corner
+    the second window. Arcs of the other polarity cannot beat the candidate's (p would be one
     of both), and margins saturated at 0 leave the best arc (margins > t >= 0) as it is and
     every other arc at most t.
     """
@@ -406,7 +406,7 @@ def _test_block(flat, first, width, centre, t8, n8, result):
 def _score_block(flat, first, width, centre, rotated_rows, rotated_columns, t8, n, kind, result,
                  lanes, scores, row, sums, arcs):
     """Phase 3: the scores of the block's pixels into scores[row:row + lanes], 0 for those that
-    are no corners (result[j] == 0). rotated_rows and rotated_columns place the circle rotated
+    are no candidates (result[j] == 0). rotated_rows and rotated_columns place the circle rotated
     by n - 8 (see _best_margin); sums and arcs hold a block's scores before they go to the
     score row. (OpenCV's fits 8 bits: its loop keeps 32 pixels a vector if it leaves it so.)"""
     if kind == SAD:
@@ -434,8 +434,9 @@ def _score_block(flat, first, width, centre, rotated_rows, rotated_columns, t8, 
 
 
 @njit(cache=True, inline="always")
-def _list_corners(result_words, own, x, columns, slot, corners):
-    """Append the columns of the block's corners to columns[slot] (corners[slot] counts them):
+def _list_candidates(result_words, own, x, columns, slot, candidates):
+    """Append the columns of the block's candidates to columns[slot] (candidates[slot] counts
+    them):
     those of its pixels ``own`` and on (the last block's first pixels are its predecessor's);
     its pixel 0 is column x."""
     for q in range(BLOCK // 8):
@@ -444,18 +445,19 @@ def _list_corners(result_words, own, x, columns, slot, corners):
             j = q * 8 + np.int64(_trailing_zeros(word) >> np.uint64(3))
             word &= word - np.uint64(1)
             if j >= own:
-                columns[slot, corners[slot]] = x + j
-                corners[slot] += 1
+                columns[slot, candidates[slot]] = x + j
+                candidates[slot] += 1
 
 
 @njit(cache=True, inline="always")
-def _suppress_row(q, width, half, keep, scores, stride, columns, corners, all_corners, out,
-                  written, stop):
-    """Phase 4: the corners of row q (only the survivors of NMS unless ``all_corners``) packed
-    into out[written:stop]; returns the new ``written``, also past ``stop``."""
+def _suppress_row(q, width, half, keep, scores, stride, columns, candidates, all_candidates,
+                  out, written, stop):
+    """Phase 4: the candidates of row q (only the corners, those NMS keeps, unless
+    ``all_candidates``) packed into out[written:stop]; returns the new ``written``, also past
+    ``stop``."""
     middle = q % (2 * half + 1)
     row = np.uint64(middle * stride + _PAD)
-    for c in range(corners[middle]):
+    for c in range(candidates[middle]):
         x = columns[middle, c]
         score = scores[row + np.uint64(x)]
         # The largest score of the window around (q, x), not counting (q, x), as a tree of
@@ -475,12 +477,12 @@ def _suppress_row(q, width, half, keep, scores, stride, columns, corners, all_co
                 sides = _umax(_umax(scores[window], scores[window + 1]),
                               _umax(scores[window + 3], scores[window + 4]))
                 best = _umax(best, sides if d == 2 else _umax(sides, scores[window + 2]))
-        survivor = half == 0 or (score >= best if keep else score > best)
+        is_corner = half == 0 or (score >= best if keep else score > best)
         # Written whether it is kept or not: a branch on that would be mispredicted often.
         if written < stop:
             out[written] = (((np.int64(q) * width + x) << _INDEX_SHIFT)
-                            | (np.int64(survivor) << _SCORE_BITS) | np.int64(score))
-        written += survivor | all_corners
+                            | (np.int64(is_corner) << _SCORE_BITS) | np.int64(score))
+        written += is_corner | all_candidates
     return written
 
 
@@ -489,8 +491,8 @@ def _suppress_row(q, width, half, keep, scores, stride, columns, corners, all_co
 @njit(cache=True)
 def _scratch(width, nms):
     """The arrays that one thread's _band calls work in: the screened blocks of a row, a ring
-    of score rows (0 = no corner) padded so that no NMS window leaves its row, and each of
-    those rows' corner columns in raster order and their number. _band clears a row's part
+    of score rows (0 = no candidate) padded so that no NMS window leaves its row, and each of
+    those rows' candidate columns in raster order and their number. _band clears a row's part
     before it uses it."""
     ring = 2 * (nms // 2) + 1
     return (np.empty((width - 2 * RADIUS + BLOCK - 1) // BLOCK, dtype=np.int64),
@@ -500,12 +502,12 @@ def _scratch(width, nms):
 
 
 @njit(cache=True)
-def _band(flat, height, width, xlim, t, n, kind, nms, keep, y0, y1, all_corners, scratch, out,
-          start, stop):
-    """The corners of rows y0..y1-1 in raster order into out[start:stop] (only the survivors
-    of NMS unless ``all_corners``), each packed into one int64 (see unpack); returns how many
-    there are, also when they did not all fit. Pixels at x >= RADIUS + xlim are never corners
-    (they pad an image narrower than a block). ``scratch`` is from _scratch.
+def _band(flat, height, width, xlim, t, n, kind, nms, keep, y0, y1, all_candidates, scratch,
+          out, start, stop):
+    """The candidates of rows y0..y1-1 in raster order into out[start:stop] (only the corners,
+    those NMS keeps, unless ``all_candidates``), each packed into one int64 (see unpack);
+    returns how many there are, also when they did not all fit. Pixels at x >= RADIUS + xlim
+    are never candidates (they pad an image narrower than a block). ``scratch`` is from _scratch.
 
     numba counts the references to the arrays that a call passes (atomic operations, at every
     call), which costs more than a call for one block does. The phases are therefore inlined
@@ -520,7 +522,7 @@ def _band(flat, height, width, xlim, t, n, kind, nms, keep, y0, y1, all_corners,
     screened_blocks = _uncounted(scratch[0])
     scores = _uncounted(scratch[1])
     columns = _uncounted(scratch[2])
-    corners = _uncounted(scratch[3])
+    candidates = _uncounted(scratch[3])
     half = nms // 2
     ring = 2 * half + 1
     stride = len(scores) // ring  # of the score rows (see _scratch)
@@ -544,7 +546,7 @@ def _band(flat, height, width, xlim, t, n, kind, nms, keep, y0, y1, all_corners,
     for r in range(y0 - half, y1 + half):
         slot = r % ring
         scores[slot * stride:(slot + 1) * stride] = 0
-        corners[slot] = 0
+        candidates[slot] = 0
         if RADIUS <= r < height - RADIUS:
             top = np.uint64(r - RADIUS) * w64
             row = np.uint64(slot * stride + _PAD + RADIUS)  # pixel x's score: row + x - RADIUS
@@ -556,18 +558,18 @@ def _band(flat, height, width, xlim, t, n, kind, nms, keep, y0, y1, all_corners,
                 if xlim < count:
                     for j in range(max(xlim - np.int64(x0), 0), BLOCK):
                         result[j] = 0
-                any_corner = np.uint64(0)
+                any_candidate = np.uint64(0)
                 for q in range(BLOCK // 8):
-                    any_corner |= result_words[q]
-                if any_corner:
+                    any_candidate |= result_words[q]
+                if any_candidate:
                     _score_block(flat, top + x0, w64, centre, rotated_rows, rotated_columns, t8,
                                  n, kind, result, lanes, scores, row + x0, sums, arcs)
-                    _list_corners(result_words, block * BLOCK - np.int64(x0),
-                                  RADIUS + np.int64(x0), columns, slot, corners)
+                    _list_candidates(result_words, block * BLOCK - np.int64(x0),
+                                     RADIUS + np.int64(x0), columns, slot, candidates)
         # Non-maximum suppression of the row whose window is now scored.
         if r - half >= y0:
             written = _suppress_row(r - half, width, half, keep, scores, stride, columns,
-                                    corners, all_corners, out, written, stop)
+                                    candidates, all_candidates, out, written, stop)
     return written - start
 
 
@@ -579,16 +581,16 @@ def _band_rows(height, n_bands, b):
 
 @njit(cache=True)
 def _band_room(height, width, n_bands, share, b):
-    """Where band b's corners go in the output array: 1 / share of its pixels' worth."""
+    """Where band b's candidates go in the output array: 1 / share of its pixels' worth."""
     return (_band_rows(height, n_bands, b) - RADIUS) * (width - 2 * RADIUS) // share
 
 
 @njit(cache=True, nogil=True)
-def detect_bands(flat, height, width, xlim, t, n, kind, nms, keep, all_corners, n_bands, share,
-                 counts, out):
+def detect_bands(flat, height, width, xlim, t, n, kind, nms, keep, all_candidates, n_bands,
+                 share, counts, out):
     """Detect the bands of rows not yet claimed, one at a time, until none is left; every
     thread working on the image runs this. counts[0] counts the claims; band b writes its
-    corners to out[_band_room(.., b):_band_room(.., b + 1)] and their number to counts[1 + b]."""
+    candidates to out[_band_room(.., b):_band_room(.., b + 1)] and their number to counts[1 + b]."""
     scratch = _scratch(width, nms)
     while True:
         b = _claim(counts)
@@ -596,14 +598,14 @@ def detect_bands(flat, height, width, xlim, t, n, kind, nms, keep, all_corners, 
             return
         counts[1 + b] = _band(flat, height, width, xlim, t, n, kind, nms, keep,
                               _band_rows(height, n_bands, b), _band_rows(height, n_bands, b + 1),
-                              all_corners, scratch, out,
+                              all_candidates, scratch, out,
                               _band_room(height, width, n_bands, share, b),
                               _band_room(height, width, n_bands, share, b + 1))
 
 
 @njit(cache=True)
 def overflowed(height, width, n_bands, share, counts):
-    """Whether a band found more corners than its room in the output array holds."""
+    """Whether a band found more candidates than its room in the output array holds."""
     for b in range(n_bands):
         room = (_band_room(height, width, n_bands, share, b + 1)
                 - _band_room(height, width, n_bands, share, b))
@@ -614,12 +616,13 @@ def overflowed(height, width, n_bands, share, counts):
 
 @njit(cache=True)
 def unpack(height, width, n_bands, share, counts, out):
-    """x, y, score and survivor flag of every corner of every band, in raster order."""
+    """x, y, score and corner flag (after NMS) of every candidate of every band, in raster
+    order."""
     total = counts[1:].sum()
     xs = np.empty(total, dtype=np.int32)
     ys = np.empty(total, dtype=np.int32)
     scores = np.empty(total, dtype=np.int32)
-    survivors = np.empty(total, dtype=np.bool_)
+    corner_flags = np.empty(total, dtype=np.bool_)
     k = 0
     for b in range(n_bands):
         start = _band_room(height, width, n_bands, share, b)
@@ -628,6 +631,6 @@ def unpack(height, width, n_bands, share, counts, out):
             ys[k] = index // width
             xs[k] = index % width
             scores[k] = out[i] & ((1 << _SCORE_BITS) - 1)
-            survivors[k] = (out[i] >> _SCORE_BITS) & 1
+            corner_flags[k] = (out[i] >> _SCORE_BITS) & 1
             k += 1
-    return xs, ys, scores, survivors
+    return xs, ys, scores, corner_flags

@@ -94,8 +94,9 @@ def decode_frame(outputs, shape, params, lanes=1):
     expected_eol[:, -1] = 1
     if not (np.array_equal(sof, expected_sof) and np.array_equal(eol, expected_eol)):
         raise HardwareError("output SOF/EOL flags are not on the first pixel / line ends")
-    return CornerMaps(corner=field("candidate").astype(bool), score=field("score").astype(np.int32),
-                      survivor=field("corner").astype(bool), params=params)
+    return CornerMaps(candidate=field("candidate").astype(bool),
+                      score=field("score").astype(np.int32), corner=field("corner").astype(bool),
+                      params=params)
 
 
 def _keypoint_layout(config):
