@@ -1,7 +1,10 @@
-"""Stream payloads between the processor's stages.
+"""The payloads of the processor's streams: its input and outputs, and every stream between
+its stages (and their parts: the line buffers', the NMS's and the keypoint queue's).
 
 Kept in one module so that the stage that produces a payload and the stage that consumes it
-cannot drift apart.
+cannot drift apart. The flag before NMS is ``candidate`` (the segment test) and the flag after
+it ``corner`` in every one of them, as in :class:`cornerpipe.CornerMaps`; the thresholder's
+flags are ``bright`` and ``dark``.
 """
 
 from amaranth.hdl import signed

@@ -37,7 +37,7 @@ class LineBuffers(Stage):
 
     A column is written back when it leaves, ``latency`` cycles after its address was read,
     while the beat then arriving reads its own address. That is another address as long as a
-    line has more than ``latency`` beats (:func:`~.frame_sync.min_width` sees to it), so a
+    line has more than ``latency`` beats (:func:`~..geometry.min_width` sees to it), so a
     port never reads a word in the cycle it is written.
     """
 
