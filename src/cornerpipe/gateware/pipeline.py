@@ -37,7 +37,8 @@ DATA = {"reset_less": True}
 
 class _RegisterEnable(EnableInserter):
     """``EnableInserter`` for the registers only: memory ports keep the enables they are
-    given (see the module's docstring)."""
+    given (see the module's docstring). tests/gateware/test_pipeline.py pins what that is for:
+    the line buffers' write enable is not gated by the stall."""
 
     def on_fragment(self, fragment):
         # EnableInserter's own on_fragment also rewrites memory port enables; its base
