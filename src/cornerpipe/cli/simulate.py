@@ -118,9 +118,9 @@ def _task(work, *, params, args, progress):
     if problem is not None:
         return runner.Outcome(image.name, note=image.note, problem=f"{image.name}: {problem}")
     model = corner_maps(image.pixels, params)
-    mismatches = int(np.count_nonzero((result.maps.survivor != model.survivor)
+    mismatches = int(np.count_nonzero((result.maps.corner != model.corner)
                                       | (result.maps.score != model.score)
-                                      | (result.maps.corner != model.corner)))
+                                      | (result.maps.candidate != model.candidate)))
     keypoints_match = result.corners == model.corners()
     outcome = runner.Outcome(image.name, result.corners, {
         "result": result, "mismatches": mismatches, "keypoints_match": keypoints_match},
