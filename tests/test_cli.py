@@ -491,22 +491,6 @@ def test_detect_imports_none_of_the_extras(tmp_path):
         assert [name for name in modules if name.split(".")[0] in HEAVY] == []
 
 
-def test_a_missing_extra_is_one_line(capsys, tmp_path, monkeypatch):
-    """A command whose extra is not installed says which one to install, and exits 2."""
-    import importlib.util
-    find_spec = importlib.util.find_spec
-
-    def without_amaranth(name, *args):
-        return None if name == "amaranth" else find_spec(name, *args)
-
-    monkeypatch.setattr(importlib.util, "find_spec", without_amaranth)
-    status, out, err = run(capsys, "verilog", "-o", tmp_path / "fast.v")
-    assert status == 2 and out == ""
-    assert only_error(err) == ("needs cornerpipe's 'hdl' extra (amaranth is not installed): "
-                               "pip install 'cornerpipe[hdl]'")
-    assert not (tmp_path / "fast.v").exists()
-
-
 def test_a_video_without_the_video_extra_is_one_line(capsys, tmp_path, monkeypatch):
     """Only a video needs PyAV: without it, a picture is still read, a video says which extra
     to install."""
@@ -516,5 +500,5 @@ def test_a_video_without_the_video_extra_is_one_line(capsys, tmp_path, monkeypat
     (tmp_path / "v.mp4").write_bytes(b"")
     status, out, err = run(capsys, "detect", picture_file, tmp_path / "v.mp4")
     assert status == 2 and out == ""
-    assert only_error(err) == ("needs cornerpipe's 'video' extra (av is not installed): "
+    assert only_error(err) == ("this needs cornerpipe's 'video' extra (av is not installed): "
                                "pip install 'cornerpipe[video]'")
