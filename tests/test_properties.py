@@ -137,7 +137,7 @@ def test_generated_images_have_corners():
     # most examples at a low threshold have corners and some of them lose corners to NMS.
     drawn = []
 
-    @settings(max_examples=60, deadline=None, database=None,
+    @settings(max_examples=60, deadline=None, database=None, derandomize=True,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
     @given(image=images())
     def collect(image):
