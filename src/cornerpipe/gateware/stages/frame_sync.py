@@ -71,22 +71,7 @@ class FrameSync(wiring.Component):
         lag, lanes = self.lag, self.lanes
         lane_bits = (lanes - 1).bit_length()
 
-        # The runtime inputs as they were a cycle ago, and whether the size fits: registers,
-        # so that no path runs from the inputs (in the IP core, its registers) through the
-        # size check and the set-up below. Everything the SOF decides comes from them, so a
-        # frame takes the settings of the cycle before its SOF is taken, never half of another.
-        settings_threshold = Signal.like(self.threshold, reset_less=True)
-        width = Signal.like(self.width, reset_less=True)
-        height = Signal.like(self.height, reset_less=True)
-        geometry_ok = Signal(reset_less=True)
-        # The height's two tests are height_fits()'s, written into one chain of ANDs with the
-        # width's (yosys maps another grouping of the same gates differently).
-        m.d.sync += [
-            settings_threshold.eq(self.threshold), width.eq(self.width),
-            height.eq(self.height),
-            geometry_ok.eq(width_fits(self.width, lanes=lanes, max_width=self.max_width)
-                           & (self.height >= MIN_SIZE) & (self.height <= self.max_height)),
-        ]
+        settings_threshold, width, height, geometry_ok = self._settings(m)
         # Those registers hold the inputs from the first cycle after a reset on: that cycle
         # the stage waits for nothing yet (``settled``, ``waiting`` below).
         settled = Signal()
@@ -125,17 +110,7 @@ class FrameSync(wiring.Component):
         # so a beat says whether the next one starts a line: after the last beat of a line,
         # and after a frame's last (padding) beat, as the next frame's SOF beat is column 0.
         frame_ends = Signal()
-        for lane in range(lanes):
-            m.d.comb += [
-                tags[lane].line_end.eq(newest.line_end | frame_ends),
-                tags[lane].interior.eq(centre.inside_rows & centre.inside_columns[lane]),
-                tags[lane].emit.eq(out.inside_rows),
-            ]
-        m.d.comb += [
-            tags[0].sof.eq((out.x == 0) & (out.y == 0)),
-            tags[lanes - 1].eol.eq(out.line_end),
-            tags[lanes - 1].eof.eq(out.line_end & out.last_line),
-        ]
+        self._tag(m, tags, newest, centre, out, frame_ends)
         # The state is one-hot in three registers, and every clock enable below is a single
         # gate of registers and ``i.valid``: this stage decides the enables of the counters
         # and of the pipeline's input, and those must not wait for a chain of decoding.
@@ -202,6 +177,53 @@ class FrameSync(wiring.Component):
         with m.If(~settled):
             m.d.sync += waiting.eq(1)
 
+        self._hold_for_the_frame(m, waiting, settings_threshold, threshold, height,
+                                 beats_per_line, interior_last_row, beat_before_last,
+                                 line_before_last, column_stops, (newest, centre, out))
+        self._output(m, count_error, advance, beat_out, pixels_out, threshold, tags)
+        return m
+
+    def _settings(self, m):
+        """The runtime inputs a cycle late, and whether their frame size fits."""
+        # The runtime inputs as they were a cycle ago, and whether the size fits: registers,
+        # so that no path runs from the inputs (in the IP core, its registers) through the
+        # size check and the set-up below. Everything the SOF decides comes from them, so a
+        # frame takes the settings of the cycle before its SOF is taken, never half of another.
+        settings_threshold = Signal.like(self.threshold, reset_less=True)
+        width = Signal.like(self.width, reset_less=True)
+        height = Signal.like(self.height, reset_less=True)
+        geometry_ok = Signal(reset_less=True)
+        # The height's two tests are height_fits()'s, written into one chain of ANDs with the
+        # width's (yosys maps another grouping of the same gates differently).
+        m.d.sync += [
+            settings_threshold.eq(self.threshold), width.eq(self.width),
+            height.eq(self.height),
+            geometry_ok.eq(width_fits(self.width, lanes=self.lanes, max_width=self.max_width)
+                           & (self.height >= MIN_SIZE) & (self.height <= self.max_height)),
+        ]
+        return settings_threshold, width, height, geometry_ok
+
+    def _tag(self, m, tags, newest, centre, out, frame_ends):
+        """The tags of each lane of the beat going out, from the positions' flags."""
+        lanes = self.lanes
+        for lane in range(lanes):
+            m.d.comb += [
+                tags[lane].line_end.eq(newest.line_end | frame_ends),
+                tags[lane].interior.eq(centre.inside_rows & centre.inside_columns[lane]),
+                tags[lane].emit.eq(out.inside_rows),
+            ]
+        m.d.comb += [
+            tags[0].sof.eq((out.x == 0) & (out.y == 0)),
+            tags[lanes - 1].eol.eq(out.line_end),
+            tags[lanes - 1].eof.eq(out.line_end & out.last_line),
+        ]
+
+    def _hold_for_the_frame(self, m, waiting, settings_threshold, threshold, height,
+                            beats_per_line, interior_last_row, beat_before_last,
+                            line_before_last, column_stops, positions):
+        """What a frame's settings decide, set up while waiting and held for the frame."""
+        lag = self.lag
+        newest, centre, out = positions
         # What the frame's threshold and geometry decide follows the inputs while waiting for
         # an SOF, and is held from the SOF on: enabled by a register, not by a decoded SOF
         # (nothing reads these while waiting; they need no reset).
@@ -219,6 +241,8 @@ class FrameSync(wiring.Component):
             centre.start(m, self.centre_lag_beats, RADIUS, beats_per_line, height)
             out.start(m, self.lag_beats, lag, beats_per_line, height)
 
+    def _output(self, m, count_error, advance, beat_out, pixels_out, threshold, tags):
+        """The error count and the output beat's registers."""
         # The count lags a cycle behind the error, off the enables' critical path.
         error_seen = Signal()
         m.d.sync += error_seen.eq(count_error)
@@ -232,7 +256,6 @@ class FrameSync(wiring.Component):
                 self.o.payload.threshold.eq(threshold),
                 self.o.payload.tags.eq(tags),
             ]
-        return m
 
 
 class _Columns:
