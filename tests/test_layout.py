@@ -22,7 +22,7 @@ ALLOWED = {
     "synth": {"spec", "gateware", "sim", "files", "tools", "images", "batch"},
     "ip": {"spec", "gateware", "files"},
     "boards": {"spec", "results", "gateware", "sim", "synth", "tools"},
-    "formal": {"gateware", "tools"},
+    "formal": {"spec", "gateware", "tools"},
 }
 TOP = {"cli", "demo", "__main__", "__init__"}   # on top: they may import anything
 

@@ -8,8 +8,8 @@ from amaranth.hdl import Module, ResetSignal, Signal, Value
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In
 
+from cornerpipe.formal.properties.window import FreeArcMinima
 from cornerpipe.gateware.axi.lite import SLVERR
-from cornerpipe.gateware.properties.window import FreeArcMinima
 from cornerpipe.gateware.stages.candidate import Candidate
 from cornerpipe.gateware.stages.score import arc_minima
 from cornerpipe.gateware.stages.segment_test import SegmentTest

@@ -16,19 +16,19 @@ from cornerpipe.formal.checks import (
     small_config,
 )
 from cornerpipe.formal.driver import work_root
-from cornerpipe.gateware import FastProcessor
-from cornerpipe.gateware.axi.core import FastIP, register_checks
-from cornerpipe.gateware.axi.lite import AxiLiteRegisters
-from cornerpipe.gateware.axi.registers import register_map
-from cornerpipe.gateware.properties.axi_lite import AxiLiteBench
-from cornerpipe.gateware.properties.conservation import (
+from cornerpipe.formal.properties.axi_lite import AxiLiteBench
+from cornerpipe.formal.properties.conservation import (
     FrameSyncBench,
     KeypointListBench,
     ProcessorFrameBench,
 )
-from cornerpipe.gateware.properties.recovery import ProcessorRecoveryBench, RecoveryBench
-from cornerpipe.gateware.properties.streams import IpStreamBench, ProcessorStreamBench
-from cornerpipe.gateware.properties.window import ArcMinimaBench, BestArcBench, CandidateBench
+from cornerpipe.formal.properties.recovery import ProcessorRecoveryBench, RecoveryBench
+from cornerpipe.formal.properties.streams import IpStreamBench, ProcessorStreamBench
+from cornerpipe.formal.properties.window import ArcMinimaBench, BestArcBench, CandidateBench
+from cornerpipe.gateware import FastProcessor
+from cornerpipe.gateware.axi.core import FastIP, register_checks
+from cornerpipe.gateware.axi.lite import AxiLiteRegisters
+from cornerpipe.gateware.axi.registers import register_map
 from cornerpipe.gateware.stages.frame_sync import FrameSync
 from cornerpipe.gateware.stages.keypoints import KeypointList
 

@@ -1,8 +1,7 @@
-"""Formal verification with SymbiYosys: the driver (:mod:`.driver`) that writes, runs and reads
-one sby task, and the table of property sets and configurations (:mod:`.checks`) that
-``make formal`` runs (``python -m cornerpipe.formal``). The properties themselves live beside
-the gateware, in :mod:`cornerpipe.gateware.properties`; docs/verification.md says what is
-proven."""
+"""Formal verification with SymbiYosys: the properties, one bench per property set
+(:mod:`.properties`), the driver (:mod:`.driver`) that writes, runs and reads one sby task, and
+the table of property sets and configurations (:mod:`.checks`) that ``make formal`` runs
+(``python -m cornerpipe.formal``); docs/verification.md says what is proven."""
 
 from .checks import CHECKS, Check, run_check
 from .driver import FormalResult, run_sby

@@ -4,21 +4,21 @@ the table ``make formal`` runs and ``tests/formal`` runs a test per row of."""
 from dataclasses import dataclass
 
 from ..gateware import ProcessorConfig
-from ..gateware.properties.axi_lite import AxiLiteBench
-from ..gateware.properties.conservation import (
+from .driver import run_sby
+from .properties.axi_lite import AxiLiteBench
+from .properties.conservation import (
     FrameSyncBench,
     KeypointListBench,
     ProcessorFrameBench,
 )
-from ..gateware.properties.recovery import ProcessorRecoveryBench, RecoveryBench
-from ..gateware.properties.streams import IpStreamBench, ProcessorStreamBench
-from ..gateware.properties.window import (
+from .properties.recovery import ProcessorRecoveryBench, RecoveryBench
+from .properties.streams import IpStreamBench, ProcessorStreamBench
+from .properties.window import (
     ArcMinimaBench,
     BestArcBench,
     CandidateBench,
     ThresholderBench,
 )
-from .driver import run_sby
 
 __all__ = ["Check", "CHECKS", "small_config", "run_check"]
 

@@ -15,11 +15,11 @@ margins' common offset), where the solver does not find that shift through the m
 
 from amaranth.hdl import Assert, Assume, C, Cat, Elaboratable, Module, Mux, ResetSignal, Signal
 
-from ..layouts import BOUND_COPIES, CIRCLE_SIZE, PIXEL_BITS, term, terms_layout
-from ..pipeline import delayed
-from ..stages.candidate import Candidate
-from ..stages.score import MaxThresholdScore, arc_minima
-from ..stages.thresholder import Thresholder
+from ...gateware.layouts import BOUND_COPIES, CIRCLE_SIZE, PIXEL_BITS, term, terms_layout
+from ...gateware.pipeline import delayed
+from ...gateware.stages.candidate import Candidate
+from ...gateware.stages.score import MaxThresholdScore, arc_minima
+from ...gateware.stages.thresholder import Thresholder
 from .common import counting_up_to, free
 
 __all__ = ["SpecWindow", "SpecTerms", "ThresholderBench", "CandidateBench", "ArcMinimaBench",

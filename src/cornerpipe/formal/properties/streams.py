@@ -8,9 +8,9 @@ valid until it is taken; and its payload stays the same while it waits.
 from amaranth.hdl import Assert, Assume, Cat, Elaboratable, Module, ResetSignal
 from amaranth.lib.wiring import In
 
-from ..axi.core import FastIP
-from ..axi.registers import register_map
-from ..processor import FastProcessor
+from ...gateware.axi.core import FastIP
+from ...gateware.axi.registers import register_map
+from ...gateware.processor import FastProcessor
 from .common import counting_up_to, free, past
 
 __all__ = ["assert_stream_rules", "ProcessorStreamBench", "IpStreamBench"]

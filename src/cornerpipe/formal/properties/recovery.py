@@ -17,8 +17,8 @@ SOF of them is taken:
 
 from amaranth.hdl import Assert, Assume, Elaboratable, Module, ResetSignal, Signal
 
+from ...gateware.processor import FastProcessor
 from ...spec import BORDER
-from ..processor import FastProcessor
 from .common import counting_up_to, free, past
 from .conservation import FrameSource, FrameSyncUnderTest, assert_dense_frames, assert_frames
 

@@ -18,9 +18,9 @@ simulations cover):
 
 from amaranth.hdl import Assert, Assume, C, Cat, Elaboratable, Module, Mux, ResetSignal, Signal
 
-from ..processor import FastProcessor
-from ..stages.frame_sync import FrameSync
-from ..stages.keypoints import KeypointList
+from ...gateware.processor import FastProcessor
+from ...gateware.stages.frame_sync import FrameSync
+from ...gateware.stages.keypoints import KeypointList
 from .common import counting_up_to, free
 
 __all__ = ["DEFECTS", "FrameSource", "FrameSyncUnderTest", "FrameSyncBench", "KeypointListBench",

@@ -12,9 +12,9 @@ register's fields is ever set.
 from amaranth.hdl import Assert, Assume, Cat, Elaboratable, Module, Mux, ResetSignal, Signal, Value
 from amaranth.lib.wiring import In
 
-from ..axi.core import register_checks
-from ..axi.lite import OKAY, SLVERR, AxiLiteRegisters
-from ..axi.registers import register_map
+from ...gateware.axi.core import register_checks
+from ...gateware.axi.lite import OKAY, SLVERR, AxiLiteRegisters
+from ...gateware.axi.registers import register_map
 from .common import free, past
 from .streams import assert_stream_rules
 
