@@ -20,6 +20,7 @@ import pytest
 
 import cornerpipe.synth.runs
 from cornerpipe.cli import main
+from cornerpipe.synth import sweeps
 from cornerpipe.synth.report import XFOPENCV_U200
 
 pytestmark = pytest.mark.synth
@@ -117,7 +118,7 @@ def test_a_rerun_reuses_every_finished_run_and_runs_only_the_rest(first, tmp_pat
 def test_a_clone_elsewhere_reuses_the_finished_runs(first, tmp_path, monkeypatch, tool_calls):
     # The Verilog names the Python source of each statement, path and line: another clone,
     # or an edit that only moves lines, changes them and nothing the tools make of it.
-    real_generate = cornerpipe.synth._generate_verilog
+    real_generate = sweeps._generate_verilog
 
     def elsewhere(*arguments):
         text, pin_limited = real_generate(*arguments)
@@ -126,7 +127,7 @@ def test_a_clone_elsewhere_reuses_the_finished_runs(first, tmp_path, monkeypatch
                                      f'{int(found[2]) + 7}" *)', text)
         assert moved != text
         return moved, pin_limited
-    monkeypatch.setattr(cornerpipe.synth, "_generate_verilog", elsewhere)
+    monkeypatch.setattr(sweeps, "_generate_verilog", elsewhere)
     _, again = report(tmp_path / "results.md")
     assert tool_calls == []
     assert without_run_details(again) == without_run_details(first[1])

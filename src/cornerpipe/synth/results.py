@@ -1,0 +1,115 @@
+"""What a synthesis gives: :class:`SynthResult` for a design whose runs finished,
+:class:`TimedOut` for one none of whose placement runs did, and :func:`format_result`, the
+table ``cornerpipe synth`` prints."""
+
+import statistics
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
+
+from .. import spec
+from .targets import LABELS, Resources
+
+if TYPE_CHECKING:   # the sweep makes these results, so it imports this module, not the reverse
+    from .sweeps import Design
+
+__all__ = ["SynthResult", "TimedOut", "format_result"]
+
+
+@dataclass(frozen=True)
+class SynthResult:
+    target: str
+    device: str
+    options: dict             # the detector options (spec.DetectorOptions.to_dict())
+    max_width: int
+    max_height: int
+    lanes: int                # pixels per clock
+    registered_rams: bool     # a register behind every block RAM read
+    keypoints: bool           # with the keypoint-list output
+    pin_limited: bool         # synthesised inside PinLimitedTop (the package has too few pins)
+    resources: Resources
+    seeds: tuple              # the seeds that finished (all of them without a time limit)
+    fmax_mhz: tuple           # per seed, in the order of ``seeds``; empty without PnR
+    goal_mhz: float | None
+    frame: tuple              # (width, height) of the simulated frame
+    cycles_per_frame: int
+    tools: dict               # package -> version
+    work_dir: str
+    top: str = "processor"    # what was synthesised: one of TOPS
+    timed_out_seeds: tuple = ()   # the seeds whose placement ran past ``timeout``
+    timeout: float | None = None  # the time limit, when some seeds ran past it
+    router: str | None = None     # nextpnr's router (None: no place and route)
+
+    @property
+    def median_fmax_mhz(self):
+        """The median over the seeds that finished."""
+        return statistics.median(self.fmax_mhz) if self.fmax_mhz else None
+
+    @property
+    def mpixels_per_second(self):
+        """The median Fmax times the pixels per clock."""
+        median = self.median_fmax_mhz
+        return None if median is None else median * self.lanes
+
+    @property
+    def frames_per_second(self):
+        median = self.median_fmax_mhz
+        return None if median is None else median * 1e6 / self.cycles_per_frame
+
+    def to_dict(self):
+        return {**asdict(self), "median_fmax_mhz": self.median_fmax_mhz,
+                "mpixels_per_second": self.mpixels_per_second,
+                "frames_per_second": self.frames_per_second}
+
+
+@dataclass(frozen=True)
+class TimedOut:
+    """A design none of whose placement runs finished within the time limit."""
+    design: "Design"
+    seeds: tuple
+    timeout: float
+
+    def describe(self):
+        """The row's text: the limit, and the settings of the runs that passed it."""
+        return (f"timed out after {self.timeout:g} s ({self.design.label()}; "
+                f"seed{'s' * (len(self.seeds) > 1)} {', '.join(map(str, self.seeds))})")
+
+    def to_dict(self):
+        """The settings of the runs that timed out, and the limit."""
+        return {"status": "timed out", "target": self.design.target,
+                "preset": self.design.preset, "lanes": self.design.lanes,
+                "max_width": self.design.max_width, "top": self.design.top,
+                "seeds": list(self.seeds), "timeout_s": self.timeout}
+
+
+def format_result(result):
+    """The lines of the table ``cornerpipe synth`` prints."""
+    options = result.options
+    lines = [f"{result.target}: {result.device}; "
+             + ("the IP core, " if result.top == "ip" else "")
+             + f"{spec.DetectorOptions(**options).describe()}, "
+             f"max_width {result.max_width}, max_height "
+             f"{result.max_height}" + (", in a pin-limited wrapper" if result.pin_limited
+                                       else "")]
+    resources = result.resources
+    for name, label in LABELS.items():
+        value = getattr(resources, name)
+        if value is not None:
+            lines.append(f"  {label:<22}{value:>10}   {resources.sources[name]}")
+    if result.fmax_mhz:
+        per_seed = ", ".join(f"{mhz:.1f}" for mhz in result.fmax_mhz)
+        lines += [
+            f"  {'Fmax (MHz)':<22}{result.median_fmax_mhz:>10.1f}   median of {per_seed} "
+            f"(seeds {', '.join(map(str, result.seeds))}; goal {result.goal_mhz:g} MHz; "
+            f"nextpnr {result.router})",
+            f"  {'Mpixel/s':<22}{result.mpixels_per_second:>10.1f}   {result.lanes} pixel(s) "
+            f"per clock",
+            f"  {'frames/s':<22}{result.frames_per_second:>10.0f}   "
+            f"{result.frame[0]} x {result.frame[1]}, {result.cycles_per_frame} cycles per "
+            f"frame (Verilator)",
+        ]
+    else:
+        lines.append(f"  {'Fmax':<22}{'-':>10}   no place and route for this target; "
+                     f"{result.cycles_per_frame} cycles per {result.frame[0]} x "
+                     f"{result.frame[1]} frame")
+    lines.append(f"  work directory: {result.work_dir}")
+    return lines
