@@ -12,18 +12,21 @@ from the JSON.
 """
 
 import datetime
+import os
 from pathlib import Path
 from typing import NamedTuple
 
 from .. import spec
 from ..files import write_json, write_text
+from ..tools import cache_dir
 from . import Design, SynthResult, TimedOut, sweep
 from .runs import tool_versions
 from .targets import ECP5_SPEEDS, FAMILIES, LABELS, TARGETS
 
 __all__ = ["PAPER", "PRESETS", "XFOPENCV", "XFOPENCV_U200", "DEFAULT_TIMEOUT_SECONDS",
            "LaneRun", "LANE_RUNS", "run_report", "unfinished_text", "timed_out_note",
-           "report_files", "render_markdown", "render_json", "write_plot", "write_report"]
+           "report_files", "render_markdown", "render_json", "write_plot", "write_report",
+           "CACHE_NAME", "portable"]
 
 PRESETS = ("kraft2008", "opencv")
 
@@ -34,13 +37,16 @@ PAPER = {"device": "Spartan-3 XC3S200", "luts": 2368, "flip_flops": 1547, "block
 #: Xilinx Vitis Vision's xf::cv::fast at 8 pixels per clock, as its documentation gives it.
 XFOPENCV = {"name": "xf::cv::fast", "device": "Zynq UltraScale+ ZU9EG", "lanes": 8,
             "luts": 20956}
-#: The same xf::cv::fast on an Alveo U200, with the figures the project's issue quotes for it:
-#: 8 pixels per clock at 300 MHz, so 2400 Mpixel/s, in 21171 LUTs.
+#: The same xf::cv::fast on an Alveo U200, with the figures the project's issue quotes for it.
 XFOPENCV_U200 = {"name": "xf::cv::fast", "device": "Alveo U200", "lanes": 8,
                  "clock_mhz": 300.0, "mpixels_per_second": 2400.0, "luts": 21171}
 
 #: How long one placement run may take, in seconds, unless ``--timeout`` says otherwise.
 DEFAULT_TIMEOUT_SECONDS = 1800
+
+#: How the report names the cornerpipe cache, where every run of the report keeps its work
+#: directory and logs: the report is read on other machines, so it names no path of this one.
+CACHE_NAME = "<cornerpipe cache>"
 
 
 class LaneRun(NamedTuple):
@@ -76,7 +82,7 @@ class LaneRun(NamedTuple):
 LANE_RUNS = (
     *(LaneRun("kraft2008", "ice40-hx8k", lanes, 512) for lanes in (1, 2, 4)),
     *(LaneRun("kraft2008", "ecp5-85k", lanes, 1024) for lanes in (1, 2, 4, 8, 16)),
-    # router1 did not route it within 25 minutes; router2 takes a few.
+    # router1 is slow to route it (docs/architecture.md, "nextpnr's router").
     LaneRun("opencv", "ecp5-85k", 8, 1024, "processor", "router2"),
     LaneRun("kraft2008", "ice40-hx8k", 1, 512, "ip"),
     LaneRun("kraft2008", "ecp5-85k", 1, 1024, "ip"),
@@ -122,9 +128,16 @@ def timed_out_note(result):
             f"{result.timeout:g} s; the median is of the others")
 
 
+def portable(text):
+    """``text`` (a tool's message, a work directory) with the cache directory's path, where the
+    report's runs keep their files, named :data:`CACHE_NAME`."""
+    return text.replace(str(cache_dir()) + os.sep, CACHE_NAME + "/")
+
+
 def _unfinished(outcome):
-    """A table cell of :func:`unfinished_text` (a tool's "|" escaped, not a cell border)."""
-    return unfinished_text(outcome).replace("|", "\\|")
+    """A table cell of :func:`unfinished_text`: :func:`portable`, and a tool's "|" escaped,
+    not a cell border."""
+    return portable(unfinished_text(outcome)).replace("|", "\\|")
 
 
 def _per_seed(result):
@@ -331,13 +344,9 @@ def render_markdown(outcomes, *, command, seeds, versions, date, timeout, plot,
         "- nextpnr's router: router1, its default, for every run"
         + (f" but {', '.join(f'`{run.argument}`' for run in routed)}, where `--lane-runs` "
            "names another" if routed else "")
-        + " (each result's `router` in the JSON). It gives the best Fmax: the 1-lane "
-        "processor on the ECP5-85k, seed 1, 237.3 MHz against 179.6 with router2; the "
-        "8-lane one, seeds 1, 2, 3, 168.0, 177.2, "
-        "179.1 MHz against 140.7, 138.7, 119.4 with router2. router2 routes wide designs "
-        "faster (3 to 5 minutes at 8 lanes, where router1 takes 5 to 8, and has taken over "
-        "20 on an earlier netlist, and over 25 on the 8-lane opencv processor): "
-        "`cornerpipe.synth.synthesize(router=\"router2\")` takes it on request, and so "
+        + " (each result's `router` in the JSON). Why router1, and what router2 gave: "
+        "[nextpnr's router](architecture.md#nextpnrs-router) in docs/architecture.md. "
+        "`cornerpipe.synth.synthesize(router=\"router2\")` takes router2 on request, and so "
         "does a lane run that ends in `:router2`.",
         "- ECP5 rows are generated with `registered_rams`: a register behind every block RAM "
         "read, there the output register of the DP16KD blocks, instantiated by the processor "
@@ -383,8 +392,8 @@ def render_json(outcomes, *, command, seeds, versions, date, timeout, plot,
         "paper": PAPER,
         "fmax_mhz": fmax,
         "frames_per_second": fps,
-        "results": [result.to_dict() for result in _finished(outcomes)],
-        "failures": [{"preset": preset, "target": target, "error": result}
+        "results": [_result_entry(result) for result in _finished(outcomes)],
+        "failures": [{"preset": preset, "target": target, "error": portable(result)}
                      for (preset, target), result in outcomes.items()
                      if isinstance(result, str)],
         "timed_out": [result.to_dict() for result in outcomes.values()
@@ -397,12 +406,17 @@ def render_json(outcomes, *, command, seeds, versions, date, timeout, plot,
     }
 
 
+def _result_entry(result):
+    """``result.to_dict()``, its work directory :func:`portable`."""
+    return {**result.to_dict(), "work_dir": portable(result.work_dir)}
+
+
 def _lane_entry(outcome):
     if isinstance(outcome, SynthResult):
-        return {"result": outcome.to_dict()}
+        return {"result": _result_entry(outcome)}
     if isinstance(outcome, TimedOut):
         return {"timed_out": outcome.to_dict()}
-    return {"error": outcome}
+    return {"error": portable(outcome)}
 
 
 #: The reference points of the plot: (label, pixels per clock, Mpixel/s, LUTs).

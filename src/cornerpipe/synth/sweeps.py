@@ -117,14 +117,10 @@ class Design(NamedTuple):
 
     def nextpnr_router(self):
         """The nextpnr router the design is routed with (None: no place and route):
-        ``router`` if given, else router1, nextpnr's default.
-
-        router1 gives the best Fmax: the 1-lane processor on the ECP5-85k, 237.3 MHz against
-        179.6 with router2 and 199.4 with router2 and --tmg-ripup; the 8-lane one, seeds 1,
-        2, 3: 168.0, 177.2, 179.1 MHz against router2's 140.7, 138.7, 119.4. It routed those 8
-        lanes in 5 to 8 minutes, and has run for over 20 on an earlier 8-lane netlist, where
-        router2 takes 3 to 5: a report's ``--timeout`` turns such a run into a timed-out row
-        (or ``router`` picks router2)."""
+        ``router`` if given, else router1, nextpnr's default, which gives the best Fmax but
+        is slower than router2 on wide designs (docs/architecture.md, "nextpnr's router"): a
+        report's ``--timeout`` turns a run that takes too long into a timed-out row (or
+        ``router`` picks router2)."""
         target = TARGETS[self.target]
         if not target.placed:
             return None
