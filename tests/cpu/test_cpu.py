@@ -33,8 +33,7 @@ SETTINGS = settings(max_examples=300, deadline=None,
 
 #: Every 2-D gray uint8 image in scikit-image's data (the non-square ones too), and astronaut
 #: in gray.
-REAL_IMAGE_NAMES = tuple(sorted(GRAY_IMAGES))
-real_image = gray_image
+GRAY_IMAGE_NAMES = tuple(sorted(GRAY_IMAGES))
 
 
 @contextlib.contextmanager
@@ -157,7 +156,7 @@ def test_more_corners_than_the_first_output_room(threads):
         assert_same(image, params)
     # And with hardly any room first, for ordinary images and parameters too.
     with bands(threads, per_thread=2, min_rows=4), patched(OUTPUT_SHARE=1000):
-        assert_same(real_image("coins"), spec.resolve_params(20, "kraft2008"))
+        assert_same(gray_image("coins"), spec.resolve_params(20, "kraft2008"))
         assert_same(image, spec.resolve_params(30, "opencv"))
 
 
@@ -178,22 +177,25 @@ def test_all_sixteen_bright_or_dark():
 @functools.cache
 def real_reference(name, threshold, preset, arc_length):
     """The golden model's maps without NMS; NMS is applied per test with the spec's rule."""
-    return reference_maps(real_image(name),
+    return reference_maps(gray_image(name),
                           spec.resolve_params(threshold, preset, arc_length=arc_length, nms=0))
 
 
 def test_real_image_set():
-    shapes = {name: real_image(name).shape for name in REAL_IMAGE_NAMES}
+    shapes = {name: gray_image(name).shape for name in GRAY_IMAGE_NAMES}
     assert shapes["coins"] == (303, 384) and shapes["page"] == (191, 384)
     assert shapes["text"] == (172, 448) and shapes["cell"] == (660, 550)
-    # Nothing ships that the set leaves out.
+    # Nothing ships that the set leaves out: every other loader gives something else than a
+    # 2-D uint8 picture, or needs a file the wheel does not ship, for which scikit-image skips
+    # the test that asked (it would download it); any other failure of a loader fails here.
     for name in skimage.data.__all__:
-        if name in REAL_IMAGE_NAMES or name in ("astronaut", "download_all", "data_dir",
+        if name in GRAY_IMAGE_NAMES or name in ("astronaut", "download_all", "data_dir",
                                                 "file_hash", "lfw_subset"):
             continue
         try:
             data = getattr(skimage.data, name)()
-        except (Exception, pytest.skip.Exception):  # not shipped (needs pooch), or no image
+        except pytest.skip.Exception as skipped:
+            assert str(skipped).startswith("Unable to download "), (name, str(skipped))
             continue
         assert not (isinstance(data, np.ndarray) and data.ndim == 2
                     and data.dtype == np.uint8), name
@@ -201,9 +203,9 @@ def test_real_image_set():
 
 @pytest.mark.parametrize("arc_length", [9, 12])
 @pytest.mark.parametrize("preset", sorted(spec.PRESETS))
-@pytest.mark.parametrize("name", REAL_IMAGE_NAMES)
+@pytest.mark.parametrize("name", GRAY_IMAGE_NAMES)
 def test_real_images(name, preset, arc_length):
-    image = real_image(name)
+    image = gray_image(name)
     # At t = 5 even the faint cell image has corners (the checkerboard's square ones have no
     # arc of 12); at 30 the busy images still have many.
     for threshold in (5, 30):
@@ -222,14 +224,14 @@ def test_real_images_on_many_threads(preset):
     # More threads than cores, and many bands: the bands still meet without a seam.
     with bands(4, per_thread=4, min_rows=8):
         for name in ("camera", "coins", "text"):
-            assert_same(real_image(name), spec.resolve_params(20, preset))
+            assert_same(gray_image(name), spec.resolve_params(20, preset))
 
 
 @pytest.mark.parametrize("preset", sorted(spec.PRESETS))
 def test_full_hd_frame(preset):
     # By default a 1920 x 1080 frame runs on every core (when there are several).
     assert driver.PARALLEL_MIN_PIXELS <= 1920 * 1080
-    tiles = [real_image(name) for name in ("camera", "astronaut", "grass", "brick")]
+    tiles = [gray_image(name) for name in ("camera", "astronaut", "grass", "brick")]
     frame = np.vstack([np.hstack(tiles)[:, :1920]] * 3)[:1080]
     assert_same(frame, spec.resolve_params(25, preset))
 
@@ -237,7 +239,7 @@ def test_full_hd_frame(preset):
 # --- inputs and calls -------------------------------------------------------------------------
 
 def test_any_memory_layout():
-    image = np.asarray(real_image("coins"))
+    image = np.asarray(gray_image("coins"))
     params = spec.resolve_params(25, "opencv")
     expected = reference_maps(image, params)
     writable = image.copy()
@@ -251,7 +253,7 @@ def test_any_memory_layout():
 def test_public_api_defaults_to_cpu():
     for function in (cornerpipe.detect, cornerpipe.corner_maps):
         assert inspect.signature(function).parameters["backend"].default == "cpu"
-    image = real_image("camera")
+    image = gray_image("camera")
     for preset in spec.PRESETS:
         cpu_maps = cornerpipe.corner_maps(image, 30, preset=preset)
         reference = cornerpipe.corner_maps(image, 30, preset=preset, backend="reference")
@@ -261,7 +263,7 @@ def test_public_api_defaults_to_cpu():
 
 
 def test_repeated_parameters_are_still_checked():
-    image = real_image("camera")
+    image = gray_image("camera")
     assert cornerpipe.detect(image, 35).params.threshold == 35
     for bad in (35.0, True, np.float64(35)):
         with pytest.raises(TypeError, match="threshold must be an integer"):
@@ -271,7 +273,7 @@ def test_repeated_parameters_are_still_checked():
 
 
 def test_concurrent_calls():
-    images = [real_image(name) for name in ("camera", "coins", "moon", "text")] * 3
+    images = [gray_image(name) for name in ("camera", "coins", "moon", "text")] * 3
     params = spec.resolve_params(20, "opencv")
     expected = [reference_maps(image, params).corners() for image in images[:4]] * 3
     results = [None] * len(images)
@@ -291,13 +293,13 @@ def test_concurrent_calls():
 
 def _count_in_child(threshold):
     with bands(2, per_thread=4, min_rows=16):
-        return len(cornerpipe.detect(real_image("camera"), threshold))
+        return len(cornerpipe.detect(gray_image("camera"), threshold))
 
 
 def test_forked_child_detects():
     # The helper threads do not survive fork(): a child must not wait for its parent's.
     with bands(2, per_thread=4, min_rows=16):
-        expected = len(cornerpipe.detect(real_image("camera"), 20))
+        expected = len(cornerpipe.detect(gray_image("camera"), 20))
     with multiprocessing.get_context("fork").Pool(1) as pool:
         count = pool.apply_async(_count_in_child, (20,)).get(timeout=120)
     assert count == expected
@@ -315,7 +317,7 @@ def test_the_tunables_take_effect(monkeypatch):
         return kernel.detect_bands(*args)
 
     monkeypatch.setattr(driver, "detect_bands", detect_bands)
-    image = real_image("camera")
+    image = gray_image("camera")
     params = spec.resolve_params(20, "opencv")
     expected = reference_maps(image, params).corners()
 
