@@ -157,8 +157,15 @@ def test_simulate(preset, stalls):
         assert result.cycles > bound
 
 
-@pytest.mark.parametrize("name", ["kraft2008", "opencv", "sad-nms0", "n12-sad-nms3-keep",
-                                  "max-threshold-nms5-keep"])
+#: test_cycles_per_frame's figures, worked out by hand: the cycles from the first pixel in to
+#: the last beat out of its 24 x 14 frame and then its 17 x 11 one, W x H + lag x W + lag +
+#: latency at 1 lane (docs/architecture.md, "Cycles per frame"), with lag 5 and latency 21 for
+#: 5 x 5 NMS, 4 and 20 for 3 x 3, 3 and 13 without NMS.
+FRAME_CYCLES = {"kraft2008": (482, 298), "opencv": (456, 279), "sad-nms0": (424, 254),
+                "n12-sad-nms3-keep": (456, 279), "max-threshold-nms5-keep": (482, 298)}
+
+
+@pytest.mark.parametrize("name", list(FRAME_CYCLES))
 def test_cycles_per_frame(name):
     """The processor with the paper's interface (no keypoint list), with no stalls: a pixel per
     clock within a frame, each frame takes W*H + lag*W + lag + latency cycles from its first
@@ -181,15 +188,15 @@ def test_cycles_per_frame(name):
     assert len(run.outputs) == len(beats)
     first_in = first_out = 0
     previous_last = previous_width = None
-    for image, threshold in frames:
+    for (image, threshold), cycles in zip(frames, FRAME_CYCLES[name]):
         height, width = image.shape
         size = image.size
         accepted = run.accepted[first_in:first_in + size]
         delivered = run.delivered[first_out:first_out + size]
         check_frame(run.outputs[first_out:first_out + size], image, threshold, config)
         assert np.all(np.diff(accepted) == 1), "one pixel per clock"
-        assert delivered[-1] - accepted[0] + 1 == period(processor, width, height) \
-            + processor.latency
+        assert delivered[-1] - accepted[0] + 1 == cycles \
+            == processor.config.cycles_per_frame(width, height)
         assert delivered[0] - accepted[lag * width + lag] == processor.latency
         if previous_last is not None:
             assert accepted[0] - previous_last <= lag * previous_width + lag + 1

@@ -67,18 +67,12 @@ def run_stage(dut, beats, traffic, seed=0, paired=None, **options):
     return run
 
 
-#: Window fields beyond the pixels: I_p + t and I_p - t, formed once per beat for the
-#: thresholder's 32 comparisons, if the window presents them.
-BOUNDS = [name for name in ("upper", "lower") if name in dict(window_layout)]
-
-
 def window_beat(centre, circle, threshold, tags):
-    """A window payload: the pixels, the threshold, the tags, and the bounds I_p +- t."""
-    beat = {"centre": centre, "circle": circle, "threshold": threshold, "tags": tags}
-    bounds = {"upper": [centre + threshold] * BOUND_COPIES,
-              "lower": [centre - threshold] * BOUND_COPIES}
-    beat.update((name, bounds[name]) for name in BOUNDS)
-    return beat
+    """A window payload: the pixels, the threshold, the tags, and the bounds I_p + t and
+    I_p - t (``upper``, ``lower``), formed once per beat for the thresholder's 32 comparisons."""
+    return {"centre": centre, "circle": circle, "threshold": threshold, "tags": tags,
+            "upper": [centre + threshold] * BOUND_COPIES,
+            "lower": [centre - threshold] * BOUND_COPIES}
 
 
 def random_tags(rng, count, **fixed):
@@ -298,7 +292,7 @@ def test_window_circle_and_centre(max_width, width, traffic):
             assert beat["centre"] == image[cy, cx], (x, y)
             assert beat["circle"] == [image[cy + dy, cx + dx] for dx, dy in spec.CIRCLE], (x, y)
             bounds = window_beat(image[cy, cx], None, thresholds[k], None)
-            assert [beat[name] for name in BOUNDS] == [bounds[name] for name in BOUNDS], (x, y)
+            assert (beat["upper"], beat["lower"]) == (bounds["upper"], bounds["lower"]), (x, y)
             checked += 1
     assert checked == (width - 6) * (height - 6)
 

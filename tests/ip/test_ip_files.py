@@ -15,8 +15,8 @@ from cornerpipe.gateware.axi import IP_NAME
 from cornerpipe.gateware.axi.registers import c_header, markdown_table, register_map
 from cornerpipe.sim.verilator import verilator_environment
 from cornerpipe.tools import executable
+from support import only_error, run
 
-ERROR = "cornerpipe: error: "
 OPTIONS = ["--max-width", "32", "--max-height", "16", "--lanes", "2", "--preset", "opencv"]
 CONFIG = ProcessorConfig.create(max_width=32, max_height=16, lanes=2, preset="opencv")
 FILES = {f"{IP_NAME}{suffix}" for suffix in (".v", ".vlt", ".core", "_regs.h", "_regs.py",
@@ -103,6 +103,6 @@ def test_fusesoc_lints_the_core_with_verilator(ip_dir, tmp_path):
 ])
 def test_bad_options_are_one_line_errors(arguments, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert main(["ip", *arguments]) == 2
-    assert capsys.readouterr().err == ERROR + message + "\n"
+    status, _, err = run(capsys, "ip", *arguments)
+    assert status == 2 and only_error(err) == message
     assert not (tmp_path / "x").exists()
