@@ -74,8 +74,8 @@ def main():
             Simulator(FastProcessor(config))  # elaboration and simulator compilation: the "build"
             setup.append(time.perf_counter() - start)
             start, start_cpu = time.perf_counter(), time.process_time()
-            _, cycles, _ = run_amaranth(FastProcessor(config), amaranth_beats, settings,
-                                        stalls=stalls, seed=repeat, idle_limit=0)
+            cycles = run_amaranth(FastProcessor(config), amaranth_beats, settings,
+                                  stalls=stalls, seed=repeat, idle_limit=0).cycles
             seconds.append(time.perf_counter() - start - setup[-1])
             cpu_seconds.append(time.process_time() - start_cpu - setup[-1])
         rate = cycles / statistics.median(seconds)

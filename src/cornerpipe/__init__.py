@@ -3,9 +3,9 @@
 from .detect import corner_maps, detect
 from .images import ImageError, load_image
 from .results import Corner, CornerMaps, Corners, read_corners
-from .sim import SimulationResult, simulate
+from .sim import StreamRun, simulate
 from .spec import PRESETS, DetectorOptions, DetectorParams
 
 __all__ = ["PRESETS", "Corner", "CornerMaps", "Corners", "DetectorOptions", "DetectorParams",
-           "ImageError", "SimulationResult", "corner_maps", "detect", "load_image",
+           "ImageError", "StreamRun", "corner_maps", "detect", "load_image",
            "read_corners", "simulate"]

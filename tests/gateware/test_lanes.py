@@ -36,10 +36,8 @@ def run_lanes(config, frames, stalls, seed):
     for image, threshold in frames:
         settings[len(beats)] = (threshold, image.shape[1], image.shape[0])
         beats += frame_beats(image, config.lanes)
-    keypoints = []
-    outputs, cycles, errors = run_amaranth(processor, beats, settings, stalls=stalls,
-                                           seed=seed, keypoints=keypoints)
-    return outputs, split_keypoint_frames(keypoints, config), cycles, errors
+    run = run_amaranth(processor, beats, settings, stalls=stalls, seed=seed)
+    return run.outputs, split_keypoint_frames(run.keypoints, config), run.cycles, run.errors
 
 
 @pytest.mark.parametrize("stalls", sorted(STALLS))
@@ -111,10 +109,10 @@ def test_width_not_a_multiple_of_lanes_is_counted():
     bad_beats = frame_beats(pattern("noise", 24, 10, rng), 4)
     beats = bad_beats + frame_beats(good, 4)
     settings = {0: (20, 22, 10), len(bad_beats): (20, 24, 10)}
-    outputs, cycles, errors = run_amaranth(processor, beats, settings)
-    assert errors >= 1
+    run = run_amaranth(processor, beats, settings)
+    assert run.errors >= 1
     model = cornerpipe.corner_maps(good, 20, backend="reference")
-    assert decode_frame(outputs, good.shape, model.params, 4).equals(model)
+    assert decode_frame(run.outputs, good.shape, model.params, 4).equals(model)
 
 
 @pytest.mark.parametrize("options, message", [
@@ -147,12 +145,11 @@ def test_without_keypoint_list(lanes):
     processor = FastProcessor(config)
     assert not hasattr(processor, "keypoints")
     image = pattern("blocks", 32, 12, rng)
-    outputs, _, errors = run_amaranth(processor, frame_beats(image, lanes),
-                                      {0: (20, 32, 12)}, stalls=0.35, seed=2,
-                                      expected=image.size // lanes)
+    run = run_amaranth(processor, frame_beats(image, lanes), {0: (20, 32, 12)}, stalls=0.35,
+                       seed=2, expected=image.size // lanes)
     model = cornerpipe.corner_maps(image, 20, backend="reference")
-    assert errors == 0 and model.survivor.sum() > 0
-    assert decode_frame(outputs, image.shape, model.params, lanes).equals(model)
+    assert run.errors == 0 and model.survivor.sum() > 0
+    assert decode_frame(run.outputs, image.shape, model.params, lanes).equals(model)
 
 
 @pytest.mark.parametrize("lanes", [2, 4, 8, 16])

@@ -13,7 +13,15 @@ from amaranth.hdl import ResetInserter, Signal
 
 from cornerpipe.gateware import FastProcessor
 from cornerpipe.gateware.layouts import input_layout
-from cornerpipe.sim.amaranth import RESET, run_stream_bench, settings_hook
+from cornerpipe.sim.amaranth import (
+    RESET,
+    StreamSink,
+    StreamSource,
+    pauses,
+    run_amaranth,
+    run_bench,
+    settings_hook,
+)
 from cornerpipe.sim.codec import decode_frame, frame_beats, line_beats
 from oracles import check_frame
 from pictures import pattern
@@ -80,9 +88,7 @@ def run_segments(segments, stalls, seed, preset="kraft2008"):
     for segment in segments:
         starts[len(beats)] = segment.settings
         beats += segment.beats
-    run = run_stream_bench(processor, beats, gaps=stalls, stalls=stalls, seed=seed,
-                           before=settings_hook(processor, starts), observe=[processor.errors],
-                           max_cycles=20_000)
+    run = run_amaranth(processor, beats, starts, stalls=stalls, seed=seed, max_cycles=20_000)
     start = 0
     shapes = [(s.settings[2], s.settings[1]) for s in segments if s.output is not None]
     assert len(run.outputs) == sum(height * width for height, width in shapes)
@@ -97,7 +103,7 @@ def run_segments(segments, stalls, seed, preset="kraft2008"):
             # A well-formed frame of the announced size: decode_frame checks the flags.
             decode_frame(words, (height, width), processor.config.options)
         start += width * height
-    assert run.final == [sum(segment.errors for segment in segments)]
+    assert run.errors == sum(segment.errors for segment in segments)
 
 
 def images(seed, count, sizes=((18, 11), (13, 9), (20, 16), (9, 12))):
@@ -155,13 +161,17 @@ def test_reset_in_the_middle_of_a_frame(source, stalls):
         + frame_beats(after)
     second = len(beats) - after.size - 1   # the index of the good frame's SOF (RESET aside)
     settings = {0: (20, *interrupted.shape[::-1]), second: (30, *after.shape[::-1])}
-    run = run_stream_bench(processor, beats, gaps=STALLS[stalls], stalls=STALLS[stalls],
-                           seed=len(source), before=settings_hook(processor, settings),
-                           top=ResetInserter(reset)(processor), reset=reset,
-                           observe=[processor.errors], max_cycles=20_000)
+    seed = len(source)
+    pixels = StreamSource(processor.i, beats, pause=pauses(STALLS[stalls], seed), seed=seed,
+                          before=settings_hook(processor, settings), reset=reset)
+    sink = StreamSink(processor.o, pause=pauses(STALLS[stalls], seed + 1), after=pixels)
+    listing = StreamSink(processor.keypoints, pause=pauses(STALLS[stalls], seed + 2),
+                         after=pixels)
+    run = run_bench(processor, pixels, sink, keypoints=listing, errors=processor.errors,
+                    top=ResetInserter(reset)(processor), max_cycles=20_000)
     [reset_cycle] = run.resets
     assert run.accepted[cut - 1] < reset_cycle
     afterwards = [word for word, cycle in zip(run.outputs, run.delivered) if cycle > reset_cycle]
     assert len(afterwards) == after.size
     check_frame(afterwards, after, 30, dict(preset="kraft2008"))
-    assert run.final == [1 if source == "carries-on" else 0]
+    assert run.errors == (1 if source == "carries-on" else 0)

@@ -15,7 +15,13 @@ from hypothesis import strategies as st
 import cornerpipe
 from cornerpipe import spec
 from cornerpipe.gateware import FastProcessor
-from cornerpipe.sim.amaranth import run_amaranth, run_stream_bench, settings_hook
+from cornerpipe.sim.amaranth import (
+    StreamSink,
+    StreamSource,
+    run_amaranth,
+    run_bench,
+    settings_hook,
+)
 from cornerpipe.sim.codec import frame_beats
 from oracles import check_frame
 from pictures import KINDS, pattern
@@ -82,15 +88,15 @@ def run_frames(config, frames, stalls, seed, max_width=MAX_WIDTH, max_height=MAX
     for image, threshold in frames:
         settings_at[len(beats)] = (threshold, image.shape[1], image.shape[0])
         beats += frame_beats(image)
-    outputs, cycles, errors = run_amaranth(processor, beats, settings_at, stalls=stalls,
-                                           seed=seed)
-    assert errors == 0
-    assert len(outputs) == len(beats), "one output beat per input pixel, no more"
+    run = run_amaranth(processor, beats, settings_at, stalls=stalls, seed=seed)
+    assert run.errors == 0
+    assert len(run.outputs) == len(beats), "one output beat per input pixel, no more"
     models, start = [], 0
     for image, threshold in frames:
-        models.append(check_frame(outputs[start:start + image.size], image, threshold, config))
+        models.append(check_frame(run.outputs[start:start + image.size], image, threshold,
+                                  config))
         start += image.size
-    return models, cycles, processor
+    return models, run.cycles, processor
 
 
 def period(processor, width, height):
@@ -175,9 +181,10 @@ def test_cycles_per_frame(name):
     for image, threshold in frames:
         starts[len(beats)] = (threshold, image.shape[1], image.shape[0])
         beats += frame_beats(image)
-    run = run_stream_bench(processor, beats, before=settings_hook(processor, starts),
-                           observe=[processor.errors])
-    assert run.final == [0]
+    source = StreamSource(processor.i, beats, before=settings_hook(processor, starts))
+    run = run_bench(processor, source, StreamSink(processor.o, after=source),
+                    errors=processor.errors)
+    assert run.errors == 0
     assert len(run.outputs) == len(beats)
     first_in = first_out = 0
     previous_last = previous_width = None

@@ -37,7 +37,7 @@ from cornerpipe.gateware.stages.score import MaxThresholdScore, SadScore
 from cornerpipe.gateware.stages.segment_test import SegmentTest
 from cornerpipe.gateware.stages.thresholder import Thresholder
 from cornerpipe.gateware.stages.window import Window
-from cornerpipe.sim.amaranth import run_stream_bench
+from cornerpipe.sim.amaranth import StreamSink, StreamSource, pauses, run_bench, stall_rule
 from cornerpipe.sim.codec import decode, encode
 from unused_elaboratables import attributes, construction_error
 
@@ -51,13 +51,20 @@ def traffic(request):
     return request.param
 
 
+def run_traffic(dut, beats, gaps, stalls, seed, before=None, ready_follows=True, errors=None):
+    """Run ``dut`` with ``gaps`` and ``stalls`` (chances per cycle), checking the stall rule
+    unless told otherwise."""
+    source = StreamSource(dut.i, beats, pause=pauses(gaps, seed), seed=seed, before=before)
+    sink = StreamSink(dut.o, pause=pauses(stalls, seed + 1), after=source)
+    return run_bench(dut, source, sink, errors=errors,
+                     checks=[stall_rule(dut)] if ready_follows else ())
+
+
 def run_stage(dut, beats, traffic, seed=0, paired=None, **options):
     """Run ``dut`` and check the traffic-dependent facts: in steady traffic each output leaves
     ``dut.latency`` cycles after its input (for the first ``paired`` beats, default all); the
     stall rule holds unless told otherwise."""
-    gaps, stalls = TRAFFIC[traffic]
-    options.setdefault("ready_follows", True)
-    run = run_stream_bench(dut, beats, gaps=gaps, stalls=stalls, seed=seed, **options)
+    run = run_traffic(dut, beats, *TRAFFIC[traffic], seed, **options)
     if traffic == "steady":
         count = len(beats) if paired is None else paired
         assert len(run.accepted) >= count and len(run.delivered) >= count > 0
@@ -191,7 +198,7 @@ def test_frame_sync_tags_and_padding(sizes, lag, traffic):
 
     first = images[0].size  # beats after it wait for the first frame's padding
     run = run_stage(dut, beats, traffic, seed=lag, paired=first, before=before,
-                    ready_follows=False, observe=[dut.errors])
+                    ready_follows=False, errors=dut.errors)
     expected = [beat for image, threshold in zip(images, thresholds)
                 for beat in frame_sync_reference(image, threshold, lag)]
     assert len(run.outputs) == len(expected)
@@ -202,7 +209,7 @@ def test_frame_sync_tags_and_padding(sizes, lag, traffic):
             assert beat["threshold"] == threshold, index
         if pixel is not None:
             assert beat["pixels"] == [pixel], index
-    assert run.final == [0]
+    assert run.errors == 0
 
 
 # -- LineBuffers ----------------------------------------------------------------------------
@@ -258,7 +265,7 @@ def test_line_buffers_any_line_length(registered, lengths, seed):
             beats.append(encode(layout, {"value": values[len(beats)],
                                          "line_end": int(x == length - 1), "rest": 0}))
             addresses.append(x)
-    run = run_stream_bench(dut, beats, gaps=0.3, stalls=0.3, seed=seed, ready_follows=True)
+    run = run_traffic(dut, beats, 0.3, 0.3, seed)
     assert len(run.outputs) == len(beats)
     history = {}
     for address, value, word in zip(addresses, values, run.outputs):

@@ -3,13 +3,13 @@
 beats and beats back into results, for both and for every test."""
 
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .. import spec
 from ..results import CornerMaps, Corners
 
-__all__ = ["SIMULATORS", "HardwareError", "SimulationResult", "run_stream", "simulate"]
+__all__ = ["SIMULATORS", "HardwareError", "StreamRun", "run_stream", "simulate"]
 
 SIMULATORS = ("verilator", "amaranth")
 
@@ -19,22 +19,39 @@ class HardwareError(Exception):
 
 
 @dataclass(frozen=True, eq=False)
-class SimulationResult:
-    corners: Corners
-    maps: CornerMaps
-    cycles: int          # from the first pixel in to the last beat out
-    simulator: str
-    max_width: int
+class StreamRun:
+    """What a run of beats through a simulated design gives, whichever the simulator: the
+    Amaranth bench (:mod:`.amaranth`), Verilator (:mod:`.verilator`) and :func:`simulate`
+    return this one shape, each filling in what it measures."""
+    outputs: object = ()        # the output payloads as ints (Verilator: int64 array if they fit)
+    keypoints: list = ()        # the keypoint-list payloads as ints (a processor's)
+    errors: int | None = None   # the malformed-frame count at the end (a design that counts them)
+    cycles: int = 0             # from the first input accepted to the last output out, both in
+    accepted: list = ()         # the cycle of each input transfer (Amaranth)
+    delivered: list = ()        # the cycle of each output transfer (Amaranth)
+    resets: list = ()           # the cycles on which the bench asserted reset (Amaranth)
+    clocked: int = 0            # every clock cycle simulated (Verilator)
+    loop_seconds: float = 0.0   # wall time of the clocking loop alone (Verilator)
+    loop_cpu_seconds: float = 0.0   # processor time of that loop (Verilator)
+    simulator: str = ""
+    maps: CornerMaps | None = None      # the dense output decoded (simulate)
+    corners: Corners | None = None      # the keypoint list decoded (simulate)
+    max_width: int | None = None        # of the processor generated (simulate)
     lanes: int = 1
+
+    @property
+    def cycles_per_second(self):
+        """Clock cycles simulated per second of the loop's wall time (Verilator)."""
+        return self.clocked / self.loop_seconds
 
 
 def run_stream(simulator, config, beats, settings, **options):
     """Run ``beats`` through the processor ``config`` describes, in ``simulator``; see
-    :func:`cornerpipe.sim.amaranth.run_amaranth` for the arguments and results."""
+    :func:`cornerpipe.sim.amaranth.run_amaranth` for the arguments. Returns a
+    :class:`StreamRun`."""
     if simulator == "verilator":
         from .verilator import run_verilator
-        run = run_verilator(config, beats, settings, **options)
-        return run.outputs, run.cycles, run.errors
+        return run_verilator(config, beats, settings, **options)
     from ..gateware import FastProcessor
     from .amaranth import run_amaranth
     options.pop("progress", None)
@@ -58,10 +75,9 @@ def simulate(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, s
     ``max_width`` (default: the smallest power of two of at least 16 that holds the image
     width) and ``lanes`` pixels per clock (1, 2, 4 or 8; the image width must be a multiple).
 
-    Returns a :class:`SimulationResult` whose ``corners`` (read from the processor's keypoint
-    list) and ``maps`` (from its dense output) have the same form as
-    :func:`cornerpipe.detect`'s and :func:`cornerpipe.corner_maps`'s, and the frame's cycle
-    count.
+    Returns the :class:`StreamRun`, with ``corners`` (read from the processor's keypoint list)
+    and ``maps`` (from its dense output) in the same form as :func:`cornerpipe.detect`'s and
+    :func:`cornerpipe.corner_maps`'s, and the frame's cycle count.
     """
     from ..gateware import ProcessorConfig
     from .codec import decode_frame, decode_keypoints, frame_beats
@@ -85,12 +101,9 @@ def simulate(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, s
         raise ValueError(str(problem).replace("the frame", "the image")) from None
     if vcd is not None:
         Path(vcd).parent.mkdir(parents=True, exist_ok=True)   # both simulators need it
-    keypoints = []
-    outputs, cycles, _ = run_stream(simulator, config, frame_beats(image, lanes),
-                                    {0: (params.threshold, width, height)}, stalls=stalls,
-                                    seed=seed, expected=width * height // lanes, vcd=vcd,
-                                    progress=progress, keypoints=keypoints)
-    maps = decode_frame(outputs, image.shape, params, lanes)
-    corners = decode_keypoints(keypoints, image.shape, config, params)
-    return SimulationResult(corners=corners, maps=maps, cycles=cycles, simulator=simulator,
-                            max_width=config.max_width, lanes=lanes)
+    run = run_stream(simulator, config, frame_beats(image, lanes),
+                     {0: (params.threshold, width, height)}, stalls=stalls, seed=seed,
+                     expected=width * height // lanes, vcd=vcd, progress=progress)
+    return replace(run, maps=decode_frame(run.outputs, image.shape, params, lanes),
+                   corners=decode_keypoints(run.keypoints, image.shape, config, params),
+                   max_width=config.max_width, lanes=lanes)

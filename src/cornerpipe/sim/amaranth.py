@@ -1,162 +1,192 @@
-"""The stream bench in Amaranth's simulator: beats into a component's ``i``, beats out of its
-``o`` (and a processor's ``keypoints``), with random valid gaps and ready stalls.
+"""The stream bench in Amaranth's simulator: a :class:`StreamSource` drives beats into a
+component's ``i``, a :class:`StreamSink` takes them from its ``o`` (and another from a
+processor's ``keypoints``), and :func:`run_bench` runs the pieces a test composes into one
+:class:`~cornerpipe.sim.StreamRun`. Like cocotbext-axi's ``AxiStreamSource`` and
+``AxiStreamSink``, the source leaves gaps and the sink stalls where their pause generators say
+(:func:`pauses` gives random ones).
 
-A producer and a consumer run as separate testbenches that each count their own clock ticks
-from the same start, so an accepted input and a delivered output can be compared in cycles.
-While the producer leaves a gap it drives random junk on the payload: a component must ignore
-the payload whenever ``valid`` is low. Payloads are raw integers packed by their layouts
-(:mod:`.codec`), much faster than field-by-field access.
+The pieces run as separate async testbenches that each count their own clock ticks from the
+same start, so an accepted input and a delivered output can be compared in cycles. While the
+source leaves a gap it drives random junk on the payload: a component must ignore the payload
+whenever ``valid`` is low. Payloads are raw integers packed by their layouts (:mod:`.codec`),
+much faster than field-by-field access.
 """
 
+import itertools
 import random
-from dataclasses import dataclass, field
 
 from amaranth.sim import Simulator
 
-__all__ = ["RESET", "StreamRun", "run_stream_bench", "run_amaranth"]
+from . import StreamRun
 
-#: An item of ``beats`` that asserts the bench's reset signal for one cycle instead of a beat.
+__all__ = ["RESET", "StreamSource", "StreamSink", "pauses", "stall_rule", "run_bench",
+           "settings_hook", "run_amaranth"]
+
+#: An item of a source's beats that asserts its reset signal for one cycle instead of a beat.
 RESET = object()
 
 
-@dataclass
-class StreamRun:
-    outputs: list = field(default_factory=list)     # raw output payloads, in order
-    delivered: list = field(default_factory=list)   # the cycle of each output transfer
-    accepted: list = field(default_factory=list)    # the cycle of each input transfer
-    resets: list = field(default_factory=list)      # the cycles on which reset was asserted
-    final: list = field(default_factory=list)       # the ``observe`` signals at the end
-    keypoints: list = field(default_factory=list)   # raw keypoint payloads (a processor's)
-
-    @property
-    def cycles(self):
-        """From the first input accepted to the last output delivered, both included."""
-        if not self.accepted or not self.delivered:
-            return 0
-        return self.delivered[-1] - self.accepted[0] + 1
+def pauses(chance, seed):
+    """A pause generator: true on each cycle with probability ``chance``, drawn from ``seed``."""
+    rng = random.Random(seed)
+    while True:
+        yield rng.random() < chance
 
 
-def run_stream_bench(dut, beats, *, gaps=0.0, stalls=0.0, seed=0, before=None, idle=200,
-                     max_cycles=200_000, ready_follows=False, top=None, reset=None,
-                     observe=(), expected=None, expected_frames=1, vcd=None):
-    """Stream the raw payloads ``beats`` into ``dut.i`` and collect ``dut.o`` (and, when the
-    component has one, its ``keypoints`` stream, stalled like ``o``).
+class StreamSource:
+    """Drives the raw payloads ``beats`` into ``stream`` (a component's ``i``).
 
-    ``gaps`` / ``stalls`` are the chances per cycle of ``i.valid`` / ``o.ready`` being low.
+    Before each beat is offered, the source leaves a gap for every true value that ``pause``
+    (a pause generator, default none) gives; a beat once offered stays until it is taken.
     ``before(ctx, index)`` runs before beat ``index`` is first offered (to drive side inputs);
     when it returns true the beat is offered a cycle later (the processor takes a frame's size
-    from the cycle before its SOF is taken).
-    The run ends once all beats are in and either ``expected`` output beats (and, with a
-    keypoint list, ``expected_frames`` end-of-frame beats) have arrived, or, with ``expected`` None,
-    nothing has arrived for ``idle`` cycles. A run longer than ``max_cycles`` is a hang and
-    fails. ``ready_follows`` checks on every cycle that ``i.ready`` equals ``o.ready`` (the
-    stall rule of a pipeline stage). ``top`` is what gets simulated (default ``dut``), e.g.
-    ``ResetInserter(reset)(dut)``; a ``RESET`` item in ``beats`` then drives ``reset`` high for
-    one cycle. The values of the ``observe`` signals at the end go to ``StreamRun.final``.
-    ``vcd`` names a waveform file to write.
+    from the cycle before its SOF is taken). A :data:`RESET` item drives ``reset`` high for one
+    cycle. ``accepted`` and ``resets`` collect the cycles of the transfers and of the resets.
     """
-    run = StreamRun()
-    producer_rng, consumer_rng = random.Random(seed), random.Random(seed + 1)
-    i_payload, o_payload = dut.i.payload.as_value(), dut.o.payload.as_value()
-    junk_bits = len(i_payload)
-    state = {"done": False, "finished": False, "frames_listed": 0}
 
-    def hang(cycle):
-        return AssertionError(f"no end after {cycle} cycles: {len(run.accepted)} of "
-                              f"{len(beats)} beats in, {len(run.outputs)} out")
+    def __init__(self, stream, beats, *, pause=None, before=None, reset=None, seed=0):
+        self.stream, self.beats, self.before, self.reset = stream, beats, before, reset
+        self.pause = itertools.repeat(False) if pause is None else pause
+        self.junk = random.Random(seed)
+        self.accepted, self.resets = [], []
+        self.done = False
 
-    async def producer(ctx):
+    async def testbench(self, ctx):
+        stream, payload = self.stream, self.stream.payload.as_value()
         cycle = index = 0
 
         async def tick():
             nonlocal cycle
-            *_, i_ready, o_ready = await ctx.tick().sample(dut.i.ready, dut.o.ready)
-            if ready_follows:
-                assert i_ready == o_ready, f"i.ready != o.ready on cycle {cycle}"
+            *_, ready = await ctx.tick().sample(stream.ready)
             cycle += 1
-            if cycle > max_cycles:
-                raise hang(cycle)
-            return i_ready
+            return ready
 
-        for beat in beats:
+        for beat in self.beats:
             if beat is RESET:
-                ctx.set(dut.i.valid, 0)
-                ctx.set(reset, 1)
-                run.resets.append(cycle)
+                ctx.set(stream.valid, 0)
+                ctx.set(self.reset, 1)
+                self.resets.append(cycle)
                 await tick()
-                ctx.set(reset, 0)
+                ctx.set(self.reset, 0)
                 continue
-            if before is not None and before(ctx, index):
-                ctx.set(dut.i.valid, 0)
+            if self.before is not None and self.before(ctx, index):
+                ctx.set(stream.valid, 0)
                 await tick()
-            while producer_rng.random() < gaps:
-                ctx.set(dut.i.valid, 0)
-                ctx.set(i_payload, producer_rng.getrandbits(junk_bits))
+            while next(self.pause):
+                ctx.set(stream.valid, 0)
+                ctx.set(payload, self.junk.getrandbits(len(payload)))
                 await tick()
-            ctx.set(i_payload, beat)
-            ctx.set(dut.i.valid, 1)
+            ctx.set(payload, beat)
+            ctx.set(stream.valid, 1)
             while not await tick():
-                if state["finished"]:
-                    return
-            run.accepted.append(cycle - 1)
+                pass
+            self.accepted.append(cycle - 1)
             index += 1
-        ctx.set(dut.i.valid, 0)
-        state["done"] = True
-        while not state["finished"]:
-            await tick()
+        ctx.set(stream.valid, 0)
+        self.done = True
 
-    # A processor also has a keypoint list; it is read, and stalled like the output.
-    keypoints = getattr(dut, "keypoints", None)
-    end_bit = None if keypoints is None else keypoints.payload.shape()["end"].offset
 
-    def complete():
-        if expected is None or len(run.outputs) < expected:
+class StreamSink:
+    """Takes raw payloads from ``stream`` (a component's ``o``, or a processor's
+    ``keypoints``), with ``ready`` low on the cycles that ``pause`` gives true.
+
+    The sink is done once its ``after`` source (if any) is done and then ``count`` beats have
+    arrived (with ``last``, a bit offset in the payload: ``count`` beats with that bit set, the
+    ends of frames), or, with ``count`` None, nothing has arrived for ``idle`` cycles.
+    ``payloads`` and ``delivered`` collect the beats and the cycles they arrived on.
+    """
+
+    def __init__(self, stream, *, pause=None, after=None, count=None, last=None, idle=200):
+        self.stream, self.after, self.count, self.last, self.idle = \
+            stream, after, count, last, idle
+        self.pause = itertools.repeat(False) if pause is None else pause
+        self.payloads, self.delivered = [], []
+        self.ends = 0
+        self.done = False
+
+    def _complete(self, quiet):
+        if self.after is not None and not self.after.done:
             return False
-        if keypoints is None:
-            return True
-        return state["frames_listed"] >= expected_frames
+        if self.count is None:
+            return quiet > self.idle
+        return (len(self.payloads) if self.last is None else self.ends) >= self.count
 
-    async def consumer(ctx):
+    async def testbench(self, ctx):
+        stream, payload = self.stream, self.stream.payload.as_value()
         cycle = quiet = 0
-        while not (state["done"] and (complete() if expected is not None else quiet > idle)):
-            ready = consumer_rng.random() >= stalls
-            ctx.set(dut.o.ready, ready)
-            listed = False
-            if keypoints is None:
-                *_, valid, payload = await ctx.tick().sample(dut.o.valid, o_payload)
-            else:
-                listening = consumer_rng.random() >= stalls
-                ctx.set(keypoints.ready, listening)
-                *_, valid, payload, k_offered, keypoint = await ctx.tick().sample(
-                    dut.o.valid, o_payload, keypoints.valid, keypoints.payload.as_value())
-                listed = k_offered and listening
-                if listed:
-                    run.keypoints.append(keypoint)
-                    state["frames_listed"] += (keypoint >> end_bit) & 1
+        while not self._complete(quiet):
+            ready = not next(self.pause)
+            ctx.set(stream.ready, ready)
+            *_, valid, word = await ctx.tick().sample(stream.valid, payload)
             if valid and ready:
-                run.outputs.append(payload)
-                run.delivered.append(cycle)
-            quiet = 0 if (valid and ready) or listed else quiet + 1
+                self.payloads.append(word)
+                self.delivered.append(cycle)
+                if self.last is not None:
+                    self.ends += (word >> self.last) & 1
+            quiet = 0 if valid and ready else quiet + 1
             cycle += 1
-            if cycle > max_cycles:
-                raise hang(cycle)
-        run.final = [ctx.get(signal) for signal in observe]
-        state["finished"] = True
+        self.done = True
+
+
+def stall_rule(dut):
+    """A check for :func:`run_bench`: on every cycle ``i.ready`` equals ``o.ready`` (the stall
+    rule of a pipeline stage)."""
+    async def testbench(ctx):
+        cycle = 0
+        async for *_, i_ready, o_ready in ctx.tick().sample(dut.i.ready, dut.o.ready):
+            assert i_ready == o_ready, f"i.ready != o.ready on cycle {cycle}"
+            cycle += 1
+    return testbench
+
+
+def run_bench(dut, source, sink, *, keypoints=None, errors=None, checks=(), top=None,
+              max_cycles=200_000, vcd=None):
+    """Simulate ``top`` (default ``dut``, e.g. ``ResetInserter(reset)(dut)``) with ``source``
+    and ``sink``, and the ``keypoints`` sink if given, until the sinks are done.
+
+    ``checks`` are testbenches that run beside them (e.g. :func:`stall_rule`); ``errors`` is a
+    signal whose value at the end is the run's ``errors``. A run longer than ``max_cycles`` is
+    a hang and fails. ``vcd`` names a waveform file to write.
+    """
+    if keypoints is None and hasattr(dut, "keypoints"):
+        # An unread keypoint list fills its queue and holds the whole processor back.
+        raise ValueError("keypoints must be a StreamSink for the dut's keypoint list, not None")
+    sinks = [sink] if keypoints is None else [sink, keypoints]
+    final = {}
+
+    async def watchdog(ctx):
+        for _ in range(max_cycles):
+            await ctx.tick()
+        raise AssertionError(f"no end after {max_cycles} cycles: {len(source.accepted)} of "
+                             f"{len(source.beats)} beats in, {len(sink.payloads)} out")
+
+    async def finish(ctx):
+        while not all(each.done for each in sinks):
+            await ctx.tick()
+        if errors is not None:
+            final["errors"] = ctx.get(errors)
 
     simulator = Simulator(dut if top is None else top)
     simulator.add_clock(1e-8)
-    simulator.add_testbench(producer)
-    simulator.add_testbench(consumer)
+    for testbench in (source.testbench, *(each.testbench for each in sinks), finish):
+        simulator.add_testbench(testbench)
+    for testbench in (watchdog, *checks):
+        simulator.add_testbench(testbench, background=True)
     if vcd is None:
         simulator.run()
     else:
         with simulator.write_vcd(str(vcd)):
             simulator.run()
-    return run
+    accepted, delivered = source.accepted, sink.delivered
+    return StreamRun(
+        outputs=sink.payloads, keypoints=[] if keypoints is None else keypoints.payloads,
+        errors=final.get("errors"), accepted=accepted, delivered=delivered,
+        resets=source.resets, simulator="amaranth",
+        cycles=delivered[-1] - accepted[0] + 1 if accepted and delivered else 0)
 
 
 def settings_hook(processor, settings):
-    """A ``before`` hook for :func:`run_stream_bench`: ``settings`` maps a beat index to the
+    """A ``before`` hook for :class:`StreamSource`: ``settings`` maps a beat index to the
     (threshold, width, height) driven on the processor's runtime inputs from a cycle before
     that beat on."""
     def before(ctx, index):
@@ -170,7 +200,7 @@ def settings_hook(processor, settings):
 
 
 def run_amaranth(processor, beats, settings, *, stalls=0.0, seed=0, expected=None,
-                 idle_limit=None, vcd=None, keypoints=None, max_cycles=None):
+                 idle_limit=None, vcd=None, max_cycles=None):
     """Stream ``beats`` (packed input payloads) through ``processor``, a
     :class:`~cornerpipe.gateware.FastProcessor`.
 
@@ -178,19 +208,23 @@ def run_amaranth(processor, beats, settings, *, stalls=0.0, seed=0, expected=Non
     on. ``stalls`` is the chance per cycle of an input gap and, independently, of a stall on
     each output. The run ends when ``expected`` output beats (and the keypoint list's end
     beat) have arrived or, with ``expected`` None, when the input is exhausted and the outputs
-    have been idle for ``idle_limit`` cycles. The keypoint-list payloads go to the list
-    ``keypoints`` if one is given. Returns (output payloads as ints, cycles from the first
-    input to the last output beat, final error count).
+    have been idle for ``idle_limit`` cycles. Returns the :class:`~cornerpipe.sim.StreamRun`:
+    the output and keypoint-list payloads, the cycles from the first input to the last output
+    beat, and the final error count.
     """
     if idle_limit is None:
         idle_limit = (processor.lag + 2) * processor.max_width + processor.latency + 64
     if max_cycles is None:
         # Every beat at the slowest the stalls make it, with room for a frame's drain.
         max_cycles = int((len(beats) + 2 * idle_limit) / (1 - stalls) ** 2 * 4) + 10_000
-    run = run_stream_bench(processor, beats, gaps=stalls, stalls=stalls, seed=seed,
-                           before=settings_hook(processor, settings), idle=idle_limit,
-                           max_cycles=max_cycles, observe=[processor.errors],
-                           expected=expected, vcd=vcd)
-    if keypoints is not None:
-        keypoints.extend(run.keypoints)
-    return run.outputs, run.cycles, run.final[0]
+    source = StreamSource(processor.i, beats, pause=pauses(stalls, seed), seed=seed,
+                          before=settings_hook(processor, settings))
+    sink = StreamSink(processor.o, pause=pauses(stalls, seed + 1), after=source,
+                      count=expected, idle=idle_limit)
+    listing = None
+    if hasattr(processor, "keypoints"):
+        listing = StreamSink(processor.keypoints, pause=pauses(stalls, seed + 2), after=source,
+                             count=None if expected is None else 1, idle=idle_limit,
+                             last=processor.keypoints.payload.shape()["end"].offset)
+    return run_bench(processor, source, sink, keypoints=listing, errors=processor.errors,
+                     max_cycles=max_cycles, vcd=vcd)

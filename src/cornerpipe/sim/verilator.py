@@ -17,7 +17,6 @@ import shutil
 import subprocess
 import sys
 import tempfile
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
@@ -26,30 +25,14 @@ import numpy as np
 from ..files import write_json
 from ..gateware import TOP_NAME as TOP
 from ..tools import ToolError, cache_dir
+from . import StreamRun
 
-__all__ = ["VerilatorRun", "run_verilator", "build", "cached_build", "build_key",
+__all__ = ["run_verilator", "build", "cached_build", "build_key",
            "source_digest", "toolchain_description", "verilator_environment", "PCH_INCLUDE"]
 
 HARNESS = "harness.cpp"
 #: A model of the ECP5 block RAM, for processors built with ecp5_block_rams.
 DP16KD_MODEL = "dp16kd_model.v"
-
-
-@dataclass(frozen=True, eq=False)
-class VerilatorRun:
-    """What one run of the harness reports."""
-    outputs: object           # the output payloads: int64 array, or a list of ints when wider
-    keypoints: list           # the keypoint-list payloads, as ints
-    cycles: int               # from the first beat in to the last beat out
-    errors: int               # the processor's malformed-frame count at the end
-    clocked: int              # every clock cycle simulated
-    loop_seconds: float       # wall time of the clocking loop alone: no process start, no I/O
-    loop_cpu_seconds: float   # processor time of that loop
-
-    @property
-    def cycles_per_second(self):
-        """Clock cycles simulated per second of the loop's wall time."""
-        return self.clocked / self.loop_seconds
 
 
 def _verilator_root():
@@ -304,14 +287,13 @@ def _integers(words):
 
 
 def run_verilator(config, beats, settings, *, stalls=0.0, seed=0, expected=None,
-                  idle_limit=None, vcd=None, progress=None, keypoints=None):
+                  idle_limit=None, vcd=None, progress=None):
     """Like :func:`cornerpipe.sim.amaranth.run_amaranth`, in the Verilated model of the
     processor that ``config`` (a :class:`~cornerpipe.gateware.ProcessorConfig`) describes.
 
-    Returns a :class:`VerilatorRun`: the outputs, cycles and error count that
-    :func:`~cornerpipe.sim.amaranth.run_amaranth` returns, and how long the harness
-    took to simulate them. The keypoint-list payloads go to the list ``keypoints`` if one is
-    given, and are in the result."""
+    Returns the :class:`~cornerpipe.sim.StreamRun` with the outputs, keypoint-list payloads,
+    cycles and error count that :func:`~cornerpipe.sim.amaranth.run_amaranth` gives, and
+    every cycle the harness clocked and how long it took to simulate them."""
     from ..gateware.layouts import dense_layout, input_layout, keypoint_layout
     executable = build(config, trace=vcd is not None, progress=progress)
     if idle_limit is None:
@@ -343,11 +325,7 @@ def run_verilator(config, beats, settings, *, stalls=0.0, seed=0, expected=None,
         listed = np.fromfile(work / "keypoints.bin", dtype="<u4").reshape(
             -1, keypoint_words if config.keypoints else 1)
     report = json.loads(result.stdout.splitlines()[-1])
-    outputs = _integers(words)
-    listed = [int(word) for word in _integers(listed)]
-    if keypoints is not None:
-        keypoints.extend(listed)
-    return VerilatorRun(outputs=outputs, keypoints=listed, cycles=report["cycles"],
-                        errors=report["errors"],
-                        clocked=report["clocked"], loop_seconds=report["loop_seconds"],
-                        loop_cpu_seconds=report["loop_cpu_seconds"])
+    return StreamRun(outputs=_integers(words), keypoints=[int(word) for word in _integers(listed)],
+                     cycles=report["cycles"], errors=report["errors"], simulator="verilator",
+                     clocked=report["clocked"], loop_seconds=report["loop_seconds"],
+                     loop_cpu_seconds=report["loop_cpu_seconds"])

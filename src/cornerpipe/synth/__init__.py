@@ -556,11 +556,10 @@ def _cycles_per_frame(config, progress):
     start = time.perf_counter()
     width, height = config.max_width, config.max_height
     progress(f"verilator: cycles per {width} x {height} frame ...")
-    _, cycles, _ = run_stream("verilator", config,
-                              frame_beats(frame_image(width, height), config.lanes),
-                              {0: (THRESHOLD, width, height)},
-                              expected=width * height // config.lanes, keypoints=[],
-                              progress=progress)
+    cycles = run_stream("verilator", config,
+                        frame_beats(frame_image(width, height), config.lanes),
+                        {0: (THRESHOLD, width, height)},
+                        expected=width * height // config.lanes, progress=progress).cycles
     progress(f"verilator: {cycles} cycles per frame ({time.perf_counter() - start:.1f} s)")
     return cycles
 
