@@ -1,5 +1,6 @@
 """Whole real frames through the RTL in Verilator, bit-exact with the golden model and OpenCV."""
 
+import functools
 import subprocess
 import sys
 
@@ -21,12 +22,18 @@ pytestmark = pytest.mark.verilator
 MAX_WIDTH = 1024
 
 
+@functools.cache
+def reference(name, threshold, preset="kraft2008"):
+    """The golden model's maps of a real picture, worked out once for all the tests here."""
+    return corner_maps(gray_image(name), threshold, preset=preset, backend="reference")
+
+
 @pytest.mark.parametrize("preset", ["kraft2008", "opencv"])
 @pytest.mark.parametrize("name", GRAY_IMAGES)
 def test_real_image_is_bit_exact(name, preset):
     image = gray_image(name)
     for threshold in (20, 35):
-        model = corner_maps(image, threshold, preset=preset, backend="reference")
+        model = reference(name, threshold, preset)
         for stalls in (0.0, 0.3):
             result = simulate(image, threshold, preset=preset, simulator="verilator",
                               stalls=stalls, seed=threshold, max_width=MAX_WIDTH)
@@ -56,8 +63,8 @@ def test_lanes_on_real_images(lanes, preset):
     (what simulate's corners are read from) equals the model's corners."""
     for name in ("camera", "text", "coins"):
         image = gray_image(name)
-        image = image[:, :image.shape[1] // lanes * lanes].copy()
-        model = corner_maps(image, 35, preset=preset, backend="reference")
+        assert image.shape[1] % lanes == 0, (name, image.shape)
+        model = reference(name, 35, preset)
         result = simulate(image, 35, preset=preset, lanes=lanes, stalls=0.3, seed=lanes,
                           max_width=MAX_WIDTH)
         assert result.maps.equals(model), (name, lanes, preset)
@@ -77,7 +84,7 @@ def test_ecp5_block_rams_on_real_images(lanes):
     for name in ("camera", "coins"):
         image = gray_image(name)
         height, width = image.shape
-        model = corner_maps(image, 35, backend="reference")
+        model = reference(name, 35)
         run = run_verilator(config, frame_beats(image, lanes), {0: (35, width, height)},
                             stalls=0.3, seed=lanes, expected=width * height // lanes)
         maps = decode_frame(run.outputs, image.shape, model.params, lanes)

@@ -92,8 +92,10 @@ class StreamSink:
 
     The sink is done once its ``after`` source (if any) is done and then ``count`` beats have
     arrived (with ``last``, a bit offset in the payload: ``count`` beats with that bit set, the
-    ends of frames), or, with ``count`` None, nothing has arrived for ``idle`` cycles.
-    ``payloads`` and ``delivered`` collect the beats and the cycles they arrived on.
+    ends of frames), or, with ``count`` None, nothing has arrived for ``idle`` cycles, on it or
+    on the other sinks of its :func:`run_bench` (a sparse keypoint list must not stop being
+    read while the dense output still flows). ``payloads`` and ``delivered`` collect the beats
+    and the cycles they arrived on.
     """
 
     def __init__(self, stream, *, pause=None, after=None, count=None, last=None, idle=200):
@@ -103,18 +105,21 @@ class StreamSink:
         self.payloads, self.delivered = [], []
         self.ends = 0
         self.done = False
+        self.peers = [self]   # the sinks whose arrivals keep an idle-ended sink going
 
-    def _complete(self, quiet):
+    def _complete(self, cycle):
         if self.after is not None and not self.after.done:
             return False
         if self.count is None:
-            return quiet > self.idle
+            latest = max((peer.delivered[-1] for peer in self.peers if peer.delivered),
+                         default=-1)
+            return cycle - 1 - latest > self.idle
         return (len(self.payloads) if self.last is None else self.ends) >= self.count
 
     async def testbench(self, ctx):
         stream, payload = self.stream, self.stream.payload.as_value()
-        cycle = quiet = 0
-        while not self._complete(quiet):
+        cycle = 0
+        while not self._complete(cycle):
             ready = not next(self.pause)
             ctx.set(stream.ready, ready)
             *_, valid, word = await ctx.tick().sample(stream.valid, payload)
@@ -123,7 +128,6 @@ class StreamSink:
                 self.delivered.append(cycle)
                 if self.last is not None:
                     self.ends += (word >> self.last) & 1
-            quiet = 0 if valid and ready else quiet + 1
             cycle += 1
         self.done = True
 
@@ -152,6 +156,8 @@ def run_bench(dut, source, sink, *, keypoints=None, errors=None, checks=(), top=
         # An unread keypoint list fills its queue and holds the whole processor back.
         raise ValueError("keypoints must be a StreamSink for the dut's keypoint list, not None")
     sinks = [sink] if keypoints is None else [sink, keypoints]
+    for each in sinks:
+        each.peers = sinks
     final = {}
 
     async def watchdog(ctx):
@@ -213,7 +219,11 @@ def run_amaranth(processor, beats, settings, *, stalls=0.0, seed=0, expected=Non
     beat, and the final error count.
     """
     if idle_limit is None:
-        idle_limit = (processor.lag + 2) * processor.max_width + processor.latency + 64
+        # Two lines more than the frame's lag, in beats (each simulated cycle of a wide
+        # processor is dear), and the pipeline's latency: far beyond any quiet stretch of a
+        # processor that still has beats to give.
+        idle_limit = ((processor.lag + 2) * processor.max_width // processor.lanes
+                      + processor.latency + 64)
     if max_cycles is None:
         # Every beat at the slowest the stalls make it, with room for a frame's drain.
         max_cycles = int((len(beats) + 2 * idle_limit) / (1 - stalls) ** 2 * 4) + 10_000

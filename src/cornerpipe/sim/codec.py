@@ -42,27 +42,41 @@ def decode(shape, word):
     return fields
 
 
+def _pixel_words(pixels, lanes):
+    """The input words, flags aside, of beats of ``lanes`` pixels: the last axis of the array
+    ``pixels`` is a beat's lanes. In int64 arithmetic where a beat fits (a frame at 1 lane
+    packs in milliseconds), in Python integers where it does not."""
+    layout = input_layout(lanes)
+    dtype = np.int64 if layout.size < 63 else object
+    shifts = layout["pixels"].offset + PIXEL_BITS * np.arange(lanes, dtype=dtype)
+    return ((np.asarray(pixels, dtype=np.int64) & 0xFF).astype(dtype) << shifts).sum(axis=-1)
+
+
 def line_beats(lines, lanes=1):
     """The input beats of ``lines`` (rows of pixels, of any lengths that are multiples of
     ``lanes``): ``lanes`` pixels a beat, SOF on the first beat, EOL on the last beat of each
     line. A well-formed frame is an image's rows; other lines make malformed frames."""
-    layout = input_layout(lanes)
-    shifts = layout["pixels"].offset + PIXEL_BITS * np.arange(lanes, dtype=object)
+    eol = 1 << input_layout(lanes)["eol"].offset
     beats = []
     for line in lines:
-        pixels = (np.asarray(line, dtype=np.int64) & 0xFF).astype(object).reshape(-1, lanes)
-        words = (pixels << shifts).sum(axis=1)
-        if len(words):
-            words[-1] |= 1 << layout["eol"].offset
-        beats.extend(int(word) for word in words)
+        words = _pixel_words(np.reshape(line, (-1, lanes)), lanes).tolist()
+        if words:
+            words[-1] |= eol
+        beats += words
     if beats:
-        beats[0] |= 1 << layout["sof"].offset
+        beats[0] |= 1 << input_layout(lanes)["sof"].offset
     return beats
 
 
 def frame_beats(image, lanes=1):
-    """The input beats of one frame: ``lanes`` pixels a beat, in raster order."""
-    return line_beats(image, lanes)
+    """The input beats of one frame: ``lanes`` pixels a beat, in raster order (the rows of
+    ``image`` as :func:`line_beats`, at once)."""
+    height, width = np.shape(image)
+    layout = input_layout(lanes)
+    words = _pixel_words(np.reshape(image, (height, width // lanes, lanes)), lanes)
+    words[:, -1] |= 1 << layout["eol"].offset
+    words[0, 0] |= 1 << layout["sof"].offset
+    return words.ravel().tolist()
 
 
 def _lane_words(outputs, lanes, width):
