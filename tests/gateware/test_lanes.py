@@ -4,7 +4,8 @@ For 2, 4 and 8 lanes (and 16 where a frame is at least 48 pixels wide, its least
 different sizes back to back, with steady traffic and with gaps on the input and stalls on
 both outputs: the dense output equals the golden model on every pixel, and the keypoint list
 holds exactly the model's corners after NMS, in raster order, with one end beat per frame
-that counts them.
+that counts them. Real pictures, whole and cropped, go through every lane count in Verilator
+(tests/sim/test_verilator.py).
 """
 
 import numpy as np
@@ -20,7 +21,6 @@ from cornerpipe.sim.codec import (
     split_keypoint_frames,
 )
 from pictures import pattern
-from real_images import gray_image
 from unused_elaboratables import construction_error
 
 pytestmark = pytest.mark.amaranth_sim
@@ -150,26 +150,3 @@ def test_without_keypoint_list(lanes):
     model = cornerpipe.corner_maps(image, 20, backend="reference")
     assert run.errors == 0 and model.survivor.sum() > 0
     assert decode_frame(run.outputs, image.shape, model.params, lanes).equals(model)
-
-
-@pytest.mark.parametrize("lanes", [2, 4, 8, 16])
-def test_lanes_on_real_image_crops(lanes):
-    """Crops of real pictures (camera, gray astronaut) in Amaranth's simulator, with gaps on
-    the input and stalls on the dense output and the keypoint list: bit-exact maps, and the
-    keypoint list equal to the model's corners. (Whole frames go through Verilator in
-    tests/test_verilator.py.)"""
-    crops = [(gray_image("camera")[100:116, 200:248], 20),
-             (gray_image("astronaut")[60:76, 180:228], 25)]
-    config = ProcessorConfig.create(max_width=48, max_height=24, lanes=lanes)
-    outputs, listed, _, errors = run_lanes(config, crops, 0.35, seed=lanes)
-    assert errors == 0 and len(listed) == len(crops)
-    start = corners = 0
-    for (image, threshold), keypoints in zip(crops, listed):
-        model = cornerpipe.corner_maps(image, threshold, backend="reference")
-        beats = image.size // lanes
-        assert decode_frame(outputs[start:start + beats], image.shape, model.params,
-                            lanes).equals(model)
-        assert decode_keypoints(keypoints, image.shape, config, model.params) == model.corners()
-        start += beats
-        corners += len(model.corners())
-    assert corners >= 5

@@ -1,4 +1,5 @@
-"""Whole real frames through the RTL in Verilator, bit-exact with the golden model and OpenCV."""
+"""Real frames, whole and cropped, through the RTL in Verilator, bit-exact with the golden model
+and OpenCV."""
 
 import functools
 import subprocess
@@ -10,7 +11,7 @@ from PIL import Image
 
 from cornerpipe import corner_maps, simulate
 from cornerpipe.gateware import ProcessorConfig
-from cornerpipe.sim.codec import decode_frame, frame_beats
+from cornerpipe.sim.codec import decode_frame, decode_keypoints, frame_beats, split_keypoint_frames
 from cornerpipe.sim.verilator import build, run_verilator
 from cornerpipe.tools import ToolError
 from oracles import opencv_keypoints, points
@@ -72,6 +73,37 @@ def test_lanes_on_real_images(lanes, preset):
         assert len(result.corners) > 50
         if preset == "opencv":
             assert points(result.corners) == opencv_keypoints(image, 35)
+
+
+@pytest.mark.parametrize("lanes, preset", LANE_BUILDS, ids=[f"{n}-{p}" for n, p in LANE_BUILDS])
+def test_lanes_on_real_image_crops(lanes, preset):
+    """Crops of real pictures (camera, gray astronaut) as the smallest frames at 16 lanes,
+    back to back in one stream, with gaps on the input and stalls on the dense output and the
+    keypoint list: each frame's maps are bit-exact and its keypoint list holds the model's
+    corners, with one end beat per frame. (Amaranth's simulator takes seconds to set up a
+    16-lane processor; these builds are made for test_lanes_on_real_images.)"""
+    crops = [(gray_image("camera")[100:116, 200:248], 20),
+             (gray_image("astronaut")[60:76, 180:228], 25)]
+    config = ProcessorConfig.create(max_width=MAX_WIDTH, max_height=4096, lanes=lanes,
+                                    preset=preset)
+    beats, settings = [], {}
+    for image, threshold in crops:
+        settings[len(beats)] = (threshold, image.shape[1], image.shape[0])
+        beats += frame_beats(image, lanes)
+    run = run_verilator(config, beats, settings, stalls=0.35, seed=lanes)
+    listed = split_keypoint_frames(run.keypoints, config)
+    assert run.errors == 0 and len(listed) == len(crops)
+    start = corners = 0
+    for (image, threshold), keypoints in zip(crops, listed):
+        model = corner_maps(image, threshold, preset=preset, backend="reference")
+        count = image.size // lanes
+        assert decode_frame(run.outputs[start:start + count], image.shape, model.params,
+                            lanes).equals(model)
+        assert decode_keypoints(keypoints, image.shape, config, model.params) == model.corners()
+        start += count
+        corners += len(model.corners())
+    assert start == len(run.outputs)
+    assert corners >= 5
 
 
 @pytest.mark.parametrize("lanes", [1, 4])
