@@ -15,6 +15,7 @@ much faster than field-by-field access.
 import itertools
 import random
 
+from amaranth.hdl import Value
 from amaranth.sim import Simulator
 
 from . import StreamRun
@@ -52,7 +53,7 @@ class StreamSource:
         self.done = False
 
     async def testbench(self, ctx):
-        stream, payload = self.stream, self.stream.payload.as_value()
+        stream, payload = self.stream, Value.cast(self.stream.payload)
         cycle = index = 0
 
         async def tick():
@@ -117,7 +118,7 @@ class StreamSink:
         return (len(self.payloads) if self.last is None else self.ends) >= self.count
 
     async def testbench(self, ctx):
-        stream, payload = self.stream, self.stream.payload.as_value()
+        stream, payload = self.stream, Value.cast(self.stream.payload)
         cycle = 0
         while not self._complete(cycle):
             ready = not next(self.pause)
