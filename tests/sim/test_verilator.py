@@ -148,13 +148,16 @@ def test_run_reports_its_own_simulation_time():
 
 
 def test_vcd_is_written(tmp_path):
-    image = gray_image("microaneurysms")[:20, :30].copy()
+    # At most 16 wide: the traced build that tests/sim/test_simulate_cli.py's waveform takes,
+    # one build fewer on a clean clone; a crop with corners, for the maps to say something.
+    image = gray_image("camera")[100:120, 200:216].copy()
     vcd = tmp_path / "wave.vcd"
     result = simulate(image, 20, vcd=vcd)
     text = vcd.read_text()
     assert "$enddefinitions" in text and "i___05Fvalid" in text.replace("i__valid",
                                                                         "i___05Fvalid")
     assert result.maps.equals(corner_maps(image, 20, backend="reference"))
+    assert result.maps.survivor.any()
 
 
 def test_missing_compiler_is_one_clear_message(tmp_path, monkeypatch):
