@@ -42,12 +42,13 @@ class StreamSource:
     ``before(ctx, index)`` runs before beat ``index`` is first offered (to drive side inputs);
     when it returns true the beat is offered a cycle later (the processor takes a frame's size
     from the cycle before its SOF is taken). A :data:`RESET` item drives ``reset`` high for one
-    cycle. ``accepted`` and ``resets`` collect the cycles of the transfers and of the resets.
+    cycle. The junk on the payload during gaps is drawn from ``seed``. ``accepted`` and
+    ``resets`` collect the cycles of the transfers and of the resets.
     """
 
     def __init__(self, stream, beats, *, pause=None, before=None, reset=None, seed=0):
         self.stream, self.beats, self.before, self.reset = stream, beats, before, reset
-        self.pause = itertools.repeat(False) if pause is None else pause
+        self.pause = itertools.repeat(False) if pause is None else iter(pause)
         self.junk = random.Random(seed)
         self.accepted, self.resets = [], []
         self.done = False
@@ -102,7 +103,7 @@ class StreamSink:
     def __init__(self, stream, *, pause=None, after=None, count=None, last=None, idle=200):
         self.stream, self.after, self.count, self.last, self.idle = \
             stream, after, count, last, idle
-        self.pause = itertools.repeat(False) if pause is None else pause
+        self.pause = itertools.repeat(False) if pause is None else iter(pause)
         self.payloads, self.delivered = [], []
         self.ends = 0
         self.done = False
