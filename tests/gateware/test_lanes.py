@@ -4,7 +4,8 @@ For 2, 4 and 8 lanes (and 16 where a frame is at least 48 pixels wide, its least
 different sizes back to back, with steady traffic and with gaps on the input and stalls on
 both outputs: the dense output equals the golden model on every pixel, and the keypoint list
 holds exactly the model's corners after NMS, in raster order, with one end beat per frame
-that counts them.
+that counts them. Real pictures, whole and cropped, go through every lane count in Verilator
+(tests/sim/test_verilator.py).
 """
 
 import numpy as np
@@ -20,7 +21,6 @@ from cornerpipe.sim.codec import (
     split_keypoint_frames,
 )
 from pictures import pattern
-from real_images import gray_image
 from unused_elaboratables import construction_error
 
 pytestmark = pytest.mark.amaranth_sim
@@ -36,10 +36,8 @@ def run_lanes(config, frames, stalls, seed):
     for image, threshold in frames:
         settings[len(beats)] = (threshold, image.shape[1], image.shape[0])
         beats += frame_beats(image, config.lanes)
-    keypoints = []
-    outputs, cycles, errors = run_amaranth(processor, beats, settings, stalls=stalls,
-                                           seed=seed, keypoints=keypoints)
-    return outputs, split_keypoint_frames(keypoints, config), cycles, errors
+    run = run_amaranth(processor, beats, settings, stalls=stalls, seed=seed)
+    return run.outputs, split_keypoint_frames(run.keypoints, config), run.cycles, run.errors
 
 
 @pytest.mark.parametrize("stalls", sorted(STALLS))
@@ -117,10 +115,10 @@ def test_width_not_a_multiple_of_lanes_is_counted():
     bad_beats = frame_beats(pattern("noise", 24, 10, rng), 4)
     beats = bad_beats + frame_beats(good, 4)
     settings = {0: (20, 22, 10), len(bad_beats): (20, 24, 10)}
-    outputs, cycles, errors = run_amaranth(processor, beats, settings)
-    assert errors >= 1
+    run = run_amaranth(processor, beats, settings)
+    assert run.errors >= 1
     model = cornerpipe.corner_maps(good, 20, backend="reference")
-    assert decode_frame(outputs, good.shape, model.params, 4).equals(model)
+    assert decode_frame(run.outputs, good.shape, model.params, 4).equals(model)
 
 
 @pytest.mark.parametrize("options, message", [
@@ -153,32 +151,8 @@ def test_without_keypoint_list(lanes):
     processor = FastProcessor(config)
     assert not hasattr(processor, "keypoints")
     image = pattern("blocks", 32, 12, rng)
-    outputs, _, errors = run_amaranth(processor, frame_beats(image, lanes),
-                                      {0: (20, 32, 12)}, stalls=0.35, seed=2,
-                                      expected=image.size // lanes)
+    run = run_amaranth(processor, frame_beats(image, lanes), {0: (20, 32, 12)}, stalls=0.35,
+                       seed=2, expected=image.size // lanes)
     model = cornerpipe.corner_maps(image, 20, backend="reference")
-    assert errors == 0 and model.corner.sum() > 0
-    assert decode_frame(outputs, image.shape, model.params, lanes).equals(model)
-
-
-@pytest.mark.parametrize("lanes", [2, 4, 8, 16])
-def test_lanes_on_real_image_crops(lanes):
-    """Crops of real pictures (camera, gray astronaut) in Amaranth's simulator, with gaps on
-    the input and stalls on the dense output and the keypoint list: bit-exact maps, and the
-    keypoint list equal to the model's corners. (Whole frames go through Verilator in
-    tests/test_verilator.py.)"""
-    crops = [(gray_image("camera")[100:116, 200:248], 20),
-             (gray_image("astronaut")[60:76, 180:228], 25)]
-    config = ProcessorConfig.create(max_width=48, max_height=24, lanes=lanes)
-    outputs, listed, _, errors = run_lanes(config, crops, 0.35, seed=lanes)
-    assert errors == 0 and len(listed) == len(crops)
-    start = corners = 0
-    for (image, threshold), keypoints in zip(crops, listed):
-        model = cornerpipe.corner_maps(image, threshold, backend="reference")
-        beats = image.size // lanes
-        assert decode_frame(outputs[start:start + beats], image.shape, model.params,
-                            lanes).equals(model)
-        assert decode_keypoints(keypoints, image.shape, config, model.params) == model.corners()
-        start += beats
-        corners += len(model.corners())
-    assert corners >= 5
+    assert run.errors == 0 and model.corner.sum() > 0
+    assert decode_frame(run.outputs, image.shape, model.params, lanes).equals(model)

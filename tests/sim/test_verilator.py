@@ -1,5 +1,7 @@
-"""Whole real frames through the RTL in Verilator, bit-exact with the golden model and OpenCV."""
+"""Real frames, whole and cropped, through the RTL in Verilator, bit-exact with the golden model
+and OpenCV."""
 
+import functools
 import subprocess
 import sys
 
@@ -9,7 +11,7 @@ from PIL import Image
 
 from cornerpipe import corner_maps, simulate
 from cornerpipe.gateware import ProcessorConfig
-from cornerpipe.sim.codec import decode_frame, frame_beats
+from cornerpipe.sim.codec import decode_frame, decode_keypoints, frame_beats, split_keypoint_frames
 from cornerpipe.sim.verilator import build, run_verilator
 from cornerpipe.tools import ToolError
 from oracles import opencv_keypoints, points
@@ -21,12 +23,18 @@ pytestmark = pytest.mark.verilator
 MAX_WIDTH = 1024
 
 
+@functools.cache
+def reference(name, threshold, preset="kraft2008"):
+    """The golden model's maps of a real picture, worked out once for all the tests here."""
+    return corner_maps(gray_image(name), threshold, preset=preset, backend="reference")
+
+
 @pytest.mark.parametrize("preset", ["kraft2008", "opencv"])
 @pytest.mark.parametrize("name", GRAY_IMAGES)
 def test_real_image_is_bit_exact(name, preset):
     image = gray_image(name)
     for threshold in (20, 35):
-        model = corner_maps(image, threshold, preset=preset, backend="reference")
+        model = reference(name, threshold, preset)
         for stalls in (0.0, 0.3):
             result = simulate(image, threshold, preset=preset, simulator="verilator",
                               stalls=stalls, seed=threshold, max_width=MAX_WIDTH)
@@ -56,8 +64,8 @@ def test_lanes_on_real_images(lanes, preset):
     (what simulate's corners are read from) equals the model's corners."""
     for name in ("camera", "text", "coins"):
         image = gray_image(name)
-        image = image[:, :image.shape[1] // lanes * lanes].copy()
-        model = corner_maps(image, 35, preset=preset, backend="reference")
+        assert image.shape[1] % lanes == 0, (name, image.shape)
+        model = reference(name, 35, preset)
         result = simulate(image, 35, preset=preset, lanes=lanes, stalls=0.3, seed=lanes,
                           max_width=MAX_WIDTH)
         assert result.maps.equals(model), (name, lanes, preset)
@@ -65,6 +73,37 @@ def test_lanes_on_real_images(lanes, preset):
         assert len(result.corners) > 50
         if preset == "opencv":
             assert points(result.corners) == opencv_keypoints(image, 35)
+
+
+@pytest.mark.parametrize("lanes, preset", LANE_BUILDS, ids=[f"{n}-{p}" for n, p in LANE_BUILDS])
+def test_lanes_on_real_image_crops(lanes, preset):
+    """Crops of real pictures (camera, gray astronaut) as the smallest frames at 16 lanes,
+    back to back in one stream, with gaps on the input and stalls on the dense output and the
+    keypoint list: each frame's maps are bit-exact and its keypoint list holds the model's
+    corners, with one end beat per frame. (Amaranth's simulator takes seconds to set up a
+    16-lane processor; these builds are made for test_lanes_on_real_images.)"""
+    crops = [(gray_image("camera")[100:116, 200:248], 20),
+             (gray_image("astronaut")[60:76, 180:228], 25)]
+    config = ProcessorConfig.create(max_width=MAX_WIDTH, max_height=4096, lanes=lanes,
+                                    preset=preset)
+    beats, settings = [], {}
+    for image, threshold in crops:
+        settings[len(beats)] = (threshold, image.shape[1], image.shape[0])
+        beats += frame_beats(image, lanes)
+    run = run_verilator(config, beats, settings, stalls=0.35, seed=lanes)
+    listed = split_keypoint_frames(run.keypoints, config)
+    assert run.errors == 0 and len(listed) == len(crops)
+    start = corners = 0
+    for (image, threshold), keypoints in zip(crops, listed):
+        model = corner_maps(image, threshold, preset=preset, backend="reference")
+        count = image.size // lanes
+        assert decode_frame(run.outputs[start:start + count], image.shape, model.params,
+                            lanes).equals(model)
+        assert decode_keypoints(keypoints, image.shape, config, model.params) == model.corners()
+        start += count
+        corners += len(model.corners())
+    assert start == len(run.outputs)
+    assert corners >= 5
 
 
 @pytest.mark.parametrize("lanes", [1, 4])
@@ -77,7 +116,7 @@ def test_ecp5_block_rams_on_real_images(lanes):
     for name in ("camera", "coins"):
         image = gray_image(name)
         height, width = image.shape
-        model = corner_maps(image, 35, backend="reference")
+        model = reference(name, 35)
         run = run_verilator(config, frame_beats(image, lanes), {0: (35, width, height)},
                             stalls=0.3, seed=lanes, expected=width * height // lanes)
         maps = decode_frame(run.outputs, image.shape, model.params, lanes)
@@ -109,13 +148,16 @@ def test_run_reports_its_own_simulation_time():
 
 
 def test_vcd_is_written(tmp_path):
-    image = gray_image("microaneurysms")[:20, :30].copy()
+    # At most 16 wide: the traced build that tests/sim/test_simulate_cli.py's waveform takes,
+    # one build fewer on a clean clone; a crop with corners, for the maps to say something.
+    image = gray_image("camera")[100:120, 200:216].copy()
     vcd = tmp_path / "wave.vcd"
     result = simulate(image, 20, vcd=vcd)
     text = vcd.read_text()
     assert "$enddefinitions" in text and "i___05Fvalid" in text.replace("i__valid",
                                                                         "i___05Fvalid")
     assert result.maps.equals(corner_maps(image, 20, backend="reference"))
+    assert result.maps.corner.any()
 
 
 def test_missing_compiler_is_one_clear_message(tmp_path, monkeypatch):
