@@ -136,3 +136,14 @@ class ScoreOffByOne(FreeArcMinima):
     def tree(self, m, beat):
         score, latency = super().tree(m, beat)
         return score + 1, latency
+
+
+def valid_held_into_reset(dut, valid):
+    """The output ``valid`` (a port name) stays as it was in the first cycle of a reset, as a
+    registered reset leaves it: the AXI rule (low in every cycle of reset) fails."""
+    def mutate(m, outer, inner):
+        was_valid = Signal(reset_less=True)
+        m.d.sync += was_valid.eq(getattr(inner, valid))
+        m.d.comb += getattr(outer, valid).eq(getattr(inner, valid)
+                                             | ResetSignal() & was_valid)
+    return Shim(dut, mutate)

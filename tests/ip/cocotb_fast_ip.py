@@ -12,6 +12,7 @@ the JSON file ``CORNERPIPE_IP_RESULTS``.
 import json
 import os
 import random
+from collections import deque
 from dataclasses import dataclass, field
 
 import cocotb
@@ -78,30 +79,32 @@ def pauses(name, chance, seed):
         yield paused
 
 
-async def monitor(dut, prefix, has_tuser):
+async def monitor(dut, prefix, has_tuser, bench):
     """The AXI4-Stream rules on the master ``prefix``: nothing valid while in reset, and once
-    valid, tvalid held and tdata/tuser/tlast unchanged until the handshake."""
+    valid, tvalid held and tdata/tuser/tlast unchanged until the handshake, unless a soft
+    reset (``bench.soft_resetting``) drops it in the cycle its write is answered."""
     valid, ready = getattr(dut, f"{prefix}_tvalid"), getattr(dut, f"{prefix}_tready")
     payload = [getattr(dut, f"{prefix}_{name}")
                for name in ("tdata", "tlast", *(("tuser",) if has_tuser else ()))]
     counts = TALLY.monitors.setdefault(prefix, {"cycles": 0, "not_ready": 0, "valid": 0,
                                                 "stalled": 0, "reset_cycles": 0})
     waiting = None          # the payload of a beat offered and not yet taken
-    in_reset = False
     while True:
         await RisingEdge(dut.aclk)
-        reset_now = not int(dut.aresetn.value)
         offered = int(valid.value)
-        if reset_now and in_reset:
+        if not int(dut.aresetn.value):
+            # Every cycle aresetn is low, the first one included (AMBA: a master's valid is
+            # low while ARESETn is low).
             counts["reset_cycles"] += 1
             assert not offered, f"{prefix}_tvalid is high during reset"
-        in_reset = reset_now
-        if reset_now:
             waiting = None
             continue
         counts["cycles"] += 1
         counts["not_ready"] += not int(ready.value)
         values = [int(signal.value) for signal in payload]
+        if waiting is not None and not offered and bench.soft_resetting \
+                and int(dut.s_axi_ctrl_bvalid.value):
+            waiting = None
         if waiting is not None:
             assert offered, f"{prefix}_tvalid fell before the handshake"
             assert values == waiting, f"{prefix} payload changed while stalled"
@@ -112,6 +115,59 @@ async def monitor(dut, prefix, has_tuser):
             waiting = None if taken else values
         else:
             waiting = None
+
+
+async def watch_slave_side(dut):
+    """AXI4-Lite's BVALID and RVALID, and s_axis_video_tready, low in every cycle aresetn is
+    low: the slave answers nothing, and the core takes no beat, while in reset."""
+    while True:
+        await RisingEdge(dut.aclk)
+        if not int(dut.aresetn.value):
+            for name in ("s_axi_ctrl_bvalid", "s_axi_ctrl_rvalid", "s_axis_video_tready"):
+                assert not int(getattr(dut, name).value), f"{name} is high during reset"
+
+
+class FrameOrder:
+    """frame_done against the dense stream: each frame's keypoint end beat (and with it
+    IRQ_STATUS.frame_done and irq) is taken only once the frame's last dense beat has been
+    taken. The frames' sizes in dense beats are queued as they are sent (a malformed frame is
+    padded out to its full size); a reset forgets them."""
+
+    def __init__(self, dut):
+        self.dut = dut
+        self.beats = deque()     # dense beats of each frame sent and not yet out
+        self.forget()
+
+    def forget(self):
+        """A reset: the frames in the core are lost."""
+        self.beats.clear()
+        self.taken = 0           # dense beats of the oldest frame taken so far
+        self.dense_done = 0
+        self.ended = 0
+
+    def sent(self, width, height):
+        self.beats.append(width * height // LANES)
+
+    async def run(self):
+        dut = self.dut
+        while True:
+            await RisingEdge(dut.aclk)
+            if not int(dut.aresetn.value):
+                self.forget()
+                continue
+            if int(dut.m_axis_dense_tvalid.value) and int(dut.m_axis_dense_tready.value):
+                self.taken += 1
+                if self.beats and self.taken == self.beats[0]:
+                    self.beats.popleft()
+                    self.taken = 0
+                    self.dense_done += 1
+            if int(dut.m_axis_keypoints_tvalid.value) and int(dut.m_axis_keypoints_tready.value) \
+                    and int(dut.m_axis_keypoints_tlast.value):
+                self.ended += 1
+                assert self.ended <= self.dense_done, (
+                    f"frame {self.ended}'s keypoint end beat left with "
+                    f"{self.beats[0] - self.taken if self.beats else '?'} of its dense beats "
+                    "still in the core")
 
 
 class Bench:
@@ -145,19 +201,43 @@ class Bench:
         while self.sofs < count:
             await RisingEdge(self.dut.aclk)
 
+    async def _count_valid(self):
+        dut = self.dut
+        while True:
+            await RisingEdge(dut.aclk)
+            if int(dut.aresetn.value):
+                self.valid_cycles += int(dut.m_axis_dense_tvalid.value) \
+                    | int(dut.m_axis_keypoints_tvalid.value)
+
     @classmethod
     async def start(cls, dut, seed=1):
         bench = cls(dut, seed)
         bench.sofs = 0
+        bench.valid_cycles = 0      # cycles out of reset with either output valid
+        bench.soft_resetting = False    # a write of CONTROL.soft_reset is under way
+        bench.order = FrameOrder(dut)
         cocotb.start_soon(bench._count_sofs())
+        cocotb.start_soon(bench._count_valid())
+        cocotb.start_soon(bench.order.run())
         cocotb.start_soon(Clock(dut.aclk, 10, unit="ns").start())
         for prefix, has_tuser in (("m_axis_dense", True), ("m_axis_keypoints", False)):
-            cocotb.start_soon(monitor(dut, prefix, has_tuser))
-        dut.aresetn.value = 0
-        await ClockCycles(dut.aclk, 8)
-        dut.aresetn.value = 1
+            cocotb.start_soon(monitor(dut, prefix, has_tuser, bench))
+        cocotb.start_soon(watch_slave_side(dut))
+        await bench.reset(8)
         await ClockCycles(dut.aclk, 2)
         return bench
+
+    async def reset(self, cycles):
+        """aresetn low for ``cycles`` clock edges; the source's frames are dropped and what
+        the sinks had received is forgotten, as a downstream reset with the core forgets it."""
+        dut = self.dut
+        await RisingEdge(dut.aclk)
+        dut.aresetn.value = 0
+        self.source.clear()
+        await ClockCycles(dut.aclk, cycles)
+        dut.aresetn.value = 1
+        self.dense.clear()
+        self.keypoints.clear()
 
     async def write(self, name, value, expect=AxiResp.OKAY):
         register = REGISTERS[name] if isinstance(name, str) else None
@@ -178,6 +258,7 @@ class Bench:
     def send(self, lines):
         """Queue a frame of ``lines`` (rows of pixels): one AXI4-Stream packet per line, TLAST
         at its end, TUSER on the frame's first beat."""
+        self.order.sent(len(lines[0]), len(lines))
         for row, line in enumerate(lines):
             data = bytes(np.asarray(line, dtype=np.uint8))
             tuser = [int(row == 0 and index < LANES) for index in range(len(data))]
@@ -351,7 +432,9 @@ async def test_keypoint_cap_and_malformed_frame(dut):
     # IRQ_STATUS records every event; IRQ_ENABLE picks those that raise irq.
     assert await bench.read("IRQ_STATUS") == frame_done | dropped
     assert int(dut.irq.value) == 1
-    await bench.write("IRQ_STATUS", 0xFFFFFFFF)
+    await bench.write("IRQ_STATUS", 0xFFFFFFFF, expect=AxiResp.SLVERR)
+    assert await bench.read("IRQ_STATUS") == frame_done | dropped
+    await bench.write("IRQ_STATUS", status.mask)
     await ClockCycles(dut.aclk, 1)
     assert int(dut.irq.value) == 0
     await bench.write("MAX_KEYPOINTS", 0)
@@ -385,3 +468,141 @@ async def test_keypoint_cap_and_malformed_frame(dut):
     check(words, beats, image, threshold)
     await ClockCycles(dut.aclk, 4)
     assert await bench.read("FRAMES") == 1
+
+
+def hold(bench, dense=True):
+    """Stall the keypoint reader, and the dense reader if ``dense``, until told otherwise."""
+    for sink, stalled in ((bench.dense, dense), (bench.keypoints, True)):
+        sink.set_pause_generator(None)
+        sink.pause = stalled
+
+
+async def hold_mid_frame(bench, image):
+    """Send ``image`` and hold both outputs mid-frame: the keypoint reader stalls from the
+    start, the dense reader once the first keypoint waits; returns once both have been held
+    for a while."""
+    dut = bench.dut
+    hold(bench, dense=False)
+    bench.send(image)
+    while not int(dut.m_axis_keypoints_tvalid.value):
+        await RisingEdge(dut.aclk)
+    bench.dense.pause = True
+    await ClockCycles(dut.aclk, 20)
+    assert int(dut.m_axis_keypoints_tvalid.value), "the keypoint stream must be held"
+
+
+async def release_and_check(bench, image, threshold):
+    """After a reset: nothing of the interrupted frame leaves while the readers are ready, and
+    the next frame (with its SOF) comes out right."""
+    dut = bench.dut
+    width = image.shape[1]
+    bench.dense.pause = bench.keypoints.pause = False
+    before = bench.valid_cycles
+    await ClockCycles(dut.aclk, 4 * width)
+    assert bench.valid_cycles == before, \
+        f"{bench.valid_cycles - before} cycles of the interrupted frame's beats after the reset"
+    assert bench.dense.empty() and bench.keypoints.empty()
+    bench.dense.set_pause_generator(pauses("m_axis_dense backpressure", STALL, 5))
+    bench.keypoints.set_pause_generator(pauses("m_axis_keypoints backpressure", STALL, 6))
+    bench.send(image)
+    words, beats = await bench.receive(*image.shape[::-1])
+    check(words, beats, image, threshold)
+
+
+@cocotb.test()
+async def test_reset_mid_frame(dut):
+    """aresetn mid-frame, both outputs held, for one edge and for several: every tvalid,
+    BVALID, RVALID and s_axis_video_tready is low in every cycle of the reset (the monitors),
+    no beat of the interrupted frame leaves after it, and the next frame is right."""
+    bench = await Bench.start(dut, seed=3)
+    width, height = CONFIG.max_width, CONFIG.max_height
+    image = picture(width, height, seed=5, kind="squares")
+    threshold = 20
+    for edges in (1, 3):
+        await bench.configure(threshold, width, height)
+        await bench.write("CONTROL", 1)
+        await hold_mid_frame(bench, image)
+        await bench.reset(edges)
+        await bench.configure(threshold, width, height)
+        await bench.write("CONTROL", 1)
+        await release_and_check(bench, image, threshold)
+
+
+@cocotb.test()
+async def test_soft_reset_mid_frame(dut):
+    """CONTROL.soft_reset alone mid-frame keeps enable and the configuration; from the cycle
+    BVALID rises no output is valid and the input is not ready until the reset has been
+    made; nothing of the interrupted frame leaves after it; the next frame is right."""
+    bench = await Bench.start(dut, seed=4)
+    width, height = CONFIG.max_width, CONFIG.max_height
+    image = picture(width, height, seed=6, kind="blocks")
+    threshold = 18
+    await bench.configure(threshold, width, height)
+    enable = REGISTERS["CONTROL"].field("enable").mask
+    soft_reset = REGISTERS["CONTROL"].field("soft_reset").mask
+    await bench.write("CONTROL", enable)
+    # Hold the outputs from the start: the readers have taken no beat, so no packet of the
+    # interrupted frame is open at them (docs/ip.md: a soft reset leaves open packets open).
+    hold(bench)
+    bench.send(image)
+    while not int(dut.m_axis_dense_tvalid.value):
+        await RisingEdge(dut.aclk)
+    await ClockCycles(dut.aclk, 10)
+    seen = []
+
+    async def after_bvalid():
+        while not int(dut.s_axi_ctrl_bvalid.value):
+            await RisingEdge(dut.aclk)
+        for _ in range(3):
+            seen.append([int(getattr(dut, name).value) for name in (
+                "m_axis_dense_tvalid", "m_axis_keypoints_tvalid", "s_axis_video_tready")])
+            await RisingEdge(dut.aclk)
+
+    watcher = cocotb.start_soon(after_bvalid())
+    bench.source.clear()
+    bench.soft_resetting = True
+    await bench.write("CONTROL", soft_reset)
+    await watcher
+    bench.soft_resetting = False
+    bench.order.forget()
+    # docs/ip.md: from the cycle BVALID rises, no output is valid and the input is not ready
+    # for three cycles (the stream side is reset at the second edge, and decides to take
+    # beats again at the third).
+    assert seen == [[0, 0, 0]] * 3, seen
+    assert await bench.read("CONTROL") == enable, "soft_reset alone must keep enable"
+    assert await bench.read("THRESHOLD") == threshold
+    await release_and_check(bench, image, threshold)
+
+
+@cocotb.test()
+async def test_register_rules(dut):
+    """The register rules of docs/ip.md, each as a driver meets it: a soft reset keeps enable;
+    out-of-field bits answer SLVERR on every writable register (IRQ_STATUS too); MAX_KEYPOINTS
+    at most what a frame holds; beats before any SOF count in ERRORS. (cocotbext-axi aligns
+    every address it issues: test_axi_lite.py tries the unaligned ones.)"""
+    bench = await Bench.start(dut, seed=9)
+    control = REGISTERS["CONTROL"]
+    enable, soft_reset = control.field("enable").mask, control.field("soft_reset").mask
+    await bench.write("CONTROL", enable)
+    await bench.write("CONTROL", soft_reset)
+    assert await bench.read("CONTROL") == enable
+    await bench.write("CONTROL", enable | soft_reset)
+    assert await bench.read("CONTROL") == enable
+    for name in ("CONTROL", "THRESHOLD", "WIDTH", "HEIGHT", "MAX_KEYPOINTS", "IRQ_ENABLE",
+                 "IRQ_STATUS"):
+        register = REGISTERS[name]
+        before = await bench.read(name)
+        outside = ~register.mask & 0xFFFFFFFF
+        for value in (outside, 0xFFFFFFFF, 1 << (outside & -outside).bit_length() - 1):
+            await bench.write(name, value, expect=AxiResp.SLVERR)
+        assert await bench.read(name) == before, name
+    most = CONFIG.max_width * CONFIG.max_height
+    await bench.write("MAX_KEYPOINTS", most + 1, expect=AxiResp.SLVERR)
+    await bench.write("MAX_KEYPOINTS", most)
+    assert await bench.read("MAX_KEYPOINTS") == most
+    await bench.write("MAX_KEYPOINTS", 0)
+    # A line before any SOF: counted in ERRORS as a malformed frame (docs/ip.md lists it).
+    bench.source.send_nowait(AxiStreamFrame(bytes(CONFIG.max_width)))
+    await bench.source.wait()
+    await ClockCycles(dut.aclk, 8)
+    assert await bench.read("ERRORS") == 1

@@ -122,6 +122,17 @@ def test_an_unmapped_read_answers_slverr_and_zero():
     simulate(testbench)
 
 
+@pytest.mark.parametrize("misalignment", [1, 2, 3])
+def test_an_unaligned_access_answers_slverr_and_changes_nothing(misalignment):
+    async def testbench(ctx, dut):
+        for name in ("ID", "THRESHOLD", "IRQ_STATUS"):
+            address = offset(name) + misalignment
+            assert await read(ctx, dut, address) == (0, SLVERR)
+            assert await write(ctx, dut, address, 1) == SLVERR
+        assert await read(ctx, dut, offset("THRESHOLD")) == (REGISTERS["THRESHOLD"].reset, OKAY)
+    simulate(testbench)
+
+
 @pytest.mark.parametrize("strobes", [0b0001, 0b0111, 0b1110, 0])
 def test_a_partial_write_answers_slverr_and_changes_nothing(strobes):
     async def testbench(ctx, dut):
@@ -140,8 +151,11 @@ def test_irq_status_is_write_1_to_clear():
         assert await read(ctx, dut, offset("IRQ_STATUS")) == (0b111, OKAY)
         assert await write(ctx, dut, offset("IRQ_STATUS"), 0b010) == OKAY
         assert await read(ctx, dut, offset("IRQ_STATUS")) == (0b101, OKAY)
-        # Any bits may be written 1 to clear them all.
-        assert await write(ctx, dut, offset("IRQ_STATUS"), 0xFFFF_FFFF) == OKAY
+        # Bits outside the fields answer SLVERR and clear nothing, as on every register;
+        # the fields' mask clears them all.
+        assert await write(ctx, dut, offset("IRQ_STATUS"), 0xFFFF_FFFF) == SLVERR
+        assert await read(ctx, dut, offset("IRQ_STATUS")) == (0b101, OKAY)
+        assert await write(ctx, dut, offset("IRQ_STATUS"), 0b111) == OKAY
         assert await read(ctx, dut, offset("IRQ_STATUS")) == (0, OKAY)
     simulate(testbench)
 
@@ -155,11 +169,12 @@ def test_an_event_wins_over_a_clear_in_the_same_cycle():
     simulate(testbench)
 
 
-def test_soft_reset_is_a_pulse_and_reads_zero():
+def test_soft_reset_is_a_pulse_reads_zero_and_keeps_enable():
     async def testbench(ctx, dut):
         pulses = 0
+        assert await write(ctx, dut, offset("CONTROL"), 0b01) == OKAY
         ctx.set(dut.awaddr, offset("CONTROL"))
-        ctx.set(dut.wdata, 0b11)
+        ctx.set(dut.wdata, 0b10)        # soft_reset alone
         ctx.set(dut.wstrb, 0xF)
         ctx.set(dut.awvalid, 1)
         ctx.set(dut.wvalid, 1)

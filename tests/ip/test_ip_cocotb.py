@@ -65,7 +65,7 @@ def test_cocotb_suite(settings, tmp_path, monkeypatch):
     seconds = time.perf_counter() - start
     from cocotb_tools.check_results import get_results
     total, failed = get_results(Path(xml))
-    assert (total, failed) == (3, 0)
+    assert (total, failed) == (6, 0)
     tally = json.loads(results.read_text())
     assert tally["frames"] >= 10 and tally["keypoints"] > 0
     for name, (paused, drawn) in tally["pauses"].items():

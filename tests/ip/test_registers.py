@@ -72,6 +72,28 @@ def test_the_docs_give_the_generated_table():
     assert markdown_table(register_map(default)) in docs.read_text()
 
 
+def test_the_docs_give_the_code_s_latency_and_cycles():
+    """docs/ip.md's worked figures: the lag and latency of both presets at 1 pixel per clock,
+    and the cycles of a 640 x 480 frame at 1 and 4 lanes, by the page's formula and by
+    ProcessorConfig.cycles_per_frame."""
+    docs = (Path(cornerpipe.__file__).parents[2] / "docs" / "ip.md").read_text()
+    latency = re.search(r"e\.g\. (\d+) lines, (\d+) beats and (\d+) cycles for\s+`kraft2008` "
+                        r"at 1 pixel per clock, (\d+) lines, (\d+) beats and (\d+) cycles for "
+                        r"`opencv`", docs)
+    cycles = re.search(r"latency cycles: (\d+) for 640 x 480 \(`kraft2008`, 1\s+lane\), "
+                       r"(\d+) at 4 lanes", docs)
+    assert latency and cycles, "docs/ip.md's worked figures moved"
+    figures = []
+    for preset in ("kraft2008", "opencv"):
+        config = ProcessorConfig.create(max_width=640, max_height=480, preset=preset)
+        figures += [config.lag, config.lag_beats, config.latency]
+    assert [int(figure) for figure in latency.groups()] == figures
+    for lanes, documented in zip((1, 4), cycles.groups()):
+        config = ProcessorConfig.create(max_width=640, max_height=480, lanes=lanes)
+        by_formula = 640 // lanes * (480 + config.lag) + config.lag_beats + config.latency
+        assert int(documented) == by_formula == config.cycles_per_frame(640, 480)
+
+
 def test_the_map_has_the_issue_s_registers_in_order():
     registers = register_map(CONFIGS[0])
     assert [(r.name, r.offset) for r in registers] == [

@@ -22,7 +22,7 @@ from ..layouts import PIXEL_BITS
 from ..processor import FastProcessor
 from .cap import KeypointCap
 from .lite import AXI_LITE_MEMBERS, AxiLiteRegisters
-from .registers import register_map
+from .registers import most_keypoints, register_map
 
 __all__ = ["FastIP", "AxiTop", "register_checks", "DENSE_WORD_BITS", "KEYPOINT_BITS",
            "SCORE_LSB", "IP_NAME"]
@@ -45,10 +45,11 @@ FRAMES_IN_FLIGHT = 2
 
 def register_checks(config):
     """The writes the IP's slave refuses beyond the register map's fields: a WIDTH or HEIGHT
-    the processor would count as malformed."""
+    the processor would count as malformed, a MAX_KEYPOINTS above what a frame can hold."""
     return {
         "WIDTH": lambda value: width_fits(value, lanes=config.lanes, max_width=config.max_width),
         "HEIGHT": lambda value: height_fits(value, max_height=config.max_height),
+        "MAX_KEYPOINTS": lambda value: value <= most_keypoints(config),
     }
 
 
@@ -106,11 +107,18 @@ class FastIP(wiring.Component):
         # The stream side, reset by CONTROL.soft_reset as well: the processor, the keypoint
         # cap, the caps of the frames in flight, and the counters. Its reset is one register,
         # high during the core's reset and the cycle after a soft reset is written, so that
-        # the reset of a thousand flip-flops is that register and not a gate of two.
+        # the reset of a thousand flip-flops is that register and not a gate of two. That
+        # register resets the stream side a cycle after the core's reset (or the soft reset)
+        # begins, so the stream side is held from that cycle to the edge that resets it: no
+        # valid out and no ready in while aresetn is low, the first cycle included (AMBA:
+        # a master's valid is low while ARESETn is low), and no beat of the interrupted frame
+        # in the cycle after. Only the handshakes wait on the gate, not the thousand resets.
         datapath = Module()
         soft_reset = regs.control.soft_reset
         datapath_reset = Signal(init=1)
         m.d.sync += datapath_reset.eq(soft_reset)
+        held = Signal()
+        m.d.comb += held.eq(ResetSignal() | soft_reset | datapath_reset)
         m.domains.datapath = datapath_domain = ClockDomain("datapath", local=True)
         m.d.comb += [datapath_domain.clk.eq(ClockSignal("sync")),
                      datapath_domain.rst.eq(datapath_reset)]
@@ -136,8 +144,8 @@ class FastIP(wiring.Component):
         level_after = limits.level + limits.w_en - limits.r_en
         datapath.d.sync += taking.eq(enable & (level_after < FRAMES_IN_FLIGHT))
         datapath.d.comb += [
-            video.valid.eq(self.s_axis_video_tvalid & taking),
-            self.s_axis_video_tready.eq(video.ready & taking),
+            video.valid.eq(self.s_axis_video_tvalid & taking & ~held),
+            self.s_axis_video_tready.eq(video.ready & taking & ~held),
             video.payload.pixels.as_value().eq(self.s_axis_video_tdata),
             video.payload.sof.eq(self.s_axis_video_tuser),
             video.payload.eol.eq(self.s_axis_video_tlast),
@@ -150,8 +158,8 @@ class FastIP(wiring.Component):
 
         dense = processor.o
         datapath.d.comb += [
-            self.m_axis_dense_tvalid.eq(dense.valid),
-            dense.ready.eq(self.m_axis_dense_tready),
+            self.m_axis_dense_tvalid.eq(dense.valid & ~held),
+            dense.ready.eq(self.m_axis_dense_tready & ~held),
             self.m_axis_dense_tdata.eq(Cat(
                 _padded(Cat(pixel.corner, pixel.candidate, C(0, SCORE_LSB - 2), pixel.score),
                         DENSE_WORD_BITS)
@@ -162,13 +170,28 @@ class FastIP(wiring.Component):
 
         wiring.connect(datapath, processor.keypoints, cap.i)
         keypoint = cap.o.payload
+        # frame_done (the end beat, IRQ_STATUS, irq) means the whole frame is out: the end
+        # beat waits until the frame's last dense beat has been taken. The keypoint list
+        # sends it once the frame's last beat has gone into the dense stream's queue, which
+        # may still hold the frame's tail. ``started`` counts the frames whose dense SOF has
+        # been taken and whose end beat has not: with none, the frame's dense beats have not
+        # begun to leave; with one, a dense beat waiting is of this frame unless it is the
+        # next frame's SOF; with two, the next frame's SOF was taken, so this one is out.
+        # (Waiting for an empty dense queue instead would hold the end beat, and a driver
+        # that reads the next frame's dense beats only after frame_done, for ever.)
+        started = Signal(range(FRAMES_IN_FLIGHT + 1))
+        dense_sof = dense.valid & dense.ready & dense.payload[0].sof
+        dense_out = (started == FRAMES_IN_FLIGHT) | (started == 1) & (
+            ~dense.valid | dense.payload[0].sof)
+        passes = ~held & (~keypoint.end | dense_out)
         end_sent = cap.o.valid & cap.o.ready & keypoint.end
+        datapath.d.sync += started.eq(started + dense_sof - end_sent)
         field = KEYPOINT_FIELD_BITS
         datapath.d.comb += [
             Cat(cap.limit, cap.capped).eq(limits.r_data),
             limits.r_en.eq(end_sent),
-            self.m_axis_keypoints_tvalid.eq(cap.o.valid),
-            cap.o.ready.eq(self.m_axis_keypoints_tready),
+            self.m_axis_keypoints_tvalid.eq(cap.o.valid & passes),
+            cap.o.ready.eq(self.m_axis_keypoints_tready & passes),
             self.m_axis_keypoints_tlast.eq(keypoint.end),
             self.m_axis_keypoints_tdata.eq(Cat(_padded(keypoint.x, field),
                                                _padded(keypoint.y, field), keypoint.score)),
@@ -195,9 +218,10 @@ class FastIP(wiring.Component):
             regs.errors.value.eq(processor.errors),
             regs.status.busy.eq(limits.r_rdy),
             regs.status.waiting_for_sof.eq(enable & ~limits.r_rdy),
+            # (No event while held: the stream side's state is the interrupted frame's.)
             regs.irq_status_set.frame_done.eq(end_sent),
-            regs.irq_status_set.malformed.eq(processor.errors[0] != errors_parity),
-            regs.irq_status_set.dropped.eq(cap.dropped),
+            regs.irq_status_set.malformed.eq((processor.errors[0] != errors_parity) & ~held),
+            regs.irq_status_set.dropped.eq(cap.dropped & ~held),
             self.irq.eq((regs.irq_status.as_value() & regs.irq_enable.as_value()).any()),
         ]
         return m

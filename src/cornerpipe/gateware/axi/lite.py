@@ -1,6 +1,6 @@
 """An AXI4-Lite slave whose registers are a register map (:mod:`.registers`)."""
 
-from amaranth.hdl import C, Cat, Module, Mux, Signal
+from amaranth.hdl import C, Cat, Module, Mux, ResetSignal, Signal
 from amaranth.lib import data, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -40,20 +40,23 @@ class AxiLiteRegisters(wiring.Component):
 
     Ports: the AXI4-Lite channels (:data:`AXI_LITE_MEMBERS`); per register, named as the
     register in lower case and laid out by its fields: a ``"rw"`` register is an output (its
-    value; a ``pulse`` field is 1 for the one cycle after a 1 is written to it), a ``"ro"``
+    value; a ``pulse`` field is 1 for the one cycle after a 1 is written to it, and a write
+    that sets a pulse bit leaves the register's other fields as they are), a ``"ro"``
     register an input (what reads give), a ``"w1c"`` register an output and an input
     ``<name>_set`` of the bits to set (a set wins over a clear in the same cycle). An output
     holds its fields' bits only: the others are 0.
 
     A write takes its address and its data in either order, then answers on B the cycle
     after it has both; a read answers on R the cycle after its address. One write and one
-    read are served at a time, each held until its ready. A write answers SLVERR and changes
-    nothing when its address is unmapped or read-only, when it does not write the whole word
+    read are served at a time, each held until its ready; BVALID and RVALID are low in every
+    cycle of reset (AMBA: a slave's valid is low while ARESETn is low). A write answers
+    SLVERR and changes nothing when its address is unmapped, unaligned or read-only, when it
+    does not write the whole word
     (the registers are 32-bit: partial writes would need a merge, and checks of it, that cost
     more than the rest of the slave), when it sets bits outside the register's fields, or
     when ``checks[name](value)`` (an Amaranth expression of the value written, as wide as
     the register's fields reach, for the registers named in ``checks``) is false. A read of
-    an unmapped address answers SLVERR and 0.
+    an unmapped or unaligned address answers SLVERR and 0.
 
     The AXI ``prot`` inputs are accepted and ignored: every access is served alike.
     """
@@ -98,24 +101,29 @@ class AxiLiteRegisters(wiring.Component):
         address = Signal(ADDRESS_BITS)
         wdata = Signal(DATA_BITS)
         whole = Signal()               # all four byte strobes were set
-        m.d.comb += [self.awready.eq(~aw_held & ~self.bvalid),
-                     self.wready.eq(~w_held & ~self.bvalid)]
+        # The answers are registers, gated by the reset: a register alone would still be
+        # valid in the first cycle of a reset.
+        bvalid, rvalid = Signal(), Signal()
+        m.d.comb += [self.bvalid.eq(bvalid & ~ResetSignal()),
+                     self.rvalid.eq(rvalid & ~ResetSignal()),
+                     self.awready.eq(~aw_held & ~bvalid),
+                     self.wready.eq(~w_held & ~bvalid)]
         with m.If(self.awvalid & self.awready):
             m.d.sync += [aw_held.eq(1), address.eq(self.awaddr)]
         # Whether the data fits each register is worked out as they are taken, so that the
         # write itself waits for no check.
         fits = {register.name: Signal(name=f"{_port(register)}_fits")
-                for register in self.registers if register.access == "rw"}
+                for register in self.registers if register.access != "ro"}
         with m.If(self.wvalid & self.wready):
             m.d.sync += [w_held.eq(1), wdata.eq(self.wdata), whole.eq(self.wstrb.all())]
             for register in self.registers:
                 if register.name in fits:
                     m.d.sync += fits[register.name].eq(self._fits(register, self.wdata))
         with m.If(self.bvalid & self.bready):
-            m.d.sync += self.bvalid.eq(0)
-        write = aw_held & w_held & whole
+            m.d.sync += bvalid.eq(0)
+        write = aw_held & w_held & whole & (address[:2] == 0)
         with m.If(aw_held & w_held):
-            m.d.sync += [aw_held.eq(0), w_held.eq(0), self.bvalid.eq(1),
+            m.d.sync += [aw_held.eq(0), w_held.eq(0), bvalid.eq(1),
                          self.bresp.eq(SLVERR)]
 
         # A register holds only its fields' bits: the others are never written, so they stay
@@ -126,11 +134,17 @@ class AxiLiteRegisters(wiring.Component):
             if register.pulse_mask:
                 m.d.sync += port.eq(port & ~register.pulse_mask)
             if register.access == "rw":
+                written = wdata & register.mask
+                if register.pulse_mask:
+                    # A pulse (a soft reset) leaves the other fields (enable) as they are, so
+                    # that a driver writes it alone without reading the register first.
+                    pulse = wdata & register.pulse_mask
+                    written = Mux(pulse.any(), port & ~register.pulse_mask | pulse, written)
                 with m.If(selected & fits[register.name]):
-                    m.d.sync += [port.eq(wdata & register.mask), self.bresp.eq(OKAY)]
+                    m.d.sync += [port.eq(written), self.bresp.eq(OKAY)]
             elif register.access == "w1c":
                 cleared = Signal.like(port, name=f"{_port(register)}_cleared")
-                with m.If(selected):
+                with m.If(selected & fits[register.name]):
                     m.d.comb += cleared.eq(wdata)
                     m.d.sync += self.bresp.eq(OKAY)
                 set_bits = getattr(self, f"{_port(register)}_set").as_value()
@@ -142,9 +156,9 @@ class AxiLiteRegisters(wiring.Component):
         # the address bits above name its group. Measured with yosys against a case on the
         # whole address: about the same on iCE40, about 100 LUTs fewer on ECP5, whose slices
         # have 4:1 multiplexers built in (two LUTs and a PFUMX).
-        m.d.comb += self.arready.eq(~self.rvalid)
+        m.d.comb += self.arready.eq(~rvalid)
         with m.If(self.rvalid & self.rready):
-            m.d.sync += self.rvalid.eq(0)
+            m.d.sync += rvalid.eq(0)
         index_bits = max(2, max(register.offset >> 2 for register in self.registers).bit_length())
         words = [C(0, DATA_BITS)] * (1 << index_bits)
         mapped = [C(0)] * (1 << index_bits)
@@ -158,9 +172,9 @@ class AxiLiteRegisters(wiring.Component):
         for first in range(0, len(words), 4):
             picked = Cat(words[first:first + 4]).word_select(index[:2], DATA_BITS)
             answer |= Mux(group == first >> 2, picked, 0)
-        inside = self.araddr[2 + index_bits:] == 0
+        inside = (self.araddr[2 + index_bits:] == 0) & (self.araddr[:2] == 0)
         with m.If(self.arvalid & self.arready):
-            m.d.sync += [self.rvalid.eq(1), self.rdata.eq(0), self.rresp.eq(SLVERR)]
+            m.d.sync += [rvalid.eq(1), self.rdata.eq(0), self.rresp.eq(SLVERR)]
             with m.If(inside):
                 m.d.sync += self.rdata.eq(answer)
                 with m.If(Cat(mapped).bit_select(index, 1)):

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 from ... import spec
 
 __all__ = ["MAGIC", "VERSION", "DEFAULT_THRESHOLD", "ACCESS", "Field", "Register",
-           "register_map", "config_word", "c_header", "python_module", "markdown_table"]
+           "most_keypoints", "register_map", "config_word", "c_header", "python_module",
+           "markdown_table"]
 
 #: The ID register's upper half: "FA57", for FAST.
 MAGIC = 0xFA57
@@ -95,7 +96,8 @@ def _value(doc, width=32):
 
 
 IRQ_FIELDS = (
-    Field("frame_done", 0, 1, "a frame's end beat left the keypoint stream"),
+    Field("frame_done", 0, 1, "a frame's end beat left the keypoint stream, after its last "
+                              "dense beat"),
     Field("malformed", 1, 1, "a malformed frame was counted in ERRORS"),
     Field("dropped", 2, 1, "a keypoint was dropped at the MAX_KEYPOINTS cap"),
 )
@@ -126,12 +128,17 @@ def config_word(config):
     return sum(values[field.name] << field.lsb for field in CONFIG_FIELDS)
 
 
+def most_keypoints(config):
+    """The largest MAX_KEYPOINTS the build ``config`` takes: a keypoint per pixel of its
+    largest frame (more would cap nothing)."""
+    return config.max_width * config.max_height
+
+
 def register_map(config):
     """The registers of the build ``config`` (a ProcessorConfig), in address order.
 
     The fields of WIDTH, HEIGHT and MAX_KEYPOINTS are as wide as the build's largest value
     (a write that sets bits outside a register's fields answers SLVERR)."""
-    most_keypoints = config.max_width * config.max_height
     return (
         Register("ID", 0x00, "ro", (Field("version", 0, 16, "the register map's version"),
                                     Field("magic", 16, 16, f"0x{MAGIC:04X}")),
@@ -144,8 +151,9 @@ def register_map(config):
                  config.max_height, "the tallest frame the counters take"),
         Register("CONTROL", 0x10, "rw",
                  (Field("enable", 0, 1, "0 holds s_axis_video_tready low"),
-                  Field("soft_reset", 1, 1, "1 resets the processor and the streams; "
-                                            "self-clearing, reads 0", pulse=True)),
+                  Field("soft_reset", 1, 1, "1 resets the processor and the streams, and "
+                                            "leaves enable as it is; self-clearing, reads 0",
+                        pulse=True)),
                  0, "enable, and a soft reset that keeps the configuration"),
         Register("STATUS", 0x14, "ro",
                  (Field("busy", 0, 1, "a frame is in the core: its SOF taken, its end beat "
@@ -162,9 +170,10 @@ def register_map(config):
                  _value("lines per frame", config.max_height.bit_length()), config.max_height,
                  "sampled at each SOF; 7..MAX_HEIGHT (else SLVERR)"),
         Register("MAX_KEYPOINTS", 0x24, "rw",
-                 _value("0 = no cap", most_keypoints.bit_length()), 0,
+                 _value("0 = no cap", most_keypoints(config).bit_length()), 0,
                  "latched at each SOF: the first MAX_KEYPOINTS keypoints of a frame (raster "
-                 "order) are sent, the rest dropped; the dense stream is never capped"),
+                 "order) are sent, the rest dropped; the dense stream is never capped; at "
+                 "most MAX_WIDTH x MAX_HEIGHT (else SLVERR)"),
         Register("KEYPOINTS_DROPPED", 0x28, "ro", _value("wraps around", 16), 0,
                  "keypoints dropped at the cap since reset"),
         Register("FRAMES", 0x2C, "ro", _value("wraps around", 16), 0,
@@ -172,7 +181,8 @@ def register_map(config):
         Register("LAST_COUNT", 0x30, "ro", _value("corners, dropped ones included"), 0,
                  "corners in the last completed frame"),
         Register("ERRORS", 0x34, "ro", _value("wraps around", 16), 0,
-                 "malformed frames since reset"),
+                 "malformed frames since reset (a short or long line, an SOF inside a frame, "
+                 "a run of beats before any SOF)"),
         Register("IRQ_ENABLE", 0x38, "rw", IRQ_FIELDS, 0,
                  "which IRQ_STATUS bits raise irq"),
         Register("IRQ_STATUS", 0x3C, "w1c", IRQ_FIELDS, 0,

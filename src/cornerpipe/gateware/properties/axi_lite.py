@@ -4,9 +4,10 @@ For any master that keeps the AXI4-Lite rules (a valid request held, unchanged, 
 taken; nothing valid in reset), any values on the registers' inputs and resets at any cycle:
 one response per request, each to the request before it (the slave holds at most one write and
 one read, and a read answers what the register held when its address was taken); the
-valid/ready rules on the B and R channels; and the registers change only by an OKAY write (or,
-for IRQ_STATUS, by its set inputs): an SLVERR write changes none, and no bit outside the
-register's fields is ever set.
+valid/ready rules on the B and R channels, BVALID and RVALID low in every cycle of reset; and
+the registers change only by an OKAY write (or, for IRQ_STATUS, by its set inputs): an SLVERR
+write changes none, a write that sets a pulse bit changes no other field, and no bit outside
+the register's fields is ever set.
 """
 
 from amaranth.hdl import Assert, Assume, Cat, Elaboratable, Module, Mux, ResetSignal, Signal, Value
@@ -63,8 +64,8 @@ class AxiLiteBench(Elaboratable):
         _held(m, dut.arvalid, dut.arready, Cat(dut.araddr, dut.arprot), "ar")
         m.d.comb += [Assume(~(ResetSignal() & dut.bready)), Assume(~(ResetSignal() & dut.rready))]
 
-        assert_stream_rules(m, dut.bvalid, dut.bready, dut.bresp, "b")
-        assert_stream_rules(m, dut.rvalid, dut.rready, Cat(dut.rdata, dut.rresp), "r")
+        assert_stream_rules(m, dut.bvalid, dut.bready, dut.bresp, "b", axi=True)
+        assert_stream_rules(m, dut.rvalid, dut.rready, Cat(dut.rdata, dut.rresp), "r", axi=True)
 
         aw = dut.awvalid & dut.awready
         w = dut.wvalid & dut.wready
@@ -76,11 +77,12 @@ class AxiLiteBench(Elaboratable):
         writes, data, reads = (_outstanding(m, aw, b, "aw"), _outstanding(m, w, b, "w"),
                                _outstanding(m, ar, r, "ar"))
         # (The counts are what the ready outputs say: a request is outstanding exactly while
-        # its channel is not ready, which is also what makes this an inductive invariant.)
+        # its channel is not ready, which is also what makes this an inductive invariant.
+        # Not RVALID: it is low in a reset, while the read it answers is still counted.)
         m.d.comb += [
             Assert(writes == ~dut.awready),
             Assert(data == ~dut.wready),
-            Assert(reads == dut.rvalid),
+            Assert(reads == ~dut.arready),
         ]
         with m.If(dut.bvalid):
             m.d.comb += [Assert(writes == 1), Assert(data == 1)]
@@ -88,13 +90,13 @@ class AxiLiteBench(Elaboratable):
             m.d.comb += Assert(reads == 1)
 
         # A read answers what its register held when its address was taken (and 0 with
-        # SLVERR at an unmapped address).
+        # SLVERR at an unmapped or unaligned address).
         expected_data = Signal(32)
         expected_resp = Signal(2)
         with m.If(ar):
             m.d.sync += [expected_data.eq(0), expected_resp.eq(SLVERR)]
             for register in self.registers:
-                with m.If(dut.araddr[2:] == register.offset >> 2):
+                with m.If(dut.araddr == register.offset):
                     value = Value.cast(getattr(dut, register.name.lower()))
                     m.d.sync += [expected_data.eq(value & register.mask & ~register.pulse_mask),
                                  expected_resp.eq(OKAY)]
@@ -117,7 +119,7 @@ class AxiLiteBench(Elaboratable):
                 continue
             value = Value.cast(getattr(dut, register.name.lower()))
             before = past(m, value, f"{register.name.lower()}_value")
-            this_one = okay & (address[2:] == register.offset >> 2)
+            this_one = okay & (address == register.offset)
             kept = ~register.pulse_mask & register.mask
             if register.access == "w1c":
                 sets = past(m, Value.cast(getattr(dut, f"{register.name.lower()}_set")),
@@ -125,11 +127,13 @@ class AxiLiteBench(Elaboratable):
             # (past() loads every cycle: it is called outside the Ifs.)
             # The bits outside the fields are never set.
             m.d.comb += Assert((value & ~register.mask) == 0)
-            with m.If(~was_reset):
+            # (Not in a reset either: its answer is not shown, so a write made at the edge
+            # before shows no answer; the reset then undoes it.)
+            with m.If(~was_reset & ~ResetSignal()):
                 if register.access == "rw":
                     m.d.comb += Assert((value & register.pulse_mask)
                                        == Mux(this_one, wdata & register.pulse_mask, 0))
-                    with m.If(this_one):
+                    with m.If(this_one & ~(wdata & register.pulse_mask).any()):
                         m.d.comb += Assert((value & kept) == (wdata & kept))
                     with m.Else():
                         m.d.comb += Assert((value & kept) == (before & kept))

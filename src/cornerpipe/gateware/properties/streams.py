@@ -2,7 +2,9 @@
 
 On each output stream, for any input sequence, any readiness of the readers and resets at any
 cycle: nothing is valid in the cycle after a reset (nor in the first cycle); a valid beat stays
-valid until it is taken; and its payload stays the same while it waits.
+valid until it is taken; and its payload stays the same while it waits. On the IP core's AXI
+outputs (its streams, B and R) also in every cycle of reset, the first included, as AMBA asks,
+and ``s_axis_video_tready`` is low then too.
 """
 
 from amaranth.hdl import Assert, Assume, Cat, Elaboratable, Module, ResetSignal
@@ -16,15 +18,16 @@ from .common import counting_up_to, free, past
 __all__ = ["assert_stream_rules", "ProcessorStreamBench", "IpStreamBench"]
 
 
-def assert_stream_rules(m, valid, ready, payload, name, reset=None):
+def assert_stream_rules(m, valid, ready, payload, name, reset=None, axi=False):
     """Assert the rules on a stream a design drives (``valid``, ``payload``) and a reader
-    takes (``ready``). ``reset`` (default: the domain's reset) is what may drop ``valid``."""
+    takes (``ready``). ``reset`` (default: the domain's reset) is what may drop ``valid``;
+    with ``axi``, ``valid`` is also low in every cycle ``reset`` is high."""
     reset = ResetSignal() if reset is None else reset
     started = counting_up_to(m, 1, f"{name}_started")
     was_reset = past(m, reset, f"{name}_reset")
     waiting = past(m, valid & ~ready, f"{name}_waiting")
     was_payload = past(m, payload, f"{name}_payload")
-    with m.If((started == 0) | was_reset):
+    with m.If((started == 0) | was_reset | (reset if axi else 0)):
         m.d.comb += Assert(~valid)
     with m.Elif(waiting):
         m.d.comb += [Assert(valid), Assert(payload == was_payload)]
@@ -87,9 +90,11 @@ class IpStreamBench(Elaboratable):
             payload = Cat(getattr(dut, prefix + name) for name in ("tdata", "tuser", "tlast")
                           if hasattr(dut, prefix + name))
             assert_stream_rules(m, getattr(dut, prefix + "tvalid"),
-                                getattr(dut, prefix + "tready"), payload, stream)
+                                getattr(dut, prefix + "tready"), payload, stream, axi=True)
         assert_stream_rules(m, dut.s_axi_ctrl_bvalid, dut.s_axi_ctrl_bready,
-                            dut.s_axi_ctrl_bresp, "b")
+                            dut.s_axi_ctrl_bresp, "b", axi=True)
         assert_stream_rules(m, dut.s_axi_ctrl_rvalid, dut.s_axi_ctrl_rready,
-                            Cat(dut.s_axi_ctrl_rdata, dut.s_axi_ctrl_rresp), "r")
+                            Cat(dut.s_axi_ctrl_rdata, dut.s_axi_ctrl_rresp), "r", axi=True)
+        with m.If(ResetSignal()):
+            m.d.comb += Assert(~dut.s_axis_video_tready)
         return m
