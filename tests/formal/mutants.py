@@ -138,12 +138,12 @@ class ScoreOffByOne(FreeArcMinima):
         return score + 1, latency
 
 
-def valid_held_into_reset(dut, valid):
-    """The output ``valid`` (a port name) stays as it was in the first cycle of a reset, as a
-    registered reset leaves it: the AXI rule (low in every cycle of reset) fails."""
+def held_into_reset(dut, output):
+    """The ``output`` port (a valid or a ready) stays as it was into the first cycle of a
+    reset, as a registered reset leaves it: the AXI rule (low in every cycle of reset) fails."""
     def mutate(m, outer, inner):
-        was_valid = Signal(reset_less=True)
-        m.d.sync += was_valid.eq(getattr(inner, valid))
-        m.d.comb += getattr(outer, valid).eq(getattr(inner, valid)
-                                             | ResetSignal() & was_valid)
+        was_high = Signal(reset_less=True)
+        m.d.sync += was_high.eq(getattr(inner, output))
+        m.d.comb += getattr(outer, output).eq(getattr(inner, output)
+                                              | ResetSignal() & was_high)
     return Shim(dut, mutate)

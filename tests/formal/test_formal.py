@@ -76,15 +76,16 @@ MUTANTS = {
     "b_valid_dropped": (lambda: IpStreamBench(
         small_config(1), dut=mutants.b_valid_dropped(FastIP(small_config(1)))),
         "streams_ip_lanes1"),
-    # set 1 and set 5: the dense stream's valid and the B channel's valid still high in the
-    # first cycle of a reset (a registered reset)
-    "dense_valid_into_reset": (lambda: IpStreamBench(
-        small_config(1), dut=mutants.valid_held_into_reset(FastIP(small_config(1)),
-                                                           "m_axis_dense_tvalid")),
+    # set 1 and set 5: the IP's video input ready, and the slave's B valid, still high in the
+    # first cycle of a reset, as a registered reset leaves them (a bound of 12 cycles reaches
+    # these, not a dense beat)
+    "video_ready_into_reset": (lambda: IpStreamBench(
+        small_config(1), dut=mutants.held_into_reset(FastIP(small_config(1)),
+                                                     "s_axis_video_tready")),
         "streams_ip_lanes1"),
     "bvalid_into_reset": (lambda: AxiLiteBench(
-        small_config(1), dut=mutants.valid_held_into_reset(_slave(small_config(1)),
-                                                           "bvalid")), "axi_lite"),
+        small_config(1), dut=mutants.held_into_reset(_slave(small_config(1)), "bvalid")),
+        "axi_lite"),
     # set 2: a beat swallowed (by FrameSync, by the processor), a keypoint count off by one
     "beat_swallowed": (lambda: FrameSyncBench(
         **FRAME_SYNC, dut=mutants.beat_swallowed(_frame_sync())), "conservation_framesync"),
