@@ -147,3 +147,11 @@ def held_into_reset(dut, output):
         m.d.comb += getattr(outer, output).eq(getattr(inner, output)
                                               | ResetSignal() & was_high)
     return Shim(dut, mutate)
+
+
+def end_not_waiting(dut):
+    """FrameEnd lets every end beat go at once, as the IP did before it had one: frame_done
+    ahead of the frame's last dense beats."""
+    def mutate(m, outer, inner):
+        m.d.comb += outer.done.eq(1)
+    return Shim(dut, mutate)

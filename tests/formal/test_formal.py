@@ -18,6 +18,7 @@ from cornerpipe.formal.checks import (
 from cornerpipe.formal.driver import work_root
 from cornerpipe.gateware import FastProcessor
 from cornerpipe.gateware.axi.core import FastIP, register_checks
+from cornerpipe.gateware.axi.frame_end import FrameEnd
 from cornerpipe.gateware.axi.lite import AxiLiteRegisters
 from cornerpipe.gateware.axi.registers import register_map
 from cornerpipe.gateware.properties.axi_lite import AxiLiteBench
@@ -27,7 +28,11 @@ from cornerpipe.gateware.properties.conservation import (
     ProcessorFrameBench,
 )
 from cornerpipe.gateware.properties.recovery import ProcessorRecoveryBench, RecoveryBench
-from cornerpipe.gateware.properties.streams import IpStreamBench, ProcessorStreamBench
+from cornerpipe.gateware.properties.streams import (
+    FrameEndBench,
+    IpStreamBench,
+    ProcessorStreamBench,
+)
 from cornerpipe.gateware.properties.window import ArcMinimaBench, BestArcBench, CandidateBench
 from cornerpipe.gateware.stages.frame_sync import FrameSync
 from cornerpipe.gateware.stages.keypoints import KeypointList
@@ -86,6 +91,9 @@ MUTANTS = {
     "bvalid_into_reset": (lambda: AxiLiteBench(
         small_config(1), dut=mutants.held_into_reset(_slave(small_config(1)), "bvalid")),
         "axi_lite"),
+    # set 1: the IP's keypoint end beat not waiting for the frame's last dense beat
+    "end_not_waiting": (lambda: FrameEndBench(dut=mutants.end_not_waiting(FrameEnd(2))),
+                        "streams_frame_end"),
     # set 2: a beat swallowed (by FrameSync, by the processor), a keypoint count off by one
     "beat_swallowed": (lambda: FrameSyncBench(
         **FRAME_SYNC, dut=mutants.beat_swallowed(_frame_sync())), "conservation_framesync"),

@@ -11,7 +11,11 @@ from ..gateware.properties.conservation import (
     ProcessorFrameBench,
 )
 from ..gateware.properties.recovery import ProcessorRecoveryBench, RecoveryBench
-from ..gateware.properties.streams import IpStreamBench, ProcessorStreamBench
+from ..gateware.properties.streams import (
+    FrameEndBench,
+    IpStreamBench,
+    ProcessorStreamBench,
+)
 from ..gateware.properties.window import (
     ArcMinimaBench,
     BestArcBench,
@@ -64,6 +68,8 @@ CHECKS = (
           "lanes 2, kraft2008", lambda: ProcessorStreamBench(small_config(2)), "prove", 3),
     Check("streams_ip_lanes1", "1 stream rules", "FastIP, max_width 8, max_height 8, lanes 1",
           lambda: IpStreamBench(small_config(1)), "bmc", 12),
+    Check("streams_frame_end", "1 stream rules", "FrameEnd (the IP's frame_done order), 2 "
+          "frames in flight", FrameEndBench, "bmc", 20),
     Check("window_thresholder", "4 per-window logic", "Thresholder (one lane)",
           ThresholderBench, "prove", 2),
     Check("window_sad_n9", "4 per-window logic", "Candidate: SegmentTest n = 9, SadScore",

@@ -21,6 +21,7 @@ from ..geometry import height_fits, width_fits
 from ..layouts import PIXEL_BITS
 from ..processor import FastProcessor
 from .cap import KeypointCap
+from .frame_end import FrameEnd
 from .lite import AXI_LITE_MEMBERS, AxiLiteRegisters
 from .registers import most_keypoints, register_map
 
@@ -171,21 +172,16 @@ class FastIP(wiring.Component):
         wiring.connect(datapath, processor.keypoints, cap.i)
         keypoint = cap.o.payload
         # frame_done (the end beat, IRQ_STATUS, irq) means the whole frame is out: the end
-        # beat waits until the frame's last dense beat has been taken. The keypoint list
-        # sends it once the frame's last beat has gone into the dense stream's queue, which
-        # may still hold the frame's tail. ``started`` counts the frames whose dense SOF has
-        # been taken and whose end beat has not: with none, the frame's dense beats have not
-        # begun to leave; with one, a dense beat waiting is of this frame unless it is the
-        # next frame's SOF; with two, the next frame's SOF was taken, so this one is out.
-        # (Waiting for an empty dense queue instead would hold the end beat, and a driver
-        # that reads the next frame's dense beats only after frame_done, for ever.)
-        started = Signal(range(FRAMES_IN_FLIGHT + 1))
-        dense_sof = dense.valid & dense.ready & dense.payload[0].sof
-        dense_out = (started == FRAMES_IN_FLIGHT) | (started == 1) & (
-            ~dense.valid | dense.payload[0].sof)
-        passes = ~held & (~keypoint.end | dense_out)
+        # beat waits until the frame's last dense beat has been taken.
+        datapath.submodules.frame_end = frame_end = FrameEnd(FRAMES_IN_FLIGHT)
+        passes = ~held & (~keypoint.end | frame_end.done)
         end_sent = cap.o.valid & cap.o.ready & keypoint.end
-        datapath.d.sync += started.eq(started + dense_sof - end_sent)
+        datapath.d.comb += [
+            frame_end.dense_valid.eq(dense.valid),
+            frame_end.dense_sof.eq(dense.payload[0].sof),
+            frame_end.dense_taken.eq(dense.valid & dense.ready),
+            frame_end.end_taken.eq(end_sent),
+        ]
         field = KEYPOINT_FIELD_BITS
         datapath.d.comb += [
             Cat(cap.limit, cap.capped).eq(limits.r_data),

@@ -4,18 +4,20 @@ On each output stream, for any input sequence, any readiness of the readers and 
 cycle: nothing is valid in the cycle after a reset (nor in the first cycle); a valid beat stays
 valid until it is taken; and its payload stays the same while it waits. On the IP core's AXI
 outputs (its streams, B and R) also in every cycle of reset, the first included, as AMBA asks,
-and ``s_axis_video_tready`` is low then too.
+and ``s_axis_video_tready`` is low then too. And the IP's frame_done order: a frame's keypoint
+end beat is taken only once the frame's last dense beat has been taken (:class:`FrameEndBench`).
 """
 
-from amaranth.hdl import Assert, Assume, Cat, Elaboratable, Module, ResetSignal
+from amaranth.hdl import Assert, Assume, Cat, Elaboratable, Module, ResetSignal, Signal
 from amaranth.lib.wiring import In
 
-from ..axi.core import FastIP
+from ..axi.core import FRAMES_IN_FLIGHT, FastIP
+from ..axi.frame_end import FrameEnd
 from ..axi.registers import register_map
 from ..processor import FastProcessor
 from .common import counting_up_to, free, past
 
-__all__ = ["assert_stream_rules", "ProcessorStreamBench", "IpStreamBench"]
+__all__ = ["assert_stream_rules", "ProcessorStreamBench", "IpStreamBench", "FrameEndBench"]
 
 
 def assert_stream_rules(m, valid, ready, payload, name, reset=None, axi=False):
@@ -97,4 +99,55 @@ class IpStreamBench(Elaboratable):
                             Cat(dut.s_axi_ctrl_rdata, dut.s_axi_ctrl_rresp), "r", axi=True)
         with m.If(ResetSignal()):
             m.d.comb += Assert(~dut.s_axis_video_tready)
+        return m
+
+
+class FrameEndBench(Elaboratable):
+    """The IP's frame_done order: :class:`~..axi.frame_end.FrameEnd` between a dense stream
+    of frames (any lengths, gaps and stalls; SOF on each frame's first beat, ``last`` on its
+    last, a bench-only flag) and end beats offered and taken at any time, under what the
+    processor guarantees: while a frame's end beat is offered and its last dense beat has not
+    been taken, the dense stream is valid (the frame's tail is in the dense queue, which
+    shows it no later than the keypoint list sends the end beat), and at most
+    FRAMES_IN_FLIGHT frames are between their first dense beat and their end beat (the IP's
+    queue of the frames' caps). Asserts: an end beat is taken only once its frame's last dense
+    beat was taken, in an earlier cycle. ``dut`` replaces FrameEnd (a test passes a broken
+    one here)."""
+
+    def __init__(self, dut=None):
+        self.dut = dut if dut is not None else FrameEnd(FRAMES_IN_FLIGHT)
+
+    def elaborate(self, platform):
+        m = Module()
+        m.submodules.dut = dut = self.dut
+        valid, ready = free(m, 1, "dense_valid"), free(m, 1, "dense_ready")
+        sof, last = free(m, 1, "dense_sof"), free(m, 1, "dense_last")
+        offered, end_ready = free(m, 1, "end_offered"), free(m, 1, "end_ready")
+        taken = valid & ready
+        end_taken = offered & end_ready & dut.done
+        m.d.comb += [dut.dense_valid.eq(valid), dut.dense_sof.eq(sof),
+                     dut.dense_taken.eq(taken), dut.end_taken.eq(end_taken)]
+
+        # The bench's own count: frames whose first dense beat was taken and whose end beat
+        # was not (``started``), and of those whose last dense beat was taken (``out``).
+        started = Signal(range(-4, 5))
+        out = Signal(range(-4, 5))
+        inside = Signal()                  # a frame's first beat taken, its last not
+        m.d.sync += [started.eq(started + (taken & sof) - end_taken),
+                     out.eq(out + (taken & last) - end_taken)]
+        with m.If(taken):
+            m.d.sync += inside.eq(~last)
+        waiting = past(m, valid & ~ready, "dense_waiting")
+        flags = past(m, Cat(sof, last), "dense_flags")
+        with m.If(waiting):
+            m.d.comb += Assume(valid & (Cat(sof, last) == flags))
+        with m.If(valid):
+            m.d.comb += Assume(sof == ~inside)
+        m.d.comb += [
+            Assume(~(taken & sof & (started == FRAMES_IN_FLIGHT))),
+            Assume(~(offered & (out < 1)) | valid),
+            Assume(~ResetSignal()),
+        ]
+        with m.If(end_taken):
+            m.d.comb += Assert(out >= 1)
         return m

@@ -1,0 +1,40 @@
+"""When a frame's end beat may leave the keypoint stream: once its dense beats have all left."""
+
+from amaranth.hdl import Module, Signal
+from amaranth.lib import wiring
+from amaranth.lib.wiring import In, Out
+
+__all__ = ["FrameEnd"]
+
+
+class FrameEnd(wiring.Component):
+    """``done``: the frame whose end beat is next on the keypoint stream has had its last dense
+    beat taken, so the end beat (and with it frame_done) may leave.
+
+    The processor's keypoint list sends a frame's end beat once the frame's last beat has gone
+    into the dense stream's queue, which may still hold the frame's tail: while it does, the
+    dense stream is valid. ``started`` counts the frames whose first dense beat (SOF) has been
+    taken and whose end beat has not: with none, the frame's dense beats have not begun to
+    leave; with one, a dense beat waiting is of this frame unless it is the next frame's SOF;
+    with more, the next frame's SOF was taken, so this one is out. (Waiting for an empty dense
+    queue instead would hold the end beat, and a reader that takes the next frame's dense
+    beats only after frame_done, for ever.)
+
+    Ports: ``dense_valid`` and ``dense_sof``, the dense stream's valid and the SOF of the beat
+    it offers; ``dense_taken``, a dense beat is taken; ``end_taken``, an end beat is taken
+    (only while ``done``). ``frames`` is how many frames can be between their first dense beat
+    and their end beat. Latency: none, ``done`` is a function of a register and the inputs.
+    """
+
+    def __init__(self, frames):
+        self.frames = frames
+        super().__init__({"dense_valid": In(1), "dense_sof": In(1), "dense_taken": In(1),
+                          "end_taken": In(1), "done": Out(1)})
+
+    def elaborate(self, platform):
+        m = Module()
+        started = Signal(range(self.frames + 1))
+        m.d.sync += started.eq(started + (self.dense_taken & self.dense_sof) - self.end_taken)
+        m.d.comb += self.done.eq((started > 1)
+                                 | (started == 1) & (~self.dense_valid | self.dense_sof))
+        return m
