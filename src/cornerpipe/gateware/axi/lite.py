@@ -51,9 +51,9 @@ class AxiLiteRegisters(wiring.Component):
     read are served at a time, each held until its ready; BVALID and RVALID are low in every
     cycle of reset (AMBA: a slave's valid is low while ARESETn is low). A write answers
     SLVERR and changes nothing when its address is unmapped, unaligned or read-only, when it
-    does not write the whole word
-    (the registers are 32-bit: partial writes would need a merge, and checks of it, that cost
-    more than the rest of the slave), when it sets bits outside the register's fields, or
+    does not write the whole word (the registers are 32-bit: partial writes would need a
+    merge, and checks of it, that cost more than the rest of the slave), when it sets bits
+    outside the register's fields (on every register, write-1-to-clear ones too), or
     when ``checks[name](value)`` (an Amaranth expression of the value written, as wide as
     the register's fields reach, for the registers named in ``checks``) is false. A read of
     an unmapped or unaligned address answers SLVERR and 0.
