@@ -20,10 +20,20 @@ class FrameEnd(wiring.Component):
     queue instead would hold the end beat, and a reader that takes the next frame's dense
     beats only after frame_done, for ever.)
 
+    ``done`` is a register, worked out in the cycle before from that cycle's inputs and
+    ``started`` as it will be, and cautious: after a cycle in which a dense beat was taken it
+    is 0 (what the dense stream offers next is not known yet), so an end beat may wait a
+    cycle more than it must. Combinational, the dense queue's output (a block RAM's on
+    iCE40) ran through it into the keypoint handshake and the keypoint list's enables: the
+    IP's critical path on all three iCE40 seeds, 85.4 MHz against 136.2. The register needs
+    the frame's tail to show on the dense stream a cycle before the end beat is offered: the
+    keypoint list reads the frame's last beat from a queue like the dense stream's, written
+    in the same cycle, and sends the end beat a cycle after it reads it.
+
     Ports: ``dense_valid`` and ``dense_sof``, the dense stream's valid and the SOF of the beat
     it offers; ``dense_taken``, a dense beat is taken; ``end_taken``, an end beat is taken
     (only while ``done``). ``frames`` is how many frames can be between their first dense beat
-    and their end beat. Latency: none, ``done`` is a function of a register and the inputs.
+    and their end beat. Latency: ``done`` follows the inputs a cycle late.
     """
 
     def __init__(self, frames):
@@ -34,7 +44,11 @@ class FrameEnd(wiring.Component):
     def elaborate(self, platform):
         m = Module()
         started = Signal(range(self.frames + 1))
-        m.d.sync += started.eq(started + (self.dense_taken & self.dense_sof) - self.end_taken)
-        m.d.comb += self.done.eq((started > 1)
-                                 | (started == 1) & (~self.dense_valid | self.dense_sof))
+        after = Signal.like(started)        # started in the next cycle
+        m.d.comb += after.eq(started + (self.dense_taken & self.dense_sof) - self.end_taken)
+        m.d.sync += [
+            started.eq(after),
+            self.done.eq((after > 1) | (after == 1) & ~self.dense_taken
+                         & (~self.dense_valid | self.dense_sof)),
+        ]
         return m

@@ -107,8 +107,9 @@ class FrameEndBench(Elaboratable):
     of frames (any lengths, gaps and stalls; SOF on each frame's first beat, ``last`` on its
     last, a bench-only flag) and end beats offered and taken at any time, under what the
     processor guarantees: while a frame's end beat is offered and its last dense beat has not
-    been taken, the dense stream is valid (the frame's tail is in the dense queue, which
-    shows it no later than the keypoint list sends the end beat), and at most
+    been taken, the dense stream is valid, and was in the cycle before (the frame's tail is
+    in the dense queue, which shows it a cycle before the keypoint list sends the end beat at
+    the earliest), and at most
     FRAMES_IN_FLIGHT frames are between their first dense beat and their end beat (the IP's
     queue of the frames' caps). Asserts: an end beat is taken only once its frame's last dense
     beat was taken, in an earlier cycle. ``dut`` replaces FrameEnd (a test passes a broken
@@ -137,6 +138,7 @@ class FrameEndBench(Elaboratable):
                      out.eq(out + (taken & last) - end_taken)]
         with m.If(taken):
             m.d.sync += inside.eq(~last)
+        was_valid = past(m, valid, "dense_was_valid")
         waiting = past(m, valid & ~ready, "dense_waiting")
         flags = past(m, Cat(sof, last), "dense_flags")
         with m.If(waiting):
@@ -145,7 +147,7 @@ class FrameEndBench(Elaboratable):
             m.d.comb += Assume(sof == ~inside)
         m.d.comb += [
             Assume(~(taken & sof & (started == FRAMES_IN_FLIGHT))),
-            Assume(~(offered & (out < 1)) | valid),
+            Assume(~(offered & (out < 1)) | valid & was_valid),
             Assume(~ResetSignal()),
         ]
         with m.If(end_taken):
