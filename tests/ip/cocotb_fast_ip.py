@@ -82,7 +82,7 @@ def pauses(name, chance, seed):
 async def monitor(dut, prefix, has_tuser, bench):
     """The AXI4-Stream rules on the master ``prefix``: nothing valid while in reset, and once
     valid, tvalid held and tdata/tuser/tlast unchanged until the handshake, unless a soft
-    reset (``bench.soft_resetting``) drops it in the cycle its write is answered."""
+    reset (``bench.soft_resetting``, around its write) drops it."""
     valid, ready = getattr(dut, f"{prefix}_tvalid"), getattr(dut, f"{prefix}_tready")
     payload = [getattr(dut, f"{prefix}_{name}")
                for name in ("tdata", "tlast", *(("tuser",) if has_tuser else ()))]
@@ -102,8 +102,7 @@ async def monitor(dut, prefix, has_tuser, bench):
         counts["cycles"] += 1
         counts["not_ready"] += not int(ready.value)
         values = [int(signal.value) for signal in payload]
-        if waiting is not None and not offered and bench.soft_resetting \
-                and int(dut.s_axi_ctrl_bvalid.value):
+        if waiting is not None and not offered and bench.soft_resetting:
             waiting = None
         if waiting is not None:
             assert offered, f"{prefix}_tvalid fell before the handshake"
@@ -531,8 +530,8 @@ async def test_reset_mid_frame(dut):
 @cocotb.test()
 async def test_soft_reset_mid_frame(dut):
     """CONTROL.soft_reset alone mid-frame keeps enable and the configuration; from the cycle
-    BVALID rises no output is valid and the input is not ready until the reset has been
-    made; nothing of the interrupted frame leaves after it; the next frame is right."""
+    after BVALID rises no output is valid and the input is not ready until the reset has
+    been made; nothing of the interrupted frame leaves after it; the next frame is right."""
     bench = await Bench.start(dut, seed=4)
     width, height = CONFIG.max_width, CONFIG.max_height
     image = picture(width, height, seed=6, kind="blocks")
@@ -553,7 +552,8 @@ async def test_soft_reset_mid_frame(dut):
     async def after_bvalid():
         while not int(dut.s_axi_ctrl_bvalid.value):
             await RisingEdge(dut.aclk)
-        for _ in range(3):
+        await RisingEdge(dut.aclk)
+        for _ in range(2):
             seen.append([int(getattr(dut, name).value) for name in (
                 "m_axis_dense_tvalid", "m_axis_keypoints_tvalid", "s_axis_video_tready")])
             await RisingEdge(dut.aclk)
@@ -565,10 +565,10 @@ async def test_soft_reset_mid_frame(dut):
     await watcher
     bench.soft_resetting = False
     bench.order.forget()
-    # docs/ip.md: from the cycle BVALID rises, no output is valid and the input is not ready
-    # for three cycles (the stream side is reset at the second edge, and decides to take
-    # beats again at the third).
-    assert seen == [[0, 0, 0]] * 3, seen
+    # docs/ip.md: from the cycle after BVALID rises, no output is valid and the input is not
+    # ready for two cycles (the stream side is reset at the first edge, and decides to take
+    # beats again at the second).
+    assert seen == [[0, 0, 0]] * 2, seen
     assert await bench.read("CONTROL") == enable, "soft_reset alone must keep enable"
     assert await bench.read("THRESHOLD") == threshold
     await release_and_check(bench, image, threshold)

@@ -109,17 +109,20 @@ class FastIP(wiring.Component):
         # cap, the caps of the frames in flight, and the counters. Its reset is one register,
         # high during the core's reset and the cycle after a soft reset is written, so that
         # the reset of a thousand flip-flops is that register and not a gate of two. That
-        # register resets the stream side a cycle after the core's reset (or the soft reset)
-        # begins, so the stream side is held from that cycle to the edge that resets it: no
+        # register resets the stream side a cycle after the core's reset begins, so the
+        # stream side is held from the reset's first cycle to the edge that resets it: no
         # valid out and no ready in while aresetn is low, the first cycle included (AMBA:
         # a master's valid is low while ARESETn is low), and no beat of the interrupted frame
         # in the cycle after. Only the handshakes wait on the gate, not the thousand resets.
+        # A soft reset holds the stream side from the cycle after its pulse (the register's
+        # cycle): the pulse in the gate too was the IP's critical path on iCE40, into
+        # FrameSync's enables and the keypoint handshake (108.3 and 110.1 MHz, two seeds).
         datapath = Module()
         soft_reset = regs.control.soft_reset
         datapath_reset = Signal(init=1)
         m.d.sync += datapath_reset.eq(soft_reset)
         held = Signal()
-        m.d.comb += held.eq(ResetSignal() | soft_reset | datapath_reset)
+        m.d.comb += held.eq(ResetSignal() | datapath_reset)
         m.domains.datapath = datapath_domain = ClockDomain("datapath", local=True)
         m.d.comb += [datapath_domain.clk.eq(ClockSignal("sync")),
                      datapath_domain.rst.eq(datapath_reset)]
