@@ -136,3 +136,22 @@ class ScoreOffByOne(FreeArcMinima):
     def tree(self, m, beat):
         score, latency = super().tree(m, beat)
         return score + 1, latency
+
+
+def held_into_reset(dut, output):
+    """The ``output`` port (a valid or a ready) stays as it was into the first cycle of a
+    reset, as a registered reset leaves it: the AXI rule (low in every cycle of reset) fails."""
+    def mutate(m, outer, inner):
+        was_high = Signal(reset_less=True)
+        m.d.sync += was_high.eq(getattr(inner, output))
+        m.d.comb += getattr(outer, output).eq(getattr(inner, output)
+                                              | ResetSignal() & was_high)
+    return Shim(dut, mutate)
+
+
+def end_not_waiting(dut):
+    """FrameEnd lets every end beat go at once, as the IP did before it had one: frame_done
+    ahead of the frame's last dense beats."""
+    def mutate(m, outer, inner):
+        m.d.comb += outer.done.eq(1)
+    return Shim(dut, mutate)

@@ -23,10 +23,15 @@ from cornerpipe.formal.properties.conservation import (
     ProcessorFrameBench,
 )
 from cornerpipe.formal.properties.recovery import ProcessorRecoveryBench, RecoveryBench
-from cornerpipe.formal.properties.streams import IpStreamBench, ProcessorStreamBench
+from cornerpipe.formal.properties.streams import (
+    FrameEndBench,
+    IpStreamBench,
+    ProcessorStreamBench,
+)
 from cornerpipe.formal.properties.window import ArcMinimaBench, BestArcBench, CandidateBench
 from cornerpipe.gateware import FastProcessor
 from cornerpipe.gateware.axi.core import FastIP, register_checks
+from cornerpipe.gateware.axi.frame_end import FrameEnd
 from cornerpipe.gateware.axi.lite import AxiLiteRegisters
 from cornerpipe.gateware.axi.registers import register_map
 from cornerpipe.gateware.stages.frame_sync import FrameSync
@@ -76,6 +81,19 @@ MUTANTS = {
     "b_valid_dropped": (lambda: IpStreamBench(
         small_config(1), dut=mutants.b_valid_dropped(FastIP(small_config(1)))),
         "streams_ip_lanes1"),
+    # set 1 and set 5: the IP's video input ready, and the slave's B valid, still high in the
+    # first cycle of a reset, as a registered reset leaves them (a bound of 12 cycles reaches
+    # these, not a dense beat)
+    "video_ready_into_reset": (lambda: IpStreamBench(
+        small_config(1), dut=mutants.held_into_reset(FastIP(small_config(1)),
+                                                     "s_axis_video_tready")),
+        "streams_ip_lanes1"),
+    "bvalid_into_reset": (lambda: AxiLiteBench(
+        small_config(1), dut=mutants.held_into_reset(_slave(small_config(1)), "bvalid")),
+        "axi_lite"),
+    # set 1: the IP's keypoint end beat not waiting for the frame's last dense beat
+    "end_not_waiting": (lambda: FrameEndBench(dut=mutants.end_not_waiting(FrameEnd(2))),
+                        "streams_frame_end"),
     # set 2: a beat swallowed (by FrameSync, by the processor), a keypoint count off by one
     "beat_swallowed": (lambda: FrameSyncBench(
         **FRAME_SYNC, dut=mutants.beat_swallowed(_frame_sync())), "conservation_framesync"),

@@ -21,8 +21,9 @@ from ..geometry import height_fits, width_fits
 from ..layouts import PIXEL_BITS
 from ..processor import FastProcessor
 from .cap import KeypointCap
+from .frame_end import FrameEnd
 from .lite import AXI_LITE_MEMBERS, AxiLiteRegisters
-from .registers import register_map
+from .registers import most_keypoints, register_map
 
 __all__ = ["FastIP", "AxiTop", "register_checks", "DENSE_WORD_BITS", "KEYPOINT_BITS",
            "SCORE_LSB", "IP_NAME"]
@@ -45,10 +46,11 @@ FRAMES_IN_FLIGHT = 2
 
 def register_checks(config):
     """The writes the IP's slave refuses beyond the register map's fields: a WIDTH or HEIGHT
-    the processor would count as malformed."""
+    the processor would count as malformed, a MAX_KEYPOINTS above what a frame can hold."""
     return {
         "WIDTH": lambda value: width_fits(value, lanes=config.lanes, max_width=config.max_width),
         "HEIGHT": lambda value: height_fits(value, max_height=config.max_height),
+        "MAX_KEYPOINTS": lambda value: value <= most_keypoints(config),
     }
 
 
@@ -106,11 +108,21 @@ class FastIP(wiring.Component):
         # The stream side, reset by CONTROL.soft_reset as well: the processor, the keypoint
         # cap, the caps of the frames in flight, and the counters. Its reset is one register,
         # high during the core's reset and the cycle after a soft reset is written, so that
-        # the reset of a thousand flip-flops is that register and not a gate of two.
+        # the reset of a thousand flip-flops is that register and not a gate of two. That
+        # register resets the stream side a cycle after the core's reset begins, so the
+        # stream side is held from the reset's first cycle to the edge that resets it: no
+        # valid out and no ready in while aresetn is low, the first cycle included (AMBA:
+        # a master's valid is low while ARESETn is low), and no beat of the interrupted frame
+        # in the cycle after. Only the handshakes wait on the gate, not the thousand resets.
+        # A soft reset holds the stream side from the cycle after its pulse (the register's
+        # cycle): the pulse in the gate too was the IP's critical path on iCE40, into
+        # FrameSync's enables and the keypoint handshake (108.3 and 110.1 MHz, two seeds).
         datapath = Module()
         soft_reset = regs.control.soft_reset
         datapath_reset = Signal(init=1)
         m.d.sync += datapath_reset.eq(soft_reset)
+        held = Signal()
+        m.d.comb += held.eq(ResetSignal() | datapath_reset)
         m.domains.datapath = datapath_domain = ClockDomain("datapath", local=True)
         m.d.comb += [datapath_domain.clk.eq(ClockSignal("sync")),
                      datapath_domain.rst.eq(datapath_reset)]
@@ -136,8 +148,8 @@ class FastIP(wiring.Component):
         level_after = limits.level + limits.w_en - limits.r_en
         datapath.d.sync += taking.eq(enable & (level_after < FRAMES_IN_FLIGHT))
         datapath.d.comb += [
-            video.valid.eq(self.s_axis_video_tvalid & taking),
-            self.s_axis_video_tready.eq(video.ready & taking),
+            video.valid.eq(self.s_axis_video_tvalid & taking & ~held),
+            self.s_axis_video_tready.eq(video.ready & taking & ~held),
             video.payload.pixels.as_value().eq(self.s_axis_video_tdata),
             video.payload.sof.eq(self.s_axis_video_tuser),
             video.payload.eol.eq(self.s_axis_video_tlast),
@@ -150,8 +162,8 @@ class FastIP(wiring.Component):
 
         dense = processor.o
         datapath.d.comb += [
-            self.m_axis_dense_tvalid.eq(dense.valid),
-            dense.ready.eq(self.m_axis_dense_tready),
+            self.m_axis_dense_tvalid.eq(dense.valid & ~held),
+            dense.ready.eq(self.m_axis_dense_tready & ~held),
             self.m_axis_dense_tdata.eq(Cat(
                 _padded(Cat(pixel.corner, pixel.candidate, C(0, SCORE_LSB - 2), pixel.score),
                         DENSE_WORD_BITS)
@@ -162,13 +174,23 @@ class FastIP(wiring.Component):
 
         wiring.connect(datapath, processor.keypoints, cap.i)
         keypoint = cap.o.payload
+        # frame_done (the end beat, IRQ_STATUS, irq) means the whole frame is out: the end
+        # beat waits until the frame's last dense beat has been taken.
+        datapath.submodules.frame_end = frame_end = FrameEnd(FRAMES_IN_FLIGHT)
+        passes = ~held & (~keypoint.end | frame_end.done)
         end_sent = cap.o.valid & cap.o.ready & keypoint.end
+        datapath.d.comb += [
+            frame_end.dense_valid.eq(dense.valid),
+            frame_end.dense_sof.eq(dense.payload[0].sof),
+            frame_end.dense_taken.eq(dense.valid & dense.ready),
+            frame_end.end_taken.eq(end_sent),
+        ]
         field = KEYPOINT_FIELD_BITS
         datapath.d.comb += [
             Cat(cap.limit, cap.capped).eq(limits.r_data),
             limits.r_en.eq(end_sent),
-            self.m_axis_keypoints_tvalid.eq(cap.o.valid),
-            cap.o.ready.eq(self.m_axis_keypoints_tready),
+            self.m_axis_keypoints_tvalid.eq(cap.o.valid & passes),
+            cap.o.ready.eq(self.m_axis_keypoints_tready & passes),
             self.m_axis_keypoints_tlast.eq(keypoint.end),
             self.m_axis_keypoints_tdata.eq(Cat(_padded(keypoint.x, field),
                                                _padded(keypoint.y, field), keypoint.score)),
@@ -195,9 +217,10 @@ class FastIP(wiring.Component):
             regs.errors.value.eq(processor.errors),
             regs.status.busy.eq(limits.r_rdy),
             regs.status.waiting_for_sof.eq(enable & ~limits.r_rdy),
+            # (No event while held: the stream side's state is the interrupted frame's.)
             regs.irq_status_set.frame_done.eq(end_sent),
-            regs.irq_status_set.malformed.eq(processor.errors[0] != errors_parity),
-            regs.irq_status_set.dropped.eq(cap.dropped),
+            regs.irq_status_set.malformed.eq((processor.errors[0] != errors_parity) & ~held),
+            regs.irq_status_set.dropped.eq(cap.dropped & ~held),
             self.irq.eq((regs.irq_status.as_value() & regs.irq_enable.as_value()).any()),
         ]
         return m
