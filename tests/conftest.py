@@ -1,6 +1,13 @@
 """Shared fixtures: the real test images, and small helpers to build hand-made patches."""
 
+import os
+
 import pytest
+
+# The suite's Verilator builds compile without C++ optimisation (see
+# cornerpipe.sim.verilator.QUICK_BUILD): each runs a few frames, so the compiler's time is most
+# of their cost. Set here, before any test, so that the command-line tests' processes get it too.
+os.environ.setdefault("CORNERPIPE_VERILATOR_OPTIMISE", "0")
 
 from real_images import SQUARE_IMAGES, gray_image
 
