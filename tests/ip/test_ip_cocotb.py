@@ -15,7 +15,7 @@ import pytest
 from cornerpipe.gateware import ProcessorConfig
 from cornerpipe.gateware.axi import IP_NAME
 from cornerpipe.ip import ip_files
-from cornerpipe.sim.verilator import PCH_INCLUDE, verilator_environment
+from cornerpipe.sim.verilator import PCH_INCLUDE, QUICK_BUILD, verilator_environment
 from cornerpipe.tools import cache_dir
 
 pytestmark = pytest.mark.cocotb
@@ -32,12 +32,15 @@ def _build(settings, monkeypatch):
     files = ip_files(ProcessorConfig.create(**settings))
     verilog = files[f"{IP_NAME}.v"]
     key = hashlib.sha256(json.dumps([verilog, metadata.version("cocotb"),
-                                     metadata.version("verilator")]).encode()).hexdigest()[:20]
+                                     metadata.version("verilator"),
+                                     QUICK_BUILD]).encode()).hexdigest()[:20]
     build_dir = cache_dir() / "cocotb" / key
     for name, value in verilator_environment().items():
         monkeypatch.setenv(name, value)
-    # The runner's make call takes no arguments; make reads them from MAKEFLAGS too.
-    monkeypatch.setenv("MAKEFLAGS", PCH_INCLUDE)
+    # The runner's make call takes no arguments; make reads them from MAKEFLAGS too. The C++
+    # compiles without optimisation, as the suite's other Verilator builds: cocotb's Python,
+    # not the model, sets the pace of these runs.
+    monkeypatch.setenv("MAKEFLAGS", " ".join((PCH_INCLUDE, *QUICK_BUILD)))
     runner = get_runner("verilator")
     if not (build_dir / IP_NAME).exists():
         build_dir.mkdir(parents=True, exist_ok=True)
