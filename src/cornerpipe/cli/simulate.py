@@ -78,21 +78,6 @@ def run(args):
                                 per_image_outputs={"--vcd": args.vcd} if args.vcd else None)
 
 
-def _size_problem(width, args):
-    """Why the processor of --lanes and --max-width takes no image ``width`` pixels wide,
-    in the command line's words (None if it takes it): the rule of
-    :meth:`~cornerpipe.gateware.ProcessorConfig.check_frame`, whose message speaks of frames
-    and of the library's parameters."""
-    from ..gateware.geometry import min_width
-    least = min_width(args.lanes)
-    if width % args.lanes or width < least:
-        return (f"the image width {width} must be a multiple of --lanes ({args.lanes}) and at "
-                f"least {least}")
-    if args.max_width is not None and width > args.max_width:
-        return f"the image is {width} pixels wide, more than --max-width {args.max_width}"
-    return None
-
-
 def _task(work, *, params, args, progress):
     from ..detect import corner_maps
     from ..sim import HardwareError, simulate
@@ -101,20 +86,19 @@ def _task(work, *, params, args, progress):
     image, unusable = runner.read(item, args.from_16_bit)
     if unusable:
         return unusable
-    problem = _size_problem(image.pixels.shape[1], args)
-    if problem is None:
-        try:
-            result = simulate(image.pixels, params, simulator=args.simulator,
-                              stalls=args.stalls, seed=args.seed, max_width=args.max_width,
-                              lanes=args.lanes, vcd=paths.get("--vcd"), progress=progress)
-        except ParameterError as error:
-            problem = error.worded(option_name)
-        except ValueError as error:
-            problem = str(error)
-        except HardwareError as error:
-            return runner.Outcome(image.name, note=image.note,
-                                  failure=f"{image.name}: the processor broke the stream "
-                                          f"contract: {error}")
+    problem = None
+    try:
+        result = simulate(image.pixels, params, simulator=args.simulator, stalls=args.stalls,
+                          seed=args.seed, max_width=args.max_width, lanes=args.lanes,
+                          vcd=paths.get("--vcd"), progress=progress)
+    except ParameterError as error:   # the image's size, in the command line's words
+        problem = error.worded(option_name)
+    except ValueError as error:
+        problem = str(error)
+    except HardwareError as error:
+        return runner.Outcome(image.name, note=image.note,
+                              failure=f"{image.name}: the processor broke the stream "
+                                      f"contract: {error}")
     if problem is not None:
         return runner.Outcome(image.name, note=image.note, problem=f"{image.name}: {problem}")
     model = corner_maps(image.pixels, params)

@@ -111,17 +111,21 @@ class ProcessorConfig:
     def check_frame(self, width, height):
         """Reject a frame size this processor does not take (it would count the frame as
         malformed): a width that is not a multiple of ``lanes`` or is below
-        ``min_width(lanes)``, and a width or height above ``max_width`` / ``max_height``."""
+        ``min_width(lanes)``, and a width or height above ``max_width`` / ``max_height``: a
+        :class:`~cornerpipe.spec.ParameterError` that names the settings it breaks."""
         least = min_width(self.lanes)
         if width % self.lanes or width < least:
-            raise ValueError(f"the frame width {width} must be a multiple of lanes "
-                             f"({self.lanes}) and at least {least}")
+            raise spec.ParameterError(None, f"the frame width {width} must be a multiple of "
+                                            f"{{lanes}} ({self.lanes}) and at least {least}",
+                                      mentions=("lanes",))
         if width > self.max_width:
-            raise ValueError(f"the frame is {width} pixels wide, more than max_width "
-                             f"{self.max_width}")
+            raise spec.ParameterError(None, f"the frame is {width} pixels wide, more than "
+                                            f"{{max_width}} {self.max_width}",
+                                      mentions=("max_width",))
         if not MIN_SIZE <= height <= self.max_height:
-            raise ValueError(f"the frame is {height} pixels high; it must be at least "
-                             f"{MIN_SIZE} and at most max_height {self.max_height}")
+            raise spec.ParameterError(None, f"the frame is {height} pixels high; it must be at "
+                                            f"least {MIN_SIZE} and at most {{max_height}} "
+                                            f"{self.max_height}", mentions=("max_height",))
 
     @property
     def lag(self):

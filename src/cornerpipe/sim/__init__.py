@@ -98,8 +98,9 @@ def simulate(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, s
         max_height=max(4096, _fitting_width(height)), lanes=lanes, options=params.options)
     try:
         config.check_frame(width, height)
-    except ValueError as problem:
-        raise ValueError(str(problem).replace("the frame", "the image")) from None
+    except spec.ParameterError as problem:
+        raise spec.ParameterError(None, problem.reason.replace("the frame", "the image"),
+                                  problem.mentions) from None
     if vcd is not None:
         Path(vcd).parent.mkdir(parents=True, exist_ok=True)   # both simulators need it
     run = run_stream(simulator, config, frame_beats(image, lanes),
