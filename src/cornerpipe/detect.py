@@ -1,7 +1,8 @@
 """The public detection API: check the arguments, then run a backend."""
 
 from . import spec
-from .model import reference_maps
+from .model import reference_harris, reference_maps
+from .results import RANKS
 
 __all__ = ["detect", "corner_maps", "BACKENDS", "DEFAULT_BACKEND"]
 
@@ -42,7 +43,8 @@ def corner_maps(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None
 
 
 def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, score=None,
-           nms=None, nms_ties=None, backend=DEFAULT_BACKEND, max_corners=None):
+           nms=None, nms_ties=None, backend=DEFAULT_BACKEND, max_corners=None, rank="score",
+           harris=False):
     """Detect FAST corners in a grayscale image.
 
     Parameters
@@ -70,13 +72,20 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
         process loads it from numba's disk cache, or compiles it once per machine
         (:func:`cornerpipe.cpu.warm_up`). ``reference`` is the numpy golden model.
     max_corners : int, optional
-        Keep only this many corners, those of highest score (of equal scores, the first in
-        raster order); default all.
+        Keep only this many corners, those ranked highest (of equal ones, the first in raster
+        order); default all.
+    rank : {"score", "harris"}
+        What ``max_corners`` ranks by: the score, or the Harris response (its exact integer
+        form, :func:`cornerpipe.harris.exact_response`), which ``rank="harris"`` computes.
+    harris : bool
+        Give each corner its Harris response as OpenCV's ORB computes it
+        (:mod:`cornerpipe.harris`): ``Corners.harris``, float32, and ``Corners.harris_exact``.
 
     Returns
     -------
     Corners
-        ``x``, ``y`` and ``score`` arrays in raster order, and the parameters used. It is a
+        ``x``, ``y`` and ``score`` arrays in raster order (and ``harris``), and the
+        parameters used. It is a
         sequence of ``Corner(x, y, score)`` too: ``len``, iteration, indexing, slicing,
         ``to_numpy()`` and ``to_cv_keypoints()``.
 
@@ -92,13 +101,22 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
     >>> params = cornerpipe.spec.resolve_params(35, "opencv")   # checked once, for many calls
     >>> cornerpipe.detect(skimage.data.camera(), params) == corners
     True
+    >>> ranked = cornerpipe.detect(skimage.data.camera(), params, max_corners=10, rank="harris")
+    >>> len(ranked), ranked.harris.dtype
+    (10, dtype('float32'))
     """
     params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend)
     if max_corners is not None:
         spec.check_integer("max_corners", max_corners, least=1,
                            expected="a positive integer or None")
+    if rank not in RANKS:
+        raise spec.ParameterError("rank", f"must be one of {', '.join(RANKS)}, not {rank!r}")
     if backend == "cpu":
         corners = _cpu().cpu_corners(image, params)
+        if harris or rank == "harris":
+            corners = _cpu().cpu_harris(image, corners)
     else:
         corners = reference_maps(image, params).corners()
-    return corners if max_corners is None else corners.strongest(max_corners)
+        if harris or rank == "harris":
+            corners = reference_harris(image, corners)
+    return corners if max_corners is None else corners.strongest(max_corners, rank)

@@ -3,12 +3,14 @@
 It is deliberately plain; every faster path (the CPU kernel, the gateware) is tested against it.
 """
 
+from dataclasses import replace
+
 import numpy as np
 
-from . import spec
+from . import harris, spec
 from .results import CornerMaps
 
-__all__ = ["reference_maps"]
+__all__ = ["reference_maps", "reference_harris"]
 
 
 def reference_maps(image, params):
@@ -36,3 +38,10 @@ def reference_maps(image, params):
     score[r:height - r, r:width - r] = np.where(inner_candidate, inner_score, 0)
     corner = spec.non_max_suppression(score, candidate, params.nms, params.nms_ties)
     return CornerMaps(candidate=candidate, score=score, corner=corner, params=params)
+
+
+def reference_harris(image, corners):
+    """``corners`` of ``image`` with their Harris responses (:mod:`cornerpipe.harris`)."""
+    a, b, c = harris.sums(image, corners.x, corners.y)
+    return replace(corners, harris=harris.response(a, b, c),
+                   harris_exact=harris.exact_response(a, b, c))

@@ -11,14 +11,20 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .spec import DetectorParams, check_integer, resolve_params
+from .spec import DetectorParams, ParameterError, check_integer, resolve_params
 
-__all__ = ["CornerMaps", "Corners", "Corner", "read_corners", "JSON_SCHEMA", "CSV_HEADER"]
+__all__ = ["CornerMaps", "Corners", "Corner", "read_corners", "JSON_SCHEMA", "CSV_HEADER",
+           "CSV_HARRIS_HEADER", "RANKS"]
 
 #: The version of the ``--json`` document's layout, ``{"schema": 1, "images": [...]}``.
 JSON_SCHEMA = 1
 #: The ``--csv`` columns: one row per corner.
 CSV_HEADER = ("image", "x", "y", "score")
+#: The ``--csv`` columns of corners with their Harris responses (``--harris``).
+CSV_HARRIS_HEADER = CSV_HEADER + ("harris",)
+#: What ``rank`` orders corners by: the score, or the exact Harris response
+#: (:func:`cornerpipe.harris.exact_response`).
+RANKS = ("score", "harris")
 
 
 class Corner(NamedTuple):
@@ -65,13 +71,19 @@ class CornerMaps:
 
 @dataclass(frozen=True, eq=False)
 class Corners:
-    """Corners in raster order (by y, then x) with their scores and the parameters used."""
+    """Corners in raster order (by y, then x) with their scores and the parameters used.
+
+    ``harris`` (float32, OpenCV's ORB response) and ``harris_exact`` (int64, the exact integer
+    form that ranks) are None unless the Harris responses were asked for
+    (:mod:`cornerpipe.harris`)."""
     x: np.ndarray
     y: np.ndarray
     score: np.ndarray
     width: int
     height: int
     params: DetectorParams
+    harris: np.ndarray | None = None
+    harris_exact: np.ndarray | None = None
 
     def __len__(self):
         return len(self.x)
@@ -85,7 +97,9 @@ class Corners:
         or a boolean mask."""
         if isinstance(index, numbers.Integral) and not isinstance(index, bool):
             return Corner(int(self.x[index]), int(self.y[index]), int(self.score[index]))
-        return replace(self, x=self.x[index], y=self.y[index], score=self.score[index])
+        harris = {name: getattr(self, name)[index] for name in ("harris", "harris_exact")
+                  if getattr(self, name) is not None}
+        return replace(self, x=self.x[index], y=self.y[index], score=self.score[index], **harris)
 
     def to_numpy(self):
         """An (N, 3) int32 array of x, y, score rows."""
@@ -93,30 +107,45 @@ class Corners:
 
     def to_cv_keypoints(self):
         """The corners as OpenCV ``cv2.KeyPoint`` objects (size 7, the circle's diameter, as
-        OpenCV's FAST gives them; ``response`` the score). Needs OpenCV installed."""
+        OpenCV's FAST gives them; ``response`` the score, or the Harris response when the
+        corners have it, as ORB gives it). Needs OpenCV installed."""
         try:
             import cv2
         except ImportError:
             raise ImportError("to_cv_keypoints needs OpenCV: pip install "
                               "opencv-python-headless") from None
-        return [cv2.KeyPoint(float(x), float(y), 7.0, -1.0, float(score))
-                for x, y, score in self]
+        responses = self.score if self.harris is None else self.harris
+        return [cv2.KeyPoint(float(x), float(y), 7.0, -1.0, float(response))
+                for x, y, response in zip(self.x.tolist(), self.y.tolist(), responses.tolist())]
 
-    def strongest(self, count):
-        """The ``count`` corners of highest score (of equal scores, the first in raster order),
-        still in raster order."""
+    def strongest(self, count, rank="score"):
+        """The ``count`` corners of highest score, or of highest Harris response with
+        ``rank="harris"`` (of equal ones, the first in raster order), still in raster order."""
         check_integer("max_corners", count, least=1, expected="a positive integer or None")
+        key = self._rank_key(rank)
         if count >= len(self):
             return self
-        best = np.sort(np.argsort(-self.score.astype(np.int64), kind="stable")[:count])
+        best = np.sort(np.argsort(-key, kind="stable")[:count])
         return self[best]
+
+    def _rank_key(self, rank):
+        if rank not in RANKS:
+            raise ParameterError("rank", f"must be one of {', '.join(RANKS)}, not {rank!r}")
+        if rank == "score":
+            return self.score.astype(np.int64)
+        if self.harris_exact is None:
+            raise ParameterError("rank", "'harris' needs corners with their Harris responses "
+                                         "(detect(..., harris=True))")
+        return self.harris_exact
 
     def __eq__(self, other):
         if not isinstance(other, Corners):
             return NotImplemented
         return ((self.width, self.height, self.params) == (other.width, other.height, other.params)
                 and np.array_equal(self.x, other.x) and np.array_equal(self.y, other.y)
-                and np.array_equal(self.score, other.score))
+                and np.array_equal(self.score, other.score)
+                and _same_or_none(self.harris, other.harris)
+                and _same_or_none(self.harris_exact, other.harris_exact))
 
     def to_dict(self, image=None):
         record = {} if image is None else {"image": image}
@@ -124,7 +153,15 @@ class Corners:
                       params=None if self.params is None else self.params.to_dict(),
                       corners=[{"x": int(x), "y": int(y), "score": int(s)}
                                for x, y, s in zip(self.x, self.y, self.score)])
+        if self.harris is not None:
+            for point, harris in zip(record["corners"], self.harris.tolist()):
+                point["harris"] = harris
         return record
+
+
+def _same_or_none(one, other):
+    return (one is None and other is None) or (
+        one is not None and other is not None and np.array_equal(one, other))
 
 
 def _from_record(record):
@@ -132,8 +169,17 @@ def _from_record(record):
     params = None if params is None else resolve_params(**params)
     points = record["corners"]
     column = lambda key: np.array([p[key] for p in points], dtype=np.int32)  # noqa: E731
+    harris = (np.array([p["harris"] for p in points], dtype=np.float32)
+              if points and "harris" in points[0] else None)
     return Corners(x=column("x"), y=column("y"), score=column("score"), width=record["width"],
-                   height=record["height"], params=params)
+                   height=record["height"], params=params, harris=harris)
+
+
+def _from_csv_rows(rows):
+    x, y, score = (np.array([int(row[k]) for row in rows], dtype=np.int32) for k in range(3))
+    harris = (np.array([float(row[3]) for row in rows], dtype=np.float32)
+              if len(rows[0]) > 3 else None)
+    return Corners(x, y, score, width=None, height=None, params=None, harris=harris)
 
 
 def read_corners(path):
@@ -155,15 +201,13 @@ def read_corners(path):
     text = path.read_text()
     if path.suffix.lower() == ".csv" or text.startswith(",".join(CSV_HEADER)):
         rows = list(csv.reader(text.splitlines()))
-        if not rows or tuple(rows[0]) != CSV_HEADER:
+        if not rows or tuple(rows[0]) not in (CSV_HEADER, CSV_HARRIS_HEADER):
             raise ValueError(f"{path}: a corners CSV starts with the header "
-                             f"{','.join(CSV_HEADER)}")
+                             f"{','.join(CSV_HEADER)} (and ,harris)")
         grouped = {}
-        for name, x, y, score in rows[1:]:
-            grouped.setdefault(name, []).append((int(x), int(y), int(score)))
-        return {name: Corners(*(np.array(column, dtype=np.int32) for column in zip(*points)),
-                              width=None, height=None, params=None)
-                for name, points in grouped.items()}
+        for name, *values in rows[1:]:
+            grouped.setdefault(name, []).append(values)
+        return {name: _from_csv_rows(points) for name, points in grouped.items()}
     problem = ValueError(f"{path}: not a cornerpipe corners file (JSON with schema "
                          f"{JSON_SCHEMA}, JSON Lines or CSV)")
     try:

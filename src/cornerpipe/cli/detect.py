@@ -5,6 +5,7 @@ import threading
 import time
 
 from ..batch import default_jobs
+from ..results import CSV_HARRIS_HEADER, CSV_HEADER, RANKS
 from . import runner
 from .options import (
     add_command,
@@ -29,8 +30,14 @@ def _arguments(parser):
                         help="cpu (numba, the default) or reference (the numpy golden model); "
                              "both give the same corners")
     parser.add_argument("--max-corners", type=positive_int, metavar="N",
-                        help="keep the N corners of highest score per image (of equal "
-                             "scores, the first in raster order)")
+                        help="keep the N corners ranked highest per image (of equal ones, the "
+                             "first in raster order)")
+    parser.add_argument("--rank", choices=RANKS, default="score",
+                        help="what --max-corners ranks by: the score (the default) or the "
+                             "Harris response of OpenCV's ORB (implies --harris)")
+    parser.add_argument("--harris", action="store_true",
+                        help="give each corner its Harris response, as OpenCV's ORB computes "
+                             "it: a harris field in --json/--jsonl, a harris column in --csv")
     group = parser.add_argument_group("throughput")
     add_jobs_option(group, "images detected")
     add_scheduler_option(group, "the batch", "the files")
@@ -41,19 +48,21 @@ def run(args):
     jobs = args.jobs if args.jobs is not None else default_jobs()
     if args.backend == "cpu" and args.scheduler is None:
         _warm_up_cpu(runner.Feedback(args.quiet, True))
+    harris = args.harris or args.rank == "harris"
     task = functools.partial(_task, params=params, backend=args.backend,
-                             max_corners=args.max_corners, from_16_bit=args.from_16_bit,
-                             formats=runner.output_formats(args))
+                             max_corners=args.max_corners, rank=args.rank, harris=harris,
+                             from_16_bit=args.from_16_bit, formats=runner.output_formats(args))
 
     def summary(outcome):
         corners = outcome.corners
         yield (f"{outcome.name}: {corners.width} x {corners.height}, {params.describe()}: "
                f"{len(corners)} corners in {outcome.info['seconds'] * 1e3:.1f} ms")
 
-    return runner.run_on_images(args, task, summary, jobs=jobs, scheduler=args.scheduler)
+    return runner.run_on_images(args, task, summary, jobs=jobs, scheduler=args.scheduler,
+                                csv_header=CSV_HARRIS_HEADER if harris else CSV_HEADER)
 
 
-def _task(work, *, params, backend, max_corners, from_16_bit, formats):
+def _task(work, *, params, backend, max_corners, rank, harris, from_16_bit, formats):
     """Load, detect and (for ``--overlay``) draw one image: what runs on a thread or a Dask
     worker. ``work`` is an (Item, {option: path}) pair."""
     from ..detect import detect
@@ -62,7 +71,8 @@ def _task(work, *, params, backend, max_corners, from_16_bit, formats):
     if unusable:
         return unusable
     start = time.perf_counter()
-    corners = detect(image.pixels, params, backend=backend, max_corners=max_corners)
+    corners = detect(image.pixels, params, backend=backend, max_corners=max_corners, rank=rank,
+                     harris=harris)
     seconds = time.perf_counter() - start
     outcome = runner.Outcome(image.name, corners, {"seconds": seconds}, image.note)
     return runner.with_texts(runner.with_overlay(outcome, image, paths.get("--overlay")),

@@ -177,9 +177,10 @@ def with_texts(outcome, formats):
     corners = outcome.corners
     if corners is not None:
         if "csv" in formats:
-            outcome.texts["csv"] = csv_text(zip(itertools.repeat(outcome.name),
-                                                corners.x.tolist(), corners.y.tolist(),
-                                                corners.score.tolist()))
+            columns = [corners.x.tolist(), corners.y.tolist(), corners.score.tolist()]
+            if corners.harris is not None:
+                columns.append(corners.harris.tolist())
+            outcome.texts["csv"] = csv_text(zip(itertools.repeat(outcome.name), *columns))
         if "record" in formats:
             outcome.texts["record"] = json_line({**corners.to_dict(outcome.name),
                                                  **outcome.extra})
@@ -219,7 +220,7 @@ def output_formats(args):
 
 
 def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
-                  scheduler=None):
+                  scheduler=None, csv_header=CSV_HEADER):
     """Run ``task((item, paths))`` on every image the arguments name, through the batch
     engine, and write each result as it comes, in input order.
 
@@ -228,6 +229,7 @@ def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
     --vcd) to the image's own file, all of them checked before any work. Returns the exit
     status: 130 when interrupted (with every image finished before written, and the files
     complete), else 2 when some image could not be used, else 1 when some task failed, else 0.
+    ``csv_header`` is the --csv file's first row (its columns are the corners' rows).
     """
     stdout_busy = "-" in (args.json, args.csv, args.jsonl)
     feedback = Feedback(args.quiet, to_stderr=stdout_busy)
@@ -249,21 +251,21 @@ def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
                   pictures=("--overlay",))
     if scheduler is None:
         return _run_and_write(args, task, summary_lines, sources, paths, total, feedback,
-                              jobs=jobs)
+                              jobs=jobs, csv_header=csv_header)
     # The cluster is reached before any output is opened: an address that leads nowhere
     # must not cost the results an earlier run left in those files.
     with connect(scheduler) as client:
         return _run_and_write(args, task, summary_lines, sources, paths, total, feedback,
-                              scheduler=client)
+                              scheduler=client, csv_header=csv_header)
 
 
 def _run_and_write(args, task, summary_lines, sources, paths, total, feedback, *, jobs=1,
-                   scheduler=None):
+                   scheduler=None, csv_header=CSV_HEADER):
     """:func:`run_on_images` once its outputs are checked: open them, run, write."""
     writers = []
     try:
         if args.csv:
-            writers.append(("csv", CsvWriter(args.csv, CSV_HEADER)))
+            writers.append(("csv", CsvWriter(args.csv, csv_header)))
         if args.jsonl:
             writers.append(("record", JsonLinesWriter(args.jsonl)))
         if args.json:

@@ -16,6 +16,7 @@ import numpy as np
 
 from .. import spec
 from ..results import CornerMaps, Corners
+from .harris import harris_sums, sums_kernel
 from .kernel import BLOCK, RADIUS, SCORE_KINDS, WINDOW, detect_bands, overflowed, unpack
 
 __all__ = ["cpu_corners", "cpu_maps", "warm_up", "compiled_before", "cache_state", "THREADS",
@@ -135,6 +136,7 @@ def warm_up():
     """
     begin = time.perf_counter()
     cpu_corners(np.zeros((WINDOW, WINDOW), dtype=np.uint8), spec.resolve_params(0))
+    harris_sums(np.zeros((WINDOW, WINDOW), dtype=np.uint8), (), ())
     return time.perf_counter() - begin
 
 
@@ -143,7 +145,7 @@ def compiled_before():
     up loads them instead of compiling (None when numba's cache cannot be asked)."""
     try:
         return all(bool(kernel._cache._cache_file._load_index())
-                   for kernel in (detect_bands, overflowed, unpack))
+                   for kernel in (detect_bands, overflowed, unpack, sums_kernel))
     except (AttributeError, OSError, EOFError):  # not numba's usual cache layout
         return None
 
@@ -151,6 +153,6 @@ def compiled_before():
 def cache_state():
     """Where numba keeps the compiled kernels, and whether this process loaded them from there
     (False when it compiled them, or has not run them yet)."""
-    kernels = (detect_bands, overflowed, unpack)
+    kernels = (detect_bands, overflowed, unpack, sums_kernel)
     loaded = all(k.stats.cache_hits and not k.stats.cache_misses for k in kernels)
     return detect_bands.stats.cache_path, loaded
