@@ -14,7 +14,7 @@ __all__ = ["sums_kernel", "harris_sums", "cpu_harris"]
 # The loop below spells out OpenCV's derivative; the spec's tables must be that one.
 assert harris.DERIVATIVE_X == ((-1, 0, 1), (-2, 0, 2), (-1, 0, 1))
 assert tuple(zip(*harris.DERIVATIVE_X)) == harris.DERIVATIVE_Y
-_RADIUS = harris.BLOCK_RADIUS
+_REACH = harris.REACH
 
 
 @njit(cache=True, inline="always")
@@ -30,23 +30,27 @@ def _mirrored(k, size):
 @njit(cache=True, nogil=True)
 def sums_kernel(image, xs, ys, out):
     height, width = image.shape
+    side = 2 * _REACH + 1
+    rows = np.empty(side, dtype=np.int64)
+    columns = np.empty(side, dtype=np.int64)
+    around = np.empty((side, side), dtype=np.int64)
     for n in range(xs.shape[0]):
+        # The corner's 9 x 9 neighbourhood, copied once: each pixel is read by six derivatives.
+        for k in range(side):
+            rows[k] = _mirrored(ys[n] - _REACH + k, height)
+            columns[k] = _mirrored(xs[n] - _REACH + k, width)
+        for j in range(side):
+            for i in range(side):
+                around[j, i] = image[rows[j], columns[i]]
         a = b = c = np.int64(0)
-        for dy in range(-_RADIUS, _RADIUS + 1):
-            y = ys[n] + dy
-            above, row, below = (_mirrored(y - 1, height), _mirrored(y, height),
-                                 _mirrored(y + 1, height))
-            for dx in range(-_RADIUS, _RADIUS + 1):
-                x = xs[n] + dx
-                left, right = _mirrored(x - 1, width), _mirrored(x + 1, width)
-                up_left, up, up_right = (np.int64(image[above, left]), np.int64(image[above, x]),
-                                         np.int64(image[above, right]))
-                down_left, down, down_right = (np.int64(image[below, left]),
-                                               np.int64(image[below, x]),
-                                               np.int64(image[below, right]))
-                ix = ((np.int64(image[row, right]) - np.int64(image[row, left])) * 2
-                      + (up_right - up_left) + (down_right - down_left))
-                iy = (down - up) * 2 + (down_left - up_left) + (down_right - up_right)
+        for y in range(1, side - 1):
+            for x in range(1, side - 1):
+                ix = ((around[y, x + 1] - around[y, x - 1]) * 2
+                      + (around[y - 1, x + 1] - around[y - 1, x - 1])
+                      + (around[y + 1, x + 1] - around[y + 1, x - 1]))
+                iy = ((around[y + 1, x] - around[y - 1, x]) * 2
+                      + (around[y + 1, x - 1] - around[y - 1, x - 1])
+                      + (around[y + 1, x + 1] - around[y - 1, x + 1]))
                 a += ix * ix
                 b += iy * iy
                 c += ix * iy
