@@ -168,7 +168,8 @@ def add_image_options(parser):
     group.add_argument("--jsonl", metavar="FILE",
                        help="write corners as JSON Lines, one image per line ('-' for stdout)")
     group.add_argument("--csv", metavar="FILE",
-                       help="write corners as CSV (image,x,y,score; '-' for stdout)")
+                       help="write corners as CSV (image,x,y,score, and harris with --harris; '-' "
+                            "for stdout)")
     group.add_argument("--overlay", metavar="FILE.png",
                        help="write the image with its corners marked (one file per image)")
     group.add_argument("--quiet", "-q", action="store_true",
