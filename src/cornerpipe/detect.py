@@ -17,32 +17,36 @@ def _cpu():
     return cpu
 
 
-def _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend):
+def _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend, mask):
     params = spec.resolve_params(threshold, preset, arc_length=arc_length, score=score,
                                  nms=nms, nms_ties=nms_ties)
     spec.check_image(image)
+    spec.check_mask(mask, image.shape)   # before the detection, not after it
     if backend not in BACKENDS:
         raise spec.ParameterError("backend", f"must be one of {', '.join(BACKENDS)}, not "
                                              f"{backend!r}")
     return params
 
 
-def corner_maps(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, score=None,
-                nms=None, nms_ties=None, backend=DEFAULT_BACKEND):
+def corner_maps(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESET,
+                arc_length=None, score=None, nms=None, nms_ties=None, backend=DEFAULT_BACKEND,
+                mask=None):
     """Per-pixel maps of a FAST detection: ``candidate`` (the corner flag before NMS),
     ``score`` and ``corner`` (after NMS).
 
     Takes the same arguments as :func:`detect` (a :class:`~cornerpipe.DetectorParams` too)
-    and returns a :class:`CornerMaps`.
+    and returns a :class:`CornerMaps`. A ``mask`` clears ``corner`` where it is zero, after
+    NMS as in :func:`detect`; ``candidate`` and ``score`` stay the whole image's, the maps NMS
+    worked on, so that ``corner_maps(..., mask=m).corners()`` is ``detect(..., mask=m)``.
     """
-    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend)
-    if backend == "cpu":
-        return _cpu().cpu_maps(image, params)
-    return reference_maps(image, params)
+    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend, mask)
+    maps = _cpu().cpu_maps(image, params) if backend == "cpu" else reference_maps(image, params)
+    return maps if mask is None else maps.within(mask)
 
 
-def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, score=None,
-           nms=None, nms_ties=None, backend=DEFAULT_BACKEND, max_corners=None):
+def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESET,
+           arc_length=None, score=None, nms=None, nms_ties=None, backend=DEFAULT_BACKEND,
+           max_corners=None, mask=None):
     """Detect FAST corners in a grayscale image.
 
     Parameters
@@ -50,7 +54,8 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
     image : (H, W) uint8 ndarray
         At least 7 x 7 pixels.
     threshold : int or DetectorParams
-        0..255. A circle pixel is bright if ``I_x > I_p + t`` and dark if ``I_x < I_p - t``.
+        0..255, default 35 (``spec.DEFAULT_THRESHOLD``, the command line's). A circle pixel
+        is bright if ``I_x > I_p + t`` and dark if ``I_x < I_p - t``.
         Or a :class:`~cornerpipe.DetectorParams` (``spec.resolve_params``), which holds every
         detection parameter, checked once when it was made: then give none of the four below
         nor ``preset``.
@@ -70,30 +75,41 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
         process loads it from numba's disk cache, or compiles it once per machine
         (:func:`cornerpipe.cpu.warm_up`). ``reference`` is the numpy golden model.
     max_corners : int, optional
-        Keep only this many corners, those of highest score (of equal scores, the first in
-        raster order); default all.
+        Keep only this many corners, those of highest score, and give them strongest first
+        (of equal scores, the first in raster order comes first), as
+        :meth:`Corners.strongest`; default all, in raster order.
+    mask : (H, W) bool or uint8 ndarray, optional
+        Corners only where it is non-zero, as OpenCV's ``detect(image, mask)``: applied after
+        NMS (a corner outside the mask still suppresses its neighbours inside it), before
+        ``max_corners``.
 
     Returns
     -------
     Corners
-        ``x``, ``y`` and ``score`` arrays in raster order, and the parameters used. It is a
-        sequence of ``Corner(x, y, score)`` too: ``len``, iteration, indexing, slicing,
-        ``to_numpy()`` and ``to_cv_keypoints()``.
+        ``x``, ``y`` and ``score`` arrays in raster order (strongest first with
+        ``max_corners``; :meth:`Corners.in_raster_order` puts them back), and the
+        parameters used. It is a sequence of ``Corner(x, y, score)`` too: ``len``,
+        iteration, indexing, slicing, ``to_numpy()`` and ``to_cv_keypoints()``.
 
     Examples
     --------
-    >>> import cornerpipe, skimage.data
-    >>> corners = cornerpipe.detect(skimage.data.camera(), 35, preset="opencv")
-    >>> len(corners) > 0, corners.params.score
-    (True, 'max-threshold')
-    >>> best = cornerpipe.detect(skimage.data.camera(), 35, max_corners=10)
-    >>> len(best), best[0].score >= min(corners.score)
+    >>> import cornerpipe, numpy, skimage.data
+    >>> image = skimage.data.camera()
+    >>> corners = cornerpipe.detect(image, preset="opencv")   # threshold 35
+    >>> corners.params.score, corners.params.threshold
+    ('max-threshold', 35)
+    >>> best = cornerpipe.detect(image, 35, preset="opencv", max_corners=10)
+    >>> len(best), list(best.score) == sorted(best.score, reverse=True)
     (10, True)
+    >>> top = numpy.zeros(image.shape, numpy.uint8)
+    >>> top[:256] = 1                                          # only the upper half
+    >>> int(cornerpipe.detect(image, mask=top).y.max()) < 256
+    True
     >>> params = cornerpipe.spec.resolve_params(35, "opencv")   # checked once, for many calls
-    >>> cornerpipe.detect(skimage.data.camera(), params) == corners
+    >>> cornerpipe.detect(image, params) == corners
     True
     """
-    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend)
+    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend, mask)
     if max_corners is not None:
         spec.check_integer("max_corners", max_corners, least=1,
                            expected="a positive integer or None")
@@ -101,4 +117,6 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
         corners = _cpu().cpu_corners(image, params)
     else:
         corners = reference_maps(image, params).corners()
+    if mask is not None:
+        corners = corners.within(mask)
     return corners if max_corners is None else corners.strongest(max_corners)

@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .spec import DetectorParams, check_integer, resolve_params
+from .spec import DetectorParams, check_integer, check_mask, resolve_params
 
 __all__ = ["CornerMaps", "Corners", "Corner", "read_corners", "JSON_SCHEMA", "CSV_HEADER"]
 
@@ -27,7 +27,12 @@ class Corner(NamedTuple):
     score: int
 
 
-@dataclass(frozen=True, eq=False)
+def _described(params):
+    """How a repr names the parameters: ", preset kraft2008, t=35, ..." (nothing if unknown)."""
+    return "" if params is None else f", {params.describe()}"
+
+
+@dataclass(frozen=True, eq=False, repr=False)
 class CornerMaps:
     """Per-pixel outputs, each H x W: what the gateware is checked against pixel by pixel, with
     the names of its output pixel.
@@ -50,7 +55,19 @@ class CornerMaps:
                       DeprecationWarning, stacklevel=2)
         return self.corner
 
+    def __repr__(self):
+        height, width = self.corner.shape
+        return (f"CornerMaps({width} x {height}, {np.count_nonzero(self.candidate)} "
+                f"candidates, {np.count_nonzero(self.corner)} corners{_described(self.params)})")
+
+    def within(self, mask):
+        """These maps with ``corner`` kept only where ``mask`` (a bool or uint8 array of the
+        image's shape) is non-zero; ``candidate`` and ``score`` stay the whole image's, as
+        NMS saw them (a corner outside the mask still suppresses its neighbours inside)."""
+        return replace(self, corner=self.corner & check_mask(mask, self.corner.shape))
+
     def corners(self):
+        """The corners after NMS, as :class:`Corners` in raster order."""
         y, x = np.nonzero(self.corner)  # np.nonzero walks in raster order
         height, width = self.corner.shape
         return Corners(x=x.astype(np.int32), y=y.astype(np.int32),
@@ -63,9 +80,14 @@ class CornerMaps:
                 and np.array_equal(self.corner, other.corner))
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Corners:
-    """Corners in raster order (by y, then x) with their scores and the parameters used."""
+    """Corners with their scores, the image's size and the parameters used.
+
+    A detector gives them in raster order (by y, then x); :meth:`strongest` (and
+    ``max_corners``) gives them strongest first, :meth:`in_raster_order` back in raster order.
+    Equality compares the order too.
+    """
     x: np.ndarray
     y: np.ndarray
     score: np.ndarray
@@ -75,6 +97,11 @@ class Corners:
 
     def __len__(self):
         return len(self.x)
+
+    def __repr__(self):
+        count = f"{len(self)} corner{'' if len(self) == 1 else 's'}"
+        size = "" if self.width is None else f", {self.width} x {self.height}"
+        return f"Corners({count}{size}{_described(self.params)})"
 
     def __iter__(self):
         for x, y, score in zip(self.x.tolist(), self.y.tolist(), self.score.tolist()):
@@ -102,14 +129,23 @@ class Corners:
         return [cv2.KeyPoint(float(x), float(y), 7.0, -1.0, float(score))
                 for x, y, score in self]
 
-    def strongest(self, count):
-        """The ``count`` corners of highest score (of equal scores, the first in raster order),
-        still in raster order."""
-        check_integer("max_corners", count, least=1, expected="a positive integer or None")
-        if count >= len(self):
-            return self
-        best = np.sort(np.argsort(-self.score.astype(np.int64), kind="stable")[:count])
-        return self[best]
+    def strongest(self, count=None):
+        """The ``count`` corners of highest score (all of them for None), strongest first; of
+        equal scores, the first in raster order comes first."""
+        if count is not None:
+            check_integer("max_corners", count, least=1, expected="a positive integer or None")
+        # lexsort's last key is its first: score down, then y, then x.
+        order = np.lexsort((self.x, self.y, -self.score.astype(np.int64)))
+        return self[order[:count]]
+
+    def in_raster_order(self):
+        """These corners in raster order (by y, then x), as a detector gives them."""
+        return self[np.lexsort((self.x, self.y))]
+
+    def within(self, mask):
+        """The corners where ``mask`` (a bool or uint8 array of the image's shape, as OpenCV's
+        masks) is non-zero, in the same order."""
+        return self[check_mask(mask, (self.height, self.width))[self.y, self.x]]
 
     def __eq__(self, other):
         if not isinstance(other, Corners):

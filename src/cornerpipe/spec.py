@@ -18,7 +18,7 @@ import numpy as np
 __all__ = [
     "CIRCLE", "RADIUS", "BORDER", "SCORES", "NMS_SIZES", "NMS_TIES", "PRESETS",
     "SCORE_BITS", "DetectorOptions", "DetectorParams", "ParameterError", "check_integer",
-    "resolve_options", "resolve_params", "check_image",
+    "resolve_options", "resolve_params", "check_image", "check_mask",
     "arcs", "is_bright", "is_dark", "arc_test", "score_sad", "score_max_threshold",
     "non_max_suppression",
 ]
@@ -192,9 +192,10 @@ def resolve_options(preset=DEFAULT_PRESET, *, arc_length=None, score=None, nms=N
     return DetectorOptions(arc_length, score, nms, nms_ties, preset)
 
 
-def resolve_params(threshold, preset=DEFAULT_PRESET, *, arc_length=None, score=None, nms=None,
-                   nms_ties=None):
-    """Check the parameters and fill the ones left as ``None`` from ``preset``.
+def resolve_params(threshold=DEFAULT_THRESHOLD, preset=DEFAULT_PRESET, *, arc_length=None,
+                   score=None, nms=None, nms_ties=None):
+    """Check the parameters and fill the ones left as ``None`` from ``preset``; the threshold
+    defaults to the command line's, :data:`DEFAULT_THRESHOLD`.
 
     ``threshold`` may be a :class:`DetectorParams` instead, checked when it was made: it is
     returned as it is (and nothing else may come with it), so that a caller passes one set of
@@ -224,6 +225,26 @@ def check_image(image, name="image"):
         raise ValueError(f"{name} must be at least {size} x {size} pixels, not "
                          f"{image.shape[1]} x {image.shape[0]} (width x height)")
     return image
+
+
+def check_mask(mask, shape):
+    """``mask`` as a boolean array if it is one the ``mask`` parameter takes for an image of
+    ``shape`` (height, width): a bool or uint8 array of that shape, as OpenCV's masks, whose
+    non-zero pixels keep corners; None stays None. Else :class:`ParameterError`."""
+    if mask is None:
+        return None
+    expected = "a bool or uint8 array"
+    if not isinstance(mask, np.ndarray):
+        raise ParameterError("mask", f"must be {expected}, not {type(mask).__name__}")
+    if mask.dtype not in (np.bool_, np.uint8):
+        raise ParameterError("mask", f"must be {expected}, not an array of dtype {mask.dtype}")
+    if mask.ndim != 2:
+        raise ParameterError("mask", f"must be 2-D (height, width) like the image, not "
+                                     f"{mask.ndim}-D with shape {mask.shape}")
+    if mask.shape != tuple(shape):
+        raise ParameterError("mask", f"must have the image's size, {shape[1]} x {shape[0]} "
+                                     f"(width x height), not {mask.shape[1]} x {mask.shape[0]}")
+    return mask != 0
 
 
 def arcs(arc_length):

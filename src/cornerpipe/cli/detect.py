@@ -11,7 +11,10 @@ from .options import (
     add_detection_options,
     add_image_options,
     add_jobs_option,
+    add_mask_option,
     add_scheduler_option,
+    mask_from_args,
+    option_name,
     params_from_args,
     positive_int,
 )
@@ -25,24 +28,26 @@ def _arguments(parser):
     from ..detect import BACKENDS, DEFAULT_BACKEND
     add_image_options(parser)
     add_detection_options(parser)
+    add_mask_option(parser)
     parser.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
                         help="cpu (numba, the default) or reference (the numpy golden model); "
                              "both give the same corners")
     parser.add_argument("--max-corners", type=positive_int, metavar="N",
-                        help="keep the N corners of highest score per image (of equal "
-                             "scores, the first in raster order)")
+                        help="keep the N corners of highest score per image, written "
+                             "strongest first (of equal scores, the first in raster order "
+                             "first); without it, every corner in raster order")
     group = parser.add_argument_group("throughput")
     add_jobs_option(group, "images detected")
     add_scheduler_option(group, "the batch", "the files")
 
 
 def run(args):
-    params = params_from_args(args)
+    params, mask = params_from_args(args), mask_from_args(args)
     jobs = args.jobs if args.jobs is not None else default_jobs()
     if args.backend == "cpu" and args.scheduler is None:
         _warm_up_cpu(runner.Feedback(args.quiet, True))
     task = functools.partial(_task, params=params, backend=args.backend,
-                             max_corners=args.max_corners, from_16_bit=args.from_16_bit,
+                             max_corners=args.max_corners, mask=mask, from_16_bit=args.from_16_bit,
                              formats=runner.output_formats(args))
 
     def summary(outcome):
@@ -53,16 +58,22 @@ def run(args):
     return runner.run_on_images(args, task, summary, jobs=jobs, scheduler=args.scheduler)
 
 
-def _task(work, *, params, backend, max_corners, from_16_bit, formats):
+def _task(work, *, params, backend, max_corners, mask, from_16_bit, formats):
     """Load, detect and (for ``--overlay``) draw one image: what runs on a thread or a Dask
     worker. ``work`` is an (Item, {option: path}) pair."""
     from ..detect import detect
+    from ..spec import ParameterError
     item, paths = work
     image, unusable = runner.read(item, from_16_bit)
     if unusable:
         return unusable
     start = time.perf_counter()
-    corners = detect(image.pixels, params, backend=backend, max_corners=max_corners)
+    try:
+        corners = detect(image.pixels, params, backend=backend, max_corners=max_corners,
+                         mask=mask)
+    except ParameterError as error:   # a --mask of another size than this image's
+        return runner.Outcome(image.name, note=image.note,
+                              problem=f"{image.name}: {error.worded(option_name)}")
     seconds = time.perf_counter() - start
     outcome = runner.Outcome(image.name, corners, {"seconds": seconds}, image.note)
     return runner.with_texts(runner.with_overlay(outcome, image, paths.get("--overlay")),

@@ -8,7 +8,7 @@ import re
 from .. import spec
 from ..batch import default_jobs
 from ..extras import need
-from ..images import FROM_16_BIT
+from ..images import FROM_16_BIT, read_image
 from ..inputs import parse_frames
 
 #: A Verilog (and SystemVerilog) simple identifier.
@@ -146,6 +146,12 @@ def add_detection_options(parser, threshold=True):
     group.add_argument("--nms-ties", metavar="T", help=" or ".join(spec.NMS_TIES))
 
 
+def add_mask_option(parser):
+    parser.add_argument("--mask", metavar="FILE",
+                        help="a picture of the images' size: corners only where it is not 0 "
+                             "(after NMS, as OpenCV's mask); read as the images are")
+
+
 def add_image_options(parser):
     """The images a command reads, and the results files and words it writes for them."""
     parser.add_argument("images", nargs="*", metavar="IMAGE",
@@ -244,6 +250,15 @@ def params_from_args(args):
     """The :class:`~cornerpipe.spec.DetectorParams` of --threshold, --preset and its
     overrides."""
     return spec.resolve_params(args.threshold, options_from_args(args))
+
+
+def mask_from_args(args):
+    """The --mask picture as a boolean array (None without --mask), read like the images
+    (--from-16-bit included); a file that cannot be read is an ImageError that names it."""
+    if args.mask is None:
+        return None
+    return read_image(args.mask, name=f"--mask {args.mask}",
+                      from_16_bit=args.from_16_bit).pixels != 0
 
 
 def processor_config(options, *, argument=None, **parameters):

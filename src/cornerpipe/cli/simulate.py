@@ -13,7 +13,9 @@ from .options import (
     add_detection_options,
     add_image_options,
     add_lanes_option,
+    add_mask_option,
     add_max_width_option,
+    mask_from_args,
     option_name,
     params_from_args,
     positive_float,
@@ -31,6 +33,7 @@ def _arguments(parser):
     from ..sim import SIMULATORS
     add_image_options(parser)
     add_detection_options(parser)
+    add_mask_option(parser)
     group = parser.add_argument_group("simulation")
     group.add_argument("--simulator", choices=SIMULATORS, default=SIMULATORS[0],
                        help="default %(default)s")
@@ -57,7 +60,7 @@ def run(args):
         processor_config(params.options, max_width=args.max_width, lanes=args.lanes)
     if args.vcd == "-":
         raise UsageError("--vcd needs a file: a waveform does not go to standard output")
-    task = functools.partial(_task, params=params, args=args,
+    task = functools.partial(_task, params=params, mask=mask_from_args(args), args=args,
                              progress=runner.progress)
 
     def summary(outcome):
@@ -78,7 +81,7 @@ def run(args):
                                 per_image_outputs={"--vcd": args.vcd} if args.vcd else None)
 
 
-def _task(work, *, params, args, progress):
+def _task(work, *, params, mask, args, progress):
     from ..detect import corner_maps
     from ..sim import HardwareError, simulate
     from ..spec import ParameterError
@@ -90,8 +93,8 @@ def _task(work, *, params, args, progress):
     try:
         result = simulate(image.pixels, params, simulator=args.simulator, stalls=args.stalls,
                           seed=args.seed, max_width=args.max_width, lanes=args.lanes,
-                          vcd=paths.get("--vcd"), progress=progress)
-    except ParameterError as error:   # the image's size, in the command line's words
+                          vcd=paths.get("--vcd"), progress=progress, mask=mask)
+    except ParameterError as error:   # the image's size or the mask's, in the command line's words
         problem = error.worded(option_name)
     except ValueError as error:
         problem = str(error)
@@ -101,7 +104,7 @@ def _task(work, *, params, args, progress):
                                       f"contract: {error}")
     if problem is not None:
         return runner.Outcome(image.name, note=image.note, problem=f"{image.name}: {problem}")
-    model = corner_maps(image.pixels, params)
+    model = corner_maps(image.pixels, params, mask=mask)
     mismatches = int(np.count_nonzero((result.maps.corner != model.corner)
                                       | (result.maps.score != model.score)
                                       | (result.maps.candidate != model.candidate)))

@@ -64,13 +64,16 @@ def _fitting_width(width):
     return max(16, 1 << (int(width) - 1).bit_length())
 
 
-def simulate(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, score=None,
-             nms=None, nms_ties=None, simulator="verilator", stalls=0.0, seed=0, max_width=None,
-             lanes=1, vcd=None, progress=None):
+def simulate(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESET,
+             arc_length=None, score=None, nms=None, nms_ties=None, simulator="verilator",
+             stalls=0.0, seed=0, max_width=None, lanes=1, vcd=None, progress=None, mask=None):
     """Stream ``image`` through the FAST processor in a simulator.
 
     Takes :func:`cornerpipe.detect`'s detection arguments (a
-    :class:`~cornerpipe.DetectorParams` for ``threshold`` too). ``stalls`` is the chance, per
+    :class:`~cornerpipe.DetectorParams` for ``threshold`` too) and its ``mask``, which the
+    processor does not know: it is applied here, on the host, to the keypoints and to the
+    dense output's ``corner`` map as it is in :func:`cornerpipe.detect` and
+    :func:`cornerpipe.corner_maps`. ``stalls`` is the chance, per
     clock cycle, of a gap in the input and (independently) of a stall on the output, drawn from
     ``seed``; the keypoint list is stalled the same way. The processor is generated with
     ``max_width`` (default: the smallest power of two of at least 16 that holds the image
@@ -86,6 +89,7 @@ def simulate(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, s
     params = spec.resolve_params(threshold, preset, arc_length=arc_length, score=score,
                                  nms=nms, nms_ties=nms_ties)
     spec.check_image(image)
+    spec.check_mask(mask, image.shape)
     if simulator not in SIMULATORS:
         raise ValueError(f"simulator must be one of {', '.join(SIMULATORS)}, not {simulator!r}")
     if (isinstance(stalls, bool) or not isinstance(stalls, numbers.Real)
@@ -106,6 +110,8 @@ def simulate(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, s
     run = run_stream(simulator, config, frame_beats(image, lanes),
                      {0: (params.threshold, width, height)}, stalls=stalls, seed=seed,
                      expected=width * height // lanes, vcd=vcd, progress=progress)
-    return replace(run, maps=decode_frame(run.outputs, image.shape, params, lanes),
-                   corners=decode_keypoints(run.keypoints, image.shape, config, params),
-                   max_width=config.max_width, lanes=lanes)
+    maps = decode_frame(run.outputs, image.shape, params, lanes)
+    corners = decode_keypoints(run.keypoints, image.shape, config, params)
+    if mask is not None:
+        maps, corners = maps.within(mask), corners.within(mask)
+    return replace(run, maps=maps, corners=corners, max_width=config.max_width, lanes=lanes)
