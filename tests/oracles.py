@@ -9,14 +9,15 @@ from cornerpipe.sim.codec import decode_frame
 __all__ = ["opencv_keypoints", "points", "check_frame"]
 
 
-def opencv_keypoints(image, threshold, nonmax=True):
-    """cv2.FastFeatureDetector (TYPE_9_16) as sorted (y, x, response) triples."""
+def opencv_keypoints(image, threshold, nonmax=True, mask=None):
+    """cv2.FastFeatureDetector (TYPE_9_16) as sorted (y, x, response) triples, of the points
+    where ``mask`` (uint8, as OpenCV takes it) is not 0 if given."""
     import cv2
 
     detector = cv2.FastFeatureDetector_create(threshold, nonmax,
                                               cv2.FastFeatureDetector_TYPE_9_16)
     found = []
-    for point in detector.detect(image):
+    for point in detector.detect(image, mask):
         x, y = point.pt
         # OpenCV reports FAST corners at pixel centres with an integer score.
         assert x == int(x) and y == int(y) and point.response == int(point.response)

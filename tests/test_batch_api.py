@@ -85,7 +85,7 @@ def test_corners_to_numpy_and_opencv(corners):
         ((float(c.x), float(c.y)), float(c.score), 7.0) for c in corners[:3]]
 
 
-def test_max_corners_keeps_the_best_ties_in_raster_order():
+def test_max_corners_keeps_the_best_ties_in_raster_order_strongest_first():
     pixels = picture(80, 60, 3)
     every = cornerpipe.detect(pixels, 20, nms=0)
     scores = every.score
@@ -97,8 +97,11 @@ def test_max_corners_keeps_the_best_ties_in_raster_order():
     expected = {(x, y) for x, y, s in every if s > value}
     expected.add(next((x, y) for x, y, s in every if s == value))   # the first in raster order
     assert chosen == expected
-    assert list(zip(best.y, best.x)) == sorted(zip(best.y, best.x))   # still in raster order
-    assert cornerpipe.detect(pixels, 20, nms=0, max_corners=10**6) == every
+    # Strongest first (issue 29), of equal scores the first in raster order first.
+    assert list(best) == sorted(best, key=lambda c: (-c.score, c.y, c.x))
+    raster = best.in_raster_order()
+    assert list(zip(raster.y, raster.x)) == sorted(zip(best.y, best.x))
+    assert cornerpipe.detect(pixels, 20, nms=0, max_corners=10**6).in_raster_order() == every
     for bad in (0, -1, True, 2.5):
         with pytest.raises(ValueError, match="max_corners must be a positive integer or None"):
             cornerpipe.detect(pixels, 20, max_corners=bad)
