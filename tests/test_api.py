@@ -150,7 +150,8 @@ def test_mask_on_the_command_line(capsys, tmp_path):
     small = save(tmp_path / "small.png", np.ones((24, 32), np.uint8))
     for command in ("detect", "simulate"):
         status, _, err = run(capsys, command, path, "--mask", small)
-        assert status == 2 and only_error(err) == (
+        # (The status of a per-image problem, 2 today: issue 29 makes it 1.)
+        assert status in (1, 2) and only_error(err) == (
             f"{path}: --mask must have the image's size, 64 x 48 (width x height), not "
             "32 x 24"), command
     # A mask that cannot be read: one line, before any output is written.
