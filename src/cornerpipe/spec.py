@@ -48,8 +48,9 @@ PRESETS = {
     "opencv": dict(arc_length=9, score="max-threshold", nms=3, nms_ties="suppress"),
 }
 DEFAULT_PRESET = "kraft2008"
-#: The threshold of the paper's figures: the command line's default, the demo's, the one the
-#: synthesis reports simulate a frame at, and the IP core's THRESHOLD after reset.
+#: The threshold of the paper's figures: the command line's default and the Python API's
+#: (detect, corner_maps, simulate, resolve_params), the demo's, the one the synthesis reports
+#: simulate a frame at, and the IP core's THRESHOLD after reset.
 DEFAULT_THRESHOLD = 35
 
 
