@@ -108,7 +108,7 @@ def test_harris_ranks_max_corners_and_ties_go_to_raster_order():
     every = cornerpipe.detect(image, 20, preset="opencv", harris=True)
     best = cornerpipe.detect(image, 20, preset="opencv", max_corners=25, rank="harris")
     threshold = np.sort(every.harris_exact)[-25]
-    assert best == every[every.harris_exact >= threshold]
+    assert best.in_raster_order() == every[every.harris_exact >= threshold]
     assert best != cornerpipe.detect(image, 20, preset="opencv", max_corners=25, harris=True)
     # Three bright dots: the first and the last of equal exact response, the one between them
     # weaker (a dimmer dot); of the two best, the first in raster order wins.

@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .spec import DetectorParams, ParameterError, check_integer, resolve_params
+from .spec import DetectorParams, ParameterError, check_integer, check_mask, resolve_params
 
 __all__ = ["CornerMaps", "Corners", "Corner", "read_corners", "JSON_SCHEMA", "CSV_HEADER",
            "CSV_HARRIS_HEADER", "RANKS"]
@@ -33,7 +33,12 @@ class Corner(NamedTuple):
     score: int
 
 
-@dataclass(frozen=True, eq=False)
+def _described(params):
+    """How a repr names the parameters: ", preset kraft2008, t=35, ..." (nothing if unknown)."""
+    return "" if params is None else f", {params.describe()}"
+
+
+@dataclass(frozen=True, eq=False, repr=False)
 class CornerMaps:
     """Per-pixel outputs, each H x W: what the gateware is checked against pixel by pixel, with
     the names of its output pixel.
@@ -56,7 +61,19 @@ class CornerMaps:
                       DeprecationWarning, stacklevel=2)
         return self.corner
 
+    def __repr__(self):
+        height, width = self.corner.shape
+        return (f"CornerMaps({width} x {height}, {np.count_nonzero(self.candidate)} "
+                f"candidates, {np.count_nonzero(self.corner)} corners{_described(self.params)})")
+
+    def within(self, mask):
+        """These maps with ``corner`` kept only where ``mask`` (a bool or uint8 array of the
+        image's shape) is non-zero; ``candidate`` and ``score`` stay the whole image's, as
+        NMS saw them (a corner outside the mask still suppresses its neighbours inside)."""
+        return replace(self, corner=self.corner & check_mask(mask, self.corner.shape))
+
     def corners(self):
+        """The corners after NMS, as :class:`Corners` in raster order."""
         y, x = np.nonzero(self.corner)  # np.nonzero walks in raster order
         height, width = self.corner.shape
         return Corners(x=x.astype(np.int32), y=y.astype(np.int32),
@@ -69,13 +86,16 @@ class CornerMaps:
                 and np.array_equal(self.corner, other.corner))
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Corners:
-    """Corners in raster order (by y, then x) with their scores and the parameters used.
+    """Corners with their scores, the image's size and the parameters used.
 
-    ``harris`` (float32, OpenCV's ORB response) and ``harris_exact`` (int64, the exact integer
-    form that ranks) are None unless the Harris responses were asked for
-    (:mod:`cornerpipe.harris`)."""
+    A detector gives them in raster order (by y, then x); :meth:`strongest` (and
+    ``max_corners``) gives them strongest first, :meth:`in_raster_order` back in raster order.
+    Equality compares the order too. ``harris`` (float32, OpenCV's ORB response) and
+    ``harris_exact`` (int64, the exact integer form that ranks) are None unless the Harris
+    responses were asked for (:mod:`cornerpipe.harris`).
+    """
     x: np.ndarray
     y: np.ndarray
     score: np.ndarray
@@ -87,6 +107,11 @@ class Corners:
 
     def __len__(self):
         return len(self.x)
+
+    def __repr__(self):
+        count = f"{len(self)} corner{'' if len(self) == 1 else 's'}"
+        size = "" if self.width is None else f", {self.width} x {self.height}"
+        return f"Corners({count}{size}{_described(self.params)})"
 
     def __iter__(self):
         for x, y, score in zip(self.x.tolist(), self.y.tolist(), self.score.tolist()):
@@ -118,15 +143,34 @@ class Corners:
         return [cv2.KeyPoint(float(x), float(y), 7.0, -1.0, float(response))
                 for x, y, response in zip(self.x.tolist(), self.y.tolist(), responses.tolist())]
 
-    def strongest(self, count, rank="score"):
+    def strongest(self, count=None, rank="score"):
         """The ``count`` corners of highest score, or of highest Harris response with
-        ``rank="harris"`` (of equal ones, the first in raster order), still in raster order."""
-        check_integer("max_corners", count, least=1, expected="a positive integer or None")
-        key = self._rank_key(rank)
-        if count >= len(self):
-            return self
-        best = np.sort(np.argsort(-key, kind="stable")[:count])
-        return self[best]
+        ``rank="harris"`` (all of them for None), strongest first; of equal ones, the first in
+        raster order comes first."""
+        if count is not None:
+            check_integer("max_corners", count, least=1, expected="a positive integer or None")
+        # lexsort's last key is its first: the rank down, then y, then x.
+        order = np.lexsort((self.x, self.y, -self._rank_key(rank)))
+        return self[order[:count]]
+
+    def _rank_key(self, rank):
+        if rank not in RANKS:
+            raise ParameterError("rank", f"must be one of {', '.join(RANKS)}, not {rank!r}")
+        if rank == "score":
+            return self.score.astype(np.int64)
+        if self.harris_exact is None:
+            raise ParameterError("rank", "'harris' needs corners with their Harris responses "
+                                         "(detect(..., harris=True))")
+        return self.harris_exact
+
+    def in_raster_order(self):
+        """These corners in raster order (by y, then x), as a detector gives them."""
+        return self[np.lexsort((self.x, self.y))]
+
+    def within(self, mask):
+        """The corners where ``mask`` (a bool or uint8 array of the image's shape, as OpenCV's
+        masks) is non-zero, in the same order."""
+        return self[check_mask(mask, (self.height, self.width))[self.y, self.x]]
 
     def _rank_key(self, rank):
         if rank not in RANKS:

@@ -12,7 +12,10 @@ from .options import (
     add_detection_options,
     add_image_options,
     add_jobs_option,
+    add_mask_option,
     add_scheduler_option,
+    mask_from_args,
+    option_name,
     params_from_args,
     positive_int,
 )
@@ -26,12 +29,14 @@ def _arguments(parser):
     from ..detect import BACKENDS, DEFAULT_BACKEND
     add_image_options(parser)
     add_detection_options(parser)
+    add_mask_option(parser)
     parser.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
                         help="cpu (numba, the default) or reference (the numpy golden model); "
                              "both give the same corners")
     parser.add_argument("--max-corners", type=positive_int, metavar="N",
-                        help="keep the N corners ranked highest per image (of equal ones, the "
-                             "first in raster order)")
+                        help="keep the N corners ranked highest per image (by --rank), "
+                             "written strongest first (of equal ones, the first in raster "
+                             "order first); without it, every corner in raster order")
     parser.add_argument("--rank", choices=RANKS, default="score",
                         help="what --max-corners ranks by: the score (the default) or the "
                              "Harris response of OpenCV's ORB (implies --harris)")
@@ -44,14 +49,15 @@ def _arguments(parser):
 
 
 def run(args):
-    params = params_from_args(args)
+    params, mask = params_from_args(args), mask_from_args(args)
     jobs = args.jobs if args.jobs is not None else default_jobs()
     if args.backend == "cpu" and args.scheduler is None:
         _warm_up_cpu(runner.Feedback(args.quiet, True))
     harris = args.harris or args.rank == "harris"
     task = functools.partial(_task, params=params, backend=args.backend,
-                             max_corners=args.max_corners, rank=args.rank, harris=harris,
-                             from_16_bit=args.from_16_bit, formats=runner.output_formats(args))
+                             max_corners=args.max_corners, mask=mask, rank=args.rank,
+                             harris=harris, from_16_bit=args.from_16_bit,
+                             formats=runner.output_formats(args))
 
     def summary(outcome):
         corners = outcome.corners
@@ -62,17 +68,22 @@ def run(args):
                                 csv_header=CSV_HARRIS_HEADER if harris else CSV_HEADER)
 
 
-def _task(work, *, params, backend, max_corners, rank, harris, from_16_bit, formats):
+def _task(work, *, params, backend, max_corners, mask, rank, harris, from_16_bit, formats):
     """Load, detect and (for ``--overlay``) draw one image: what runs on a thread or a Dask
     worker. ``work`` is an (Item, {option: path}) pair."""
     from ..detect import detect
+    from ..spec import ParameterError
     item, paths = work
     image, unusable = runner.read(item, from_16_bit)
     if unusable:
         return unusable
     start = time.perf_counter()
-    corners = detect(image.pixels, params, backend=backend, max_corners=max_corners, rank=rank,
-                     harris=harris)
+    try:
+        corners = detect(image.pixels, params, backend=backend, max_corners=max_corners,
+                         mask=mask, rank=rank, harris=harris)
+    except ParameterError as error:   # a --mask of another size than this image's
+        return runner.Outcome(image.name, note=image.note,
+                              problem=f"{image.name}: {error.worded(option_name)}")
     seconds = time.perf_counter() - start
     outcome = runner.Outcome(image.name, corners, {"seconds": seconds}, image.note)
     return runner.with_texts(runner.with_overlay(outcome, image, paths.get("--overlay")),
