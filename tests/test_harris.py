@@ -100,7 +100,17 @@ def test_the_exact_form_orders_as_the_float_but_for_rounding():
     order = np.argsort(corners.harris_exact, kind="stable")
     steps = np.diff(corners.harris[order].astype(np.float64))
     assert len(steps) > 1000 and (steps < 0).sum() <= len(steps) // 1000
-    assert corners.harris_exact.max() < 1 << (harris.EXACT_BITS - 1)
+
+
+def test_the_exact_form_fits_its_bits():
+    # Columns 0, 0, 255, 255, ...: |Ix| = 4 * 255 at every pixel, the largest a (and, turned,
+    # b) there is; the extremes of H are at a = b with c = 0 and at b = c = 0.
+    stripes = np.tile(np.array([0, 0, 255, 255], dtype=np.uint8), (12, 3))
+    a, b, c = harris.sums(stripes, [6], [6])
+    assert (a.item(), b.item(), c.item()) == (49 * 1020 ** 2, 0, 0)
+    limit = 1 << (harris.EXACT_BITS - 1)
+    assert -limit <= harris.exact_response(a, 0, 0) < harris.exact_response(a, a, 0) < limit
+    assert harris.exact_response(a, a, 0) >= limit // 2   # no bit to spare
 
 
 def test_harris_ranks_max_corners_and_ties_go_to_raster_order():
