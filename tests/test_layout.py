@@ -17,6 +17,7 @@ ALLOWED = {
     "cpu": {"spec", "results"}, "detect": {"spec", "model", "cpu"},
     "images": {"spec", "extras"}, "files": set(), "tools": set(), "batch": {"extras"},
     "inputs": {"spec", "images"},
+    "quality": {"spec", "detect", "images", "files", "batch"},
     "gateware": {"spec"},
     "sim": {"spec", "results", "gateware", "files", "tools"},
     "synth": {"spec", "gateware", "sim", "files", "tools", "images", "batch"},

@@ -27,6 +27,7 @@ EXTRAS = {
     "video": ("av",),
     "cluster": ("dask", "distributed"),
     "plot": ("matplotlib",),
+    "evaluate": ("cv2", "scipy"),
 }
 
 

@@ -1,6 +1,6 @@
 """The ``cornerpipe`` command line: one module per subcommand (``detect``, ``simulate``,
-``verilog``, ``ip``, ``synth``, ``report``, ``board``), each with its ``add_parser`` and its
-``run``, on top of :mod:`.options` (the parser, the argument types and the shared options) and
+``verilog``, ``ip``, ``synth``, ``report``, ``board``, ``evaluate``), each with its
+``add_parser`` and its ``run``, on top of :mod:`.options` (the parser, the argument types and the shared options) and
 :mod:`.runner` (the run over images).
 
 Every failure the user can cause (a bad option, a bad file, a tool or an extra that is missing)
@@ -37,7 +37,7 @@ class ExitStatus(enum.IntEnum):
 def build_parser():
     from importlib import metadata
 
-    from . import board, detect, ip, report, simulate, synth, verilog
+    from . import board, detect, evaluate, ip, report, simulate, synth, verilog
     from .options import Parser, add_subcommands
     parser = Parser(prog="cornerpipe",
                     description="FAST corner detection: golden model, CPU path and FPGA "
@@ -45,7 +45,7 @@ def build_parser():
     parser.add_argument("--version", action="version",
                         version=f"cornerpipe {metadata.version('cornerpipe')}")
     commands = add_subcommands(parser, "command", "COMMAND")
-    for command in (detect, simulate, verilog, ip, synth, report, board):
+    for command in (detect, simulate, verilog, ip, synth, report, board, evaluate):
         command.add_parser(commands)
     return parser
 

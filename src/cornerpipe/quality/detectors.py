@@ -1,0 +1,124 @@
+"""The detectors the quality benchmark compares: cornerpipe configurations, run through the
+CPU path (bit-exact with the processor, so their figures are the hardware's), and OpenCV's
+FAST, ORB (one level and eight), GFTT (Shi-Tomasi and Harris) and SIFT as references.
+
+Every detector gives its keypoints strongest first by its own response, so that its ``n``
+strongest are the first ``n``.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import spec
+from ..spec import ParameterError
+
+__all__ = ["Detector", "configuration", "reference", "REFERENCES", "DEFAULT_CONFIGURATIONS",
+           "PREFILTERS", "RANKS"]
+
+#: The prefilters a configuration may name (``opencv+gauss3``).
+PREFILTERS = ("gauss3", "gauss5")
+#: The responses a configuration may rank by besides the corner score (``opencv+harris``).
+RANKS = ("harris",)
+
+#: cornerpipe's configurations in the default report.
+DEFAULT_CONFIGURATIONS = ("kraft2008", "opencv", "opencv+harris", "opencv+gauss3",
+                          "opencv+gauss5", "opencv+gauss3+harris", "opencv+gauss5+harris",
+                          "kraft2008+gauss3")
+
+#: OpenCV's detectors, by the names the report gives them.
+REFERENCES = ("cv2-fast", "orb-1", "orb-8", "gftt", "gftt-harris", "sift")
+
+
+@dataclass(frozen=True)
+class Detector:
+    """One detector: ``keypoints(pixels, n, threshold)`` gives its ``n`` strongest (x, y),
+    strongest first."""
+    name: str
+    hardware: bool          # a cornerpipe configuration, which the processor computes too
+    options: dict = field(default_factory=dict)
+
+    def keypoints(self, pixels, n, threshold):
+        if self.hardware:
+            return _cornerpipe(pixels, n, threshold, **self.options)
+        return _OPENCV[self.name](pixels, n, threshold)
+
+
+def configuration(name):
+    """The :class:`Detector` of a cornerpipe configuration: a preset, then ``+`` and any of
+    a prefilter (:data:`PREFILTERS`) and a ranking (:data:`RANKS`), e.g. ``opencv+gauss3``."""
+    preset, *parts = name.split("+")
+    if preset not in spec.PRESETS:
+        raise ParameterError("configurations", f"{name!r} must start with a preset "
+                                               f"({', '.join(spec.PRESETS)})")
+    options = {"preset": preset}
+    for part in parts:
+        if part in PREFILTERS and "prefilter" not in options:
+            options["prefilter"] = part
+        elif part in RANKS and "rank" not in options:
+            options["rank"] = part
+        else:
+            raise ParameterError("configurations", f"{name!r}: {part!r} is not a prefilter "
+                                 f"({', '.join(PREFILTERS)}) or a ranking "
+                                 f"({', '.join(RANKS)}), or is given twice")
+    return Detector(name, True, options)
+
+
+def reference(name):
+    """The :class:`Detector` of one of OpenCV's (:data:`REFERENCES`)."""
+    if name not in REFERENCES:
+        raise ParameterError("references", f"{name!r} is not one of {', '.join(REFERENCES)}")
+    return Detector(name, False)
+
+
+def _cornerpipe(pixels, n, threshold, *, preset, prefilter=None, rank=None):
+    from ..detect import detect
+    options = {"prefilter": prefilter} if prefilter else {}
+    if rank:
+        options["rank"] = rank
+    corners = detect(pixels, threshold, preset=preset, max_corners=n, **options)
+    response = getattr(corners, rank) if rank else corners.score
+    order = np.lexsort((corners.x, corners.y, -np.asarray(response, dtype=np.float64)))
+    return np.column_stack([corners.x, corners.y]).astype(np.float64)[order]
+
+
+def _strongest(keypoints, n):
+    """The (x, y) of OpenCV ``keypoints``, strongest first (of equal responses, in the order
+    OpenCV gave them), without repeated positions, at most ``n``."""
+    points = np.array([keypoint.pt for keypoint in keypoints], dtype=np.float64).reshape(-1, 2)
+    response = np.array([keypoint.response for keypoint in keypoints], dtype=np.float64)
+    points = points[np.argsort(-response, kind="stable")]
+    _, first = np.unique(points, axis=0, return_index=True)
+    return points[np.sort(first)][:n]
+
+
+def _fast(pixels, n, threshold):
+    import cv2
+    detector = cv2.FastFeatureDetector_create(threshold=int(threshold), nonmaxSuppression=True,
+                                              type=cv2.FAST_FEATURE_DETECTOR_TYPE_9_16)
+    return _strongest(detector.detect(pixels), n)
+
+
+def _orb(levels):
+    def detect(pixels, n, threshold):
+        import cv2
+        return _strongest(cv2.ORB_create(nfeatures=n, nlevels=levels).detect(pixels), n)
+    return detect
+
+
+def _gftt(harris):
+    def detect(pixels, n, threshold):
+        import cv2
+        detector = cv2.GFTTDetector_create(maxCorners=n, qualityLevel=0.001, minDistance=1,
+                                           blockSize=3, useHarrisDetector=harris)
+        return _strongest(detector.detect(pixels), n)
+    return detect
+
+
+def _sift(pixels, n, threshold):
+    import cv2
+    return _strongest(cv2.SIFT_create(nfeatures=n).detect(pixels), n)
+
+
+_OPENCV = {"cv2-fast": _fast, "orb-1": _orb(1), "orb-8": _orb(8), "gftt": _gftt(False),
+           "gftt-harris": _gftt(True), "sift": _sift}

@@ -1,0 +1,97 @@
+"""How good a detector's keypoints are on a pair of pictures with a known homography:
+repeatability at equal counts, localisation error and spatial coverage.
+
+Repeatability follows Rosten and Drummond (and Mikolajczyk's protocol for what counts): each
+detector gives its ``n`` strongest keypoints in each picture; a keypoint counts only where
+both pictures see it, that is when it and its image under the homography lie at least
+``margin`` pixels inside their pictures; a counted keypoint is *repeated* when a counted
+keypoint of the other picture lies within ``epsilon`` pixels of its image. Both directions are
+pooled: repeatability is (repeated in A + repeated in B) / (counted in A + counted in B).
+
+Nearest neighbours come from a k-d tree (scipy's ``cKDTree``), never from an N x N table.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["PairScores", "project", "visible", "score_pair", "coverage", "CELL"]
+
+#: The side of the grid cells of the coverage figure, in pixels.
+CELL = 32
+
+
+def project(homography, points):
+    """``points`` ((k, 2) x, y) mapped by the 3 x 3 ``homography``."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    ones = np.ones((len(points), 1))
+    mapped = np.hstack([points, ones]) @ np.asarray(homography, dtype=np.float64).T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return mapped[:, :2] / mapped[:, 2:3]
+
+
+def _inside(points, shape, margin):
+    height, width = shape
+    x, y = points[:, 0], points[:, 1]
+    return ((x >= margin) & (y >= margin) & (x <= width - 1 - margin)
+            & (y <= height - 1 - margin) & np.isfinite(x) & np.isfinite(y))
+
+
+def visible(points, own_shape, other_shape, homography, margin):
+    """Which of ``points`` both pictures see: at least ``margin`` pixels inside their own
+    picture, and mapped by ``homography`` at least ``margin`` pixels inside the other."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    return _inside(points, own_shape, margin) & _inside(project(homography, points),
+                                                        other_shape, margin)
+
+
+def _nearest(points, targets):
+    """The distance from each of ``points`` to the nearest of ``targets`` (inf if none)."""
+    if len(points) == 0:
+        return np.zeros(0)
+    if len(targets) == 0:
+        return np.full(len(points), np.inf)
+    from scipy.spatial import cKDTree
+    distances, _ = cKDTree(targets).query(points, k=1)
+    return distances
+
+
+@dataclass(frozen=True)
+class PairScores:
+    """The figures of one detector on one pair at one count, per epsilon."""
+    counted: int                 # keypoints both pictures see, A's and B's together
+    repeatability: dict          # epsilon -> share of the counted keypoints repeated
+    localisation: dict           # epsilon -> mean distance of the repeated ones (px), or None
+
+
+def score_pair(points_a, points_b, homography, shape_a, shape_b, epsilons, margin):
+    """Repeatability and localisation error of keypoints ``points_a`` in picture A and
+    ``points_b`` in B, where ``homography`` maps A's pixels to B's (a :class:`PairScores`)."""
+    homography = np.asarray(homography, dtype=np.float64)
+    inverse = np.linalg.inv(homography)
+    points_a = np.asarray(points_a, dtype=np.float64).reshape(-1, 2)
+    points_b = np.asarray(points_b, dtype=np.float64).reshape(-1, 2)
+    seen_a = points_a[visible(points_a, shape_a, shape_b, homography, margin)]
+    seen_b = points_b[visible(points_b, shape_b, shape_a, inverse, margin)]
+    distances = np.concatenate([_nearest(project(homography, seen_a), seen_b),
+                                _nearest(project(inverse, seen_b), seen_a)])
+    counted = len(distances)
+    repeatability, localisation = {}, {}
+    for epsilon in epsilons:
+        repeated = distances[distances <= epsilon]
+        repeatability[epsilon] = len(repeated) / counted if counted else 0.0
+        localisation[epsilon] = float(repeated.mean()) if len(repeated) else None
+    return PairScores(counted=counted, repeatability=repeatability, localisation=localisation)
+
+
+def coverage(points, shape, cell=CELL):
+    """The share of the ``cell`` x ``cell`` grid cells of a picture of ``shape`` that hold at
+    least one of ``points`` (the last cells of a row or column may be smaller)."""
+    height, width = shape
+    columns, rows = -(-width // cell), -(-height // cell)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(points) == 0:
+        return 0.0
+    column = np.clip(np.floor(points[:, 0] / cell).astype(np.int64), 0, columns - 1)
+    row = np.clip(np.floor(points[:, 1] / cell).astype(np.int64), 0, rows - 1)
+    return len(np.unique(row * columns + column)) / (rows * columns)
