@@ -1,7 +1,7 @@
 """The ``cornerpipe`` command line: one module per subcommand (``detect``, ``simulate``,
 ``verilog``, ``ip``, ``synth``, ``report``, ``board``, ``evaluate``), each with its
-``add_parser`` and its ``run``, on top of :mod:`.options` (the parser, the argument types and the shared options) and
-:mod:`.runner` (the run over images).
+``add_parser`` and its ``run``, on top of :mod:`.options` (the parser, the argument types and
+the shared options) and :mod:`.runner` (the run over images).
 
 Every failure the user can cause (a bad option, a bad file, a tool or an extra that is missing)
 ends as one line on stderr and exit status 2; a bad file does not stop the other files of the
