@@ -1,5 +1,6 @@
 """The public detection API: check the arguments, then run a backend."""
 
+from . import grid as spread
 from . import spec
 from .model import reference_maps
 
@@ -42,7 +43,8 @@ def corner_maps(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None
 
 
 def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, score=None,
-           nms=None, nms_ties=None, backend=DEFAULT_BACKEND, max_corners=None):
+           nms=None, nms_ties=None, backend=DEFAULT_BACKEND, max_corners=None, grid=None,
+           per_cell=None, fallback_threshold=None, fallback_min=None):
     """Detect FAST corners in a grayscale image.
 
     Parameters
@@ -71,12 +73,27 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
         (:func:`cornerpipe.cpu.warm_up`). ``reference`` is the numpy golden model.
     max_corners : int, optional
         Keep only this many corners, those of highest score (of equal scores, the first in
-        raster order); default all.
+        raster order); default all. With a grid, of the grid's corners, after it.
+    grid : (int, int) or GridParams, optional
+        Spread the corners over cells of this width and height in pixels (docs/spec.md, "Keypoints
+        spread over a grid"): keep the best ``per_cell`` of each. Or a
+        :class:`~cornerpipe.grid.GridParams` (``grid.resolve_grid``), then alone.
+    per_cell : int, optional
+        The most corners a cell keeps, 1 or more (default 1), those of highest score; of equal
+        scores, the first in raster order.
+    fallback_threshold : int, optional
+        Below ``threshold``: in each cell where the detection at ``threshold`` found fewer than
+        ``fallback_min`` corners, take those of a second detection at this threshold (its own
+        scores and NMS) instead (ORB-SLAM's rule).
+    fallback_min : int, optional
+        1 or more (default 1, ORB-SLAM's: where the main threshold found none); only with
+        ``fallback_threshold``.
 
     Returns
     -------
     Corners
-        ``x``, ``y`` and ``score`` arrays in raster order, and the parameters used. It is a
+        ``x``, ``y`` and ``score`` arrays in raster order (with a grid: cells in raster order,
+        each cell's corners by rank), and the parameters used. It is a
         sequence of ``Corner(x, y, score)`` too: ``len``, iteration, indexing, slicing,
         ``to_numpy()`` and ``to_cv_keypoints()``.
 
@@ -92,13 +109,34 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
     >>> params = cornerpipe.spec.resolve_params(35, "opencv")   # checked once, for many calls
     >>> cornerpipe.detect(skimage.data.camera(), params) == corners
     True
+    >>> spread = cornerpipe.detect(skimage.data.camera(), 35, grid=(32, 32), per_cell=2,
+    ...                            fallback_threshold=7)
+    >>> len(spread) <= 16 * 16 * 2
+    True
     """
     params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend)
     if max_corners is not None:
         spec.check_integer("max_corners", max_corners, least=1,
                            expected="a positive integer or None")
-    if backend == "cpu":
-        corners = _cpu().cpu_corners(image, params)
-    else:
-        corners = reference_maps(image, params).corners()
+    grid = spread.resolve_grid(grid, threshold=params.threshold, per_cell=per_cell,
+                               fallback_threshold=fallback_threshold, fallback_min=fallback_min)
+    corners = _corners(image, params, backend)
+    if grid is not None:
+        corners = _spread(image, params, backend, grid, corners)
     return corners if max_corners is None else corners.strongest(max_corners)
+
+
+def _corners(image, params, backend):
+    if backend == "cpu":
+        return _cpu().cpu_corners(image, params)
+    return reference_maps(image, params).corners()
+
+
+def _spread(image, params, backend, grid, main):
+    """The grid's corners of ``main``, with a fallback detection only if a cell needs one."""
+    fallback = None
+    if spread.needs_fallback(main, grid):
+        fallback = _corners(image, spec.resolve_params(grid.fallback_threshold, params.options),
+                            backend)
+    select = _cpu().cpu_select if backend == "cpu" else spread.select
+    return spread.gather(main, fallback, select(main, fallback, grid))
