@@ -14,7 +14,8 @@ ARCHITECTURE = PACKAGE.parents[1] / "docs" / "architecture.md"
 #: What each room may import from the package (the table's last column).
 ALLOWED = {
     "extras": set(), "spec": set(), "results": {"spec"}, "model": {"spec", "results"},
-    "cpu": {"spec", "results"}, "detect": {"spec", "model", "cpu"},
+    "grid": {"spec", "results"},
+    "cpu": {"spec", "results"}, "detect": {"spec", "model", "grid", "cpu"},
     "images": {"spec", "extras"}, "files": set(), "tools": set(), "batch": {"extras"},
     "inputs": {"spec", "images"},
     "gateware": {"spec"},

@@ -73,7 +73,8 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
         (:func:`cornerpipe.cpu.warm_up`). ``reference`` is the numpy golden model.
     max_corners : int, optional
         Keep only this many corners, those of highest score (of equal scores, the first in
-        raster order); default all. With a grid, of the grid's corners, after it.
+        raster order); default all. With a grid, of the grid's corners: every cell's best
+        before any cell's second, and so on (of equal ranks, the highest score).
     grid : (int, int) or GridParams, optional
         Spread the corners over cells of this width and height in pixels (docs/spec.md, "Keypoints
         spread over a grid"): keep the best ``per_cell`` of each. Or a
@@ -121,9 +122,10 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
     grid = spread.resolve_grid(grid, threshold=params.threshold, per_cell=per_cell,
                                fallback_threshold=fallback_threshold, fallback_min=fallback_min)
     corners = _corners(image, params, backend)
-    if grid is not None:
-        corners = _spread(image, params, backend, grid, corners)
-    return corners if max_corners is None else corners.strongest(max_corners)
+    if grid is None:
+        return corners if max_corners is None else corners.strongest(max_corners)
+    corners = _spread(image, params, backend, grid, corners)
+    return corners if max_corners is None else spread.strongest(corners, grid, max_corners)
 
 
 def _corners(image, params, backend):

@@ -17,7 +17,7 @@ from .results import Corners
 from .spec import ParameterError, check_integer
 
 __all__ = ["GridParams", "RANKS", "resolve_grid", "cell_index", "needs_fallback", "select",
-           "gather"]
+           "gather", "strongest"]
 
 #: The responses a grid ranks by: the name of a :class:`~cornerpipe.Corners` array of one
 #: value per corner, higher is better. Another response (Harris) is another array of Corners
@@ -179,3 +179,18 @@ def gather(main, fallback, order):
                                           getattr(fallback, field.name)])[order]
               for field in fields(Corners) if isinstance(getattr(main, field.name), np.ndarray)}
     return replace(main, **arrays)
+
+
+def strongest(corners, grid, count):
+    """The per-frame cap after the grid: the ``count`` best of the grid's ``corners`` (as
+    :func:`gather` gives them) by their rank in their cell first, so that every cell's best
+    comes before any cell's second; of equal ranks, the highest response, then the first in the
+    grid's order. Still in the grid's order."""
+    check_integer("max_corners", count, least=1, expected="a positive integer or None")
+    if count >= len(corners):
+        return corners
+    cell = cell_index(corners, grid)
+    position = np.arange(len(cell))
+    first = np.maximum.accumulate(np.where(np.r_[True, cell[1:] != cell[:-1]], position, 0))
+    response = getattr(corners, grid.rank).astype(np.float64)
+    return corners[np.sort(np.lexsort((position, -response, position - first))[:count])]

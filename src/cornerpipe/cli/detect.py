@@ -9,9 +9,11 @@ from . import runner
 from .options import (
     add_command,
     add_detection_options,
+    add_grid_options,
     add_image_options,
     add_jobs_option,
     add_scheduler_option,
+    grid_from_args,
     params_from_args,
     positive_int,
 )
@@ -30,7 +32,8 @@ def _arguments(parser):
                              "both give the same corners")
     parser.add_argument("--max-corners", type=positive_int, metavar="N",
                         help="keep the N corners of highest score per image (of equal "
-                             "scores, the first in raster order)")
+                             "scores, the first in raster order); with --grid, of its corners")
+    add_grid_options(parser)
     group = parser.add_argument_group("throughput")
     add_jobs_option(group, "images detected")
     add_scheduler_option(group, "the batch", "the files")
@@ -38,22 +41,25 @@ def _arguments(parser):
 
 def run(args):
     params = params_from_args(args)
+    grid = grid_from_args(args, params)
     jobs = args.jobs if args.jobs is not None else default_jobs()
     if args.backend == "cpu" and args.scheduler is None:
         _warm_up_cpu(runner.Feedback(args.quiet, True))
     task = functools.partial(_task, params=params, backend=args.backend,
-                             max_corners=args.max_corners, from_16_bit=args.from_16_bit,
+                             max_corners=args.max_corners, grid=grid, from_16_bit=args.from_16_bit,
                              formats=runner.output_formats(args))
+
+    described = params.describe() if grid is None else f"{params.describe()}, {grid.describe()}"
 
     def summary(outcome):
         corners = outcome.corners
-        yield (f"{outcome.name}: {corners.width} x {corners.height}, {params.describe()}: "
+        yield (f"{outcome.name}: {corners.width} x {corners.height}, {described}: "
                f"{len(corners)} corners in {outcome.info['seconds'] * 1e3:.1f} ms")
 
     return runner.run_on_images(args, task, summary, jobs=jobs, scheduler=args.scheduler)
 
 
-def _task(work, *, params, backend, max_corners, from_16_bit, formats):
+def _task(work, *, params, backend, max_corners, grid, from_16_bit, formats):
     """Load, detect and (for ``--overlay``) draw one image: what runs on a thread or a Dask
     worker. ``work`` is an (Item, {option: path}) pair."""
     from ..detect import detect
@@ -62,7 +68,7 @@ def _task(work, *, params, backend, max_corners, from_16_bit, formats):
     if unusable:
         return unusable
     start = time.perf_counter()
-    corners = detect(image.pixels, params, backend=backend, max_corners=max_corners)
+    corners = detect(image.pixels, params, backend=backend, max_corners=max_corners, grid=grid)
     seconds = time.perf_counter() - start
     outcome = runner.Outcome(image.name, corners, {"seconds": seconds}, image.note)
     return runner.with_texts(runner.with_overlay(outcome, image, paths.get("--overlay")),

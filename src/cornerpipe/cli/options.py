@@ -146,6 +146,30 @@ def add_detection_options(parser, threshold=True):
     group.add_argument("--nms-ties", metavar="T", help=" or ".join(spec.NMS_TIES))
 
 
+def cell_size(text):
+    """``--grid``'s WIDTHxHEIGHT; the library checks the sizes."""
+    width, times, height = text.partition("x")
+    if not (times and width.isdigit() and height.isdigit()):
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels such as 32x32, not "
+                                         f"{text!r}")
+    return int(width), int(height)
+
+
+def add_grid_options(parser):
+    """The grid that spreads the corners over the picture (docs/spec.md)."""
+    group = parser.add_argument_group("grid")
+    group.add_argument("--grid", type=cell_size, metavar="WxH",
+                       help="keep the best corners of each cell of W x H pixels (default: no "
+                            "grid)")
+    group.add_argument("--per-cell", type=int, metavar="K",
+                       help="the most corners a cell keeps (default 1 with --grid)")
+    group.add_argument("--fallback-threshold", type=int, metavar="T",
+                       help="below --threshold: where a cell has too few corners, take those "
+                            "of a detection at T instead (ORB-SLAM's rule)")
+    group.add_argument("--fallback-min", type=int, metavar="M",
+                       help="too few is fewer than M (default 1 with --fallback-threshold)")
+
+
 def add_image_options(parser):
     """The images a command reads, and the results files and words it writes for them."""
     parser.add_argument("images", nargs="*", metavar="IMAGE",
@@ -244,6 +268,14 @@ def params_from_args(args):
     """The :class:`~cornerpipe.spec.DetectorParams` of --threshold, --preset and its
     overrides."""
     return spec.resolve_params(args.threshold, options_from_args(args))
+
+
+def grid_from_args(args, params):
+    """The :class:`~cornerpipe.grid.GridParams` of --grid and its options, or None."""
+    from ..grid import resolve_grid
+    return resolve_grid(args.grid, threshold=params.threshold, per_cell=args.per_cell,
+                        fallback_threshold=args.fallback_threshold,
+                        fallback_min=args.fallback_min)
 
 
 def processor_config(options, *, argument=None, **parameters):
