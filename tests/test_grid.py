@@ -3,6 +3,8 @@ selection and the numba one against a plain per-cell oracle over the golden mode
 for cells that do and do not divide the picture, one and several per cell, with and without the
 fallback threshold; the parameters' checks; the command line."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -100,6 +102,9 @@ def test_the_numba_selection_equals_the_golden_one(seed):
     for fallback in (None, low):
         expected = spread.select(main, fallback, grid)
         assert cpu_select(main, fallback, grid).tolist() == expected.tolist()
+    # A response of floats (Harris's, to come) ranks the same way.
+    main, low = (replace(part, score=part.score * np.float32(0.25)) for part in (main, low))
+    assert cpu_select(main, low, grid).tolist() == spread.select(main, low, grid).tolist()
 
 
 @pytest.mark.parametrize("count", [1, 9, 20, 1000])
@@ -129,7 +134,8 @@ def test_grid_params_come_alone():
         image, 40, grid=(13, 7), per_cell=2, fallback_threshold=10)
     with pytest.raises(TypeError, match="give it alone, not with per_cell"):
         cornerpipe.detect(image, 40, grid=grid, per_cell=2)
-    with pytest.raises(ParameterError, match="fallback_threshold must be below the threshold"):
+    with pytest.raises(ParameterError,
+                       match=r"^fallback_threshold must be below threshold \(5\), not 10$"):
         cornerpipe.detect(image, 5, grid=grid)
 
 
@@ -147,7 +153,7 @@ BAD = [
     (dict(fallback_threshold=7), "fallback_threshold needs a grid"),
     (dict(grid=(8, 8), fallback_min=2), "fallback_min needs a fallback_threshold"),
     (dict(grid=(8, 8), fallback_threshold=35),
-     "fallback_threshold must be below the threshold (35), not 35"),
+     "fallback_threshold must be below threshold (35), not 35"),
     (dict(grid=(8, 8), fallback_threshold=-1),
      "fallback_threshold must be an integer in 0..255, not -1"),
     (dict(grid=(8, 8), fallback_threshold="7"),
@@ -193,7 +199,7 @@ def test_the_command_line_writes_the_grid(capsys, tmp_path):
      "--grid must be a (cell width, cell height) pair of positive integers, not (0, 32)"),
     (["--per-cell", "2"], "--per-cell needs a --grid"),
     (["--grid", "32x32", "-t", "20", "--fallback-threshold", "20"],
-     "--fallback-threshold must be below the -t (20), not 20"),
+     "--fallback-threshold must be below -t (20), not 20"),
     (["--grid", "32x32", "--fallback-min", "2"], "--fallback-min needs a --fallback-threshold"),
 ])
 def test_command_line_errors(capsys, argv, message):

@@ -117,9 +117,8 @@ def _check_fallback_threshold(value, threshold):
         return
     check_integer("fallback_threshold", value, least=0, most=255)
     if value >= threshold:
-        raise ParameterError("fallback_threshold", f"must be below the {{threshold}} "
-                                                   f"({threshold}), not {value!r}",
-                             mentions=("threshold",))
+        raise ParameterError("fallback_threshold", f"must be below {{threshold}} ({threshold}), "
+                                                   f"not {value!r}", mentions=("threshold",))
 
 
 def cell_index(corners, grid):

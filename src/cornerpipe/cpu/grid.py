@@ -78,7 +78,8 @@ def cpu_select(main, fallback, grid):
     parts = [main] if fallback is None else [main, fallback]
     xs = np.concatenate([part.x for part in parts]).astype(np.int64)
     ys = np.concatenate([part.y for part in parts]).astype(np.int64)
-    response = np.concatenate([getattr(part, grid.rank) for part in parts])
+    # Scores and float32 responses are exact as float64: one compiled signature for every rank.
+    response = np.concatenate([getattr(part, grid.rank) for part in parts]).astype(np.float64)
     columns, rows = grid.shape(main.width, main.height)
     return _select(xs, ys, response, len(main), columns, rows, grid.cell_width,
                    grid.cell_height, grid.per_cell, grid.least)
