@@ -105,6 +105,7 @@ def resolve_grid(grid, *, threshold, per_cell=None, fallback_threshold=None, fal
 
 
 def _positive(value):
+    """Whether ``value`` is a positive integer by check_integer's rule (no bools, no floats)."""
     try:
         check_integer("grid", value, least=1)
     except ParameterError:
