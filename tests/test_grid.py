@@ -72,6 +72,18 @@ def test_model_and_cpu_equal_the_oracle(size, threshold, cell, per_cell, fallbac
         assert corners.params.threshold == threshold
 
 
+def test_a_mask_applies_to_both_detections_before_the_grid():
+    image = picture(64, 48, 5)
+    mask = np.zeros(image.shape, dtype=bool)
+    mask[5:40, 9:50] = True
+    expected = naive_grid(image, 100, (10, 12), 2, 20, mask=mask)
+    assert expected != naive_grid(image, 100, (10, 12), 2, 20)
+    for backend in ("reference", "cpu"):
+        corners = cornerpipe.detect(image, 100, backend=backend, grid=(10, 12), per_cell=2,
+                                    fallback_threshold=20, mask=mask)
+        assert corners.to_numpy().tolist() == expected, backend
+
+
 def test_the_fallback_changes_the_short_cells_only():
     image = picture(64, 48, 5)
     plain = naive_grid(image, 100, (10, 12), 2)
@@ -119,7 +131,7 @@ def test_max_corners_keeps_every_cells_best_first(count):
         rank = rank + 1 if cell == previous_cell else 0
         previous_cell = cell
         ranked.append((rank, -score, position))
-    kept = sorted(position for _, _, position in sorted(ranked)[:count])
+    kept = [position for _, _, position in sorted(ranked)[:count]]
     for backend in ("reference", "cpu"):
         capped = cornerpipe.detect(image, 40, backend=backend, max_corners=count, **options)
         assert capped.to_numpy().tolist() == [spread_out[position] for position in kept]

@@ -12,8 +12,11 @@ from .options import (
     add_grid_options,
     add_image_options,
     add_jobs_option,
+    add_mask_option,
     add_scheduler_option,
     grid_from_args,
+    mask_from_args,
+    option_name,
     params_from_args,
     positive_int,
 )
@@ -27,12 +30,15 @@ def _arguments(parser):
     from ..detect import BACKENDS, DEFAULT_BACKEND
     add_image_options(parser)
     add_detection_options(parser)
+    add_mask_option(parser)
     parser.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
                         help="cpu (numba, the default) or reference (the numpy golden model); "
                              "both give the same corners")
     parser.add_argument("--max-corners", type=positive_int, metavar="N",
-                        help="keep the N corners of highest score per image (of equal "
-                             "scores, the first in raster order); with --grid, of its corners")
+                        help="keep the N corners of highest score per image, written "
+                             "strongest first (of equal scores, the first in raster order "
+                             "first); without it, every corner in raster order; with --grid, "
+                             "of the grid's corners, every cell's best first")
     add_grid_options(parser)
     group = parser.add_argument_group("throughput")
     add_jobs_option(group, "images detected")
@@ -40,13 +46,14 @@ def _arguments(parser):
 
 
 def run(args):
-    params = params_from_args(args)
+    params, mask = params_from_args(args), mask_from_args(args)
     grid = grid_from_args(args, params)
     jobs = args.jobs if args.jobs is not None else default_jobs()
     if args.backend == "cpu" and args.scheduler is None:
         _warm_up_cpu(runner.Feedback(args.quiet, True))
     task = functools.partial(_task, params=params, backend=args.backend,
-                             max_corners=args.max_corners, grid=grid, from_16_bit=args.from_16_bit,
+                             max_corners=args.max_corners, mask=mask, grid=grid,
+                             from_16_bit=args.from_16_bit,
                              formats=runner.output_formats(args))
 
     described = params.describe() if grid is None else f"{params.describe()}, {grid.describe()}"
@@ -59,16 +66,22 @@ def run(args):
     return runner.run_on_images(args, task, summary, jobs=jobs, scheduler=args.scheduler)
 
 
-def _task(work, *, params, backend, max_corners, grid, from_16_bit, formats):
+def _task(work, *, params, backend, max_corners, mask, grid, from_16_bit, formats):
     """Load, detect and (for ``--overlay``) draw one image: what runs on a thread or a Dask
     worker. ``work`` is an (Item, {option: path}) pair."""
     from ..detect import detect
+    from ..spec import ParameterError
     item, paths = work
     image, unusable = runner.read(item, from_16_bit)
     if unusable:
         return unusable
     start = time.perf_counter()
-    corners = detect(image.pixels, params, backend=backend, max_corners=max_corners, grid=grid)
+    try:
+        corners = detect(image.pixels, params, backend=backend, max_corners=max_corners,
+                         mask=mask, grid=grid)
+    except ParameterError as error:   # a --mask of another size than this image's
+        return runner.Outcome(image.name, note=image.note,
+                              problem=f"{image.name}: {error.worded(option_name)}")
     seconds = time.perf_counter() - start
     outcome = runner.Outcome(image.name, corners, {"seconds": seconds}, image.note)
     return runner.with_texts(runner.with_overlay(outcome, image, paths.get("--overlay")),
