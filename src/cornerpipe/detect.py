@@ -1,5 +1,6 @@
 """The public detection API: check the arguments, then run a backend."""
 
+from . import grid as spread
 from . import spec
 from .model import reference_harris, reference_maps
 from .results import RANKS
@@ -47,7 +48,8 @@ def corner_maps(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_
 
 def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESET,
            arc_length=None, score=None, nms=None, nms_ties=None, backend=DEFAULT_BACKEND,
-           max_corners=None, mask=None, rank="score", harris=False):
+           max_corners=None, mask=None, rank="score", harris=False, grid=None, per_cell=None,
+           fallback_threshold=None, fallback_min=None):
     """Detect FAST corners in a grayscale image.
 
     Parameters
@@ -78,26 +80,43 @@ def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESE
     max_corners : int, optional
         Keep only this many corners, those ranked highest, and give them strongest first
         (of equal ones, the first in raster order comes first), as
-        :meth:`Corners.strongest`; default all, in raster order.
+        :meth:`Corners.strongest`; default all, in raster order. With a grid, of the grid's
+        corners: every cell's best before any cell's second, and so on (of equal ranks, the
+        highest response first), and in that order.
     mask : (H, W) bool or uint8 ndarray, optional
         Corners only where it is non-zero, as OpenCV's ``detect(image, mask)``: applied after
         NMS (a corner outside the mask still suppresses its neighbours inside it), before
-        ``max_corners``.
+        the grid and ``max_corners``.
     rank : {"score", "harris"}
-        What ``max_corners`` ranks by: the score, or the Harris response (its exact integer
-        form, :func:`cornerpipe.harris.exact_response`), which ``rank="harris"`` computes.
+        What ``max_corners`` and the grid rank by: the score, or the Harris response (for
+        ``max_corners`` its exact integer form, :func:`cornerpipe.harris.exact_response`; in
+        a grid's cells the float response), which ``rank="harris"`` computes.
     harris : bool
         Give each corner its Harris response as OpenCV's ORB computes it
         (:mod:`cornerpipe.harris`): ``Corners.harris``, float32, and ``Corners.harris_exact``.
+    grid : (int, int) or GridParams, optional
+        Spread the corners over cells of this width and height in pixels (docs/spec.md,
+        "Keypoints spread over a grid"): keep the best ``per_cell`` of each. Or a
+        :class:`~cornerpipe.grid.GridParams` (``grid.resolve_grid``), then alone.
+    per_cell : int, optional
+        The most corners a cell keeps, 1 or more (default 1), those ranked highest; of equal
+        ranks, the first in raster order.
+    fallback_threshold : int, optional
+        Below ``threshold``: in each cell where the detection at ``threshold`` found fewer than
+        ``fallback_min`` corners, take those of a second detection at this threshold (its own
+        scores and NMS) instead (ORB-SLAM's rule).
+    fallback_min : int, optional
+        1 or more (default 1, ORB-SLAM's: where the main threshold found none); only with
+        ``fallback_threshold``.
 
     Returns
     -------
     Corners
         ``x``, ``y`` and ``score`` arrays in raster order (strongest first with
-        ``max_corners``; :meth:`Corners.in_raster_order` puts them back), ``harris`` and
-        ``harris_exact`` when asked for, and the parameters used. It is a sequence of
-        ``Corner(x, y, score)`` too: ``len``, iteration, indexing, slicing, ``to_numpy()``
-        and ``to_cv_keypoints()``.
+        ``max_corners``; :meth:`Corners.in_raster_order` puts them back; with a grid, cells in
+        raster order and each cell's corners by rank), ``harris`` and ``harris_exact`` when
+        asked for, and the parameters used. It is a sequence of ``Corner(x, y, score)`` too:
+        ``len``, iteration, indexing, slicing, ``to_numpy()`` and ``to_cv_keypoints()``.
 
     Examples
     --------
@@ -119,6 +138,9 @@ def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESE
     >>> ranked = cornerpipe.detect(image, params, max_corners=10, rank="harris")
     >>> len(ranked), ranked.harris.dtype
     (10, dtype('float32'))
+    >>> spread = cornerpipe.detect(image, grid=(32, 32), per_cell=2, fallback_threshold=7)
+    >>> len(spread) <= 16 * 16 * 2
+    True
     """
     params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend, mask)
     if max_corners is not None:
@@ -126,13 +148,37 @@ def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESE
                            expected="a positive integer or None")
     if rank not in RANKS:
         raise spec.ParameterError("rank", f"must be one of {', '.join(RANKS)}, not {rank!r}")
+    # A grid given as cells ranks by ``rank``; a GridParams holds its own.
+    grid_rank = rank if isinstance(grid, tuple | list) and rank != "score" else None
+    grid = spread.resolve_grid(grid, threshold=params.threshold, per_cell=per_cell,
+                               fallback_threshold=fallback_threshold, fallback_min=fallback_min,
+                               rank=grid_rank)
+    harris = harris or rank == "harris" or (grid is not None and grid.rank == "harris")
+    corners = _corners(image, params, backend, mask, harris)
+    if grid is None:
+        return corners if max_corners is None else corners.strongest(max_corners, rank)
+    corners = _spread(image, params, backend, mask, harris, grid, corners)
+    return corners if max_corners is None else spread.strongest(corners, grid, max_corners)
+
+
+def _corners(image, params, backend, mask, harris):
     if backend == "cpu":
         corners = _cpu().cpu_corners(image, params)
     else:
         corners = reference_maps(image, params).corners()
     if mask is not None:
         corners = corners.within(mask)
-    if harris or rank == "harris":
+    if harris:
         add_harris = _cpu().cpu_harris if backend == "cpu" else reference_harris
         corners = add_harris(image, corners)
-    return corners if max_corners is None else corners.strongest(max_corners, rank)
+    return corners
+
+
+def _spread(image, params, backend, mask, harris, grid, main):
+    """The grid's corners of ``main``, with a fallback detection only if a cell needs one."""
+    fallback = None
+    if spread.needs_fallback(main, grid):
+        fallback = _corners(image, spec.resolve_params(grid.fallback_threshold, params.options),
+                            backend, mask, harris)
+    select = _cpu().cpu_select if backend == "cpu" else spread.select
+    return spread.gather(main, fallback, select(main, fallback, grid))
