@@ -20,11 +20,16 @@ __all__ = ["Detector", "configuration", "reference", "REFERENCES", "DEFAULT_CONF
 PREFILTERS = ("gauss3", "gauss5")
 #: The responses a configuration may rank by besides the corner score (``opencv+harris``).
 RANKS = ("harris",)
+#: The grid a configuration may spread its keypoints over (``opencv+grid``): cells of 32 x 32
+#: pixels, at most PER_CELL each, capped every cell's best first; ``+fallback`` adds ORB-SLAM's
+#: second threshold (its 7 against 20: about a third of the main one) where a cell found none.
+GRID, PER_CELL = (32, 32), 4
 
 #: cornerpipe's configurations in the default report.
 DEFAULT_CONFIGURATIONS = ("kraft2008", "opencv", "opencv+harris", "opencv+gauss3",
                           "opencv+gauss5", "opencv+gauss3+harris", "opencv+gauss5+harris",
-                          "kraft2008+gauss3")
+                          "kraft2008+gauss3", "opencv+grid", "opencv+harris+grid",
+                          "opencv+grid+fallback")
 
 #: OpenCV's detectors, by the names the report gives them.
 REFERENCES = ("cv2-fast", "orb-1", "orb-8", "gftt", "gftt-harris", "sift")
@@ -46,7 +51,8 @@ class Detector:
 
 def configuration(name):
     """The :class:`Detector` of a cornerpipe configuration: a preset, then ``+`` and any of
-    a prefilter (:data:`PREFILTERS`) and a ranking (:data:`RANKS`), e.g. ``opencv+gauss3``."""
+    a prefilter (:data:`PREFILTERS`), a ranking (:data:`RANKS`), ``grid`` and, after it,
+    ``fallback`` (:data:`GRID`), e.g. ``opencv+gauss3`` or ``opencv+harris+grid``."""
     preset, *parts = name.split("+")
     if preset not in spec.PRESETS:
         raise ParameterError("configurations", f"{name!r} must start with a preset "
@@ -57,10 +63,14 @@ def configuration(name):
             options["prefilter"] = part
         elif part in RANKS and "rank" not in options:
             options["rank"] = part
+        elif part == "grid" and "grid" not in options:
+            options["grid"] = True
+        elif part == "fallback" and "grid" in options and "fallback" not in options:
+            options["fallback"] = True
         else:
             raise ParameterError("configurations", f"{name!r}: {part!r} is not a prefilter "
-                                 f"({', '.join(PREFILTERS)}) or a ranking "
-                                 f"({', '.join(RANKS)}), or is given twice")
+                                 f"({', '.join(PREFILTERS)}), a ranking ({', '.join(RANKS)}), "
+                                 "grid or fallback after grid, or is given twice")
     return Detector(name, True, options)
 
 
@@ -71,15 +81,18 @@ def reference(name):
     return Detector(name, False)
 
 
-def _cornerpipe(pixels, n, threshold, *, preset, prefilter=None, rank=None):
+def _cornerpipe(pixels, n, threshold, *, preset, prefilter=None, rank="score", grid=False,
+                fallback=False):
+    """``detect``'s ``n`` best, in the order it gives them: strongest first by ``rank``, or
+    with the grid every cell's best first (so that the first of them are the grid's too)."""
     from ..detect import detect
     options = {"prefilter": prefilter} if prefilter else {}
-    if rank:
-        options["rank"] = rank
-    corners = detect(pixels, threshold, preset=preset, max_corners=n, **options)
-    response = getattr(corners, rank) if rank else corners.score
-    order = np.lexsort((corners.x, corners.y, -np.asarray(response, dtype=np.float64)))
-    return np.column_stack([corners.x, corners.y]).astype(np.float64)[order]
+    if grid:
+        options.update(grid=GRID, per_cell=PER_CELL)
+    if fallback:
+        options["fallback_threshold"] = max(1, threshold * 7 // 20)
+    corners = detect(pixels, threshold, preset=preset, max_corners=n, rank=rank, **options)
+    return np.column_stack([corners.x, corners.y]).astype(np.float64)
 
 
 def _strongest(keypoints, n):
