@@ -104,6 +104,16 @@ def test_pair_folders_in_the_oxford_hpatches_and_opencv_doc_layouts(tmp_path):
         list(folder_pairs(tmp_path))
 
 
+def test_configurations_name_what_they_add():
+    from cornerpipe.quality.detectors import configuration
+    assert configuration("opencv+gauss5+harris+grid+fallback").options == {
+        "preset": "opencv", "prefilter": "gauss5", "rank": "harris", "grid": True,
+        "fallback": True}
+    for name in ("opencv+fallback", "opencv+grid+grid", "opencv+harris+harris"):
+        with pytest.raises(ParameterError, match="or is given twice"):
+            configuration(name)
+
+
 def test_families_and_their_levels():
     assert parse_families("rotation:0:90,light:1.0/40") == {"rotation": (0, 90),
                                                             "light": ("1.0/40",)}
