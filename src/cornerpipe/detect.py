@@ -17,9 +17,9 @@ def _cpu():
     return cpu
 
 
-def _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend):
+def _check(image, threshold, preset, arc_length, score, nms, nms_ties, prefilter, backend):
     params = spec.resolve_params(threshold, preset, arc_length=arc_length, score=score,
-                                 nms=nms, nms_ties=nms_ties)
+                                 nms=nms, nms_ties=nms_ties, prefilter=prefilter)
     spec.check_image(image)
     if backend not in BACKENDS:
         raise spec.ParameterError("backend", f"must be one of {', '.join(BACKENDS)}, not "
@@ -28,21 +28,23 @@ def _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend):
 
 
 def corner_maps(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, score=None,
-                nms=None, nms_ties=None, backend=DEFAULT_BACKEND):
+                nms=None, nms_ties=None, prefilter=None, backend=DEFAULT_BACKEND):
     """Per-pixel maps of a FAST detection: ``candidate`` (the corner flag before NMS),
     ``score`` and ``corner`` (after NMS).
 
     Takes the same arguments as :func:`detect` (a :class:`~cornerpipe.DetectorParams` too)
     and returns a :class:`CornerMaps`.
     """
-    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend)
+    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, prefilter,
+                    backend)
     if backend == "cpu":
         return _cpu().cpu_maps(image, params)
     return reference_maps(image, params)
 
 
 def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, score=None,
-           nms=None, nms_ties=None, backend=DEFAULT_BACKEND, max_corners=None):
+           nms=None, nms_ties=None, prefilter=None, backend=DEFAULT_BACKEND,
+           max_corners=None):
     """Detect FAST corners in a grayscale image.
 
     Parameters
@@ -52,7 +54,7 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
     threshold : int or DetectorParams
         0..255. A circle pixel is bright if ``I_x > I_p + t`` and dark if ``I_x < I_p - t``.
         Or a :class:`~cornerpipe.DetectorParams` (``spec.resolve_params``), which holds every
-        detection parameter, checked once when it was made: then give none of the four below
+        detection parameter, checked once when it was made: then give none of the five below
         nor ``preset``.
     preset : {"kraft2008", "opencv"}
         Supplies every parameter left as ``None``.
@@ -64,6 +66,9 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
         Non-maximum suppression window; 0 turns it off.
     nms_ties : {"keep", "suppress"}, optional
         Whether a corner survives a neighbour of equal score.
+    prefilter : {None, "gauss3", "gauss5"}, optional
+        Smooth the image first, as ``cv2.GaussianBlur(image, (k, k), 0)`` (k = 3 or 5), bit
+        for bit; then pixels within 3 + k // 2 of an edge are never corners (docs/spec.md).
     backend : {"cpu", "reference"}
         The implementation to run; both give identical results. ``cpu`` (the default) is
         compiled with numba and uses every core for large images; its first call in a
@@ -93,7 +98,8 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
     >>> cornerpipe.detect(skimage.data.camera(), params) == corners
     True
     """
-    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend)
+    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, prefilter,
+                    backend)
     if max_corners is not None:
         spec.check_integer("max_corners", max_corners, least=1,
                            expected="a positive integer or None")

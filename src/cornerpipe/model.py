@@ -17,6 +17,11 @@ def reference_maps(image, params):
     height, width = image.shape
     r = spec.RADIUS
     pixels = image.astype(np.int16)  # I_x - I_p - t must not wrap around
+    edge = spec.prefilter_radius(params.prefilter)
+    if edge:
+        # The filtered picture where it is defined; the pixels left in the frame around it are
+        # read only by pixels in the grown border, which are never corners.
+        pixels[edge:height - edge, edge:width - edge] = spec.prefilter(image, params.prefilter)
     centre = pixels[r:height - r, r:width - r]
     ring = np.stack([pixels[r + dy:height - r + dy, r + dx:width - r + dx]
                      for dx, dy in spec.CIRCLE])
@@ -29,10 +34,14 @@ def reference_maps(image, params):
     else:
         inner_score = spec.score_max_threshold(ring, centre, n)
 
-    # Border pixels are never corners: the interior results sit in a frame of zeros.
+    # Border pixels are never corners: the interior results sit in a frame of zeros, as wide
+    # as the border (3, and the prefilter's radius more).
+    b = params.options.border
     candidate = np.zeros(image.shape, dtype=bool)
     candidate[r:height - r, r:width - r] = inner_candidate
+    candidate[:b] = candidate[height - b:] = candidate[:, :b] = candidate[:, width - b:] = False
     score = np.zeros(image.shape, dtype=np.int32)
-    score[r:height - r, r:width - r] = np.where(inner_candidate, inner_score, 0)
+    score[r:height - r, r:width - r] = inner_score
+    score[~candidate] = 0
     corner = spec.non_max_suppression(score, candidate, params.nms, params.nms_ties)
     return CornerMaps(candidate=candidate, score=score, corner=corner, params=params)

@@ -20,7 +20,8 @@ __all__ = [
     "SCORE_BITS", "DetectorOptions", "DetectorParams", "ParameterError", "check_integer",
     "resolve_options", "resolve_params", "check_image",
     "arcs", "is_bright", "is_dark", "arc_test", "score_sad", "score_max_threshold",
-    "non_max_suppression",
+    "non_max_suppression", "PREFILTERS", "prefilter_radius", "prefilter_shift",
+    "prefilter",
 ]
 
 #: The 16-pixel Bresenham circle of radius 3 as (dx, dy), clockwise from the top.
@@ -52,6 +53,11 @@ DEFAULT_PRESET = "kraft2008"
 #: synthesis reports simulate a frame at, and the IP core's THRESHOLD after reset.
 DEFAULT_THRESHOLD = 35
 
+#: The prefilters before the segment test: binomial kernels, applied along rows, then along
+#: columns, as OpenCV's 8-bit ``GaussianBlur(image, (k, k), 0)`` computes them (its fixed-point
+#: path, for these sizes exact: the integer sum of the k x k product kernel, rounded half up).
+PREFILTERS = {"gauss3": (1, 2, 1), "gauss5": (1, 4, 6, 4, 1)}
+
 
 @dataclass(frozen=True)
 class DetectorOptions:
@@ -61,13 +67,24 @@ class DetectorOptions:
     nms: int
     nms_ties: str
     preset: str
+    prefilter: str | None = None
 
     @property
     def nms_radius(self):
         return self.nms // 2
 
+    @property
+    def border(self):
+        """Pixels closer than this to an edge are never corners: 3, and the prefilter's
+        radius more (the filtered picture is defined only that far in)."""
+        return BORDER + prefilter_radius(self.prefilter)
+
     def to_dict(self):
-        return asdict(self)
+        record = asdict(self)
+        if self.prefilter is None:
+            # As before there were prefilters: the JSON records and the builds' keys.
+            del record["prefilter"]
+        return record
 
     def describe(self, threshold=None, *, preset=True):
         """The options in words, as every message and report gives them: "preset kraft2008,
@@ -77,6 +94,8 @@ class DetectorOptions:
         if threshold is not None:
             parts.append(f"t={threshold}")
         parts += [f"n={self.arc_length}", f"score {self.score}", f"nms {nms}"]
+        if self.prefilter is not None:
+            parts.append(f"prefilter {self.prefilter}")
         return ", ".join(parts)
 
 
@@ -172,13 +191,14 @@ def _given_alone(kind, overrides):
 
 
 def resolve_options(preset=DEFAULT_PRESET, *, arc_length=None, score=None, nms=None,
-                    nms_ties=None):
-    """Check the options and fill the ones left as ``None`` from ``preset``.
+                    nms_ties=None, prefilter=None):
+    """Check the options and fill the ones left as ``None`` from ``preset``; ``prefilter``
+    (one of :data:`PREFILTERS`) is no preset's, None meaning none.
 
     ``preset`` may be a :class:`DetectorOptions` instead, checked when it was made: it is
     returned as it is (and no override may come with it)."""
     if isinstance(preset, DetectorOptions):
-        _given_alone("DetectorOptions", (arc_length, score, nms, nms_ties))
+        _given_alone("DetectorOptions", (arc_length, score, nms, nms_ties, prefilter))
         return preset
     if not isinstance(preset, str) or preset not in PRESETS:
         raise ParameterError("preset", f"must be one of {', '.join(PRESETS)}, not {preset!r}")
@@ -189,11 +209,12 @@ def resolve_options(preset=DEFAULT_PRESET, *, arc_length=None, score=None, nms=N
     nms = check_integer("nms", base["nms"] if nms is None else nms, choices=NMS_SIZES)
     nms_ties = _check_choice("nms_ties", base["nms_ties"] if nms_ties is None else nms_ties,
                              NMS_TIES)
-    return DetectorOptions(arc_length, score, nms, nms_ties, preset)
+    prefilter = _check_choice("prefilter", prefilter, (None, *PREFILTERS))
+    return DetectorOptions(arc_length, score, nms, nms_ties, preset, prefilter)
 
 
 def resolve_params(threshold, preset=DEFAULT_PRESET, *, arc_length=None, score=None, nms=None,
-                   nms_ties=None):
+                   nms_ties=None, prefilter=None):
     """Check the parameters and fill the ones left as ``None`` from ``preset``.
 
     ``threshold`` may be a :class:`DetectorParams` instead, checked when it was made: it is
@@ -202,11 +223,11 @@ def resolve_params(threshold, preset=DEFAULT_PRESET, *, arc_length=None, score=N
     :class:`DetectorOptions` the same way)."""
     if isinstance(threshold, DetectorParams):
         _given_alone("DetectorParams", (None if preset == DEFAULT_PRESET else preset,
-                                        arc_length, score, nms, nms_ties))
+                                        arc_length, score, nms, nms_ties, prefilter))
         return threshold
     threshold = check_integer("threshold", threshold, least=THRESHOLDS[0], most=THRESHOLDS[-1])
     options = resolve_options(preset, arc_length=arc_length, score=score, nms=nms,
-                              nms_ties=nms_ties)
+                              nms_ties=nms_ties, prefilter=prefilter)
     return DetectorParams(threshold, options)
 
 
@@ -285,3 +306,27 @@ def non_max_suppression(score, candidate, size, ties):
                 neighbour = padded[half + dy:half + dy + height, half + dx:half + dx + width]
                 corner &= beats(score, neighbour)
     return corner
+
+
+def prefilter_radius(name):
+    """How far the prefilter ``name`` (or None) reaches from its centre pixel."""
+    return 0 if name is None else len(PREFILTERS[name]) // 2
+
+
+def prefilter_shift(name):
+    """The bits the prefilter's sum is shifted right by: the k x k kernel sums to
+    2 ** (2 (k - 1))."""
+    return 2 * (len(PREFILTERS[name]) - 1)
+
+
+def prefilter(image, name):
+    """The picture the segment test sees through the prefilter ``name``: ``image`` filtered
+    where the kernel lies inside it, i.e. (H - 2r) x (W - 2r) pixels, the first of them at
+    (r, r) in ``image``; equal there to ``cv2.GaussianBlur(image, (k, k), 0)``."""
+    taps, r = PREFILTERS[name], prefilter_radius(name)
+    height, width = image.shape
+    pixels = image.astype(np.int32)
+    rows = sum(tap * pixels[:, k:width - 2 * r + k] for k, tap in enumerate(taps))
+    total = sum(tap * rows[k:height - 2 * r + k] for k, tap in enumerate(taps))
+    shift = prefilter_shift(name)
+    return ((total + (1 << (shift - 1))) >> shift).astype(np.uint8)

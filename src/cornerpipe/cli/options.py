@@ -144,6 +144,9 @@ def add_detection_options(parser, threshold=True):
     group.add_argument("--score", metavar="S", help=" or ".join(spec.SCORES))
     group.add_argument("--nms", type=int, metavar="K", help="NMS window: 0 (off), 3 or 5")
     group.add_argument("--nms-ties", metavar="T", help=" or ".join(spec.NMS_TIES))
+    group.add_argument("--prefilter", metavar="F",
+                       help=f"smooth the picture first: {' or '.join(spec.PREFILTERS)}, as "
+                            "OpenCV's GaussianBlur with k = 3 or 5 (default: none)")
 
 
 def add_image_options(parser):
@@ -237,7 +240,8 @@ def add_scheduler_option(parser, what, sees):
 def options_from_args(args):
     """The :class:`~cornerpipe.spec.DetectorOptions` of --preset and its overrides."""
     return spec.resolve_options(args.preset, arc_length=args.arc_length, score=args.score,
-                                nms=args.nms, nms_ties=args.nms_ties)
+                                nms=args.nms, nms_ties=args.nms_ties,
+                                prefilter=args.prefilter)
 
 
 def params_from_args(args):

@@ -17,6 +17,7 @@ import numpy as np
 from .. import spec
 from ..results import CornerMaps, Corners
 from .kernel import BLOCK, RADIUS, SCORE_KINDS, WINDOW, detect_bands, overflowed, unpack
+from .prefilter import filtered, prefilter_kernel
 
 __all__ = ["cpu_corners", "cpu_maps", "warm_up", "compiled_before", "cache_state", "THREADS",
            "PARALLEL_MIN_PIXELS", "BANDS_PER_THREAD", "MIN_BAND_ROWS", "OUTPUT_SHARE"]
@@ -34,6 +35,9 @@ BANDS_PER_THREAD = 4
 MIN_BAND_ROWS = 32
 #: The output array first has room for a corner at every OUTPUT_SHARE-th pixel.
 OUTPUT_SHARE = 4
+
+#: The compiled functions, which warm_up loads or compiles.
+_KERNELS = (detect_bands, overflowed, unpack, prefilter_kernel)
 
 _helpers = None
 _helpers_lock = threading.Lock()
@@ -105,17 +109,32 @@ def _detect_on_threads(args, height, width, n_bands, share, threads):
     return counts, out
 
 
+def _run_seen(image, params, all_candidates):
+    """``_run`` on the picture the segment test sees, with its candidates placed in
+    ``image``: through a prefilter, that picture starts r pixels in and is 2 r smaller, and
+    one under WINDOW x WINDOW pixels has no corners."""
+    edge = spec.prefilter_radius(params.prefilter)
+    if edge == 0:
+        return _run(image, params, all_candidates)
+    seen = filtered(image, params.prefilter)
+    if min(seen.shape) < WINDOW:
+        nothing = np.zeros(0, dtype=np.int32)
+        return nothing, nothing, nothing, np.zeros(0, dtype=bool)
+    xs, ys, scores, corner_flags = _run(seen, params, all_candidates)
+    return xs + edge, ys + edge, scores, corner_flags
+
+
 def cpu_corners(image, params):
     """Corners after NMS of a checked ``image``, as :class:`Corners`."""
     height, width = image.shape
-    xs, ys, scores, _ = _run(image, params, False)
+    xs, ys, scores, _ = _run_seen(image, params, False)
     return Corners(x=xs, y=ys, score=scores, width=width, height=height, params=params)
 
 
 def cpu_maps(image, params):
     """Per-pixel candidate flag (the segment test), score and corner flag (after NMS) of a
     checked ``image``, exactly as :func:`cornerpipe.model.reference_maps` gives them."""
-    xs, ys, scores, corner_flags = _run(image, params, True)
+    xs, ys, scores, corner_flags = _run_seen(image, params, True)
     candidate = np.zeros(image.shape, dtype=bool)
     score = np.zeros(image.shape, dtype=np.int32)
     corner = np.zeros(image.shape, dtype=bool)
@@ -135,6 +154,7 @@ def warm_up():
     """
     begin = time.perf_counter()
     cpu_corners(np.zeros((WINDOW, WINDOW), dtype=np.uint8), spec.resolve_params(0))
+    filtered(np.zeros((WINDOW, WINDOW), dtype=np.uint8), next(iter(spec.PREFILTERS)))
     return time.perf_counter() - begin
 
 
@@ -143,7 +163,7 @@ def compiled_before():
     up loads them instead of compiling (None when numba's cache cannot be asked)."""
     try:
         return all(bool(kernel._cache._cache_file._load_index())
-                   for kernel in (detect_bands, overflowed, unpack))
+                   for kernel in _KERNELS)
     except (AttributeError, OSError, EOFError):  # not numba's usual cache layout
         return None
 
@@ -151,6 +171,5 @@ def compiled_before():
 def cache_state():
     """Where numba keeps the compiled kernels, and whether this process loaded them from there
     (False when it compiled them, or has not run them yet)."""
-    kernels = (detect_bands, overflowed, unpack)
-    loaded = all(k.stats.cache_hits and not k.stats.cache_misses for k in kernels)
+    loaded = all(k.stats.cache_hits and not k.stats.cache_misses for k in _KERNELS)
     return detect_bands.stats.cache_path, loaded

@@ -98,6 +98,9 @@ class ProcessorConfig:
         options = spec.resolve_options(preset if options is None else options,
                                        arc_length=arc_length, score=score, nms=nms,
                                        nms_ties=nms_ties)
+        if options.prefilter is not None:
+            raise spec.ParameterError("prefilter", f"is not built into the processor yet: "
+                                                   f"None, not {options.prefilter!r}")
         for name, value in (("registered_rams", registered_rams), ("keypoints", keypoints),
                             ("ecp5_block_rams", ecp5_block_rams)):
             if not isinstance(value, bool):

@@ -65,8 +65,8 @@ def _fitting_width(width):
 
 
 def simulate(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, score=None,
-             nms=None, nms_ties=None, simulator="verilator", stalls=0.0, seed=0, max_width=None,
-             lanes=1, vcd=None, progress=None):
+             nms=None, nms_ties=None, prefilter=None, simulator="verilator", stalls=0.0, seed=0,
+             max_width=None, lanes=1, vcd=None, progress=None):
     """Stream ``image`` through the FAST processor in a simulator.
 
     Takes :func:`cornerpipe.detect`'s detection arguments (a
@@ -84,7 +84,7 @@ def simulate(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, s
     from .codec import decode_frame, decode_keypoints, frame_beats
 
     params = spec.resolve_params(threshold, preset, arc_length=arc_length, score=score,
-                                 nms=nms, nms_ties=nms_ties)
+                                 nms=nms, nms_ties=nms_ties, prefilter=prefilter)
     spec.check_image(image)
     if simulator not in SIMULATORS:
         raise ValueError(f"simulator must be one of {', '.join(SIMULATORS)}, not {simulator!r}")
