@@ -559,6 +559,7 @@ def test_non_max_suppression(size, ties, score, traffic):
 LATENCY_CONFIGS = [
     dict(), dict(preset="opencv"), dict(nms=0), dict(nms=3, nms_ties="keep", lanes=2),
     dict(registered_rams=True, lanes=4), dict(arc_length=12, preset="opencv", lanes=2),
+    dict(prefilter="gauss3"), dict(prefilter="gauss5", registered_rams=True, lanes=4),
 ]
 
 

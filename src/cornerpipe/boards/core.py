@@ -7,10 +7,20 @@ from amaranth.hdl import Module, Signal
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
+from .. import spec
 from .engine import ProtocolEngine
 from .uart import UARTReceiver, UARTTransmitter
 
-__all__ = ["BoardCore"]
+__all__ = ["BoardCore", "check_config"]
+
+
+def check_config(config):
+    """Refuse a processor the boards cannot run: one with a prefilter, which the protocol's
+    info reply has no field for yet (a host would take its corners for unfiltered ones)."""
+    if config.options.prefilter is not None:
+        raise spec.ParameterError("prefilter", f"must be None on a board (its info reply does "
+                                               f"not say it yet), not "
+                                               f"{config.options.prefilter!r}")
 
 
 class BoardCore(wiring.Component):
@@ -27,6 +37,7 @@ class BoardCore(wiring.Component):
     error: Out(1)
 
     def __init__(self, config, *, clock_hz, baud, fifo_depth, timeout=None):
+        check_config(config)
         if clock_hz % baud:
             raise ValueError(f"the clock ({clock_hz} Hz) must be a whole number of baud "
                              f"periods ({baud} baud)")

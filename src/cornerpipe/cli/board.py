@@ -119,8 +119,11 @@ def _simulate_arguments(parser):
 
 
 def _board_config(args, default_width):
-    return processor_config(options_from_args(args), max_width=args.max_width or default_width,
-                            max_height=args.max_height)
+    from ..boards.core import check_config
+    config = processor_config(options_from_args(args), max_width=args.max_width or default_width,
+                              max_height=args.max_height)
+    check_config(config)
+    return config
 
 
 def _board_dir(args, board):

@@ -23,6 +23,7 @@ from .stages.frame_sync import FrameSync
 from .stages.keypoints import KeypointList
 from .stages.line_memory import DP16KD_MAX_DEPTH
 from .stages.nms import NonMaxSuppression
+from .stages.prefilter import Prefilter
 from .stages.thresholder import Thresholder
 from .stages.window import Window
 
@@ -83,7 +84,8 @@ class ProcessorConfig:
     @classmethod
     def create(cls, *, max_width=512, max_height=4096, options=None,
                preset=spec.DEFAULT_PRESET, arc_length=None, score=None, nms=None, nms_ties=None,
-               lanes=1, registered_rams=False, keypoints=True, ecp5_block_rams=False):
+               prefilter=None, lanes=1, registered_rams=False, keypoints=True,
+               ecp5_block_rams=False):
         """The checked configuration. ``options`` (a :class:`~cornerpipe.spec.DetectorOptions`,
         checked when it was made) gives the detector options at once, instead of ``preset``
         and its overrides."""
@@ -97,10 +99,7 @@ class ProcessorConfig:
                                                    f"not {max_width}", mentions=("lanes",))
         options = spec.resolve_options(preset if options is None else options,
                                        arc_length=arc_length, score=score, nms=nms,
-                                       nms_ties=nms_ties)
-        if options.prefilter is not None:
-            raise spec.ParameterError("prefilter", f"is not built into the processor yet: "
-                                                   f"None, not {options.prefilter!r}")
+                                       nms_ties=nms_ties, prefilter=prefilter)
         for name, value in (("registered_rams", registered_rams), ("keypoints", keypoints),
                             ("ecp5_block_rams", ecp5_block_rams)):
             if not isinstance(value, bool):
@@ -131,15 +130,21 @@ class ProcessorConfig:
                                             f"{self.max_height}", mentions=("max_height",))
 
     @property
+    def prefilter_radius(self):
+        return spec.prefilter_radius(self.options.prefilter)
+
+    @property
     def lag(self):
         """Lines between an input beat and the output beat that leaves with it."""
-        return spec.RADIUS + self.options.nms_radius
+        return spec.RADIUS + self.prefilter_radius + self.options.nms_radius
 
     @property
     def lag_beats(self):
         """Beats (on top of ``lag`` lines) between an input beat and the output beat that leaves
-        with it: the window's and the NMS's reach to the right, each rounded up to beats."""
-        return (beats_behind(spec.RADIUS, self.lanes)
+        with it: the prefilter's, the window's and the NMS's reach to the right, each rounded
+        up to beats."""
+        return (beats_behind(self.prefilter_radius, self.lanes)
+                + beats_behind(spec.RADIUS, self.lanes)
                 + beats_behind(self.options.nms_radius, self.lanes))
 
     def cycles_per_frame(self, width, height):
@@ -153,12 +158,18 @@ class ProcessorConfig:
         """The pipeline in order: {name: (stage class, its parameters)}, from which
         FastProcessor builds it and its latency is summed."""
         options, lanes = self.options, self.lanes
+        rams = dict(registered_rams=self.registered_rams, ecp5_block_rams=self.ecp5_block_rams)
+        # Without a prefilter, the stages and their parameters are those from before there
+        # were prefilters: the same Verilog.
+        front = {"framesync": (FrameSync, dict(
+            max_width=self.max_width, max_height=self.max_height, lag=self.lag, lanes=lanes))}
+        if options.prefilter is not None:
+            front["framesync"][1]["prefilter_radius"] = self.prefilter_radius
+            front["prefilter"] = (Prefilter, dict(name=options.prefilter,
+                                                  max_width=self.max_width, lanes=lanes, **rams))
         return {
-            "framesync": (FrameSync, dict(max_width=self.max_width, max_height=self.max_height,
-                                          lag=self.lag, lanes=lanes)),
-            "window": (Window, dict(max_width=self.max_width, lanes=lanes,
-                                    registered_rams=self.registered_rams,
-                                    ecp5_block_rams=self.ecp5_block_rams)),
+            **front,
+            "window": (Window, dict(max_width=self.max_width, lanes=lanes, **rams)),
             "thresholder": (PerLane, dict(stage=Thresholder, lanes=lanes)),
             "candidate": (PerLane, dict(stage=Candidate, lanes=lanes, score=options.score,
                                         arc_length=options.arc_length)),
@@ -206,7 +217,8 @@ class FastProcessor(wiring.Component):
     Parameters (generation time): ``max_width`` (line buffer depth), ``max_height``,
     ``lanes`` (1, 2, 4, 8 or 16 pixels per beat) and the detection options of
     :func:`cornerpipe.spec.resolve_options` (a preset, overridden by any explicit
-    ``arc_length``, ``score``, ``nms``, ``nms_ties``); or a :class:`ProcessorConfig`.
+    ``arc_length``, ``score``, ``nms``, ``nms_ties``, and a ``prefilter``, a stage of its own
+    before the window); or a :class:`ProcessorConfig`.
 
     Ports: ``i``, a stream of beats of ``lanes`` consecutive pixels in raster order with
     ``sof`` on the first beat and ``eol`` on the last beat of each line; ``o``, one beat per

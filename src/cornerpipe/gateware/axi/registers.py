@@ -111,6 +111,9 @@ CONFIG_FIELDS = (
     Field("nms", 11, 3, "NMS window size: 0 (off), 3 or 5"),
     Field("nms_ties", 14, 1, "0 keep, 1 suppress"),
     Field("keypoints", 15, 1, "the keypoint stream is present"),
+    # Fixed when the core is generated, like the fields above: 0 in every build before there
+    # were prefilters, so version 2's drivers read those builds as before.
+    Field("prefilter", 16, 2, "0 none, 1 gauss3, 2 gauss5"),
 )
 
 
@@ -120,7 +123,8 @@ def config_word(config):
     values = {"lanes": config.lanes, "arc_length": options.arc_length,
               "score": spec.SCORES.index(options.score), "nms": options.nms,
               "nms_ties": spec.NMS_TIES.index(options.nms_ties),
-              "keypoints": int(config.keypoints)}
+              "keypoints": int(config.keypoints),
+              "prefilter": (None, *spec.PREFILTERS).index(options.prefilter)}
     for field in CONFIG_FIELDS:
         # A value wider than its field would spill into the next one: 16 lanes did in
         # version 1.

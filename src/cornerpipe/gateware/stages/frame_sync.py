@@ -16,10 +16,12 @@ class FrameSync(wiring.Component):
     A beat carries ``lanes`` consecutive pixels of a line, so a line is ``width / lanes``
     beats long. The pipeline behind this stage lags ``lag`` lines and ``lag_beats`` beats
     behind: the window waits ``beats_behind(RADIUS, lanes)`` beats for the pixels right of its
-    centres, and the NMS as many again for its radius. The output beat (x, y) is complete when
-    the beat (x + lag_beats, y + lag) has gone in. After the last beat of a frame this stage
-    therefore emits padding beats by itself until the last output beat is out (the core drains
-    without waiting for the next frame), and only then accepts the next SOF. The content of
+    centres, and the NMS as many again for its radius (and a prefilter before the window
+    ``prefilter_radius`` lines and ``beats_behind(prefilter_radius, lanes)`` beats more). The
+    output beat (x, y) is complete when the beat (x + lag_beats, y + lag) has gone in. After the
+    last beat of a frame this stage therefore emits padding beats by itself until the last
+    output beat is out (the core drains without waiting for the next frame), and only then
+    accepts the next SOF. The content of
     padding beats never matters: every window that touches them is centred on a border pixel,
     which ``tags.interior`` marks as never a corner.
 
@@ -45,18 +47,24 @@ class FrameSync(wiring.Component):
     """
 
     @staticmethod
-    def latency_for(*, max_width, max_height, lag, lanes=1):
+    def latency_for(*, max_width, max_height, lag, lanes=1, prefilter_radius=0):
         return 1
 
-    def __init__(self, *, max_width, max_height, lag, lanes=1):
+    def __init__(self, *, max_width, max_height, lag, lanes=1, prefilter_radius=0):
         self.max_width = max_width
         self.max_height = max_height
         self.lanes = lanes
         self.lag = lag
-        self.centre_lag_beats = beats_behind(RADIUS, lanes)
-        self.lag_beats = self.centre_lag_beats + beats_behind(lag - RADIUS, lanes)
+        # A prefilter before the window puts the window's newest pixels prefilter_radius
+        # lines and beats_behind(prefilter_radius) beats behind this stage's, and its centres
+        # with them; the border grows by that radius (docs/spec.md, "Prefilter").
+        self.border = BORDER + prefilter_radius
+        self.centre_lines = RADIUS + prefilter_radius
+        self.centre_lag_beats = beats_behind(RADIUS, lanes) + beats_behind(prefilter_radius,
+                                                                            lanes)
+        self.lag_beats = self.centre_lag_beats + beats_behind(lag - self.centre_lines, lanes)
         self.latency = self.latency_for(max_width=max_width, max_height=max_height, lag=lag,
-                                        lanes=lanes)
+                                        lanes=lanes, prefilter_radius=prefilter_radius)
         super().__init__({
             "i": In(stream.Signature(input_layout(lanes))),
             "o": Out(stream.Signature(beat_layout(lanes))),
@@ -86,16 +94,16 @@ class FrameSync(wiring.Component):
                                   reset_less=True)
         line_before_last = Signal(range(-2, self.max_height), reset_less=True)  # height - 2
         # Where the interior ends, worked out with the SOF too, for the tags' equality tests.
-        interior_last_row = Signal.like(height, reset_less=True)   # height - BORDER - 1
+        interior_last_row = Signal.like(height, reset_less=True)   # height - border - 1
         # For lane L the interior ends before beat line_beats - stop_k(L), see _Columns.
-        column_stops = _Columns(lanes, self.max_width // lanes)
+        column_stops = _Columns(lanes, self.max_width // lanes, self.border)
 
         y_range = range(-(lag + 2), self.max_height + lag + 2)
         x_range = range(self.max_width // lanes)
         newest = _Position("newest", x_range, y_range)
         # The tags' range tests are flags that the positions update as they step, so that no
         # tag waits for a magnitude comparison (a carry chain) of a position.
-        centre = _Position("centre", x_range, y_range, rows=(BORDER, interior_last_row),
+        centre = _Position("centre", x_range, y_range, rows=(self.border, interior_last_row),
                            columns=column_stops)
         out = _Position("out", x_range, y_range, rows=(0, None))
 
@@ -230,7 +238,7 @@ class FrameSync(wiring.Component):
         with m.If(waiting):
             m.d.sync += [
                 threshold.eq(settings_threshold),
-                interior_last_row.eq(height - (BORDER + 1)),
+                interior_last_row.eq(height - (self.border + 1)),
                 beat_before_last.eq(beats_per_line - 2),
                 line_before_last.eq(height - 2),
             ]
@@ -238,7 +246,7 @@ class FrameSync(wiring.Component):
             # So do the positions' starting points: the enable of every position register is
             # then this register or a step, not a decoded SOF as well.
             newest.start(m, 0, 0, beats_per_line, height)
-            centre.start(m, self.centre_lag_beats, RADIUS, beats_per_line, height)
+            centre.start(m, self.centre_lag_beats, self.centre_lines, beats_per_line, height)
             out.start(m, self.lag_beats, lag, beats_per_line, height)
 
     def _output(self, m, count_error, advance, beat_out, pixels_out, threshold, tags):
@@ -261,17 +269,17 @@ class FrameSync(wiring.Component):
 class _Columns:
     """Where the interior's columns end, per lane, in beats of a line.
 
-    Lane L's pixel in beat x is x * lanes + L. It lies in the interior, BORDER <= pixel <
-    width - BORDER, for first(L) <= x < line_beats - stop(L), where first(L) =
-    ceil((BORDER - L) / lanes) and stop(L) = floor((BORDER + L) / lanes) (the width is a
+    Lane L's pixel in beat x is x * lanes + L. It lies in the interior, border <= pixel <
+    width - border, for first(L) <= x < line_beats - stop(L), where first(L) =
+    ceil((border - L) / lanes) and stop(L) = floor((border + L) / lanes) (the width is a
     multiple of lanes). The last beats before each distinct stop are registers set with the
     SOF, so that the column flags need equality tests only.
     """
 
-    def __init__(self, lanes, max_beats):
+    def __init__(self, lanes, max_beats, border):
         self.lanes = lanes
-        self.first = [max(0, -(-(BORDER - lane) // lanes)) for lane in range(lanes)]
-        self.stop = [(BORDER + lane) // lanes for lane in range(lanes)]
+        self.first = [max(0, -(-(border - lane) // lanes)) for lane in range(lanes)]
+        self.stop = [(border + lane) // lanes for lane in range(lanes)]
         # The beat a lane's flag falls after; a stop of 0 is the line's end itself.
         self.last_beat = {stop: Signal(range(max_beats), name=f"interior_last_beat_{stop}",
                                        reset_less=True)
