@@ -67,6 +67,19 @@ def test_the_prefilter_adds_its_lines_and_latency(lanes):
         assert run.cycles == config.cycles_per_frame(16, 9)
 
 
+def test_the_ip_core_and_synthesis_carry_it():
+    """The IP core's CONFIG says the prefilter in [17:16] (0 without one, as before), and a
+    synthesis design builds the processor with it."""
+    from cornerpipe.gateware.axi.registers import config_word
+    from cornerpipe.synth.sweeps import Design
+
+    assert config_word(ProcessorConfig.create()) >> 16 == 0
+    for code, name in enumerate(cornerpipe.spec.PREFILTERS, start=1):
+        assert config_word(ProcessorConfig.create(prefilter=name)) >> 16 == code
+    _, config, _, _ = Design("ice40-hx8k", max_width=64, prefilter="gauss5").resolved()
+    assert config.options.prefilter == "gauss5"
+
+
 def test_a_prefilter_the_processor_does_not_have():
     with pytest.raises(cornerpipe.spec.ParameterError, match="^prefilter must be one of None, "
                                                             "gauss3, gauss5, not 'gauss7'$"):

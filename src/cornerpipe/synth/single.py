@@ -10,14 +10,15 @@ __all__ = ["synthesize"]
 
 def synthesize(target, *, max_width=512, max_height=None, options=None,
                preset=spec.DEFAULT_PRESET, arc_length=None, score=None, nms=None, nms_ties=None,
-               lanes=1, registered_rams=None, keypoints=True, seeds=(1,), speed=None,
-               goal_mhz=None, work_dir=None, progress=None, top="processor", router=None):
+               prefilter=None, lanes=1, registered_rams=None, keypoints=True, seeds=(1,),
+               speed=None, goal_mhz=None, work_dir=None, progress=None, top="processor",
+               router=None):
     """Synthesise (and place and route) the processor for ``target`` (a key of
     :data:`TARGETS`), and simulate one ``max_width`` x ``max_height`` frame for its cycle count.
 
     ``max_height`` defaults to ``max_width``. ``options`` (a
     :class:`~cornerpipe.spec.DetectorOptions`) gives the detector options at once, instead of
-    ``preset`` and its overrides. ``lanes`` is the pixels per clock;
+    ``preset`` and its overrides (and ``prefilter``). ``lanes`` is the pixels per clock;
     ``registered_rams`` (default: on for the ECP5 targets, whose block RAMs are slow to
     output, off elsewhere) puts a register behind the window's block RAM reads too (the NMS's
     always have one), on ECP5 the DP16KD blocks' own output registers (instantiated, see
@@ -37,10 +38,11 @@ def synthesize(target, *, max_width=512, max_height=None, options=None,
     :class:`~cornerpipe.tools.ToolError` when a tool is missing or fails.
     """
     if options is not None:
-        preset, arc_length, score, nms, nms_ties = (options.preset, options.arc_length,
-                                                    options.score, options.nms, options.nms_ties)
+        preset, arc_length, score, nms, nms_ties, prefilter = (
+            options.preset, options.arc_length, options.score, options.nms, options.nms_ties,
+            options.prefilter)
     design = Design(target, max_width, max_height, preset, arc_length, score, nms, nms_ties,
-                    lanes, registered_rams, keypoints, top, speed, goal_mhz, router)
+                    lanes, registered_rams, keypoints, top, speed, goal_mhz, router, prefilter)
     outcome, = sweep([design], seeds, work_dir=work_dir, progress=progress)
     if isinstance(outcome, str):
         raise ToolError(outcome)

@@ -72,6 +72,7 @@ class Design(NamedTuple):
     speed: int | None = None
     goal_mhz: float | None = None
     router: str | None = None
+    prefilter: str | None = None
 
     def label(self):
         """The design in a few words: for progress messages of several designs at once, and
@@ -110,7 +111,8 @@ class Design(NamedTuple):
             max_width=self.max_width,
             max_height=self.max_width if self.max_height is None else self.max_height,
             preset=self.preset, arc_length=self.arc_length, score=self.score, nms=self.nms,
-            nms_ties=self.nms_ties, lanes=self.lanes, registered_rams=registered_rams,
+            nms_ties=self.nms_ties, prefilter=self.prefilter, lanes=self.lanes,
+            registered_rams=registered_rams,
             keypoints=self.keypoints,
             ecp5_block_rams=registered_rams and target.family == "ecp5")
         return target, config, speed, goal_mhz
