@@ -1,7 +1,8 @@
 """The public detection API: check the arguments, then run a backend."""
 
 from . import spec
-from .model import reference_maps
+from .model import reference_harris, reference_maps
+from .results import RANKS
 
 __all__ = ["detect", "corner_maps", "BACKENDS", "DEFAULT_BACKEND"]
 
@@ -48,7 +49,7 @@ def corner_maps(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_
 
 def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESET,
            arc_length=None, score=None, nms=None, nms_ties=None, prefilter=None,
-           backend=DEFAULT_BACKEND, max_corners=None, mask=None):
+           backend=DEFAULT_BACKEND, max_corners=None, mask=None, rank="score", harris=False):
     """Detect FAST corners in a grayscale image.
 
     Parameters
@@ -80,21 +81,28 @@ def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESE
         process loads it from numba's disk cache, or compiles it once per machine
         (:func:`cornerpipe.cpu.warm_up`). ``reference`` is the numpy golden model.
     max_corners : int, optional
-        Keep only this many corners, those of highest score, and give them strongest first
-        (of equal scores, the first in raster order comes first), as
+        Keep only this many corners, those ranked highest, and give them strongest first
+        (of equal ones, the first in raster order comes first), as
         :meth:`Corners.strongest`; default all, in raster order.
     mask : (H, W) bool or uint8 ndarray, optional
         Corners only where it is non-zero, as OpenCV's ``detect(image, mask)``: applied after
         NMS (a corner outside the mask still suppresses its neighbours inside it), before
         ``max_corners``.
+    rank : {"score", "harris"}
+        What ``max_corners`` ranks by: the score, or the Harris response (its exact integer
+        form, :func:`cornerpipe.harris.exact_response`), which ``rank="harris"`` computes.
+    harris : bool
+        Give each corner its Harris response as OpenCV's ORB computes it
+        (:mod:`cornerpipe.harris`): ``Corners.harris``, float32, and ``Corners.harris_exact``.
 
     Returns
     -------
     Corners
         ``x``, ``y`` and ``score`` arrays in raster order (strongest first with
-        ``max_corners``; :meth:`Corners.in_raster_order` puts them back), and the
-        parameters used. It is a sequence of ``Corner(x, y, score)`` too: ``len``,
-        iteration, indexing, slicing, ``to_numpy()`` and ``to_cv_keypoints()``.
+        ``max_corners``; :meth:`Corners.in_raster_order` puts them back), ``harris`` and
+        ``harris_exact`` when asked for, and the parameters used. It is a sequence of
+        ``Corner(x, y, score)`` too: ``len``, iteration, indexing, slicing, ``to_numpy()``
+        and ``to_cv_keypoints()``.
 
     Examples
     --------
@@ -113,16 +121,24 @@ def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESE
     >>> params = cornerpipe.spec.resolve_params(35, "opencv")   # checked once, for many calls
     >>> cornerpipe.detect(image, params) == corners
     True
+    >>> ranked = cornerpipe.detect(image, params, max_corners=10, rank="harris")
+    >>> len(ranked), ranked.harris.dtype
+    (10, dtype('float32'))
     """
     params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, prefilter,
                     backend, mask)
     if max_corners is not None:
         spec.check_integer("max_corners", max_corners, least=1,
                            expected="a positive integer or None")
+    if rank not in RANKS:
+        raise spec.ParameterError("rank", f"must be one of {', '.join(RANKS)}, not {rank!r}")
     if backend == "cpu":
         corners = _cpu().cpu_corners(image, params)
     else:
         corners = reference_maps(image, params).corners()
     if mask is not None:
         corners = corners.within(mask)
-    return corners if max_corners is None else corners.strongest(max_corners)
+    if harris or rank == "harris":
+        add_harris = _cpu().cpu_harris if backend == "cpu" else reference_harris
+        corners = add_harris(image, corners)
+    return corners if max_corners is None else corners.strongest(max_corners, rank)

@@ -5,6 +5,7 @@ import threading
 import time
 
 from ..batch import default_jobs
+from ..results import CSV_HARRIS_HEADER, CSV_HEADER, RANKS
 from . import runner
 from .options import (
     add_command,
@@ -33,9 +34,15 @@ def _arguments(parser):
                         help="cpu (numba, the default) or reference (the numpy golden model); "
                              "both give the same corners")
     parser.add_argument("--max-corners", type=positive_int, metavar="N",
-                        help="keep the N corners of highest score per image, written "
-                             "strongest first (of equal scores, the first in raster order "
-                             "first); without it, every corner in raster order")
+                        help="keep the N corners ranked highest per image (by --rank), "
+                             "written strongest first (of equal ones, the first in raster "
+                             "order first); without it, every corner in raster order")
+    parser.add_argument("--rank", choices=RANKS, default="score",
+                        help="what --max-corners ranks by: the score (the default) or the "
+                             "Harris response of OpenCV's ORB (implies --harris)")
+    parser.add_argument("--harris", action="store_true",
+                        help="give each corner its Harris response, as OpenCV's ORB computes "
+                             "it: a harris field in --json/--jsonl, a harris column in --csv")
     group = parser.add_argument_group("throughput")
     add_jobs_option(group, "images detected")
     add_scheduler_option(group, "the batch", "the files")
@@ -46,8 +53,10 @@ def run(args):
     jobs = args.jobs if args.jobs is not None else default_jobs()
     if args.backend == "cpu" and args.scheduler is None:
         _warm_up_cpu(runner.Feedback(args.quiet, True))
+    harris = args.harris or args.rank == "harris"
     task = functools.partial(_task, params=params, backend=args.backend,
-                             max_corners=args.max_corners, mask=mask, from_16_bit=args.from_16_bit,
+                             max_corners=args.max_corners, mask=mask, rank=args.rank,
+                             harris=harris, from_16_bit=args.from_16_bit,
                              formats=runner.output_formats(args))
 
     def summary(outcome):
@@ -55,10 +64,11 @@ def run(args):
         yield (f"{outcome.name}: {corners.width} x {corners.height}, {params.describe()}: "
                f"{len(corners)} corners in {outcome.info['seconds'] * 1e3:.1f} ms")
 
-    return runner.run_on_images(args, task, summary, jobs=jobs, scheduler=args.scheduler)
+    return runner.run_on_images(args, task, summary, jobs=jobs, scheduler=args.scheduler,
+                                csv_header=CSV_HARRIS_HEADER if harris else CSV_HEADER)
 
 
-def _task(work, *, params, backend, max_corners, mask, from_16_bit, formats):
+def _task(work, *, params, backend, max_corners, mask, rank, harris, from_16_bit, formats):
     """Load, detect and (for ``--overlay``) draw one image: what runs on a thread or a Dask
     worker. ``work`` is an (Item, {option: path}) pair."""
     from ..detect import detect
@@ -70,7 +80,7 @@ def _task(work, *, params, backend, max_corners, mask, from_16_bit, formats):
     start = time.perf_counter()
     try:
         corners = detect(image.pixels, params, backend=backend, max_corners=max_corners,
-                         mask=mask)
+                         mask=mask, rank=rank, harris=harris)
     except ParameterError as error:   # a --mask of another size than this image's
         return runner.Outcome(image.name, note=image.note,
                               problem=f"{image.name}: {error.worded(option_name)}")

@@ -16,6 +16,7 @@ import numpy as np
 
 from .. import spec
 from ..results import CornerMaps, Corners
+from .harris import harris_sums, sums_kernel
 from .kernel import BLOCK, RADIUS, SCORE_KINDS, WINDOW, detect_bands, overflowed, unpack
 from .prefilter import filtered, prefilter_kernel
 
@@ -37,7 +38,7 @@ MIN_BAND_ROWS = 32
 OUTPUT_SHARE = 4
 
 #: The compiled functions, which warm_up loads or compiles.
-_KERNELS = (detect_bands, overflowed, unpack, prefilter_kernel)
+_KERNELS = (detect_bands, overflowed, unpack, sums_kernel, prefilter_kernel)
 
 _helpers = None
 _helpers_lock = threading.Lock()
@@ -155,6 +156,7 @@ def warm_up():
     begin = time.perf_counter()
     cpu_corners(np.zeros((WINDOW, WINDOW), dtype=np.uint8), spec.resolve_params(0))
     filtered(np.zeros((WINDOW, WINDOW), dtype=np.uint8), next(iter(spec.PREFILTERS)))
+    harris_sums(np.zeros((WINDOW, WINDOW), dtype=np.uint8), (), ())
     return time.perf_counter() - begin
 
 
