@@ -19,9 +19,10 @@ def _cpu():
     return cpu
 
 
-def _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend, mask):
+def _check(image, threshold, preset, arc_length, score, nms, nms_ties, prefilter, backend,
+           mask):
     params = spec.resolve_params(threshold, preset, arc_length=arc_length, score=score,
-                                 nms=nms, nms_ties=nms_ties)
+                                 nms=nms, nms_ties=nms_ties, prefilter=prefilter)
     spec.check_image(image)
     spec.check_mask(mask, image.shape)   # before the detection, not after it
     if backend not in BACKENDS:
@@ -31,8 +32,8 @@ def _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend, 
 
 
 def corner_maps(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESET,
-                arc_length=None, score=None, nms=None, nms_ties=None, backend=DEFAULT_BACKEND,
-                mask=None):
+                arc_length=None, score=None, nms=None, nms_ties=None, prefilter=None,
+                backend=DEFAULT_BACKEND, mask=None):
     """Per-pixel maps of a FAST detection: ``candidate`` (the corner flag before NMS),
     ``score`` and ``corner`` (after NMS).
 
@@ -41,15 +42,16 @@ def corner_maps(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_
     NMS as in :func:`detect`; ``candidate`` and ``score`` stay the whole image's, the maps NMS
     worked on, so that ``corner_maps(..., mask=m).corners()`` is ``detect(..., mask=m)``.
     """
-    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend, mask)
+    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, prefilter,
+                    backend, mask)
     maps = _cpu().cpu_maps(image, params) if backend == "cpu" else reference_maps(image, params)
     return maps if mask is None else maps.within(mask)
 
 
 def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESET,
-           arc_length=None, score=None, nms=None, nms_ties=None, backend=DEFAULT_BACKEND,
-           max_corners=None, mask=None, rank="score", harris=False, grid=None, per_cell=None,
-           fallback_threshold=None, fallback_min=None):
+           arc_length=None, score=None, nms=None, nms_ties=None, prefilter=None,
+           backend=DEFAULT_BACKEND, max_corners=None, mask=None, rank="score", harris=False,
+           grid=None, per_cell=None, fallback_threshold=None, fallback_min=None):
     """Detect FAST corners in a grayscale image.
 
     Parameters
@@ -60,7 +62,7 @@ def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESE
         0..255, default 35 (``spec.DEFAULT_THRESHOLD``, the command line's). A circle pixel
         is bright if ``I_x > I_p + t`` and dark if ``I_x < I_p - t``.
         Or a :class:`~cornerpipe.DetectorParams` (``spec.resolve_params``), which holds every
-        detection parameter, checked once when it was made: then give none of the four below
+        detection parameter, checked once when it was made: then give none of the five below
         nor ``preset``.
     preset : {"kraft2008", "opencv"}
         Supplies every parameter left as ``None``.
@@ -72,6 +74,9 @@ def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESE
         Non-maximum suppression window; 0 turns it off.
     nms_ties : {"keep", "suppress"}, optional
         Whether a corner survives a neighbour of equal score.
+    prefilter : {None, "gauss3", "gauss5"}, optional
+        Smooth the image first, as ``cv2.GaussianBlur(image, (k, k), 0)`` (k = 3 or 5), bit
+        for bit; then pixels within 3 + k // 2 of an edge are never corners (docs/spec.md).
     backend : {"cpu", "reference"}
         The implementation to run; both give identical results. ``cpu`` (the default) is
         compiled with numba and uses every core for large images; its first call in a
@@ -142,7 +147,8 @@ def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESE
     >>> len(spread) <= 16 * 16 * 2
     True
     """
-    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend, mask)
+    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, prefilter,
+                    backend, mask)
     if max_corners is not None:
         spec.check_integer("max_corners", max_corners, least=1,
                            expected="a positive integer or None")
