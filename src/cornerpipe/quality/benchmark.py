@@ -19,7 +19,7 @@ DEFAULT_COUNTS = (100, 300, 500, 1000)
 DEFAULT_EPSILONS = (1, 2, 3, 5)
 #: The FAST threshold of cornerpipe's configurations and OpenCV's FAST: low, so that every
 #: picture has more corners than the largest count, and the count, not the threshold, decides.
-DEFAULT_THRESHOLD = 10
+DEFAULT_THRESHOLD = 5
 #: Keypoints closer than this to the edge of either picture are left out: ORB finds none
 #: within its edgeThreshold of 31, and no detector is charged for what it cannot see.
 DEFAULT_MARGIN = 32

@@ -1,0 +1,162 @@
+"""``cornerpipe track``: ORB features followed through a video, a folder or a glob of frames,
+from the CPU path or a board, with OpenCV's ORB beside them on request."""
+
+from . import ExitStatus
+from .options import UsageError, add_command, frames, positive_int
+from .runner import Feedback, check_outputs, progress
+
+
+def add_parser(subparsers):
+    add_command(subparsers, "track", run, "follow ORB features through a video or frames: "
+                "matches, inliers and the homography per frame", _arguments,
+                ("track",))
+
+
+def _camera(text):
+    import argparse
+    try:
+        values = tuple(float(part) for part in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 4 or values[0] <= 0 or values[1] <= 0:
+        raise argparse.ArgumentTypeError(f"expected fx,fy,cx,cy with fx, fy > 0, not {text!r}")
+    return values
+
+
+def _ratio(text):
+    import argparse
+    try:
+        value = float(text)
+    except ValueError:
+        value = None
+    if value is None or not 0 < value < 1:
+        raise argparse.ArgumentTypeError(f"expected a number between 0 and 1, not {text!r}")
+    return value
+
+
+def _arguments(parser):
+    from ..tracking import DEFAULT_KEYFRAME_INLIERS, DEFAULT_MAX_FEATURES, MATCHERS
+    parser.add_argument("inputs", nargs="+", metavar="INPUT",
+                        help="a video, a folder of frames or a glob pattern (quoted), in order")
+    parser.add_argument("--frames", type=frames, metavar="START:STOP:STEP",
+                        help="the frames to take of a video, counted from 0 like a Python slice")
+    group = parser.add_argument_group("features")
+    group.add_argument("--backend", choices=("cpu", "reference"), default="cpu",
+                       help="cpu (numba, the default) or reference (the golden model)")
+    group.add_argument("--port", metavar="PORT",
+                       help="take each frame's corners from a board on this serial port (or "
+                            "socket://HOST:PORT for `board simulate`); the orientations and "
+                            "descriptors of its corners are computed on the host")
+    group.add_argument("--threshold", "-t", type=int, default=20, metavar="T",
+                       help="the FAST threshold (default %(default)s, ORB's)")
+    group.add_argument("--edge", type=int, default=31, metavar="E",
+                       help="no features within E pixels of the edge (default %(default)s, "
+                            "ORB's edgeThreshold)")
+    group.add_argument("--max-features", type=positive_int, default=DEFAULT_MAX_FEATURES,
+                       metavar="N", help="the features of highest Harris response kept per "
+                                         "frame (default %(default)s)")
+    group = parser.add_argument_group("matching")
+    group.add_argument("--matcher", choices=MATCHERS, default="cross-check",
+                       help="cross-checked nearest descriptors (the default) or Lowe's ratio "
+                            "test")
+    group.add_argument("--ratio", type=_ratio, default=0.8,
+                       help="Lowe's ratio with --matcher ratio (default %(default)s)")
+    group.add_argument("--keyframe-inliers", type=positive_int,
+                       default=DEFAULT_KEYFRAME_INLIERS, metavar="N",
+                       help="renew the keyframe when fewer of its matches survive RANSAC "
+                            "(default %(default)s)")
+    group.add_argument("--camera", type=_camera, metavar="FX,FY,CX,CY",
+                       help="the camera matrix: each record gets the relative pose "
+                            "(essential matrix, recoverPose)")
+    group = parser.add_argument_group("output")
+    group.add_argument("--jsonl", default="-", metavar="FILE",
+                       help="one JSON record per frame (default - for stdout)")
+    group.add_argument("--video", metavar="FILE.mp4",
+                       help="the frames with the tracks of the last frames drawn on them")
+    group.add_argument("--plot", metavar="FILE.png", help="inliers and time per frame")
+    group.add_argument("--reference", metavar="FILE",
+                       help="run OpenCV's ORB (one level and eight) on the same frames and "
+                            "write its records, with a 'detector' field, as JSON Lines here")
+    group.add_argument("--quiet", "-q", action="store_true", help="no progress")
+
+
+def _frames(args):
+    from ..inputs import expand, load
+    sources = list(expand(args.inputs, frames=args.frames))
+    for source in sources:
+        if source.kind == "problem":
+            raise UsageError(f"{source.name}: {source.problem}")
+    if not sum(source.count for source in sources):
+        raise UsageError("the inputs hold no frames")
+
+    def read():
+        for source in sources:
+            for item in source.items():
+                yield item.name, load(item).pixels
+    return read, sum(source.count for source in sources)
+
+
+def _extractor(args):
+    from ..tracking import board_extractor, cpu_extractor
+    if args.port is not None:
+        return board_extractor(args.port, threshold=args.threshold, edge=args.edge,
+                               max_features=args.max_features)
+    return cpu_extractor(args.threshold, args.edge, args.max_features, backend=args.backend)
+
+
+def run(args):
+    from ..files import JsonLinesWriter, json_line
+    from ..orb import check_edge
+    from ..spec import check_integer
+    from ..tracking import orb_reference, track
+    from ..tracking.outputs import OverlayVideo, plot_records
+    check_integer("threshold", args.threshold, least=0, most=255)
+    check_edge(args.edge)
+    check_outputs(args.inputs, {option: [path] for option, path in (
+        ("--jsonl", args.jsonl), ("--video", args.video), ("--plot", args.plot),
+        ("--reference", args.reference)) if path is not None}, pictures=("--plot",))
+    read, total = _frames(args)
+    options = dict(matcher=args.matcher, ratio=args.ratio,
+                   keyframe_inliers=args.keyframe_inliers, camera=args.camera)
+    feedback = Feedback(args.quiet or args.jsonl == "-", True)
+    feedback.start(total, unit="frame")
+    runs, video = [[]], OverlayVideo(args.video) if args.video else None
+    last = {}
+
+    def remembered():   # the frame track() works on, for the video: one at a time
+        for name, pixels in read():
+            last["pixels"] = pixels
+            yield name, pixels
+    try:
+        with JsonLinesWriter(args.jsonl) as records:
+            for record in track(remembered(), extractor=_extractor(args), with_features=True,
+                                **options):
+                frame_features = record.pop("_features")
+                pairs = record.pop("_inlier_pairs")
+                if video is not None:
+                    video.add(last["pixels"], frame_features, pairs)
+                records.add(json_line(record))
+                runs[0].append(record)
+                feedback.advance()
+        if args.reference:
+            with JsonLinesWriter(args.reference) as references:
+                for levels in (1, 8):
+                    extract = orb_reference(levels, args.threshold, args.edge,
+                                            args.max_features)
+                    runs.append([])
+                    for record in track(read(), extractor=extract, **options):
+                        record = {"detector": f"orb-{levels}", **record}
+                        references.add(json_line(record))
+                        runs[-1].append(record)
+    finally:
+        feedback.stop()
+        if video is not None:
+            video.close()
+    if args.plot:
+        plot_records(runs, args.plot, labels=("cornerpipe", "orb-1", "orb-8")[:len(runs)])
+    inliers = [record["inliers"] for record in runs[0][1:]]
+    if not args.quiet:
+        median = sorted(inliers)[len(inliers) // 2] if inliers else 0
+        progress(f"track: {len(runs[0])} frames, median {median} inliers to the previous frame")
+    return ExitStatus.SUCCESS
+
