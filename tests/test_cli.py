@@ -89,7 +89,8 @@ def test_default_image_json_to_stdout(capsys):
 
 def test_json_file_one_image(capsys, tmp_path, good):
     (path, pixels), _ = good
-    out_file = tmp_path / "out" / "corners.json"  # the directory is created
+    out_file = tmp_path / "out" / "corners.json"
+    out_file.parent.mkdir()   # a results file's folder must exist (tests/test_cli_outputs.py)
     status, out, err = run(capsys, "detect", path, "--json", out_file)
     assert status == 0 and err == []
     [record] = images_of(out_file.read_text())
@@ -279,7 +280,8 @@ def test_bad_file_is_one_error_line_and_the_others_are_processed(capsys, tmp_pat
     json_file, csv_file, overlay = tmp_path / "c.json", tmp_path / "c.csv", tmp_path / "ov/o.png"
     status, out, err = run(capsys, "detect", good[0][0], bad, good[1][0], "--json", json_file,
                            "--csv", csv_file, "--overlay", overlay)
-    assert status == 2
+    # A bad image is that image's failure; an argument that names no image, a usage error.
+    assert status == (2 if kind in ("missing", "directory") else 1)
     assert len(err) == 1, err
     assert err[0].startswith(f"{ERROR}{bad}") and problem in err[0]
     # Both good images were summarised, written to JSON (a list: several images), CSV, overlays.
@@ -294,7 +296,7 @@ def test_all_bad_files_in_one_call(capsys, tmp_path, good):
     argv = [good[0][0], *[path for path, _ in bads], good[1][0]]
     status, _, err = run(capsys, "detect", *argv, "--json", json_file, "--csv", csv_file,
                          "--overlay", overlay)
-    assert status == 2
+    assert status == 2   # missing.png and folder.png name no image
     assert len(err) == len(bads)
     for line, (path, problem) in zip(err, bads):
         assert line.startswith(f"{ERROR}{path}") and problem in line
@@ -304,7 +306,7 @@ def test_all_bad_files_in_one_call(capsys, tmp_path, good):
 def test_only_a_bad_file(capsys, tmp_path):
     bad, _ = make_bad("text", tmp_path)
     status, out, err = run(capsys, "detect", bad, "--json", tmp_path / "c.json")
-    assert status == 2 and out == "" and len(err) == 1 and err[0].startswith(ERROR)
+    assert status == 1 and out == "" and len(err) == 1 and err[0].startswith(ERROR)
 
 
 def test_unwritable_output_is_one_error_line(capsys, tmp_path, good):
@@ -356,7 +358,7 @@ def test_subprocess_bad_files(tmp_path, good):
     json_file = tmp_path / "c.json"
     result = run_process("detect", good[0][0], missing, truncated, deep, "--json", json_file,
                          cwd=tmp_path, timeout=120)
-    assert result.returncode == 2
+    assert result.returncode == 2   # missing.png names no image
     assert "Traceback" not in result.stderr
     err = result.stderr.splitlines()
     assert [line.split(": ")[2] for line in err] == [str(missing), str(truncated), str(deep)]

@@ -155,7 +155,7 @@ def test_16_bit_pictures_need_an_explicit_conversion(capsys, tmp_path):
     deep = (rng.integers(0, 4096, (30, 40)) * 16).astype(np.uint16)   # 12 bits, shifted
     path = save(tmp_path / "deep.png", deep)
     status, out, err = run(capsys, "detect", path)
-    assert status == 2 and out == ""
+    assert status == 1 and out == ""   # that image's failure
     assert only_error(err) == (f"{path}: 16-bit gray images have more than 8 bits per pixel; "
                                "say how to make them 8-bit with --from-16-bit high-byte or "
                                "--from-16-bit scale (no silent rescaling)")
@@ -218,12 +218,11 @@ def test_an_interrupted_600_image_run_keeps_every_finished_image_in_valid_files(
     # The golden model is slow enough (some ms a picture) to interrupt the run half-way.
     child = process("detect", tmp_path / "many", "--backend", "reference", "--jobs", "2",
                     "--csv", csv_file, "--jsonl", jsonl_file, "--json", json_file)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and (
-            not jsonl_file.exists() or jsonl_file.read_text().count("\n") < 30):
-        time.sleep(0.02)
+    # The files are put in place at the end: the summaries say how far the run is.
+    summaries = "".join(child.stdout.readline() for _ in range(30))
     child.send_signal(signal.SIGINT)
-    out, err = child.communicate(timeout=120)
+    out, err = summaries + child.stdout.read(), child.stderr.read()
+    child.wait(timeout=120)
     assert child.returncode == 130, err
     assert "Traceback" not in err
     last = err.splitlines()[-1]
@@ -254,7 +253,7 @@ def test_an_overlay_that_fails_later_loses_no_result(capsys, tmp_path, monkeypat
     monkeypatch.setattr(runner, "write_overlay", write_overlay)
     status, out, err = run(capsys, "detect", tmp_path / "set", "--jobs", "1", "--overlay",
                            tmp_path / "ov" / "o.png", "--jsonl", tmp_path / "c.jsonl")
-    assert status == 2
+    assert status == 1
     assert only_error([line for line in err if line.startswith(ERROR)]) == \
         f"--overlay {tmp_path / 'ov' / 'o-img0001.png'}: Permission denied"
     records = jsonl_images(tmp_path / "c.jsonl")

@@ -1,20 +1,62 @@
-"""Writing output files, the same way everywhere: parent folders made as needed, JSON with
-one layout, ``-`` for standard output, and the writers that append one record at a time."""
+"""Writing output files, the same way everywhere: each file replaced whole (written beside
+its target, then moved into place, so that a reader or a failed run never meets half a file),
+JSON with one layout, ``-`` for standard output, and the writers that append one record at a
+time."""
 
+import contextlib
 import csv
 import io
 import json
+import os
+import secrets
+import shutil
+import stat
 import sys
+import tempfile
 from pathlib import Path
 
-__all__ = ["write_text", "json_text", "write_json", "csv_text", "json_line", "CsvWriter",
-           "JsonLinesWriter", "JsonListWriter"]
+__all__ = ["write_text", "json_text", "write_json", "csv_text", "json_line", "place",
+           "Staging", "staged_for", "CsvWriter", "JsonLinesWriter", "JsonListWriter"]
+
+
+def _beside(target):
+    """A new empty file, hidden, in ``target``'s folder (the same file system, so that it can
+    be moved onto ``target``), and its descriptor open for writing; created with the mode of
+    any new file (the umask applies), not mkstemp's 0600."""
+    while True:
+        path = target.with_name(f".{target.name}.{secrets.token_hex(4)}.part")
+        try:
+            return path, os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            continue
+
+
+def place(written, target):
+    """Move the file ``written`` onto ``target`` in one step, keeping the mode of the file
+    it replaces."""
+    with contextlib.suppress(FileNotFoundError):
+        os.chmod(written, stat.S_IMODE(os.stat(target).st_mode))
+    os.replace(written, target)
+
+
+def _target(path):
+    """Where writing ``path`` goes: the file a symbolic link names, not the link."""
+    return Path(os.path.realpath(path))
 
 
 def write_text(path, text):
+    """Write ``text`` to ``path`` (its folders made as needed), replacing the file whole."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text)
+    target = _target(path)
+    written, descriptor = _beside(target)
+    try:
+        with open(descriptor, "w") as file:
+            file.write(text)
+        place(written, target)
+    except BaseException:
+        written.unlink(missing_ok=True)
+        raise
     return path
 
 
@@ -44,16 +86,19 @@ class _Appender:
     """A file (``-``: standard output) that is written record by record and flushed after each,
     so that whatever ends the run later, every record written so far is in it, whole.
 
-    A record comes as its text (:func:`csv_text`, :func:`json_line`), which the caller can make
-    where the work is done, in parallel."""
+    A file goes to a hidden file beside ``path`` (whose folder must exist), which
+    :meth:`close` moves onto ``path`` (``keep``) or deletes, leaving whatever ``path`` held;
+    standard output streams. A record comes as its text (:func:`csv_text`, :func:`json_line`),
+    which the caller can make where the work is done, in parallel."""
 
     def __init__(self, path, newline=None):
+        self._written = None
         if str(path) == "-":
-            self._file, self._own = sys.stdout, False
+            self._file = sys.stdout
         else:
-            Path(path).parent.mkdir(parents=True, exist_ok=True)
-            self._file = open(path, "w", newline=newline)  # noqa: SIM115 (closed in close)
-            self._own = True
+            self._target = _target(path)
+            self._written, descriptor = _beside(self._target)
+            self._file = open(descriptor, "w", newline=newline)  # noqa: SIM115 (in close)
         self.start()
         self._file.flush()
 
@@ -67,19 +112,26 @@ class _Appender:
         self.write(text)
         self._file.flush()
 
-    def close(self):
-        try:
+    def close(self, keep=True):
+        """End the file; with ``keep`` false, a file is deleted instead of put in place."""
+        if self._written is None:
             self.end()
             self._file.flush()
-        finally:
-            if self._own:
+            return
+        try:
+            if keep:
+                self.end()
                 self._file.close()
+                place(self._written, self._target)
+        finally:
+            self._file.close()
+            self._written.unlink(missing_ok=True)
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc_info):
-        self.close()
+    def __exit__(self, exc_type, *exc_info):
+        self.close(keep=exc_type is None)
 
 
 #: A long record goes out in pieces of this many characters, each flushed: a reader that
@@ -128,3 +180,35 @@ class JsonListWriter(_Appender):
 
     def end(self):
         self._file.write("\n]}\n")
+
+
+class Staging:
+    """A hidden folder beside some outputs, where the work writes each one before it is
+    moved into place (:meth:`place`), one by one; :meth:`remove` deletes what is left.
+
+    The folder is renamed before it is deleted: a file that work left running still writes
+    goes with it, and one it starts later cannot be made (its folder is gone)."""
+
+    def __init__(self, folder):
+        self.folder = Path(tempfile.mkdtemp(prefix=".cornerpipe-", dir=folder))
+
+    def path(self, target):
+        """Where the work writes ``target`` (:func:`staged_for` gives ``target`` back)."""
+        return self.folder / Path(target).name
+
+    def place(self, target):
+        """Move the file written for ``target`` onto it, if there is one."""
+        written = self.path(target)
+        if written.exists():
+            place(written, target)
+
+    def remove(self):
+        gone = self.folder.with_name(self.folder.name + ".gone")
+        os.replace(self.folder, gone)
+        shutil.rmtree(gone, ignore_errors=True)
+
+
+def staged_for(written):
+    """The output that ``written``, a path of a :class:`Staging` folder, is for."""
+    written = Path(written)
+    return written.parent.parent / written.name

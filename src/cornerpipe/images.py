@@ -72,7 +72,8 @@ def frame_count(source):
     try:
         with _open(source) as image:
             return max(1, int(getattr(image, "n_frames", 1)))
-    except (OSError, SyntaxError, ValueError, UnidentifiedImageError):
+    except (OSError, SyntaxError, ValueError, UnidentifiedImageError,
+            Image.DecompressionBombError):
         return 1
 
 
@@ -88,6 +89,13 @@ def _16_bit_to_8(samples, how, where):
         return np.zeros(samples.shape, np.uint8), "scaled its 16-bit samples (all equal) to 0"
     scaled = np.rint((samples - low) * (255.0 / (high - low))).astype(np.uint8)
     return scaled, f"scaled its 16-bit samples {low}..{high} to 0..255"
+
+
+def _pixel_limit():
+    """The pixels a picture may have at most (Pillow's decompression-bomb limit, twice
+    ``PIL.Image.MAX_IMAGE_PIXELS``: 178,956,970 unless changed); a larger one is refused.
+    Pillow warns of one past ``MAX_IMAGE_PIXELS`` and reads it; the command line, quietly."""
+    return 2 * Image.MAX_IMAGE_PIXELS
 
 
 def read_image(source, *, name=None, frame=None, from_16_bit=None):
@@ -150,6 +158,9 @@ def read_image(source, *, name=None, frame=None, from_16_bit=None):
         raise ImageError(f"{where}: is a directory, not an image") from None
     except UnidentifiedImageError:
         raise ImageError(f"{where}: not an image Pillow can read") from None
+    except Image.DecompressionBombError:
+        raise ImageError(f"{where}: too large: more than {_pixel_limit()} pixels, Pillow's "
+                         "decompression-bomb limit") from None
     except ImageError:
         raise
     except (OSError, SyntaxError, ValueError) as error:  # truncated or corrupt data
@@ -241,5 +252,4 @@ def write_overlay(path, pixels, corners, radius=3):
     draw = ImageDraw.Draw(picture)
     for x, y in zip(corners.x.tolist(), corners.y.tolist()):
         draw.ellipse((x - radius, y - radius, x + radius, y + radius), outline=(255, 32, 32))
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    picture.save(path)
+    picture.save(path)   # into an existing folder: the command line stages its overlays

@@ -25,6 +25,7 @@ from .images import (
     video_frame_count,
     video_frames,
 )
+from .spec import ParameterError
 
 __all__ = ["Source", "Item", "expand", "load", "parse_frames", "STDIN_NAME"]
 
@@ -126,28 +127,55 @@ def _folder(path, recursive):
     return sorted(file for file in found if _is_input_file(file))
 
 
+def _slice_text(frames):
+    """``frames`` (a slice) as --frames would give it: ``10:``, ``::5``, ``3``."""
+    start, stop, step = frames.start, frames.stop, frames.step
+    if step is None and start is not None and stop == start + 1:
+        return str(start)
+    text = f"{'' if start is None else start}:{'' if stop is None else stop}"
+    return text if step is None else f"{text}:{step}"
+
+
+def _chosen(name, count, frames):
+    """The indices that ``frames`` (a slice, or None for all) chooses of ``name``'s ``count``
+    frames; ParameterError if it names none, or one past the last frame."""
+    if frames is None:
+        return range(count)
+    named = range(frames.start or 0, count if frames.stop is None else frames.stop,
+                  frames.step or 1)
+    if not named:
+        raise ParameterError("frames", f"{_slice_text(frames)} names no frame")
+    if named[-1] >= count:
+        span = f" (0 to {count - 1})" if count else ""
+        raise ParameterError("frames", f"{_slice_text(frames)} is outside {name}, which has "
+                                       f"{count} frames{span}")
+    return range(count)[frames]
+
+
 def _file_source(path, frames):
     name = str(path)
     if is_video(path):
-        indices = range(video_frame_count(path))[frames]
-        return Source(name, "video", path=path, indices=indices)
+        return Source(name, "video", path=path,
+                      indices=_chosen(name, video_frame_count(path), frames))
     count = frame_count(path)
     if count > 1:
-        return Source(name, "frames", path=path, indices=range(count)[frames])
+        return Source(name, "frames", path=path, indices=_chosen(name, count, frames))
     return Source(name, "picture", path=path)
 
 
 def expand(arguments, *, recursive=False, frames=None, stdin=None):
     """The :class:`Source` objects the command-line ``arguments`` name, in order; an argument
-    that names nothing usable gives a source of kind "problem" that says why, in its place.
+    that names no image (no such file, a folder without pictures, a pattern that matches no
+    file) gives a source of kind "problem" that says why, in its place.
 
     A folder gives its pictures and videos (those with an extension Pillow or PyAV reads),
     sorted by name, and with ``recursive`` those of its subfolders too; an argument that is
     no file but holds ``*``, ``?`` or ``[`` is a glob pattern (``**`` spans folders); ``-``
     is a picture on ``stdin`` (a binary file). ``frames`` (a slice) chooses the frames of
-    videos and of pictures with several frames or pages. No arguments: the built-in default.
+    videos and of pictures with several frames or pages; one that names no frame, or one past
+    the last of such a file, raises :class:`~cornerpipe.spec.ParameterError` (``frames``).
+    No arguments: the built-in default.
     """
-    frames = frames if frames is not None else slice(None)
     if not arguments:
         return [Source("camera", "default")]
     sources = []
@@ -156,6 +184,9 @@ def expand(arguments, *, recursive=False, frames=None, stdin=None):
         sources.append(Source(argument, "problem", problem=message))
 
     def add_file(path):
+        if not path.exists():
+            problem(str(path), f"{path}: no such file")
+            return
         try:
             sources.append(_file_source(path, frames))
         except ImageError as error:
@@ -170,7 +201,8 @@ def expand(arguments, *, recursive=False, frames=None, stdin=None):
                 continue
             data = stdin.read()
             count = frame_count(data)
-            sources.append(Source(STDIN_NAME, "frames", data=data, indices=range(count)[frames])
+            sources.append(Source(STDIN_NAME, "frames", data=data,
+                                  indices=_chosen(STDIN_NAME, count, frames))
                            if count > 1 else Source(STDIN_NAME, "picture", data=data))
         elif path.is_dir():
             files = _folder(path, recursive)
@@ -190,5 +222,5 @@ def expand(arguments, *, recursive=False, frames=None, stdin=None):
             for file in files:
                 add_file(file)
         else:
-            add_file(path)   # a missing or unreadable file is reported when it is read
+            add_file(path)   # an unreadable file is reported when it is read
     return sources

@@ -2,16 +2,28 @@
 what a run says (notes, summaries, the progress bar), and the run over every image through
 the batch engine, with its exit status."""
 
+import contextlib
 import itertools
 import os
 import signal
 import sys
 import threading
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from PIL import Image
+
 from ..batch import connect, ordered_map
-from ..files import CsvWriter, JsonLinesWriter, JsonListWriter, csv_text, json_line
+from ..files import (
+    CsvWriter,
+    JsonLinesWriter,
+    JsonListWriter,
+    Staging,
+    csv_text,
+    json_line,
+    staged_for,
+)
 from ..images import ImageError, write_overlay
 from ..inputs import expand, load
 from ..results import CSV_HEADER, JSON_SCHEMA
@@ -44,16 +56,19 @@ def per_image_paths(template, names):
     return paths
 
 
-def output_problem(path):
+def output_problem(path, new_folders=None):
     """Why ``path`` cannot be written (None if it can): checked before any work, so that a
-    run does not end with results it cannot keep."""
+    run does not end with results it cannot keep. ``new_folders``: how many missing folders
+    above it the run makes (None: every one)."""
     if path.is_dir():
         return "is a directory"
     if path.exists():
         return None if os.access(path, os.W_OK) else "is not writable"
-    folder = path.parent
+    folder, missing = path.parent, 0
     while not folder.exists():
-        folder = folder.parent
+        if missing == new_folders:
+            return f"cannot be made: {folder} does not exist"
+        folder, missing = folder.parent, missing + 1
     if not folder.is_dir():
         return f"cannot be made: {folder} is not a directory"
     return None if os.access(folder, os.W_OK | os.X_OK) else f"cannot be made in {folder}"
@@ -71,10 +86,12 @@ def _picture_extension_problem(path):
             f"{known}")
 
 
-def check_outputs(inputs, outputs, pictures=()):
+def check_outputs(inputs, outputs, pictures=(), new_folders=None):
     """Refuse, before any work: two outputs to standard output, an output that is one of the
     ``inputs`` or another output, and one that cannot be written. ``outputs`` maps each
-    option (as typed) to its paths; the options in ``pictures`` write pictures."""
+    option (as typed) to its paths; the options in ``pictures`` write pictures;
+    ``new_folders`` maps an option to the missing folders above its files that the run makes
+    (:func:`output_problem`; an option not in it: every one)."""
     to_stdout = [option for option, paths in outputs.items() if "-" in map(str, paths)]
     if len(to_stdout) > 1:
         raise UsageError(f"{' and '.join(to_stdout)} both write to standard output ('-'); "
@@ -89,7 +106,7 @@ def check_outputs(inputs, outputs, pictures=()):
                 raise UsageError(f"{option} {path} is {taken[where]}: it would be "
                                  "overwritten")
             taken[where] = f"also written by {option}"
-            problem = output_problem(path) or (
+            problem = output_problem(path, (new_folders or {}).get(option)) or (
                 _picture_extension_problem(path) if option in pictures else None)
             if problem:
                 raise UsageError(f"{option} {path} {problem}")
@@ -156,19 +173,21 @@ class Outcome:
     corners: object = None
     info: dict = field(default_factory=dict)
     note: str = ""
-    problem: str | None = None   # the image could not be used: one error line, exit 2
-    failure: str | None = None   # the work went wrong: one error line, exit 1
+    problem: str | None = None   # the argument names no image: one error line, exit 2
+    failure: str | None = None   # the image cannot be used or its work failed: exit 1
     extra: dict = field(default_factory=dict)   # more of the image's JSON record
     texts: dict = field(default_factory=dict)   # "csv", "record": what the writers append
 
 
 def read(item, from_16_bit):
-    """(the image of ``item``, None), or (None, the :class:`Outcome` that says why it cannot
-    be used)."""
+    """(the image of ``item``, None), or (None, the :class:`Outcome` that says why there is
+    none: the argument names no image, or the image cannot be used)."""
+    if item.problem is not None:
+        return None, Outcome(item.name, problem=item.problem)
     try:
         return load(item, from_16_bit), None
     except ImageError as problem:
-        return None, Outcome(item.name, problem=problem.worded(option_name))
+        return None, Outcome(item.name, failure=problem.worded(option_name))
 
 
 def with_texts(outcome, formats):
@@ -192,24 +211,99 @@ def with_overlay(outcome, image, overlay):
         try:
             write_overlay(overlay, image.pixels, outcome.corners)
         except OSError as problem:
-            outcome.problem = f"--overlay {overlay}: {problem.strerror or problem}"
+            outcome.failure = f"--overlay {staged_for(overlay)}: {problem.strerror or problem}"
     return outcome
 
 
-def _interrupt_flag():
-    """An Event set by the first Ctrl-C (the second raises KeyboardInterrupt as usual), and
-    a function that puts the old handler back."""
-    stop = threading.Event()
-    if threading.current_thread() is not threading.main_thread():
-        return stop, lambda: None
+class _Signals:
+    """What the first Ctrl-C (SIGINT) or SIGTERM does while images are worked on: it sets
+    ``stop``, which ends the batch at once; the second raises KeyboardInterrupt, which ends
+    the process without finishing the files. Used as a context manager, which puts the
+    previous handlers back."""
+    NUMBERS = (signal.SIGINT, signal.SIGTERM)
 
-    def handler(signum, frame):
-        if stop.is_set():
+    def __init__(self):
+        self.stop, self.number = threading.Event(), None
+        self._previous = {}
+
+    def _handle(self, number, frame):
+        if self.stop.is_set():
             raise KeyboardInterrupt
-        stop.set()
+        self.number = number
+        self.stop.set()
 
-    previous = signal.signal(signal.SIGINT, handler)
-    return stop, lambda: signal.signal(signal.SIGINT, previous)
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self._previous = {number: signal.signal(number, self._handle)
+                              for number in self.NUMBERS}
+        return self
+
+    def __exit__(self, *exc_info):
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+
+    @property
+    def status(self):
+        return (ExitStatus.TERMINATED if self.number == signal.SIGTERM
+                else ExitStatus.INTERRUPTED)
+
+
+class _Files:
+    """The files of a run over images. --csv, --jsonl and --json are written beside their
+    files and moved into place at the end (:meth:`close`) if an image was recorded; the
+    per-image files (``paths``: --overlay, --vcd) are written by the work into a staging
+    folder beside them (:meth:`work_paths`), and moved into place one by one as the images'
+    outcomes come (:meth:`finish`). A folder of per-image files is made if missing (its
+    parent was checked), and removed again if it stays empty."""
+
+    def __init__(self, args, paths):
+        self.writers, self._paths, self._made, self._staging = [], paths, [], {}
+        try:
+            if args.csv:
+                self.writers.append(("csv", CsvWriter(args.csv, CSV_HEADER)))
+            if args.jsonl:
+                self.writers.append(("record", JsonLinesWriter(args.jsonl)))
+            if args.json:
+                self.writers.append(("record", JsonListWriter(
+                    args.json, {"schema": JSON_SCHEMA}, "images")))
+            for folder in dict.fromkeys(Path(path).parent for each in paths.values()
+                                        for path in each):
+                if not folder.exists():
+                    folder.mkdir()
+                    self._made.append(folder)
+                self._staging[folder] = Staging(folder)
+        except BaseException:
+            self.close(keep=False)
+            raise
+
+    def _staged(self, option, index):
+        target = Path(self._paths[option][index])
+        return self._staging[target.parent], target
+
+    def work_paths(self, index):
+        """Where the work on image ``index`` writes its per-image files: option -> path."""
+        return {option: staging.path(target) for option in self._paths
+                for staging, target in [self._staged(option, index)]}
+
+    def finish(self, outcome, index):
+        """Write the records of ``outcome``, image ``index``, and put its files in place."""
+        if outcome.corners is not None:
+            for kind, writer in self.writers:
+                writer.add(outcome.texts[kind])
+        for option in self._paths:
+            staging, target = self._staged(option, index)
+            staging.place(target)
+
+    def close(self, keep):
+        try:
+            for _, writer in self.writers:
+                writer.close(keep)
+        finally:
+            for staging in self._staging.values():
+                staging.remove()
+            for folder in reversed(self._made):
+                with contextlib.suppress(OSError):   # not empty: it holds files now
+                    folder.rmdir()
 
 
 def output_formats(args):
@@ -225,9 +319,11 @@ def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
 
     ``task`` returns an :class:`Outcome` with the texts of :func:`output_formats`. ``paths``
     maps --overlay and the options in ``per_image_outputs`` (option -> template, such as
-    --vcd) to the image's own file, all of them checked before any work. Returns the exit
-    status: 130 when interrupted (with every image finished before written, and the files
-    complete), else 2 when some image could not be used, else 1 when some task failed, else 0.
+    --vcd) to where the task writes the image's own file, all of them checked before any
+    work (see :class:`_Files`). Returns the exit status: 130 (143 for SIGTERM) when
+    interrupted, with every image finished before written and the files complete; else 2
+    when some argument named no image; else 1 when some image could not be used or its
+    work failed; else 0.
     """
     stdout_busy = "-" in (args.json, args.csv, args.jsonl)
     feedback = Feedback(args.quiet, to_stderr=stdout_busy)
@@ -245,8 +341,12 @@ def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
     outputs = {option: [value] if value else [] for option, value in
                (("--json", args.json), ("--jsonl", args.jsonl), ("--csv", args.csv))}
     outputs.update(paths)
+    # The files of records go into folders that exist; a per-image file's folder is made.
     check_outputs([source.path for source in sources if source.path is not None], outputs,
-                  pictures=("--overlay",))
+                  pictures=("--overlay",),
+                  new_folders={option: int(option in paths) for option in outputs})
+    # Pillow warns (in two lines) of pictures between its limit and twice it, and reads them.
+    warnings.simplefilter("ignore", Image.DecompressionBombWarning)
     if scheduler is None:
         return _run_and_write(args, task, summary_lines, sources, paths, total, feedback,
                               jobs=jobs)
@@ -260,56 +360,46 @@ def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
 def _run_and_write(args, task, summary_lines, sources, paths, total, feedback, *, jobs=1,
                    scheduler=None):
     """:func:`run_on_images` once its outputs are checked: open them, run, write."""
-    writers = []
-    try:
-        if args.csv:
-            writers.append(("csv", CsvWriter(args.csv, CSV_HEADER)))
-        if args.jsonl:
-            writers.append(("record", JsonLinesWriter(args.jsonl)))
-        if args.json:
-            writers.append(("record", JsonListWriter(args.json, {"schema": JSON_SCHEMA},
-                                                     "images")))
-    except BaseException:
-        for _, writer in writers:
-            writer.close()
-        raise
-    items = (item for source in sources for item in source.items())
-    work = ((item, {option: each[index] for option, each in paths.items()})
-            for index, item in enumerate(items))
-    status, done = ExitStatus.SUCCESS, 0
-    stop, restore = _interrupt_flag()
-    feedback.start(total)
-    try:
-        for outcome in ordered_map(task, work, jobs=jobs, scheduler=scheduler):
-            if outcome.corners is not None:
-                for kind, writer in writers:
-                    writer.add(outcome.texts[kind])
-            if outcome.note:
-                feedback.note(f"{outcome.name}: {outcome.note}")
-            if outcome.problem is not None:
-                error(outcome.problem)
-                status = ExitStatus.USAGE
-            if outcome.failure is not None:
-                error(outcome.failure)
-            if outcome.failure is not None or outcome.info.get("failed"):
-                status = max(status, ExitStatus.FAILURE)
-            if outcome.corners is not None:
-                for line in summary_lines(outcome):
-                    feedback.summary(line)
-            done += 1
-            feedback.advance()
-            if stop.is_set():
-                break
-    except KeyboardInterrupt:
-        stop.set()
-    finally:
-        restore()
-        feedback.stop()
-        for _, writer in writers:
-            writer.close()
-    if stop.is_set():
+    given = {"items": 0, "all": False}
+
+    def work(files):
+        items = (item for source in sources for item in source.items())
+        for index, item in enumerate(items):
+            given["items"] += 1
+            yield item, files.work_paths(index)
+        given["all"] = True
+
+    status, done, keep = ExitStatus.SUCCESS, 0, False
+    with _Signals() as signals:
+        files = _Files(args, paths)
+        feedback.start(total)
+        try:
+            for outcome in ordered_map(task, work(files), jobs=jobs, scheduler=scheduler,
+                                       stop=signals.stop):
+                files.finish(outcome, done)
+                # A run that records no image leaves the files of records as they were.
+                keep = keep or outcome.corners is not None
+                if outcome.note:
+                    feedback.note(f"{outcome.name}: {outcome.note}")
+                for message in (outcome.problem, outcome.failure):
+                    if message is not None:
+                        error(message)
+                if outcome.problem is not None:
+                    status = ExitStatus.USAGE
+                elif outcome.failure is not None or outcome.info.get("failed"):
+                    status = max(status, ExitStatus.FAILURE)
+                if outcome.corners is not None:
+                    for line in summary_lines(outcome):
+                        feedback.summary(line)
+                done += 1
+                feedback.advance()
+        except KeyboardInterrupt:   # a second signal: end now, the files as they were
+            keep = False
+            raise
+        finally:
+            feedback.stop()
+            files.close(keep)
+    if not (given["all"] and done == given["items"]):
         error(f"interrupted after {done} of {total} images")
-        return ExitStatus.INTERRUPTED
+        return signals.status
     return status
-
-

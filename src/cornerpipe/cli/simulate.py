@@ -100,7 +100,7 @@ def _task(work, *, params, args, progress):
                               failure=f"{image.name}: the processor broke the stream "
                                       f"contract: {error}")
     if problem is not None:
-        return runner.Outcome(image.name, note=image.note, problem=f"{image.name}: {problem}")
+        return runner.Outcome(image.name, note=image.note, failure=f"{image.name}: {problem}")
     model = corner_maps(image.pixels, params)
     mismatches = int(np.count_nonzero((result.maps.corner != model.corner)
                                       | (result.maps.score != model.score)
