@@ -105,7 +105,7 @@ STOP_LATENCY = 0.05
 class _Threads(Executor):
     """``jobs`` daemon threads that run the calls submitted: a stopped map leaves the running
     calls behind, which a ThreadPoolExecutor would not let the process do (its threads are
-    joined at exit)."""
+    joined at exit, so the process would wait for them to end)."""
 
     def __init__(self, jobs):
         self._calls = queue.SimpleQueue()

@@ -141,11 +141,11 @@ def _chosen(name, count, frames):
     frames; ParameterError if it names none, or one past the last frame."""
     if frames is None:
         return range(count)
-    named = range(frames.start or 0, count if frames.stop is None else frames.stop,
-                  frames.step or 1)
-    if not named:
+    start = frames.start or 0
+    named = range(start, frames.stop, frames.step or 1) if frames.stop is not None else None
+    if named is not None and not named:
         raise ParameterError("frames", f"{_slice_text(frames)} names no frame")
-    if named[-1] >= count:
+    if (start if named is None else named[-1]) >= count:   # START: is every frame from START
         span = f" (0 to {count - 1})" if count else ""
         raise ParameterError("frames", f"{_slice_text(frames)} is outside {name}, which has "
                                        f"{count} frames{span}")
