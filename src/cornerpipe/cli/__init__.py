@@ -3,9 +3,10 @@
 ``run``, on top of :mod:`.options` (the parser, the argument types and the shared options) and
 :mod:`.runner` (the run over images).
 
-Every failure the user can cause (a bad option, a bad file, a tool or an extra that is missing)
-ends as one line on stderr and exit status 2; a bad file does not stop the other files of the
-same call. The parameters are checked where the library checks them
+Every failure the user can cause (a bad option, an argument that names no file, a tool or an
+extra that is missing) ends as one line on stderr and exit status 2; a picture that cannot be
+used is that picture's failure (one line, exit status 1), and the other files of the same call
+go on. The parameters are checked where the library checks them
 (:func:`cornerpipe.spec.resolve_params`, :meth:`cornerpipe.gateware.ProcessorConfig.create`),
 whose :class:`~cornerpipe.spec.ParameterError` names the parameter: :func:`main` says it in the
 words of the command line (``max_width`` is ``--max-width``, or the option as it was typed).
@@ -21,16 +22,18 @@ __all__ = ["ExitStatus", "build_parser", "main"]
 class ExitStatus(enum.IntEnum):
     """The exit statuses of ``cornerpipe``."""
     SUCCESS = 0
-    #: The work went wrong: a simulation that differs from the golden model, a board that
-    #: dropped keypoints, a timing not met, a report row without results.
+    #: The work went wrong: a picture that cannot be used, a simulation that differs from the
+    #: golden model, a board that dropped keypoints, a timing not met, a report row without
+    #: results.
     FAILURE = 1
     #: The user can fix it: a bad option or file, a missing tool or extra.
     USAGE = 2
-    #: Ctrl-C (128 + SIGINT).
+    #: Ctrl-C (128 + SIGINT), and a run over images that SIGINT stopped.
     INTERRUPTED = 130
     #: The reader of standard output went away (128 + SIGPIPE).
     BROKEN_PIPE = 141
-    #: Terminated (128 + SIGTERM), as ``board simulate`` ends.
+    #: Terminated (128 + SIGTERM), as ``board simulate`` ends, and a run over images that
+    #: SIGTERM stopped.
     TERMINATED = 143
 
 

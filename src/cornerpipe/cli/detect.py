@@ -18,7 +18,9 @@ from .options import (
 
 
 def add_parser(subparsers):
-    add_command(subparsers, "detect", run, "detect corners in images on the CPU", _arguments)
+    parser = add_command(subparsers, "detect", run, "detect corners in images on the CPU",
+                         _arguments)
+    parser.epilog = runner.EXIT_STATUSES
 
 
 def _arguments(parser):

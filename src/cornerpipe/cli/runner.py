@@ -30,6 +30,15 @@ from ..results import CSV_HEADER, JSON_SCHEMA
 from . import ExitStatus
 from .options import UsageError, option_name
 
+#: The exit statuses of a run over images, for its --help (README.md says the same).
+EXIT_STATUSES = (
+    "exit status: 0 when every image was done; 1 when some image failed (it could not be read, "
+    "or not as 8-bit gray, or was too large; its overlay could not be written; its simulation "
+    "differs from the golden model), the others done and recorded; 2 for a usage error (a bad "
+    "option, an output refused, an argument that names no image: a missing file, an empty "
+    "folder, a glob that matches nothing), in one line; 130 when interrupted by Ctrl-C, 143 by "
+    "SIGTERM, with the images finished before in the files.")
+
 
 def _image_label(name):
     """The part of an image's name that goes into its overlay's or waveform's file name:

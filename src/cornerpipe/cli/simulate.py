@@ -23,8 +23,10 @@ from .options import (
 
 
 def add_parser(subparsers):
-    add_command(subparsers, "simulate", run, "stream images through the FPGA processor in a "
-                "simulator and check it against the golden model", _arguments, ("hdl",))
+    parser = add_command(subparsers, "simulate", run, "stream images through the FPGA "
+                         "processor in a simulator and check it against the golden model",
+                         _arguments, ("hdl",))
+    parser.epilog = runner.EXIT_STATUSES
 
 
 def _arguments(parser):
