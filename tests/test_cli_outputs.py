@@ -211,6 +211,33 @@ def test_a_run_that_completed_is_never_reported_as_interrupted(capsys, tmp_path,
     assert len(jsonl_names(tmp_path / "c.jsonl")) == 3
 
 
+def test_a_second_ctrl_c_ends_the_run_without_finishing_the_files(capsys, tmp_path,
+                                                                   monkeypatch):
+    import cornerpipe.files
+    pictures_in(tmp_path / "set", 3)
+    outputs = earlier_outputs(tmp_path)
+    before = digests(tmp_path)
+    module = sys.modules["cornerpipe.detect"]
+    real_detect, real_place = module.detect, cornerpipe.files.place
+
+    def detect(*args, **options):   # the first Ctrl-C, during the second image
+        if detect.calls == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+        detect.calls += 1
+        return real_detect(*args, **options)
+
+    def place(*args):   # the second, as the files are being finished
+        os.kill(os.getpid(), signal.SIGINT)
+        real_place(*args)
+
+    detect.calls = 0
+    monkeypatch.setattr(module, "detect", detect)
+    monkeypatch.setattr(cornerpipe.files, "place", place)
+    status, _, err = run(capsys, "detect", tmp_path / "set", "--jobs", "1", *outputs)
+    assert status == 130 and err == [f"{ERROR}interrupted"]
+    assert digests(tmp_path) == before   # and nothing left beside them
+
+
 def read_lines(stream, count, seconds=120):
     lines, deadline = [], time.monotonic() + seconds
     while len(lines) < count and time.monotonic() < deadline:

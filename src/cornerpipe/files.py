@@ -92,7 +92,7 @@ class _Appender:
     which the caller can make where the work is done, in parallel."""
 
     def __init__(self, path, newline=None):
-        self._written = None
+        self._written, self._closed = None, False
         if str(path) == "-":
             self._file = sys.stdout
         else:
@@ -113,7 +113,11 @@ class _Appender:
         self._file.flush()
 
     def close(self, keep=True):
-        """End the file; with ``keep`` false, a file is deleted instead of put in place."""
+        """End the file; with ``keep`` false, a file is deleted instead of put in place. Once
+        closed, closing again does nothing."""
+        if self._closed:
+            return
+        self._closed = True
         if self._written is None:
             self.end()
             self._file.flush()

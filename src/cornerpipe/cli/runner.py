@@ -304,15 +304,22 @@ class _Files:
             staging.place(target)
 
     def close(self, keep):
-        try:
+        """Put the files of records in place (``keep``) or drop them, and remove the staging
+        folders; whatever interrupts it (a second Ctrl-C), what is left is dropped."""
+        with contextlib.ExitStack() as cleanup:   # its callbacks run last first, each of them
+            for folder in self._made:
+                cleanup.callback(_remove_if_empty, folder)
+            for staging in self._staging.values():
+                cleanup.callback(staging.remove)
+            for _, writer in self.writers:
+                cleanup.callback(writer.close, False)   # a writer closed already: nothing
             for _, writer in self.writers:
                 writer.close(keep)
-        finally:
-            for staging in self._staging.values():
-                staging.remove()
-            for folder in reversed(self._made):
-                with contextlib.suppress(OSError):   # not empty: it holds files now
-                    folder.rmdir()
+
+
+def _remove_if_empty(folder):
+    with contextlib.suppress(OSError):   # not empty: it holds files now
+        folder.rmdir()
 
 
 def output_formats(args):
