@@ -205,9 +205,10 @@ def with_texts(outcome, formats):
     corners = outcome.corners
     if corners is not None:
         if "csv" in formats:
-            outcome.texts["csv"] = csv_text(zip(itertools.repeat(outcome.name),
-                                                corners.x.tolist(), corners.y.tolist(),
-                                                corners.score.tolist()))
+            columns = [corners.x.tolist(), corners.y.tolist(), corners.score.tolist()]
+            if corners.harris is not None:
+                columns.append(corners.harris.tolist())
+            outcome.texts["csv"] = csv_text(zip(itertools.repeat(outcome.name), *columns))
         if "record" in formats:
             outcome.texts["record"] = json_line({**corners.to_dict(outcome.name),
                                                  **outcome.extra})
@@ -265,11 +266,11 @@ class _Files:
     outcomes come (:meth:`finish`). A folder of per-image files is made if missing (its
     parent was checked), and removed again if it stays empty."""
 
-    def __init__(self, args, paths):
+    def __init__(self, args, paths, csv_header):
         self.writers, self._paths, self._made, self._staging = [], paths, [], {}
         try:
             if args.csv:
-                self.writers.append(("csv", CsvWriter(args.csv, CSV_HEADER)))
+                self.writers.append(("csv", CsvWriter(args.csv, csv_header)))
             if args.jsonl:
                 self.writers.append(("record", JsonLinesWriter(args.jsonl)))
             if args.json:
@@ -329,7 +330,7 @@ def output_formats(args):
 
 
 def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
-                  scheduler=None):
+                  scheduler=None, csv_header=CSV_HEADER):
     """Run ``task((item, paths))`` on every image the arguments name, through the batch
     engine, and write each result as it comes, in input order.
 
@@ -339,7 +340,8 @@ def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
     work (see :class:`_Files`). Returns the exit status: 130 (143 for SIGTERM) when
     interrupted, with every image finished before written and the files complete; else 2
     when some argument named no image; else 1 when some image could not be used or its
-    work failed; else 0.
+    work failed; else 0. ``csv_header`` is the --csv file's first row (its columns are the
+    corners' rows).
     """
     stdout_busy = "-" in (args.json, args.csv, args.jsonl)
     feedback = Feedback(args.quiet, to_stderr=stdout_busy)
@@ -365,16 +367,16 @@ def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
     warnings.simplefilter("ignore", Image.DecompressionBombWarning)
     if scheduler is None:
         return _run_and_write(args, task, summary_lines, sources, paths, total, feedback,
-                              jobs=jobs)
+                              jobs=jobs, csv_header=csv_header)
     # The cluster is reached before any output is opened: an address that leads nowhere
     # must not cost the results an earlier run left in those files.
     with connect(scheduler) as client:
         return _run_and_write(args, task, summary_lines, sources, paths, total, feedback,
-                              scheduler=client)
+                              scheduler=client, csv_header=csv_header)
 
 
 def _run_and_write(args, task, summary_lines, sources, paths, total, feedback, *, jobs=1,
-                   scheduler=None):
+                   scheduler=None, csv_header=CSV_HEADER):
     """:func:`run_on_images` once its outputs are checked: open them, run, write."""
     given = {"items": 0, "all": False}
 
@@ -387,7 +389,7 @@ def _run_and_write(args, task, summary_lines, sources, paths, total, feedback, *
 
     status, done, keep = ExitStatus.SUCCESS, 0, False
     with _Signals() as signals:
-        files = _Files(args, paths)
+        files = _Files(args, paths, csv_header)
         feedback.start(total)
         try:
             for outcome in ordered_map(task, work(files), jobs=jobs, scheduler=scheduler,
