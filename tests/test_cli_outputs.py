@@ -17,6 +17,13 @@ from PIL import Image
 from pictures import picture
 from support import ERROR, only_error, process, run, save
 
+@pytest.fixture(autouse=True, scope="module")
+def _kernel_loaded():
+    """The CPU kernel loaded (or compiled) first: ``detect`` then says nothing of it."""
+    from cornerpipe.cpu import warm_up
+    warm_up()
+
+
 EARLIER = {"c.csv": "image,x,y,score\nold.png,1,2,3\n",
            "c.jsonl": '{"image": "old.png"}\n',
            "c.json": '{"schema": 1, "images": [{"image": "old.png"}]}\n'}
