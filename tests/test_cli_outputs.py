@@ -200,6 +200,25 @@ def test_a_picture_of_a_mode_not_taken_is_that_pictures_failure(capsys, tmp_path
 
 # --- interrupts ---------------------------------------------------------------------------
 
+def test_a_stopped_map_ends_at_once_and_leaves_its_calls_behind():
+    import threading
+
+    from cornerpipe.batch import ordered_map
+    stop, release = threading.Event(), threading.Event()
+
+    def call(seconds):
+        release.wait(seconds)
+        return seconds
+
+    results = ordered_map(call, [0, 30, 30, 30], jobs=2, stop=stop)
+    assert next(results) == 0
+    threading.Timer(0.2, stop.set).start()
+    start = time.monotonic()
+    assert list(results) == []
+    assert time.monotonic() - start < 1   # not the 30 s of the calls in flight
+    release.set()
+
+
 def test_a_run_that_completed_is_never_reported_as_interrupted(capsys, tmp_path, monkeypatch):
     from cornerpipe.cli import runner
     pictures_in(tmp_path / "set", 3)

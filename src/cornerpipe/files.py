@@ -195,6 +195,8 @@ class Staging:
 
     def __init__(self, folder):
         self.folder = Path(tempfile.mkdtemp(prefix=".cornerpipe-", dir=folder))
+        # mkdtemp's 0700 would keep out a cluster's workers that may write in ``folder``.
+        os.chmod(self.folder, stat.S_IMODE(os.stat(folder).st_mode))
 
     def path(self, target):
         """Where the work writes ``target`` (:func:`staged_for` gives ``target`` back)."""
