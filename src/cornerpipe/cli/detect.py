@@ -10,10 +10,12 @@ from . import runner
 from .options import (
     add_command,
     add_detection_options,
+    add_grid_options,
     add_image_options,
     add_jobs_option,
     add_mask_option,
     add_scheduler_option,
+    grid_from_args,
     mask_from_args,
     option_name,
     params_from_args,
@@ -38,13 +40,15 @@ def _arguments(parser):
     parser.add_argument("--max-corners", type=positive_int, metavar="N",
                         help="keep the N corners ranked highest per image (by --rank), "
                              "written strongest first (of equal ones, the first in raster "
-                             "order first); without it, every corner in raster order")
+                             "order first); without it, every corner in raster order; with "
+                             "--grid, of the grid's corners, every cell's best first")
     parser.add_argument("--rank", choices=RANKS, default="score",
-                        help="what --max-corners ranks by: the score (the default) or the "
-                             "Harris response of OpenCV's ORB (implies --harris)")
+                        help="what --max-corners and --grid rank by: the score (the default) "
+                             "or the Harris response of OpenCV's ORB (implies --harris)")
     parser.add_argument("--harris", action="store_true",
                         help="give each corner its Harris response, as OpenCV's ORB computes "
                              "it: a harris field in --json/--jsonl, a harris column in --csv")
+    add_grid_options(parser)
     group = parser.add_argument_group("throughput")
     add_jobs_option(group, "images detected")
     add_scheduler_option(group, "the batch", "the files")
@@ -52,25 +56,29 @@ def _arguments(parser):
 
 def run(args):
     params, mask = params_from_args(args), mask_from_args(args)
+    grid = grid_from_args(args, params)
     jobs = args.jobs if args.jobs is not None else default_jobs()
     if args.backend == "cpu" and args.scheduler is None:
         _warm_up_cpu(runner.Feedback(args.quiet, True))
     harris = args.harris or args.rank == "harris"
     task = functools.partial(_task, params=params, backend=args.backend,
                              max_corners=args.max_corners, mask=mask, rank=args.rank,
-                             harris=harris, from_16_bit=args.from_16_bit,
+                             harris=harris, grid=grid, from_16_bit=args.from_16_bit,
                              formats=runner.output_formats(args))
+
+    described = params.describe() if grid is None else f"{params.describe()}, {grid.describe()}"
 
     def summary(outcome):
         corners = outcome.corners
-        yield (f"{outcome.name}: {corners.width} x {corners.height}, {params.describe()}: "
+        yield (f"{outcome.name}: {corners.width} x {corners.height}, {described}: "
                f"{len(corners)} corners in {outcome.info['seconds'] * 1e3:.1f} ms")
 
     return runner.run_on_images(args, task, summary, jobs=jobs, scheduler=args.scheduler,
                                 csv_header=CSV_HARRIS_HEADER if harris else CSV_HEADER)
 
 
-def _task(work, *, params, backend, max_corners, mask, rank, harris, from_16_bit, formats):
+def _task(work, *, params, backend, max_corners, mask, rank, harris, grid, from_16_bit,
+          formats):
     """Load, detect and (for ``--overlay``) draw one image: what runs on a thread or a Dask
     worker. ``work`` is an (Item, {option: path}) pair."""
     from ..detect import detect
@@ -82,7 +90,7 @@ def _task(work, *, params, backend, max_corners, mask, rank, harris, from_16_bit
     start = time.perf_counter()
     try:
         corners = detect(image.pixels, params, backend=backend, max_corners=max_corners,
-                         mask=mask, rank=rank, harris=harris)
+                         mask=mask, rank=rank, harris=harris, grid=grid)
     except ParameterError as error:   # a --mask of another size than this image's
         return runner.Outcome(image.name, note=image.note,
                               problem=f"{image.name}: {error.worded(option_name)}")
