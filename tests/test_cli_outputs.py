@@ -17,6 +17,7 @@ from PIL import Image
 from pictures import picture
 from support import ERROR, only_error, process, run, save
 
+
 @pytest.fixture(autouse=True, scope="module")
 def _kernel_loaded():
     """The CPU kernel loaded (or compiled) first: ``detect`` then says nothing of it."""
