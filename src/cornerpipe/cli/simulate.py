@@ -25,8 +25,10 @@ from .options import (
 
 
 def add_parser(subparsers):
-    add_command(subparsers, "simulate", run, "stream images through the FPGA processor in a "
-                "simulator and check it against the golden model", _arguments, ("hdl",))
+    parser = add_command(subparsers, "simulate", run, "stream images through the FPGA "
+                         "processor in a simulator and check it against the golden model",
+                         _arguments, ("hdl",))
+    parser.epilog = runner.EXIT_STATUSES
 
 
 def _arguments(parser):
@@ -103,7 +105,7 @@ def _task(work, *, params, mask, args, progress):
                               failure=f"{image.name}: the processor broke the stream "
                                       f"contract: {error}")
     if problem is not None:
-        return runner.Outcome(image.name, note=image.note, problem=f"{image.name}: {problem}")
+        return runner.Outcome(image.name, note=image.note, failure=f"{image.name}: {problem}")
     model = corner_maps(image.pixels, params, mask=mask)
     mismatches = int(np.count_nonzero((result.maps.corner != model.corner)
                                       | (result.maps.score != model.score)
