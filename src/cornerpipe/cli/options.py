@@ -3,16 +3,12 @@ subcommand takes (each defined here once), and the library's parameters in the w
 command line (:func:`option_name`, :func:`spelled`)."""
 
 import argparse
-import re
 
 from .. import spec
 from ..batch import default_jobs
 from ..extras import need
 from ..images import FROM_16_BIT
 from ..inputs import parse_frames
-
-#: A Verilog (and SystemVerilog) simple identifier.
-VERILOG_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_$]*")
 
 
 class UsageError(Exception):
@@ -122,12 +118,6 @@ def seed_list(text):
     if len(set(seeds)) != len(seeds):
         raise argparse.ArgumentTypeError(f"expected distinct seeds, not {text!r}")
     return seeds
-
-
-def check_module_name(name):
-    if not VERILOG_IDENTIFIER.fullmatch(name):
-        raise UsageError(f"--name must be a Verilog identifier (a letter or _, then letters, "
-                         f"digits, _ or $), not {name!r}")
 
 
 # -- the options several subcommands share ---------------------------------------------------

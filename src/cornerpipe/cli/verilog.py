@@ -12,7 +12,6 @@ from .options import (
     add_max_height_option,
     add_max_width_option,
     add_name_option,
-    check_module_name,
     options_from_args,
     processor_config,
 )
@@ -36,7 +35,8 @@ def add_design_options(parser, name):
 
 def design_config(args, **structure):
     """(the detector options, the ProcessorConfig) of :func:`add_design_options`' options and
-    the ``structure`` given, or a UsageError."""
+    the ``structure`` given, or a UsageError (a ParameterError for ``--name``)."""
+    from ..ip import check_module_name
     options = options_from_args(args)
     check_module_name(args.name)
     return options, processor_config(options, max_width=args.max_width,
