@@ -64,10 +64,13 @@ def _board_option(parser):
                         help=f"one of {', '.join(BOARDS)}")
 
 
-def _size_options(parser, default_width):
+def _size_options(parser):
+    """The build's sizes, which ``board build`` and ``board simulate`` share with their
+    defaults: a simulated board is the board's build."""
     from ..boards.tops import BOARDS
     add_max_width_option(parser, "the widest frame the design takes", default=None,
-                         default_text=default_width)
+                         default_text="the board's, " + ", ".join(
+                             f"{b.name} {b.max_width}" for b in BOARDS.values()))
     add_max_height_option(parser)
     parser.add_argument("--fifo-depth", type=positive_int, metavar="N",
                         help="keypoint FIFO entries (default: the board's, "
@@ -76,9 +79,8 @@ def _size_options(parser, default_width):
 
 
 def _build_arguments(parser):
-    from ..boards.tops import BOARDS
     _board_option(parser)
-    _size_options(parser, ", ".join(f"{b.name} {b.max_width}" for b in BOARDS.values()))
+    _size_options(parser)
     add_detection_options(parser, threshold=False)
     parser.add_argument("-o", "--output", metavar="DIR",
                         help="the build folder (default: under the cornerpipe cache, "
@@ -114,12 +116,13 @@ def _simulate_arguments(parser):
                         metavar="HOST:PORT",
                         help="where to serve the UART (default 127.0.0.1:5555; port 0 "
                              "picks a free one)")
-    _size_options(parser, "64")
+    _size_options(parser)
     add_detection_options(parser, threshold=False)
 
 
-def _board_config(args, default_width):
-    return processor_config(options_from_args(args), max_width=args.max_width or default_width,
+def _board_config(args, board):
+    """The processor of ``board``'s build (its max_width unless --max-width is given)."""
+    return processor_config(options_from_args(args), max_width=args.max_width or board.max_width,
                             max_height=args.max_height)
 
 
@@ -132,7 +135,7 @@ def _build(args):
     from ..boards.build import build_bitstream
     from ..boards.tops import board_spec
     board = board_spec(args.board)
-    config = _board_config(args, board.max_width)
+    config = _board_config(args, board)
     folder = _board_dir(args, board)
     if folder.exists() and not folder.is_dir():
         raise UsageError(f"--output {args.output} must be a folder")
@@ -183,8 +186,18 @@ def _program(args):
     if shutil.which(command[0]) is None:
         runner.say(f"{command[0]} is not installed; to program the {board.description}, run:")
         runner.say(" ".join(command))
-        return ExitStatus.SUCCESS
-    return subprocess.call(command)
+        raise UsageError(f"{command[0]} is not installed: the {board.name} was not programmed")
+    status = subprocess.call(command)
+    if status != 0:
+        runner.error(f"{command[0]} failed ({_status_text(status)}): the {board.name} was not "
+                     f"programmed")
+        return ExitStatus.FAILURE
+    return ExitStatus.SUCCESS
+
+
+def _status_text(status):
+    """A child's exit status in words (negative: the signal that ended it)."""
+    return f"exit {status}" if status > 0 else f"killed by signal {-status}"
 
 
 def _board_task(work, *, board, info, params, check, formats, from_16_bit):
@@ -272,7 +285,7 @@ def _simulate(args):
     from ..boards.simulate import start_simulation
     from ..boards.tops import board_spec
     board = board_spec(args.board)
-    config = _board_config(args, 64)
+    config = _board_config(args, board)
     host, port = args.listen
     process, address = start_simulation(board, config, host, port, fifo_depth=args.fifo_depth,
                                         progress=runner.progress)
