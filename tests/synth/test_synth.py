@@ -90,6 +90,14 @@ def check_placed(result, out, err, target):
     assert printed(out, "Fmax (MHz)") == pytest.approx(median, abs=0.05)
     assert printed(out, "frames/s") == pytest.approx(result["frames_per_second"], abs=0.5)
     assert result["resources"]["logic_cells"] >= result["resources"]["luts"]  # one site each
+    # The slowest seed's critical path sets its Fmax; the verdict is against the goal.
+    path = result["critical_path"]
+    assert path["delay_ns"] == pytest.approx(1000 / min(result["fmax_mhz"]), rel=1e-3)
+    assert path["logic_levels"] >= 1 and path["start"] and path["end"]
+    assert printed(out, "critical path (ns)") == pytest.approx(path["delay_ns"], abs=0.005)
+    met = min(result["fmax_mhz"]) >= result["goal_mhz"]
+    assert result["timing_met"] is met
+    assert any(re.match(rf"\s+timing\s+{'met' if met else 'missed'}\s", line) for line in out)
     assert any(line.startswith(f"nextpnr-{TARGETS[target].nextpnr}") for line in err)
 
 

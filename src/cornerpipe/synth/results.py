@@ -12,7 +12,18 @@ from .targets import LABELS, Resources
 if TYPE_CHECKING:   # the sweep makes these results, so it imports this module, not the reverse
     from .sweeps import Design
 
-__all__ = ["SynthResult", "TimedOut", "format_result"]
+__all__ = ["CriticalPath", "SynthResult", "TimedOut", "format_result"]
+
+
+@dataclass(frozen=True)
+class CriticalPath:
+    """The register-to-register path that sets a placement's Fmax, as nextpnr's report gives
+    it: its delay, the cell ports it starts and ends at (``cell.port``), and the logic cells on
+    it."""
+    delay_ns: float
+    start: str
+    end: str
+    logic_levels: int
 
 
 @dataclass(frozen=True)
@@ -38,11 +49,23 @@ class SynthResult:
     timed_out_seeds: tuple = ()   # the seeds whose placement ran past ``timeout``
     timeout: float | None = None  # the time limit, when some seeds ran past it
     router: str | None = None     # nextpnr's router (None: no place and route)
+    critical_path: CriticalPath | None = None   # the slowest seed's (None: no place and route)
 
     @property
     def median_fmax_mhz(self):
         """The median over the seeds that finished."""
         return statistics.median(self.fmax_mhz) if self.fmax_mhz else None
+
+    @property
+    def missed_seeds(self):
+        """The seeds whose Fmax is below the goal (``--freq``)."""
+        return tuple(seed for seed, mhz in zip(self.seeds, self.fmax_mhz)
+                     if mhz < self.goal_mhz)
+
+    @property
+    def timing_met(self):
+        """Whether every seed reaches the goal; None without place and route."""
+        return None if not self.fmax_mhz else not self.missed_seeds
 
     @property
     def mpixels_per_second(self):
@@ -57,6 +80,7 @@ class SynthResult:
 
     def to_dict(self):
         return {**asdict(self), "median_fmax_mhz": self.median_fmax_mhz,
+                "timing_met": self.timing_met,
                 "mpixels_per_second": self.mpixels_per_second,
                 "frames_per_second": self.frames_per_second}
 
@@ -101,6 +125,8 @@ def format_result(result):
             f"  {'Fmax (MHz)':<22}{result.median_fmax_mhz:>10.1f}   median of {per_seed} "
             f"(seeds {', '.join(map(str, result.seeds))}; goal {result.goal_mhz:g} MHz; "
             f"nextpnr {result.router})",
+            _timing_row(result),
+            *_critical_path_rows(result),
             f"  {'Mpixel/s':<22}{result.mpixels_per_second:>10.1f}   {result.lanes} pixel(s) "
             f"per clock",
             f"  {'frames/s':<22}{result.frames_per_second:>10.0f}   "
@@ -113,3 +139,24 @@ def format_result(result):
                      f"{result.frame[1]} frame")
     lines.append(f"  work directory: {result.work_dir}")
     return lines
+
+
+def _timing_row(result):
+    """The verdict against the goal: met when every seed reaches it."""
+    if result.timing_met:
+        return (f"  {'timing':<22}{'met':>10}   every seed reaches the {result.goal_mhz:g} MHz "
+                "goal")
+    fmax = dict(zip(result.seeds, result.fmax_mhz))
+    missed = ", ".join(f"seed {seed} {fmax[seed]:.1f} MHz" for seed in result.missed_seeds)
+    return f"  {'timing':<22}{'missed':>10}   below the {result.goal_mhz:g} MHz goal: {missed}"
+
+
+def _critical_path_rows(result):
+    path = result.critical_path
+    if path is None:
+        return []
+    slowest = result.seeds[result.fmax_mhz.index(min(result.fmax_mhz))]
+    return [f"  {'critical path (ns)':<22}{path.delay_ns:>10.2f}   seed {slowest}, "
+            f"{path.logic_levels} logic level{'s' * (path.logic_levels != 1)}: from "
+            f"{path.start}",
+            f"  {'':<22}{'':>10}   to {path.end}"]

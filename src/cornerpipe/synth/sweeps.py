@@ -16,10 +16,11 @@ from .. import spec
 from ..batch import ordered_map
 from ..gateware import ProcessorConfig
 from ..tools import ToolError, ToolTimeout, cache_dir
-from .results import SynthResult, TimedOut
+from .results import CriticalPath, SynthResult, TimedOut
 from .runs import (
     TOP,
     achieved_mhz,
+    critical_path,
     digest,
     netlist_identity,
     place_and_route,
@@ -171,7 +172,7 @@ class Placement(NamedTuple):
                 else cache / "synth" / f"{target.family}-{synth_digest[:16]}"
             work.mkdir(parents=True, exist_ok=True)
             stat, rtl_stat = run_yosys(target, text, work, synth_digest, progress)
-            fmax = report = None
+            fmax = report = path = None
             if self.seed is not None:
                 device = target.device + (("--speed", str(speed))
                                           if target.nextpnr == "ecp5" else ())
@@ -179,6 +180,7 @@ class Placement(NamedTuple):
                                          synth_digest, versions, progress, self.timeout,
                                          router=self.design.nextpnr_router())
                 fmax = achieved_mhz(report, work)
+                path = critical_path(report)
         except ToolTimeout as problem:
             progress(str(problem))
             return {"seed": self.seed, "timed_out": self.timeout}
@@ -188,6 +190,7 @@ class Placement(NamedTuple):
         resources = read_resources(target, stat, rtl_stat,
                                    None if report is None else report["utilization"])
         return {"seed": self.seed, "resources": asdict(resources), "fmax_mhz": fmax,
+                "critical_path": None if path is None else asdict(path),
                 "pin_limited": pin_limited, "tools": versions, "work_dir": str(work)}
 
 
@@ -292,7 +295,15 @@ def _outcome(design, seeds, timeout, placements, count):
         frame=(config.max_width, config.max_height), cycles_per_frame=count["cycles"],
         tools=first["tools"], work_dir=first["work_dir"], top=design.top,
         timed_out_seeds=timed_out, timeout=timeout if timed_out else None,
-        router=design.nextpnr_router())
+        router=design.nextpnr_router(), critical_path=_slowest_path(finished))
+
+
+def _slowest_path(placements):
+    """The critical path of the slowest of ``placements`` (None without place and route)."""
+    placed = [result for result in placements if result["critical_path"] is not None]
+    if not placed:
+        return None
+    return CriticalPath(**min(placed, key=lambda result: result["fmax_mhz"])["critical_path"])
 
 
 def _check_seeds(seeds):
