@@ -5,6 +5,7 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 
 import pytest
 import yaml
@@ -17,10 +18,12 @@ from cornerpipe.sim.verilator import verilator_environment
 from cornerpipe.tools import executable
 from support import only_error, run
 
-OPTIONS = ["--max-width", "32", "--max-height", "16", "--lanes", "2", "--preset", "opencv"]
+OPTIONS = ["--max-width", "32", "--max-height", "16", "--lanes", "2", "--preset", "opencv",
+           "--clock-mhz", "150"]
 CONFIG = ProcessorConfig.create(max_width=32, max_height=16, lanes=2, preset="opencv")
 FILES = {f"{IP_NAME}{suffix}" for suffix in (".v", ".vlt", ".core", "_regs.h", "_regs.py",
-                                             "_regs.md", "_instance.v")}
+                                             "_regs.md", "_instance.v", ".sdc", ".xdc",
+                                             "_tb.v")}
 
 
 @pytest.fixture(scope="module")
@@ -68,6 +71,53 @@ def test_the_core_file_names_the_files_and_a_lint_target(ip_dir):
     assert core["targets"]["lint"]["toplevel"] == IP_NAME
 
 
+def test_the_constraints_clock_aclk_at_the_frequency_given(ip_dir):
+    for suffix in (".sdc", ".xdc"):
+        lines = [line for line in (ip_dir / f"{IP_NAME}{suffix}").read_text().splitlines()
+                 if line and not line.startswith("#")]
+        assert lines == ["create_clock -name aclk -period 6.667 [get_ports aclk]"], suffix
+    core = yaml.safe_load((ip_dir / f"{IP_NAME}.core").read_text())
+    assert core["filesets"]["constraints"]["files"] == [
+        {f"{IP_NAME}.sdc": {"file_type": "SDC"}}, {f"{IP_NAME}.xdc": {"file_type": "xdc"}}]
+    assert core["targets"]["default"]["filesets"] == ["rtl", "constraints"]
+
+
+def test_the_core_has_a_sim_target_with_its_bench(ip_dir):
+    core = yaml.safe_load((ip_dir / f"{IP_NAME}.core").read_text())
+    sim = core["targets"]["sim"]
+    assert sim["toplevel"] == f"{IP_NAME}_tb" and sim["filesets"] == ["rtl", "bench"]
+    assert sim["tools"]["verilator"]["mode"] == "binary"
+    assert core["filesets"]["bench"]["files"] == [
+        {f"{IP_NAME}_tb.v": {"file_type": "verilogSource"}}]
+    bench = (ip_dir / f"{IP_NAME}_tb.v").read_text()
+    assert re.search(rf"^module {IP_NAME}_tb;$", bench, re.M)
+    assert "always #(3.3333) aclk = ~aclk;" in bench                 # 150 MHz
+    # It connects every port of the core, and checks ID and THRESHOLD by the register map.
+    verilog = (ip_dir / f"{IP_NAME}.v").read_text()
+    header = verilog[verilog.index(f"module {IP_NAME}("):]
+    ports = set(re.findall(r"\w+", header[:header.index(");")])[2:])
+    assert set(re.findall(r"^\s+\.(\w+)\(\1\),?$", bench, re.M)) == ports
+    registers = {register.name: register for register in register_map(CONFIG)}
+    assert f"axi_read(8'h{registers['ID'].offset:02x}, value);" in bench
+    assert f"if (value !== 32'h{registers['ID'].reset:08x})" in bench
+    assert f"axi_write(8'h{registers['THRESHOLD'].offset:02x}, 32'd42);" in bench
+
+
+@pytest.mark.verilator
+def test_verilator_takes_the_bench(ip_dir, tmp_path):
+    """The bench and the core lint clean of errors with Verilator's timing (what the sim
+    target builds with); building and running it (fusesoc run --target sim) takes a minute,
+    so the suite stops at the lint."""
+    result = subprocess.run(
+        [sys.executable, "-m", "verilator", "--lint-only", "--timing", "-Wno-fatal",
+         "--top-module", f"{IP_NAME}_tb", f"{IP_NAME}.vlt", f"{IP_NAME}.v", f"{IP_NAME}_tb.v"],
+        cwd=ip_dir, env=dict(os.environ, **verilator_environment()), capture_output=True,
+        text=True)
+    assert result.returncode == 0, result.stderr[-3000:]
+    warnings = re.findall(r"%Warning-(\w+): " + re.escape(f"{IP_NAME}_tb.v"), result.stderr)
+    assert warnings == [], result.stderr[-3000:]
+
+
 def fusesoc_lint(cores, build):
     """Run the core's ``lint`` target with FuseSoC: (exit status, its output)."""
     environment = dict(os.environ, **verilator_environment())
@@ -100,6 +150,7 @@ def test_fusesoc_lints_the_core_with_verilator(ip_dir, tmp_path):
     (["--nms", "4", "-o", "x"], "--nms must be one of 0, 3, 5, not 4"),
     (["--name", "9x", "-o", "x"], "--name must be a Verilog identifier (a letter or _, then "
                                   "letters, digits, _ or $), not '9x'"),
+    (["--clock-mhz", "0", "-o", "x"], "argument --clock-mhz: expected a positive number, not '0'"),
 ])
 def test_bad_options_are_one_line_errors(arguments, message, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
