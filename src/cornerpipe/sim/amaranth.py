@@ -20,8 +20,12 @@ from amaranth.sim import Simulator
 
 from . import StreamRun
 
-__all__ = ["RESET", "StreamSource", "StreamSink", "pauses", "stall_rule", "run_bench",
+__all__ = ["CLOCK_PERIOD", "RESET", "StreamSource", "StreamSink", "pauses", "stall_rule", "run_bench",
            "settings_hook", "run_amaranth"]
+
+#: The simulated clock's period in seconds, what the waveforms (VCD) show; Verilator's
+#: traced builds show the same (cornerpipe.sim.verilator.TRACE_TIMESCALE).
+CLOCK_PERIOD = 10e-9
 
 #: An item of a source's beats that asserts its reset signal for one cycle instead of a beat.
 RESET = object()
@@ -175,7 +179,7 @@ def run_bench(dut, source, sink, *, keypoints=None, errors=None, checks=(), top=
             final["errors"] = ctx.get(errors)
 
     simulator = Simulator(dut if top is None else top)
-    simulator.add_clock(1e-8)
+    simulator.add_clock(CLOCK_PERIOD)
     for testbench in (source.testbench, *(each.testbench for each in sinks), finish):
         simulator.add_testbench(testbench)
     for testbench in (watchdog, *checks):

@@ -134,7 +134,8 @@ def _build_key(config, trace):
         "max_width": config.max_width, "max_height": config.max_height,
         "lanes": config.lanes, "registered_rams": config.registered_rams,
         "keypoints": config.keypoints, "ecp5_block_rams": config.ecp5_block_rams,
-        "options": config.options.to_dict(), "trace": trace,
+        "options": config.options.to_dict(),
+        "trace": {"timescale": TRACE_TIMESCALE, "reset": True} if trace else False,
         "sources": source_digest(here / HARNESS, here / DP16KD_MODEL),
         "optimisation": list(optimisation()),
         **toolchain_description(),
@@ -142,7 +143,12 @@ def _build_key(config, trace):
     return build_key(description), description
 
 
-def _harness_top(config):
+#: A traced build's time unit and precision: the harness dumps 5 units per half cycle, so its
+#: waveform shows a 10 ns clock, as Amaranth's simulator's (cornerpipe.sim.amaranth.CLOCK_PERIOD).
+TRACE_TIMESCALE = "1ns/1ns"
+
+
+def _harness_top(config, trace=False):
     """The processor with each of its inputs behind a register, and the ports of that design.
 
     Verilator evaluates all logic that depends on a top-level input at every ``eval()``, two
@@ -153,7 +159,9 @@ def _harness_top(config):
     The ports keep the processor's names (``i__valid``, ...), plus ``clk``.
 
     The clock domain has no reset: the model starts from the registers' initial values, as
-    Amaranth's simulator does, and leaving out the reset logic saves a tenth of the work.
+    Amaranth's simulator does, and leaving out the reset logic saves a tenth of the work. A
+    ``trace`` build keeps it, as the port ``rst`` (held low), so that its waveform shows the
+    reset the processor has.
     """
     from amaranth.hdl import ClockDomain, Module, Shape, Signal
     from amaranth.lib import wiring
@@ -161,9 +169,9 @@ def _harness_top(config):
     from ..gateware import FastProcessor
     processor = FastProcessor(config)
     m = Module()
-    m.domains.sync = domain = ClockDomain(reset_less=True)
+    m.domains.sync = domain = ClockDomain(reset_less=not trace)
     m.submodules.processor = processor
-    ports = [domain.clk]
+    ports = [domain.clk] + ([domain.rst] if trace else [])
     for path, member, value in processor.signature.flatten(processor):
         port = Signal(Shape.cast(member.shape).width, name="__".join(map(str, path)))
         if member.flow == wiring.In:
@@ -215,7 +223,7 @@ def build(config, *, trace=False, progress=None):
     from amaranth.back import verilog
 
     def write_sources(folder):
-        top, ports = _harness_top(config)
+        top, ports = _harness_top(config, trace)
         (folder / f"{TOP}.v").write_text(verilog.convert(top, name=TOP, ports=ports,
                                                          emit_src=False))
         sources = [f"{TOP}.v", HARNESS]
@@ -227,7 +235,7 @@ def build(config, *, trace=False, progress=None):
 
     extra = []
     if trace:
-        extra += ["--trace", "-CFLAGS", "-DCORNERPIPE_TRACE"]
+        extra += ["--trace", "-CFLAGS", "-DCORNERPIPE_TRACE", "--timescale", TRACE_TIMESCALE]
     if config.keypoints:
         extra += ["-CFLAGS", "-DCORNERPIPE_KEYPOINTS"]
     return cached_build(target, "harness", description, write_sources, top=TOP,
