@@ -20,8 +20,8 @@ from amaranth.sim import Simulator
 
 from . import StreamRun
 
-__all__ = ["CLOCK_PERIOD", "RESET", "StreamSource", "StreamSink", "pauses", "stall_rule", "run_bench",
-           "settings_hook", "run_amaranth"]
+__all__ = ["CLOCK_PERIOD", "RESET", "StreamSource", "StreamSink", "pauses", "stall_rule",
+           "run_bench", "settings_hook", "run_amaranth"]
 
 #: The simulated clock's period in seconds, what the waveforms (VCD) show; Verilator's
 #: traced builds show the same (cornerpipe.sim.verilator.TRACE_TIMESCALE).
