@@ -14,7 +14,9 @@ from cornerpipe.cli import main
 from cornerpipe.gateware import ProcessorConfig
 from cornerpipe.gateware.axi import IP_NAME
 from cornerpipe.gateware.axi.registers import c_header, markdown_table, register_map
+from cornerpipe.ip import ip_files
 from cornerpipe.sim.verilator import verilator_environment
+from cornerpipe.spec import ParameterError
 from cornerpipe.tools import executable
 from support import only_error, run
 
@@ -80,6 +82,12 @@ def test_the_constraints_clock_aclk_at_the_frequency_given(ip_dir):
     assert core["filesets"]["constraints"]["files"] == [
         {f"{IP_NAME}.sdc": {"file_type": "SDC"}}, {f"{IP_NAME}.xdc": {"file_type": "xdc"}}]
     assert core["targets"]["default"]["filesets"] == ["rtl", "constraints"]
+
+
+@pytest.mark.parametrize("clock_mhz", [0, -5.0, float("inf"), True, "100"])
+def test_the_library_checks_the_clock(clock_mhz):
+    with pytest.raises(ParameterError, match=r"^clock_mhz must be a positive number, not "):
+        ip_files(CONFIG, clock_mhz=clock_mhz)
 
 
 def test_the_core_has_a_sim_target_with_its_bench(ip_dir):
