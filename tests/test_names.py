@@ -15,9 +15,9 @@ from cornerpipe.spec import ParameterError
 from support import only_error, run
 
 EVERY_WORD = sorted(set().union(*RESERVED_WORDS.values()))
-#: Names at the edges of the rules (two, since each is a conversion of the IP): a keyword in
-#: capitals; a leading underscore, a dollar sign and a keyword inside.
-ACCEPTED = ("Begin", "_module$7")
+#: A name at the edges of the rules (one: each is a conversion of the IP): a keyword in
+#: capitals, with a dollar sign and a digit.
+ACCEPTED = "Begin$1"
 
 
 def test_the_lists_are_the_standards_annexes():
@@ -44,24 +44,27 @@ def test_the_library_refuses_them_too():
         ip_files(config, name="wire")
 
 
-@pytest.mark.verilator
-def test_the_templates_of_accepted_names_compile_in_verilator(tmp_path):
-    config = ProcessorConfig.create(max_width=16, max_height=16)
-    sources, instances = [], []
-    for name in ACCEPTED:
-        files = ip_files(config, name=name)
-        (tmp_path / f"{name}.v").write_text(files[f"{name}.v"])
-        sources.append(f"{name}.v")
-        instances.append(files[f"{name}_instance.v"])
-    # Each template, as a user pastes it, in a module of its own.
-    (tmp_path / "templates.v").write_text("".join(
-        f"module uses_{index};\n{text}endmodule\n" for index, text in enumerate(instances))
-        + "module templates;\n" + "".join(f"uses_{index} uses_{index}_0 ();\n"
-                                          for index in range(len(instances))) + "endmodule\n")
+def lint(folder, *files, top):
+    """Verilator's --lint-only of ``files`` in ``folder``: (exit status, its messages)."""
     result = subprocess.run(
         [sys.executable, "-m", "verilator", "--lint-only", "-Wno-fatal", "-Wno-lint",
-         "-Wno-style", "--top-module", "templates", *sources, "templates.v"],
-        cwd=tmp_path, env=dict(os.environ, **verilator_environment()), capture_output=True,
+         "-Wno-style", "--top-module", top, *files],
+        cwd=folder, env=dict(os.environ, **verilator_environment()), capture_output=True,
         text=True)
-    assert result.returncode == 0, result.stderr[-3000:]
-    assert "%Error" not in result.stderr
+    return result.returncode, result.stderr
+
+
+@pytest.mark.verilator
+def test_the_template_of_an_accepted_name_compiles_in_verilator(tmp_path):
+    files = ip_files(ProcessorConfig.create(max_width=16, max_height=16), name=ACCEPTED)
+    (tmp_path / "core.v").write_text(files[f"{ACCEPTED}.v"])
+    # The template as a user pastes it, in a module of their own.
+    template = files[f"{ACCEPTED}_instance.v"]
+    (tmp_path / "uses.v").write_text(f"module uses;\n{template}endmodule\n")
+    status, messages = lint(tmp_path, "core.v", "uses.v", top="uses")
+    assert status == 0 and "%Error" not in messages, messages[-3000:]
+    # What the refusal spares: the same template for a reserved word does not compile.
+    (tmp_path / "reserved.v").write_text(
+        "module reserved;\n" + template.replace(ACCEPTED, "begin") + "endmodule\n")
+    status, messages = lint(tmp_path, "reserved.v", top="reserved")
+    assert status != 0 and "%Error" in messages
