@@ -122,8 +122,12 @@ def _simulate_arguments(parser):
 
 def _board_config(args, board):
     """The processor of ``board``'s build (its max_width unless --max-width is given)."""
-    return processor_config(options_from_args(args), max_width=args.max_width or board.max_width,
-                            max_height=args.max_height)
+    from ..boards.core import check_config
+    config = processor_config(options_from_args(args),
+                              max_width=args.max_width or board.max_width,
+                              max_height=args.max_height)
+    check_config(config)
+    return config
 
 
 def _board_dir(args, board):

@@ -17,7 +17,7 @@ __all__ = ["Detector", "configuration", "reference", "REFERENCES", "DEFAULT_CONF
            "PREFILTERS", "RANKS"]
 
 #: The prefilters a configuration may name (``opencv+gauss3``).
-PREFILTERS = ("gauss3", "gauss5")
+PREFILTERS = tuple(spec.PREFILTERS)
 #: The responses a configuration may rank by besides the corner score (``opencv+harris``).
 RANKS = ("harris",)
 #: The grid a configuration may spread its keypoints over (``opencv+grid``): cells of 32 x 32
