@@ -31,3 +31,26 @@ def real_images():
 def real_image(request):
     """One (name, array) of REAL_IMAGE_NAMES per test instance."""
     return request.param, _load_real_image(request.param)
+
+
+#: The tool-heavy kinds of test (pyproject.toml's markers), in the order ``make test`` starts
+#: them: under ``pytest -n 2 --dist loadgroup`` each worker takes the next test when it is
+#: done, so the tests of minutes go first and the many quick ones even out the end.
+SLOW_FIRST = ("synth", "install", "formal", "cocotb", "verilator", "amaranth_sim")
+
+
+def _rank(item):
+    return next((rank for rank, marker in enumerate(SLOW_FIRST)
+                 if item.get_closest_marker(marker)), len(SLOW_FIRST))
+
+
+def pytest_collection_modifyitems(items):
+    """The slow kinds first (see :data:`SLOW_FIRST`), and the tests of a module that share a
+    fixture made once per module (a running board, a report) in one xdist group, unless they
+    have one already, so that one worker runs them and makes the fixture once."""
+    items.sort(key=_rank)
+    for item in items:
+        shared = [name for name, definitions in item._fixtureinfo.name2fixturedefs.items()
+                  if definitions[-1].scope in ("module", "package", "class")]
+        if shared and not item.get_closest_marker("xdist_group"):
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__))

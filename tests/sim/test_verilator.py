@@ -23,13 +23,20 @@ pytestmark = pytest.mark.verilator
 MAX_WIDTH = 1024
 
 
+def same_build(lanes, preset):
+    """The mark that keeps the tests of one Verilator build on one xdist worker (make test's
+    ``--dist loadgroup``): there the first builds it and the others find it cached."""
+    return pytest.mark.xdist_group(f"verilator-{lanes}-{preset}-{MAX_WIDTH}")
+
+
 @functools.cache
 def reference(name, threshold, preset="kraft2008"):
     """The golden model's maps of a real picture, worked out once for all the tests here."""
     return corner_maps(gray_image(name), threshold, preset=preset, backend="reference")
 
 
-@pytest.mark.parametrize("preset", ["kraft2008", "opencv"])
+@pytest.mark.parametrize("preset", [pytest.param(preset, marks=same_build(1, preset))
+                                    for preset in ("kraft2008", "opencv")])
 @pytest.mark.parametrize("name", GRAY_IMAGES)
 def test_real_image_is_bit_exact(name, preset):
     image = gray_image(name)
@@ -53,11 +60,13 @@ def test_real_image_is_bit_exact(name, preset):
 
 #: (lanes, preset) builds for the multi-lane regression: every lane count, both presets at 8
 #: and 16.
-LANE_BUILDS = [(2, "opencv"), (4, "kraft2008"), (8, "kraft2008"), (8, "opencv"),
-               (16, "kraft2008"), (16, "opencv")]
+LANE_BUILDS = [pytest.param(lanes, preset, id=f"{lanes}-{preset}",
+                             marks=same_build(lanes, preset))
+               for lanes, preset in [(2, "opencv"), (4, "kraft2008"), (8, "kraft2008"),
+                                     (8, "opencv"), (16, "kraft2008"), (16, "opencv")]]
 
 
-@pytest.mark.parametrize("lanes, preset", LANE_BUILDS, ids=[f"{n}-{p}" for n, p in LANE_BUILDS])
+@pytest.mark.parametrize("lanes, preset", LANE_BUILDS)
 def test_lanes_on_real_images(lanes, preset):
     """Several pixels per clock on real frames, with gaps on the input and stalls on both
     outputs: the dense output equals the golden model on every pixel and the keypoint list
@@ -75,7 +84,7 @@ def test_lanes_on_real_images(lanes, preset):
             assert points(result.corners) == opencv_keypoints(image, 35)
 
 
-@pytest.mark.parametrize("lanes, preset", LANE_BUILDS, ids=[f"{n}-{p}" for n, p in LANE_BUILDS])
+@pytest.mark.parametrize("lanes, preset", LANE_BUILDS)
 def test_lanes_on_real_image_crops(lanes, preset):
     """Crops of real pictures (camera, gray astronaut) as the smallest frames at 16 lanes,
     back to back in one stream, with gaps on the input and stalls on the dense output and the
@@ -124,6 +133,7 @@ def test_ecp5_block_rams_on_real_images(lanes):
         assert run.errors == 0 and model.corner.sum() > 50
 
 
+@same_build(1, "kraft2008")
 def test_stalls_stretch_the_frame():
     image = gray_image("coins")
     continuous = simulate(image, 35, max_width=MAX_WIDTH)
@@ -133,6 +143,7 @@ def test_stalls_stretch_the_frame():
     assert stalled.cycles > 1.5 * continuous.cycles
 
 
+@same_build(1, "kraft2008")
 def test_run_reports_its_own_simulation_time():
     image = gray_image("coins")
     height, width = image.shape
