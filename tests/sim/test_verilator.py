@@ -209,3 +209,34 @@ def test_failed_build_is_reported_and_never_reused(tmp_path, monkeypatch):
     traced = build(processor, trace=True)
     assert traced.parent != executable.parent and executable.exists()
     assert sorted(builds.iterdir()) == sorted([executable.parent, traced.parent])
+
+
+def test_a_build_made_at_once_twice_is_compiled_once(tmp_path, monkeypatch):
+    """Two builders of one target at the same time (two test workers, say): the second waits
+    for the first's build and uses it, rather than compile the same again."""
+    import threading
+    import time
+
+    from cornerpipe.sim import verilator
+    compiled = []
+
+    def compile_slowly(command, cwd, **options):
+        compiled.append(cwd)
+        time.sleep(0.5)
+        (cwd / "obj").mkdir()
+        (cwd / "obj" / "harness").write_text("built")
+        return subprocess.CompletedProcess(command, 0, "", "")
+    monkeypatch.setattr(verilator.subprocess, "run", compile_slowly)
+    target = tmp_path / "verilator" / "key"
+    found = []
+
+    def builder():
+        found.append(verilator.cached_build(target, "harness", {}, lambda folder: ["top.v"],
+                                            top="top", compiler="c++"))
+    threads = [threading.Thread(target=builder) for _ in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert len(compiled) == 1
+    assert found == [target / "harness"] * 2 and (target / "harness").read_text() == "built"

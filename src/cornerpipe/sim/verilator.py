@@ -24,7 +24,7 @@ import numpy as np
 
 from ..files import write_json
 from ..gateware import TOP_NAME as TOP
-from ..tools import ToolError, cache_dir
+from ..tools import ToolError, cache_dir, locked
 from . import StreamRun
 
 __all__ = ["run_verilator", "build", "cached_build", "build_key",
@@ -247,44 +247,53 @@ def cached_build(target, name, description, write_sources, *, top, make_flags=""
     """Build the Verilator executable ``name`` (top module ``top``) into the cache folder
     ``target``, unless it is there, and return its path. ``write_sources(folder)`` writes the
     Verilog and the C++ harness into a fresh folder and returns their names; ``description``
-    (what decides the build) goes beside the executable as ``build.json``. Two processes
-    building the same ``target`` at once both succeed; a failed build leaves nothing behind
-    and raises :class:`~cornerpipe.tools.ToolError` with the compiler's first errors."""
+    (what decides the build) goes beside the executable as ``build.json``. Of two processes
+    building the same ``target`` at once, the second waits for the first's; a failed build
+    leaves nothing behind and raises :class:`~cornerpipe.tools.ToolError` with the
+    compiler's first errors."""
     executable = target / name
     if executable.exists():
         return executable
     compiler = compiler or _check_host_tools()
     target.parent.mkdir(parents=True, exist_ok=True)
-    scratch = Path(tempfile.mkdtemp(prefix=f"{target.name}.", dir=target.parent))
-    try:
-        sources = write_sources(scratch)
-        command = [
-            sys.executable, "-m", "verilator", "--cc", "--exe", "--build", *sources,
-            "--top-module", top, "--prefix", "Vtop", "-o", name, "--Mdir", "obj",
-            "-O3", "--x-assign", "fast", "--x-initial", "fast", "--noassert", "-Wno-fatal",
-            "-Wno-lint", "-Wno-style", "-j", "2", "-CFLAGS", "-std=c++17",
-            "-MAKEFLAGS", f"CXX={compiler} LINK={compiler} {make_flags} {PCH_INCLUDE}",
-            *extra,
-        ]
-        result = subprocess.run(command, cwd=scratch, capture_output=True, text=True,
-                                env=dict(os.environ, CXX=compiler, **verilator_environment()))
-        built = scratch / "obj" / name
-        if result.returncode != 0 or not built.exists():
-            lines = [line for line in (result.stderr + result.stdout).splitlines()
-                     if "rror" in line] or (result.stderr + result.stdout).splitlines()[-3:]
-            raise ToolError(f"the Verilator build failed (exit {result.returncode}): "
-                            f"{' | '.join(line.strip() for line in lines[:3])}")
-        write_json(scratch / "build.json", description)
-        shutil.move(str(built), scratch / name)
-        shutil.rmtree(scratch / "obj")
+    # One build of a target at a time: a second process waits for the first and uses its
+    # build rather than compile the same again. The lock is beside the cache's folders of
+    # builds, not among them.
+    locks = target.parent.parent / "locks"
+    locks.mkdir(exist_ok=True)
+    with locked(locks / f"{target.parent.name}-{target.name}.lock"):
+        if executable.exists():
+            return executable
+        scratch = Path(tempfile.mkdtemp(prefix=f"{target.name}.", dir=target.parent))
         try:
-            scratch.rename(target)
-        except OSError:  # another process finished the same build first
-            if not executable.exists():
-                raise
-    finally:
-        if scratch.exists():
-            shutil.rmtree(scratch, ignore_errors=True)
+            sources = write_sources(scratch)
+            command = [
+                sys.executable, "-m", "verilator", "--cc", "--exe", "--build", *sources,
+                "--top-module", top, "--prefix", "Vtop", "-o", name, "--Mdir", "obj",
+                "-O3", "--x-assign", "fast", "--x-initial", "fast", "--noassert", "-Wno-fatal",
+                "-Wno-lint", "-Wno-style", "-j", "2", "-CFLAGS", "-std=c++17",
+                "-MAKEFLAGS", f"CXX={compiler} LINK={compiler} {make_flags} {PCH_INCLUDE}",
+                *extra,
+            ]
+            result = subprocess.run(command, cwd=scratch, capture_output=True, text=True,
+                                    env=dict(os.environ, CXX=compiler, **verilator_environment()))
+            built = scratch / "obj" / name
+            if result.returncode != 0 or not built.exists():
+                lines = [line for line in (result.stderr + result.stdout).splitlines()
+                         if "rror" in line] or (result.stderr + result.stdout).splitlines()[-3:]
+                raise ToolError(f"the Verilator build failed (exit {result.returncode}): "
+                                f"{' | '.join(line.strip() for line in lines[:3])}")
+            write_json(scratch / "build.json", description)
+            shutil.move(str(built), scratch / name)
+            shutil.rmtree(scratch / "obj")
+            try:
+                scratch.rename(target)
+            except OSError:  # another process finished the same build first
+                if not executable.exists():
+                    raise
+        finally:
+            if scratch.exists():
+                shutil.rmtree(scratch, ignore_errors=True)
     return executable
 
 

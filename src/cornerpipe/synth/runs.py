@@ -8,8 +8,6 @@ and the nextpnr version), so several runs of one design can go on at once, in th
 several machines sharing the cache; the yosys step of a work directory is done under a lock.
 """
 
-import contextlib
-import fcntl
 import hashlib
 import json
 import re
@@ -19,7 +17,7 @@ import time
 from importlib import metadata
 
 from ..gateware import TOP_NAME as TOP
-from ..tools import ToolError, ToolTimeout, executable
+from ..tools import ToolError, ToolTimeout, executable, locked
 from .results import CriticalPath
 
 __all__ = ["TOOLS", "TOP", "tool_versions", "digest", "netlist_identity", "yosys_script",
@@ -166,7 +164,7 @@ def run_yosys(target, text, work, synth_digest, progress):
     (its placement seeds, in threads or processes), one runs yosys and the others wait and
     reuse its netlist rather than read it half-written."""
     command = target.synth.replace(" -flatten", "")
-    with _locked(work / "yosys.lock"):
+    with locked(work / "yosys.lock"):
         if _is_done(work, "yosys", synth_digest):
             progress(f"yosys {command}: reusing the results in {work}")
         else:
@@ -178,18 +176,6 @@ def run_yosys(target, text, work, synth_digest, progress):
             progress(f"yosys {command}: done in {seconds:.1f} s")
         return (json.loads((work / "stat.json").read_text()),
                 json.loads((work / "rtl-stat.json").read_text()))
-
-
-@contextlib.contextmanager
-def _locked(path):
-    """An exclusive lock on ``path`` (created if missing), between threads and processes
-    alike: each holder opens the file itself, and flock locks conflict per open file."""
-    with open(path, "a") as file:
-        fcntl.flock(file, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(file, fcntl.LOCK_UN)
 
 
 def serialised(progress):
