@@ -44,6 +44,12 @@ def _rank(item):
                  if item.get_closest_marker(marker)), len(SLOW_FIRST))
 
 
+def pytest_configure(config):
+    # pytest-xdist registers its mark; without it (``-p no:xdist``) the mark is still known.
+    config.addinivalue_line("markers", "xdist_group(name): run on one xdist worker with the "
+                            "other tests of its group (make test's --dist loadgroup)")
+
+
 def pytest_collection_modifyitems(items):
     """The slow kinds first (see :data:`SLOW_FIRST`), and the tests of a module that share a
     fixture made once per module (a running board, a report) in one xdist group, unless they
