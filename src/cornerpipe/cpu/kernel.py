@@ -14,7 +14,9 @@ turns into vector instructions, in four phases:
 4. *Non-maximum suppression* (:func:`_suppress_row`) of each candidate of a row once the rows
    below it are scored.
 
-Arcs of 9 pixels, those of both presets, have a shorter score of their own.
+Arcs of 9 pixels, those of both presets, have a segment test of their own
+(:func:`_segment_test_9`), which gives the max-threshold score's margin as well: phase 3 then
+only copies it.
 
 :func:`detect_bands` cuts the image into bands of rows that every thread working on it claims
 one by one (:mod:`cornerpipe.cpu.driver` starts the threads); a band also scores the
@@ -237,11 +239,56 @@ def _best_margin(v, w, p, flag):
 
 
 @njit(cache=True, inline="always")
-def _best_margin_9(v, p, flag):
-    """_best_margin for arcs of 9: the window of 8 starting at i plus pixel i + 8."""
-    flip = np.uint8(255) if flag == 2 else np.uint8(0)
-    m = _margins(v, p, flip)
-    return _best_union(_windows_of_8(m), _rotate(m, 8))
+def _halves(a, b):
+    """For a and b, the two halves of the circle (8 values each) in circular order: the minima
+    of a from each index to its end, and of b from its start to each index."""
+    s7 = a[7]
+    s6 = umin(a[6], s7)
+    s5 = umin(a[5], s6)
+    s4 = umin(a[4], s5)
+    s3 = umin(a[3], s4)
+    s2 = umin(a[2], s3)
+    s1 = umin(a[1], s2)
+    s0 = umin(a[0], s1)
+    p0 = b[0]
+    p1 = umin(p0, b[1])
+    p2 = umin(p1, b[2])
+    p3 = umin(p2, b[3])
+    p4 = umin(p3, b[4])
+    p5 = umin(p4, b[5])
+    p6 = umin(p5, b[6])
+    p7 = umin(p6, b[7])
+    # The arcs of 9 starting in a: a from index i on, b up to index i.
+    return umax(umax(umax(umin(s0, p0), umin(s1, p1)), umax(umin(s2, p2), umin(s3, p3))),
+                umax(umax(umin(s4, p4), umin(s5, p5)), umax(umin(s6, p6), umin(s7, p7))))
+
+
+@njit(cache=True, inline="always")
+def _best_arc_9(v, flip):
+    """The largest minimum of an arc of 9 of the circle values v xor-ed with ``flip``: with 0,
+    the smallest value of the brightest arc; with 255 (the inverted image), 255 minus the
+    largest value of the darkest arc. An arc of 9 is the end of one half of the circle (0..7
+    or 8..15) and the start of the other, so the running minima of the halves give all 16
+    (59 operations, where doubling windows takes 79 and keeps more values live)."""
+    x = _margins(v, flip, flip)  # v ^ flip, minus 0
+    return umax(_halves(x[:8], x[8:]), _halves(x[8:], x[:8]))
+
+
+@njit(cache=True, inline="always")
+def _segment_test_9(v, p, t8):
+    """_segment_test for arcs of 9, and the candidate's best margin (see _best_margin; any
+    value when it is no candidate).
+
+    An arc of 9 is bright when its smallest value is brighter than p + t8, so the brightest
+    arc (the one whose smallest value is largest) decides, and the best margin over arcs of 9
+    (saturated margins keep the order of the values) is that smallest value minus p; likewise
+    for the dark ones. The test and the max-threshold score are then one computation."""
+    bright = _best_arc_9(v, np.uint8(0))
+    dark = _best_arc_9(v, np.uint8(255))  # 255 - the darkest arc's largest value
+    is_bright = bright > adds(p, t8)
+    is_dark = dark > xor(subs(p, t8), np.uint8(255))
+    margin = subs(bright, p) if is_bright else subs(dark, xor(p, np.uint8(255)))
+    return np.uint8(is_bright) | add(np.uint8(is_dark), np.uint8(is_dark)), margin
 
 
 # --- the phases of a row -------------------------------------------------------------------
@@ -286,15 +333,14 @@ def _screen(flat, top, count, width, centre, t8, screened_blocks):
 
 
 @njit(cache=True, inline="always")
-def _test_block(flat, first, width, centre, t8, n8, result):
-    """Phase 2: result[j] = _segment_test of the block's pixel j."""
-    # Arcs of 9, those of both presets, with the length a constant: LLVM simplifies the test
-    # (5% faster).
+def _test_block(flat, first, width, centre, t8, n8, result, arcs):
+    """Phase 2: result[j] = _segment_test of the block's pixel j; for arcs of 9, those of both
+    presets, also arcs[j] = its best margin (_segment_test_9), for the max-threshold score."""
     if n8 == 9:
         for j in range(np.uint64(BLOCK)):
             i = first + j
             v = _gather(flat, i, width, _ROW, _COL)
-            result[j] = _segment_test(v, flat[i + centre], t8, np.uint8(9))
+            result[j], arcs[j] = _segment_test_9(v, flat[i + centre], t8)
     else:
         for j in range(np.uint64(BLOCK)):
             i = first + j
@@ -308,7 +354,8 @@ def _score_block(flat, first, width, centre, rotated_rows, rotated_columns, t8, 
     """Phase 3: the scores of the block's pixels into scores[row:row + lanes], 0 for those that
     are no candidates (result[j] == 0). rotated_rows and rotated_columns place the circle rotated
     by n - 8 (see _best_margin); sums and arcs hold a block's scores before they go to the
-    score row. (OpenCV's fits 8 bits: its loop keeps 32 pixels a vector if it leaves it so.)"""
+    score row; for arcs of 9, arcs holds the max-threshold margins already (_test_block).
+    (OpenCV's score fits 8 bits: its loop keeps 32 pixels a vector if it leaves it so.)"""
     if kind == SAD:
         for j in range(np.uint64(BLOCK)):
             i = first + j
@@ -317,12 +364,7 @@ def _score_block(flat, first, width, centre, rotated_rows, rotated_columns, t8, 
         for j in range(lanes):
             scores[row + j] = sums[j] if result[j] else np.uint16(0)
     else:  # MAX_THRESHOLD
-        if n == 9:
-            for j in range(np.uint64(BLOCK)):
-                i = first + j
-                v = _gather(flat, i, width, _ROW, _COL)
-                arcs[j] = _best_margin_9(v, flat[i + centre], result[j])
-        else:
+        if n != 9:
             for j in range(np.uint64(BLOCK)):
                 i = first + j
                 v = _gather(flat, i, width, _ROW, _COL)
@@ -454,7 +496,7 @@ def _band(flat, height, width, xlim, t, n, kind, nms, keep, y0, y1, all_candidat
             for k in range(listed):
                 block = screened_blocks[k]
                 x0 = _block_start(block, count)
-                _test_block(flat, top + x0, w64, centre, t8, n8, result)
+                _test_block(flat, top + x0, w64, centre, t8, n8, result, arcs)
                 if xlim < count:
                     for j in range(max(xlim - np.int64(x0), 0), BLOCK):
                         result[j] = 0
