@@ -5,10 +5,11 @@ Run: .venv/bin/python benchmarks/cpu.py [--rounds N]
 Frames: scikit-image's camera, astronaut (gray) and grass (512 x 512), at t = 20 and 35, and
 a 1920 x 1080 mosaic of the same three images (so its time per pixel can be compared with
 theirs). Ours is ``cornerpipe.detect`` as a user calls it (argument checks and the Corners
-result included), for both presets, and the opencv preset once more on one thread; OpenCV is
+result included), for both presets, with the driver's threads and on one thread; OpenCV is
 ``cv2.FastFeatureDetector_create(t, True, TYPE_9_16).detect``, the work of the ``opencv``
-preset. Each round times every contender once, in a rotating order, so that all see the same
-machine load; the figures are medians over the rounds, the ratios those of the medians.
+preset, which runs on one thread: the ratios are those of our one-thread figures. Each round
+times every contender once, in a rotating order, so that all see the same machine load; the
+figures are medians over the rounds, the ratios those of the medians.
 
 It first reports how long the cpu backend's first call takes: in this process, and in two new
 processes sharing an empty numba cache (the first compiles the kernels, the second loads them).
@@ -72,10 +73,12 @@ def one_thread(function):
 
 def contenders(image, threshold):
     detector = cv2.FastFeatureDetector_create(threshold, True, cv2.FAST_FEATURE_DETECTOR_TYPE_9_16)
+    kraft2008 = functools.partial(cornerpipe.detect, image, threshold, preset="kraft2008")
     opencv = functools.partial(cornerpipe.detect, image, threshold, preset="opencv")
     return {
-        "kraft2008": functools.partial(cornerpipe.detect, image, threshold, preset="kraft2008"),
+        "kraft2008": kraft2008,
         "opencv": opencv,
+        "kraft2008-1": one_thread(kraft2008),
         "opencv-1": one_thread(opencv),
         "cv2": functools.partial(detector.detect, image),
     }
@@ -132,9 +135,10 @@ def main():
 
     frames = [(name, gray(name)) for name in IMAGES]
     frames.append(("1080p mosaic", mosaic([pixels for _, pixels in frames])))
-    print(f"{'frame':12} {'size':>11} {'t':>3} | {'kraft2008':>9} {'opencv':>8} {'1 thread':>8} "
-          f"{'OpenCV':>8} | {'ratio kraft2008':>15} {'ratio opencv':>12} | {'ns/px':>5} "
-          f"{'corners':>7}")
+    print(f"{'':20} | {'threads':>18} | {'1 thread':>18} | {'':8} | {'ratio, 1 thread':>28} |")
+    print(f"{'frame':12} {'size':>11} {'t':>3} | {'kraft2008':>9} {'opencv':>8} | "
+          f"{'kraft2008':>9} {'opencv':>8} | {'OpenCV':>8} | {'kraft2008':>15} {'opencv':>12} | "
+          f"{'ns/px':>5} {'corners':>7}")
     for name, image in frames:
         height, width = image.shape
         rounds = args.rounds if height * width <= 512 * 512 else max(args.rounds // 4, 10)
@@ -147,14 +151,16 @@ def main():
             ms = {key: value * 1e3 for key, value in
                   medians(contenders(image, threshold), rounds).items()}
             print(f"{name:12} {width:>5} x {height:<4} {threshold:>3} | {ms['kraft2008']:9.3f} "
-                  f"{ms['opencv']:8.3f} {ms['opencv-1']:8.3f} {ms['cv2']:8.3f} | "
-                  f"{ms['kraft2008'] / ms['cv2']:15.2f} {ms['opencv'] / ms['cv2']:12.2f} | "
+                  f"{ms['opencv']:8.3f} | {ms['kraft2008-1']:9.3f} {ms['opencv-1']:8.3f} | "
+                  f"{ms['cv2']:8.3f} | {ms['kraft2008-1'] / ms['cv2']:15.2f} "
+                  f"{ms['opencv-1'] / ms['cv2']:12.2f} | "
                   f"{ms['opencv-1'] * 1e6 / (height * width):5.2f} {len(ours):7}")
     print()
     print("milliseconds: median per frame. kraft2008, opencv: cornerpipe.detect with that "
-          "preset; 1 thread: the opencv preset on one thread; OpenCV: FastFeatureDetector, "
-          "nonmax on, TYPE_9_16.")
-    print("ratio: ours / OpenCV. ns/px: the opencv preset's time per pixel on one thread. "
+          "preset, on the driver's threads (several for frames of PARALLEL_MIN_PIXELS or more) "
+          "and on one; OpenCV: FastFeatureDetector, nonmax on, TYPE_9_16 (one thread).")
+    print("ratio: ours on one thread / OpenCV. ns/px: the opencv preset's time per pixel on "
+          "one thread. "
           "corners: after NMS, opencv preset (equal to OpenCV's, checked).")
 
 

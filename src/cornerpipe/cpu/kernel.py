@@ -239,39 +239,48 @@ def _best_margin(v, w, p, flag):
 
 
 @njit(cache=True, inline="always")
-def _halves(a, b):
-    """For a and b, the two halves of the circle (8 values each) in circular order: the minima
-    of a from each index to its end, and of b from its start to each index."""
-    s7 = a[7]
-    s6 = umin(a[6], s7)
-    s5 = umin(a[5], s6)
-    s4 = umin(a[4], s5)
-    s3 = umin(a[3], s4)
-    s2 = umin(a[2], s3)
-    s1 = umin(a[1], s2)
-    s0 = umin(a[0], s1)
-    p0 = b[0]
-    p1 = umin(p0, b[1])
-    p2 = umin(p1, b[2])
-    p3 = umin(p2, b[3])
-    p4 = umin(p3, b[4])
-    p5 = umin(p4, b[5])
-    p6 = umin(p5, b[6])
-    p7 = umin(p6, b[7])
-    # The arcs of 9 starting in a: a from index i on, b up to index i.
-    return umax(umax(umax(umin(s0, p0), umin(s1, p1)), umax(umin(s2, p2), umin(s3, p3))),
-                umax(umax(umin(s4, p4), umin(s5, p5)), umax(umin(s6, p6), umin(s7, p7))))
+def _inner(a, b, darkest):
+    """What an arc's pixels a and b give it: the smaller, or for the ``darkest`` the larger."""
+    return umax(a, b) if darkest else umin(a, b)
 
 
 @njit(cache=True, inline="always")
-def _best_arc_9(v, flip):
-    """The largest minimum of an arc of 9 of the circle values v xor-ed with ``flip``: with 0,
-    the smallest value of the brightest arc; with 255 (the inverted image), 255 minus the
-    largest value of the darkest arc. An arc of 9 is the end of one half of the circle (0..7
-    or 8..15) and the start of the other, so the running minima of the halves give all 16
-    (59 operations, where doubling windows takes 79 and keeps more values live)."""
-    x = _margins(v, flip, flip)  # v ^ flip, minus 0
-    return umax(_halves(x[:8], x[8:]), _halves(x[8:], x[:8]))
+def _halves(a, b, darkest):
+    """For a and b, the two halves of the circle (8 values each) in circular order, and the
+    arcs of 9 starting in a (a from index i on, b up to index i): the largest of their minima,
+    or for the ``darkest`` the smallest of their maxima. The running minima (maxima) of a
+    from each index to its end and of b from its start to each index give them."""
+    s7 = a[7]
+    s6 = _inner(a[6], s7, darkest)
+    s5 = _inner(a[5], s6, darkest)
+    s4 = _inner(a[4], s5, darkest)
+    s3 = _inner(a[3], s4, darkest)
+    s2 = _inner(a[2], s3, darkest)
+    s1 = _inner(a[1], s2, darkest)
+    s0 = _inner(a[0], s1, darkest)
+    p0 = b[0]
+    p1 = _inner(p0, b[1], darkest)
+    p2 = _inner(p1, b[2], darkest)
+    p3 = _inner(p2, b[3], darkest)
+    p4 = _inner(p3, b[4], darkest)
+    p5 = _inner(p4, b[5], darkest)
+    p6 = _inner(p5, b[6], darkest)
+    p7 = _inner(p6, b[7], darkest)
+    outer = not darkest
+    return _inner(_inner(_inner(_inner(s0, p0, darkest), _inner(s1, p1, darkest), outer),
+                         _inner(_inner(s2, p2, darkest), _inner(s3, p3, darkest), outer), outer),
+                  _inner(_inner(_inner(s4, p4, darkest), _inner(s5, p5, darkest), outer),
+                         _inner(_inner(s6, p6, darkest), _inner(s7, p7, darkest), outer), outer),
+                  outer)
+
+
+@njit(cache=True, inline="always")
+def _extreme_arc_9(v, darkest):
+    """The smallest value of the brightest arc of 9 of the circle values v, or for the
+    ``darkest`` the largest value of the darkest. An arc of 9 is the end of one half of the
+    circle (0..7 or 8..15) and the start of the other, so the running minima of the halves
+    give all 16 (59 operations, where doubling windows takes 79 and keeps more values live)."""
+    return _inner(_halves(v[:8], v[8:], darkest), _halves(v[8:], v[:8], darkest), not darkest)
 
 
 @njit(cache=True, inline="always")
@@ -283,11 +292,11 @@ def _segment_test_9(v, p, t8):
     arc (the one whose smallest value is largest) decides, and the best margin over arcs of 9
     (saturated margins keep the order of the values) is that smallest value minus p; likewise
     for the dark ones. The test and the max-threshold score are then one computation."""
-    bright = _best_arc_9(v, np.uint8(0))
-    dark = _best_arc_9(v, np.uint8(255))  # 255 - the darkest arc's largest value
+    bright = _extreme_arc_9(v, False)
+    dark = _extreme_arc_9(v, True)
     is_bright = bright > adds(p, t8)
-    is_dark = dark > xor(subs(p, t8), np.uint8(255))
-    margin = subs(bright, p) if is_bright else subs(dark, xor(p, np.uint8(255)))
+    is_dark = dark < subs(p, t8)
+    margin = subs(bright, p) if is_bright else subs(p, dark)
     return np.uint8(is_bright) | add(np.uint8(is_dark), np.uint8(is_dark)), margin
 
 
