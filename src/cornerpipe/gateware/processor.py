@@ -20,6 +20,7 @@ from .layouts import (
 from .pipeline import KEEP, PerLane
 from .stages.candidate import Candidate
 from .stages.frame_sync import FrameSync
+from .stages.grid import KeypointGrid
 from .stages.keypoints import KeypointList
 from .stages.line_memory import DP16KD_MAX_DEPTH
 from .stages.nms import NonMaxSuppression
@@ -27,7 +28,7 @@ from .stages.thresholder import Thresholder
 from .stages.window import Window
 
 __all__ = ["FastProcessor", "ProcessorConfig", "MAX_WIDTH_LIMIT", "MAX_HEIGHT_LIMIT",
-           "TOP_NAME"]
+           "TOP_NAME", "GRID_MAX_PER_CELL_LIMIT"]
 
 #: The Verilog module name the processor is generated under unless told otherwise.
 TOP_NAME = "cornerpipe_fast"
@@ -45,6 +46,12 @@ OUTPUT_QUEUE_DEPTH = 6
 MAX_WIDTH_LIMIT = DP16KD_MAX_DEPTH
 #: The tallest frame: the height costs only counter bits, but the bound keeps them sane.
 MAX_HEIGHT_LIMIT = 1 << 16
+#: The most keypoints per cell a grid may be generated for: each is a slot of every word of
+#: the grid's two memories.
+GRID_MAX_PER_CELL_LIMIT = 16
+#: Frames whose grid settings are kept: the one in the grid and the next; a third frame's SOF
+#: waits until the first frame's end beat has left the grid.
+GRID_FRAMES = 2
 
 
 def _check_size(name, value, least, most, why=""):
@@ -79,11 +86,15 @@ class ProcessorConfig:
     #: is then the register of ``registered_rams``. For ECP5 synthesis; simulators need a model
     #: of the primitive (the Verilator builds include one).
     ecp5_block_rams: bool = False
+    #: The grid on the keypoint list (gateware/stages/grid.py), keeping at most this many
+    #: keypoints per cell (the runtime ``per_cell`` up to it); 0, no grid.
+    grid_max_per_cell: int = 0
 
     @classmethod
     def create(cls, *, max_width=512, max_height=4096, options=None,
                preset=spec.DEFAULT_PRESET, arc_length=None, score=None, nms=None, nms_ties=None,
-               lanes=1, registered_rams=False, keypoints=True, ecp5_block_rams=False):
+               lanes=1, registered_rams=False, keypoints=True, ecp5_block_rams=False,
+               grid_max_per_cell=0):
         """The checked configuration. ``options`` (a :class:`~cornerpipe.spec.DetectorOptions`,
         checked when it was made) gives the detector options at once, instead of ``preset``
         and its overrides."""
@@ -105,8 +116,13 @@ class ProcessorConfig:
         if ecp5_block_rams and not registered_rams:
             raise ValueError("ecp5_block_rams needs registered_rams: the DP16KD output "
                              "register is the register behind each read")
+        grid_max_per_cell = spec.check_integer("grid_max_per_cell", grid_max_per_cell, least=0,
+                                               most=GRID_MAX_PER_CELL_LIMIT)
+        if grid_max_per_cell and not keypoints:
+            raise ValueError("grid_max_per_cell needs keypoints=True: the grid selects from the "
+                             "keypoint list")
         return cls(max_width, max_height, options, lanes, registered_rams, keypoints,
-                   ecp5_block_rams)
+                   ecp5_block_rams, grid_max_per_cell)
 
     def check_frame(self, width, height):
         """Reject a frame size this processor does not take (it would count the frame as
@@ -233,6 +249,10 @@ class FastProcessor(wiring.Component):
         listing = {"keypoints": Out(stream.Signature(keypoint_layout(
             score, max_width=self.max_width, max_height=self.max_height)))} \
             if config.keypoints else {}
+        grid = {"cell_width": In(range(self.max_width + 1)),
+                "cell_height": In(range(self.max_height + 1)),
+                "per_cell": In(range(config.grid_max_per_cell + 1))} \
+            if config.grid_max_per_cell else {}
         super().__init__({
             "i": In(stream.Signature(input_layout(self.lanes))),
             "o": Out(stream.Signature(dense_layout(score, self.lanes))),
@@ -241,6 +261,7 @@ class FastProcessor(wiring.Component):
             "width": In(range(self.max_width + 1)),
             "height": In(range(self.max_height + 1)),
             "errors": Out(16),
+            **grid,
         })
 
     def elaborate(self, platform):
@@ -315,5 +336,33 @@ class FastProcessor(wiring.Component):
             keypoints.i.payload.eq(keypoint_queue.r_data),
             keypoint_queue.r_en.eq(keypoints.i.ready),
         ]
-        wiring.connect(m, keypoints.o, wiring.flipped(self.keypoints))
+        if not self.config.grid_max_per_cell:
+            wiring.connect(m, keypoints.o, wiring.flipped(self.keypoints))
+            return m
+        self._grid(m, keypoints.o, front.i)
         return m
+
+    def _grid(self, m, listed, front):
+        """The grid between the keypoint list and the ``keypoints`` output, and its settings:
+        as they were in the cycle before each SOF is taken, queued until the frame's end beat
+        has left the grid. An SOF waits while the queue is full."""
+        config = self.config
+        m.submodules.grid = grid = KeypointGrid(
+            listed.payload.shape(), rank="score", max_per_cell=config.grid_max_per_cell,
+            max_width=self.max_width, max_height=self.max_height)
+        settings = Cat(self.cell_width, self.cell_height, self.per_cell)
+        m.submodules.grid_settings = queue = SyncFIFOBuffered(width=len(settings),
+                                                               depth=GRID_FRAMES)
+        before = Signal.like(settings)
+        m.d.sync += before.eq(settings)
+        waits = self.i.payload.sof & ~queue.w_rdy
+        m.d.comb += [
+            front.valid.eq(self.i.valid & ~waits),
+            self.i.ready.eq(front.ready & ~waits),
+            queue.w_en.eq(front.valid & front.ready & self.i.payload.sof),
+            queue.w_data.eq(before),
+            Cat(grid.cell_width, grid.cell_height, grid.per_cell).eq(queue.r_data),
+            queue.r_en.eq(grid.frame_done),
+        ]
+        wiring.connect(m, listed, grid.i)
+        wiring.connect(m, grid.o, wiring.flipped(self.keypoints))

@@ -1,0 +1,108 @@
+"""The grid on the keypoint list (gateware/stages/grid.py) in Amaranth's simulator against the
+golden selection, beat for beat: :func:`cornerpipe.grid.select` on the golden model's corners,
+for cells that divide the frame and cells that do not, K = 1 and the build's maximum, at 1 and 4
+lanes, with gaps and stalls; frames with different grid settings back to back in one run."""
+
+import numpy as np
+import pytest
+
+import cornerpipe
+from cornerpipe import grid
+from cornerpipe.gateware import FastProcessor, ProcessorConfig
+from cornerpipe.gateware.stages.grid import GridSelector, cell_layout
+from cornerpipe.sim.amaranth import StreamSink, StreamSource, pauses, run_bench
+from cornerpipe.sim.codec import decode_keypoints, frame_beats, split_keypoint_frames
+from real_images import photo_crop
+
+pytestmark = pytest.mark.amaranth_sim
+
+MAX_PER_CELL = 3
+STALLS = 0.3
+
+
+def frames(lanes):
+    """(picture, threshold, (cell width, cell height, K)) on crops of two photos, 32 x 24 and
+    48 x 20: cells that divide neither side with the maximum K, cells that divide the frame with
+    K = 1, and cells as high as the frame (at 1 lane) or dividing one side (at 4)."""
+    first = np.ascontiguousarray(photo_crop("gravel")[0:24, 0:32])
+    second = np.ascontiguousarray(photo_crop("coffee-bottom-left")[40:60, 0:48])
+    if lanes == 4:
+        return [(second, 10, (20, 9, MAX_PER_CELL)), (first, 10, (16, 12, 1)),
+                (first, 10, (10, 10, 2))]
+    return [(second, 10, (13, 7, MAX_PER_CELL)), (first, 10, (16, 10, 1)),
+            (second, 10, (5, 20, 2))]
+
+
+def run_grid(lanes, seed):
+    config = ProcessorConfig.create(max_width=48, max_height=24, lanes=lanes,
+                                    grid_max_per_cell=MAX_PER_CELL)
+    processor = FastProcessor(config)
+    beats, settings_at = [], {}
+    for image, threshold, cells in frames(lanes):
+        settings_at[len(beats)] = (threshold, image.shape[1], image.shape[0], *cells)
+        beats += frame_beats(image, lanes)
+    inputs = (processor.threshold, processor.width, processor.height, processor.cell_width,
+              processor.cell_height, processor.per_cell)
+
+    def before(ctx, index):
+        if index not in settings_at:
+            return False
+        for signal, value in zip(inputs, settings_at[index]):
+            ctx.set(signal, value)
+        return True
+
+    source = StreamSource(processor.i, beats, pause=pauses(STALLS, seed), before=before,
+                          seed=seed)
+    sink = StreamSink(processor.o, pause=pauses(STALLS, seed + 1), after=source,
+                      count=len(beats))
+    listing = StreamSink(processor.keypoints, pause=pauses(STALLS, seed + 2), after=source,
+                         count=len(settings_at),
+                         last=processor.keypoints.payload.shape()["end"].offset)
+    run = run_bench(processor, source, sink, keypoints=listing, errors=processor.errors)
+    assert run.errors == 0
+    return config, run
+
+
+@pytest.mark.parametrize("lanes", [1, 4])
+def test_grid_matches_the_golden_selection(lanes):
+    config, run = run_grid(lanes, seed=lanes)
+    listed = split_keypoint_frames(run.keypoints, config)
+    assert len(listed) == len(frames(lanes))
+    capped = 0
+    for words, (image, threshold, (width, height, per_cell)) in zip(listed, frames(lanes)):
+        model = cornerpipe.corner_maps(image, threshold, backend="reference")
+        main = model.corners()
+        cells = grid.resolve_grid((width, height), threshold=threshold, per_cell=per_cell)
+        expected = main[grid.select(main, None, cells)]
+        got = decode_keypoints(words, image.shape, config, model.params)
+        assert list(zip(got.x, got.y, got.score)) == \
+            list(zip(expected.x, expected.y, expected.score))
+        capped += len(expected) < len(main)
+    # Every frame's grid drops some corners: the selection is under test, not a pass-through.
+    assert capped == len(listed)
+
+
+def test_default_processor_has_no_grid():
+    processor = FastProcessor(max_width=32, max_height=16)
+    assert not hasattr(processor, "cell_width")
+
+
+@pytest.mark.parametrize(("value", "message"), [
+    (-1, "grid_max_per_cell must be"), (17, "grid_max_per_cell must be"),
+])
+def test_grid_max_per_cell_is_checked(value, message):
+    with pytest.raises(ValueError, match=message):
+        ProcessorConfig.create(max_width=32, max_height=16, grid_max_per_cell=value)
+
+
+def test_grid_needs_the_keypoint_list():
+    with pytest.raises(ValueError, match="grid_max_per_cell needs keypoints=True"):
+        ProcessorConfig.create(max_width=32, max_height=16, grid_max_per_cell=2,
+                               keypoints=False)
+
+
+def test_selector_rank_is_a_field():
+    layout = cell_layout(FastProcessor(max_width=32, max_height=16).keypoints.payload.shape(),
+                         max_width=32, max_height=16)
+    with pytest.raises(ValueError, match="rank must be a field of the keypoint beat"):
+        GridSelector(layout, rank="harris", max_per_cell=2, max_width=32)
