@@ -9,10 +9,12 @@ import pytest
 import cornerpipe
 from cornerpipe import grid
 from cornerpipe.gateware import FastProcessor, ProcessorConfig
+from cornerpipe.gateware.layouts import keypoint_layout
 from cornerpipe.gateware.stages.grid import GridSelector, cell_layout
 from cornerpipe.sim.amaranth import StreamSink, StreamSource, pauses, run_bench
 from cornerpipe.sim.codec import decode_keypoints, frame_beats, split_keypoint_frames
 from real_images import photo_crop
+from unused_elaboratables import attributes, construction_error
 
 pytestmark = pytest.mark.amaranth_sim
 
@@ -83,8 +85,8 @@ def test_grid_matches_the_golden_selection(lanes):
 
 
 def test_default_processor_has_no_grid():
-    processor = FastProcessor(max_width=32, max_height=16)
-    assert not hasattr(processor, "cell_width")
+    (members,) = attributes(FastProcessor, ["signature"], max_width=32, max_height=16)
+    assert not {"cell_width", "cell_height", "per_cell"} & set(members.members)
 
 
 @pytest.mark.parametrize(("value", "message"), [
@@ -102,7 +104,9 @@ def test_grid_needs_the_keypoint_list():
 
 
 def test_selector_rank_is_a_field():
-    layout = cell_layout(FastProcessor(max_width=32, max_height=16).keypoints.payload.shape(),
-                         max_width=32, max_height=16)
-    with pytest.raises(ValueError, match="rank must be a field of the keypoint beat"):
-        GridSelector(layout, rank="harris", max_per_cell=2, max_width=32)
+    layout = cell_layout(keypoint_layout("sad", max_width=32, max_height=16), max_width=32,
+                         max_height=16)
+    kind, message = construction_error(GridSelector, layout=layout, rank="harris",
+                                       max_per_cell=2, max_width=32)
+    assert kind is ValueError and message.startswith(
+        "rank must be a field of the keypoint beat (x, y, score, count, end), not 'harris'")
