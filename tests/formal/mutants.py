@@ -155,3 +155,11 @@ def end_not_waiting(dut):
     def mutate(m, outer, inner):
         m.d.comb += outer.done.eq(1)
     return Shim(dut, mutate)
+
+
+def per_cell_off(dut, by):
+    """The grid's selector told ``per_cell`` ``by`` more than the frame's (one more: a cell
+    sends one too many; one fewer: a keypoint ranked within K is dropped)."""
+    def mutate(m, outer, inner):
+        m.d.comb += inner.per_cell.eq(outer.per_cell + by)
+    return Shim(dut, mutate)

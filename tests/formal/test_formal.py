@@ -22,6 +22,7 @@ from cornerpipe.formal.properties.conservation import (
     KeypointListBench,
     ProcessorFrameBench,
 )
+from cornerpipe.formal.properties.grid import GridSelectorBench, bench_layout
 from cornerpipe.formal.properties.recovery import ProcessorRecoveryBench, RecoveryBench
 from cornerpipe.formal.properties.streams import (
     FrameEndBench,
@@ -35,6 +36,7 @@ from cornerpipe.gateware.axi.frame_end import FrameEnd
 from cornerpipe.gateware.axi.lite import AxiLiteRegisters
 from cornerpipe.gateware.axi.registers import register_map
 from cornerpipe.gateware.stages.frame_sync import FrameSync
+from cornerpipe.gateware.stages.grid import GridSelector
 from cornerpipe.gateware.stages.keypoints import KeypointList
 
 pytestmark = pytest.mark.formal
@@ -65,6 +67,11 @@ def _frame_sync():
 
 def _keypoint_list():
     return KeypointList(score="sad", lanes=1, max_width=8, max_height=8)
+
+
+def _grid_selector():
+    return GridSelector(bench_layout(columns=2, rows=2), rank="score", max_per_cell=2,
+                        max_width=2)
 
 
 def _slave(config):
@@ -126,6 +133,11 @@ MUTANTS = {
         small_config(1), dut=mutants.response_doubled(_slave(small_config(1)))), "axi_lite"),
     "always_slverr": (lambda: AxiLiteBench(
         small_config(1), dut=mutants.always_slverr(_slave(small_config(1)))), "axi_lite"),
+    # set 6: a cell that sends one keypoint too many, and one that drops one within its K
+    "per_cell_one_more": (lambda: GridSelectorBench(
+        dut=mutants.per_cell_off(_grid_selector(), 1)), "grid_selector"),
+    "per_cell_one_fewer": (lambda: GridSelectorBench(
+        dut=mutants.per_cell_off(_grid_selector(), -1)), "grid_selector"),
 }
 
 

@@ -109,4 +109,5 @@ def test_selector_rank_is_a_field():
     kind, message = construction_error(GridSelector, layout=layout, rank="harris",
                                        max_per_cell=2, max_width=32)
     assert kind is ValueError and message.startswith(
-        "rank must be a field of the keypoint beat (x, y, score, count, end), not 'harris'")
+        "rank must be a field of the keypoint beat (x, y, score, count, end, column, row), "
+        "not 'harris'")

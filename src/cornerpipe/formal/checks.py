@@ -11,6 +11,7 @@ from .properties.conservation import (
     KeypointListBench,
     ProcessorFrameBench,
 )
+from .properties.grid import GridSelectorBench
 from .properties.recovery import ProcessorRecoveryBench, RecoveryBench
 from .properties.streams import (
     FrameEndBench,
@@ -102,6 +103,8 @@ CHECKS = (
                                          garbage=PROCESSOR_GARBAGE),
           "bmc", ProcessorRecoveryBench.depth_for(FRAME_PROCESSOR, width=12, height=7,
                                                   garbage=PROCESSOR_GARBAGE), cone=True),
+    Check("grid_selector", "6 grid", "GridSelector, 2 cells a row, 2 rows of cells, at most 2 "
+          "per cell", GridSelectorBench, "bmc", 12, cone=True),
     Check("axi_lite", "5 AXI4-Lite slave", "the IP's register map, max_width 8, max_height 8",
           lambda: AxiLiteBench(small_config(1)), "bmc", 12),
 )

@@ -47,11 +47,18 @@ FRAMES_IN_FLIGHT = 2
 def register_checks(config):
     """The writes the IP's slave refuses beyond the register map's fields: a WIDTH or HEIGHT
     the processor would count as malformed, a MAX_KEYPOINTS above what a frame can hold."""
-    return {
+    checks = {
         "WIDTH": lambda value: width_fits(value, lanes=config.lanes, max_width=config.max_width),
         "HEIGHT": lambda value: height_fits(value, max_height=config.max_height),
         "MAX_KEYPOINTS": lambda value: value <= most_keypoints(config),
     }
+    if config.grid_max_per_cell:
+        checks.update({
+            "GRID_CELL_WIDTH": lambda value: 1 <= value <= config.max_width,
+            "GRID_CELL_HEIGHT": lambda value: 1 <= value <= config.max_height,
+            "GRID_PER_CELL": lambda value: 1 <= value <= config.grid_max_per_cell,
+        })
+    return checks
 
 
 class FastIP(wiring.Component):
@@ -159,6 +166,10 @@ class FastIP(wiring.Component):
             processor.width.eq(regs.width.value),
             processor.height.eq(regs.height.value),
         ]
+        if config.grid_max_per_cell:
+            datapath.d.comb += [processor.cell_width.eq(regs.grid_cell_width.value),
+                                processor.cell_height.eq(regs.grid_cell_height.value),
+                                processor.per_cell.eq(regs.grid_per_cell.value)]
 
         dense = processor.o
         datapath.d.comb += [

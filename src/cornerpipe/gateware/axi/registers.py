@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from ... import spec
 
 __all__ = ["MAGIC", "VERSION", "DEFAULT_THRESHOLD", "ACCESS", "Field", "Register",
-           "most_keypoints", "register_map", "config_word", "c_header", "python_module",
+           "most_keypoints", "register_map", "grid_registers", "config_word", "c_header", "python_module",
            "markdown_table"]
 
 #: The ID register's upper half: "FA57", for FAST.
@@ -111,6 +111,8 @@ CONFIG_FIELDS = (
     Field("nms", 11, 3, "NMS window size: 0 (off), 3 or 5"),
     Field("nms_ties", 14, 1, "0 keep, 1 suppress"),
     Field("keypoints", 15, 1, "the keypoint stream is present"),
+    Field("grid_max_per_cell", 16, 5, "the grid's most keypoints per cell (0: no grid, "
+                                      "no GRID_* registers)"),
 )
 
 
@@ -120,7 +122,7 @@ def config_word(config):
     values = {"lanes": config.lanes, "arc_length": options.arc_length,
               "score": spec.SCORES.index(options.score), "nms": options.nms,
               "nms_ties": spec.NMS_TIES.index(options.nms_ties),
-              "keypoints": int(config.keypoints)}
+              "keypoints": int(config.keypoints), "grid_max_per_cell": config.grid_max_per_cell}
     for field in CONFIG_FIELDS:
         # A value wider than its field would spill into the next one: 16 lanes did in
         # version 1.
@@ -135,10 +137,39 @@ def most_keypoints(config):
 
 
 def register_map(config):
-    """The registers of the build ``config`` (a ProcessorConfig), in address order.
+    """The registers of the build ``config`` (a ProcessorConfig), in address order: with a
+    grid (``grid_max_per_cell``), :func:`grid_registers` after the others.
 
     The fields of WIDTH, HEIGHT and MAX_KEYPOINTS are as wide as the build's largest value
     (a write that sets bits outside a register's fields answers SLVERR)."""
+    return _common_registers(config) + grid_registers(config)
+
+
+def grid_registers(config):
+    """The grid's settings (none without a grid), sampled at each SOF as THRESHOLD is; a
+    frame's keypoints are its cells' best, GRID_PER_CELL of each, and its end beat's count and
+    LAST_COUNT those sent."""
+    if not config.grid_max_per_cell:
+        return ()
+    most = config.grid_max_per_cell
+    return (
+        Register("GRID_CELL_WIDTH", 0x40, "rw",
+                 _value("pixels per cell column", config.max_width.bit_length()),
+                 config.max_width, "sampled at each SOF; 1..MAX_WIDTH (else SLVERR), the "
+                                   "frame's last column of cells narrower where it does not "
+                                   "divide WIDTH"),
+        Register("GRID_CELL_HEIGHT", 0x44, "rw",
+                 _value("lines per cell row", config.max_height.bit_length()),
+                 config.max_height, "sampled at each SOF; 1..MAX_HEIGHT (else SLVERR), the "
+                                    "last row of cells lower where it does not divide HEIGHT"),
+        Register("GRID_PER_CELL", 0x48, "rw", _value("keypoints kept per cell",
+                                                     most.bit_length()),
+                 most, f"sampled at each SOF; 1..{most} (CONFIG.grid_max_per_cell, else "
+                       f"SLVERR): the best of each cell by score, ties in raster order"),
+    )
+
+
+def _common_registers(config):
     return (
         Register("ID", 0x00, "ro", (Field("version", 0, 16, "the register map's version"),
                                     Field("magic", 16, 16, f"0x{MAGIC:04X}")),
