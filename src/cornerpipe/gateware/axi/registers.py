@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from ... import spec
 
 __all__ = ["MAGIC", "VERSION", "DEFAULT_THRESHOLD", "ACCESS", "Field", "Register",
-           "most_keypoints", "register_map", "grid_registers", "config_word", "c_header", "python_module",
-           "markdown_table"]
+           "most_keypoints", "register_map", "grid_registers", "config_word", "c_header",
+           "python_module", "markdown_table"]
 
 #: The ID register's upper half: "FA57", for FAST.
 MAGIC = 0xFA57
