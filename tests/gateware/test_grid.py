@@ -10,9 +10,15 @@ import cornerpipe
 from cornerpipe import grid
 from cornerpipe.gateware import FastProcessor, ProcessorConfig
 from cornerpipe.gateware.layouts import keypoint_layout
-from cornerpipe.gateware.stages.grid import GridSelector, cell_layout
-from cornerpipe.sim.amaranth import StreamSink, StreamSource, pauses, run_bench
-from cornerpipe.sim.codec import decode_keypoints, frame_beats, split_keypoint_frames
+from cornerpipe.gateware.stages.grid import CellIndex, GridSelector, cell_layout
+from cornerpipe.sim.amaranth import StreamSink, StreamSource, pauses, run_bench, stall_rule
+from cornerpipe.sim.codec import (
+    decode,
+    decode_keypoints,
+    encode,
+    frame_beats,
+    split_keypoint_frames,
+)
 from real_images import photo_crop
 from unused_elaboratables import attributes, construction_error
 
@@ -111,3 +117,33 @@ def test_selector_rank_is_a_field():
     assert kind is ValueError and message.startswith(
         "rank must be a field of the keypoint beat (x, y, score, count, end, column, row), "
         "not 'harris'")
+
+
+@pytest.mark.parametrize("stalls", [0.0, STALLS])
+def test_cell_index_divides_by_the_cell_size(stalls):
+    """CellIndex alone: each beat leaves with x // cell_width and y // cell_height, its fields
+    unchanged, ``latency`` cycles after it went in when nothing stalls; the stall rule holds."""
+    layout = keypoint_layout("sad", max_width=48, max_height=24)
+    dut = CellIndex(layout, max_width=48, max_height=24)
+    rng = np.random.default_rng(5)
+    sent = [{"x": int(rng.integers(48)), "y": int(rng.integers(24)),
+             "score": int(rng.integers(1 << 12)), "count": int(rng.integers(100)),
+             "end": int(rng.integers(2))} for _ in range(40)]
+    sent[:3] = [{**sent[0], "x": 47, "y": 23}, {**sent[1], "x": 0, "y": 0},
+                {**sent[2], "x": 6, "y": 5}]
+
+    def before(ctx, index):
+        if index == 0:
+            ctx.set(dut.cell_width, 7)
+            ctx.set(dut.cell_height, 5)
+        return False
+
+    source = StreamSource(dut.i, [encode(layout, beat) for beat in sent],
+                          pause=pauses(stalls, 1), before=before, seed=1)
+    sink = StreamSink(dut.o, pause=pauses(stalls, 2), after=source, count=len(sent))
+    run = run_bench(dut, source, sink, checks=[stall_rule(dut)])
+    got = [decode(dut.o.payload.shape(), word) for word in run.outputs]
+    assert got == [{**beat, "column": beat["x"] // 7, "row": beat["y"] // 5} for beat in sent]
+    if not stalls:
+        assert {out - into for into, out in zip(run.accepted, run.delivered)} == {dut.latency}
+        assert dut.latency == 6       # the bits of 47
