@@ -70,23 +70,36 @@ def summarise(rows, detectors, count, epsilon):
 
 
 def _recommend(table, hardware, columns, noise_column):
-    """The hardware configuration for trackers: of those within TOLERANCE of OpenCV's FAST
-    in every column, the one that gains most under noise; if none is, the one whose worst
-    column is closest."""
+    """The hardware configuration for trackers: of those within TOLERANCE of OpenCV's FAST in
+    every column, the one that gains most under noise; if none of those gains NOISE_GAIN, the
+    one that gains most under noise among those within twice TOLERANCE, so that the report
+    can say what it costs; failing that, the one whose worst column is closest."""
     baseline = table[BASELINE]
 
     def margins(name):
         return {column: table[name][column] - baseline[column] for column in columns
                 if table[name].get(column) is not None and baseline.get(column) is not None}
 
-    within = [name for name in hardware if min(margins(name).values()) >= -TOLERANCE]
-    noise = (lambda name: margins(name).get(noise_column, 0.0)) if noise_column else \
-        (lambda name: min(margins(name).values()))
-    recommended = max(within, key=noise) if within else \
-        max(hardware, key=lambda name: min(margins(name).values()))
-    chosen = margins(recommended)
-    return {"recommended": recommended, "margins": chosen,
-            "within_tolerance": min(chosen.values()) >= -TOLERANCE,
+    def worst(name):
+        return min(margins(name).values())
+
+    def gain(name):
+        return margins(name).get(noise_column, 0.0) if noise_column else worst(name)
+
+    choice = None
+    for tolerance in (TOLERANCE, 2 * TOLERANCE):
+        within = [name for name in hardware if worst(name) >= -tolerance - 1e-9]
+        if within:
+            choice = max(within, key=gain)
+            if gain(choice) >= NOISE_GAIN:
+                break
+    if choice is None or (noise_column and gain(choice) < NOISE_GAIN
+                          and worst(choice) < -TOLERANCE):
+        within = [name for name in hardware if worst(name) >= -TOLERANCE - 1e-9]
+        choice = max(within, key=gain) if within else max(hardware, key=worst)
+    chosen = margins(choice)
+    return {"recommended": choice, "margins": chosen,
+            "within_tolerance": worst(choice) >= -TOLERANCE - 1e-9,
             "noise_gain": chosen.get(noise_column) if noise_column else None}
 
 
@@ -128,20 +141,25 @@ def _gap_to_orb(summary):
     lines = ["## What the gap to ORB is made of", ""]
     if "orb-8" in table and table["orb-8"].get("scale") is not None:
         lines.append(
-            f"- **Scale**: ORB with eight pyramid levels repeats {table['orb-8']['scale']:.2f} "
-            f"of its keypoints over the scale family, with one level "
-            f"{table['orb-1']['scale']:.2f}, and {recommended} "
-            f"{table[recommended]['scale']:.2f}: the pyramid (a later issue) is what closes it; "
-            "a one-level detector cannot find a corner again at twice its size.")
-    for family in ("rotation", "perspective"):
-        if table["orb-1"].get(family) is not None:
-            lines.append(
-                f"- **{family.capitalize()}**: ORB at one level {table['orb-1'][family]:.2f}, "
-                f"{recommended} {table[recommended][family]:.2f}. Both find FAST corners; ORB "
-                "keeps those of highest Harris response (our `harris` ranking) past its border "
-                "of 31 px. Orientation does not move where a corner is found, so it does not "
-                "enter repeatability: it matters for the descriptors that match the corners, "
-                "which the ORB issue adds (with the matching score).")
+            f"- **Scale, the pyramid**: ORB with eight levels repeats "
+            f"{table['orb-8']['scale']:.2f} over the scale family, with one level "
+            f"{table['orb-1']['scale']:.2f}, and {recommended} {table[recommended]['scale']:.2f}:"
+            " a one-level detector cannot find a corner again at twice its size; the pyramid "
+            "(a later issue) closes this part.")
+    behind = [f"{column} {table['orb-1'][column]:.2f} against {table[recommended][column]:.2f}"
+              for column in summary["columns"]
+              if table["orb-1"].get(column) is not None
+              and table[recommended].get(column) is not None
+              and table["orb-1"][column] > table[recommended][column] + 0.005]
+    lines.append(
+        "- **One level**: ORB at one level is FAST with the corners ranked by their Harris "
+        "response (cornerpipe's `+harris`) at its fastThreshold of 20, none within 31 px of the "
+        "edge; where it still leads " + recommended + ": "
+        + ("; ".join(behind) if behind else "nowhere") + ".")
+    lines.append(
+        "- **Orientation** does not move where a corner is found, so it does not enter "
+        "repeatability: it matters for the descriptors that match corners from picture to "
+        "picture, which the ORB features add (docs/spec.md).")
     return lines + [""]
 
 
@@ -184,9 +202,9 @@ def render_markdown(rows, summary, detectors, *, command, settings, plots):
         worst = min(margins, key=margins.get)
         verdict = (f"it repeats within {TOLERANCE} of OpenCV's FAST in every column (its worst: "
                    f"{worst}, {margins[worst]:+.2f})" if summary["within_tolerance"] else
-                   f"no hardware configuration stays within {TOLERANCE} of OpenCV's FAST in "
-                   f"every column; this one comes closest (its worst: {worst}, "
-                   f"{margins[worst]:+.2f})")
+                   f"it does not stay within {TOLERANCE} of OpenCV's FAST in every column "
+                   f"(its worst: {worst}, {margins[worst]:+.2f}); no configuration that does "
+                   f"gains {NOISE_GAIN:+.2f} under noise")
         noise = summary.get("noise_gain")
         if noise is not None:
             verdict += (f", and under noise sigma {NOISE_BAND[0]} to {NOISE_BAND[1]} it "
