@@ -154,6 +154,11 @@ def test_a_report_writes_its_tables_json_and_plots(tiny_report):
     assert {row["detector"] for row in document["rows"]} == {"kraft2008", "opencv",
                                                              "cv2-fast", "orb-1"}
     assert document["summary"]["best"]["rotation"] in ("kraft2008", "opencv")
+    # ORB has descriptors: its matching score and homography success rate are measured.
+    orb = next(row for row in document["rows"] if row["detector"] == "orb-1"
+               and row["level"] == 30)["counts"]["100"]
+    assert 0 < orb["matching_score"]["2.0"] <= 1 and 0 <= orb["homography_success"] <= 1
+    assert "## Matching (N = 100, epsilon = 2.0 px)" in text
 
 
 def test_unchanged_pictures_repeat_every_keypoint_and_opencv_equals_cv2_fast(tiny_report):

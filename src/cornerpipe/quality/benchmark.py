@@ -8,7 +8,7 @@ from collections import defaultdict
 import numpy as np
 
 from ..batch import ordered_map
-from .metrics import coverage, score_pair
+from .metrics import HOMOGRAPHY_PX, coverage, match_pair, score_pair
 
 __all__ = ["score", "average", "DEFAULT_COUNTS", "DEFAULT_EPSILONS", "DEFAULT_THRESHOLD",
            "DEFAULT_MARGIN"]
@@ -27,14 +27,22 @@ DEFAULT_MARGIN = 32
 _memo, _memo_lock = {}, threading.Lock()
 
 
-def _keypoints(detector, pixels, count, threshold):
-    """``detector``'s keypoints, kept for a picture that many pairs share (the unwarped one)."""
+def _found(detector, pixels, count, threshold):
+    """What ``detector`` finds in ``pixels``: its features (points, descriptors, norm) if it
+    describes them, else its keypoints."""
+    if detector.describes:
+        return detector.features(pixels, count, threshold)
+    return detector.keypoints(pixels, count, threshold)
+
+
+def _kept(detector, pixels, count, threshold):
+    """:func:`_found`, kept for a picture that many pairs share (the unwarped one)."""
     key = (detector.name, hashlib.sha1(pixels.tobytes()).hexdigest(), pixels.shape, count,
            threshold)
     with _memo_lock:
         found = _memo.get(key)
     if found is None:
-        found = detector.keypoints(pixels, count, threshold)
+        found = _found(detector, pixels, count, threshold)
         with _memo_lock:
             if len(_memo) > 4096:
                 _memo.clear()
@@ -47,8 +55,10 @@ def _score_one(task):
     largest = max(counts)
     rows = []
     for detector in detectors:
-        points_a = _keypoints(detector, pair.a, largest, threshold)
-        points_b = detector.keypoints(pair.b, largest, threshold)
+        found_a = _kept(detector, pair.a, largest, threshold)
+        found_b = _found(detector, pair.b, largest, threshold)
+        points_a, points_b = (found_a[0], found_b[0]) if detector.describes else \
+            (found_a, found_b)
         figures = {}
         for count in counts:
             a, b = points_a[:count], points_b[:count]
@@ -61,6 +71,17 @@ def _score_one(task):
                 "localisation_px": scores.localisation,
                 "coverage": (coverage(a, pair.a.shape) + coverage(b, pair.b.shape)) / 2,
             }
+            if detector.describes:
+                matched = match_pair(tuple(part[:count] if index < 2 else part
+                                           for index, part in enumerate(found_a)),
+                                     tuple(part[:count] if index < 2 else part
+                                           for index, part in enumerate(found_b)),
+                                     pair.homography, pair.a.shape, pair.b.shape, epsilons,
+                                     margin)
+                error = matched["homography_error_px"]
+                figures[count].update(
+                    matching_score=matched["matching_score"], homography_error_px=error,
+                    homography_success=float(error is not None and error <= HOMOGRAPHY_PX))
         rows.append({"family": pair.family, "level": pair.level, "source": pair.source,
                      "detector": detector.name, "hardware": detector.hardware,
                      "counts": figures})
@@ -103,6 +124,12 @@ def average(rows):
                                     for epsilon in per[0]["localisation_px"]},
                 "coverage": _mean(figure["coverage"] for figure in per),
             }
+            if "matching_score" in per[0]:
+                counts[count].update(
+                    matching_score={epsilon: _mean(figure["matching_score"][epsilon]
+                                                   for figure in per)
+                                    for epsilon in per[0]["matching_score"]},
+                    homography_success=_mean(figure["homography_success"] for figure in per))
         averaged.append({"family": family, "level": level, "detector": detector,
                          "hardware": group[0]["hardware"], "sources": len(group),
                          "counts": counts})

@@ -29,7 +29,7 @@ GRID, PER_CELL = (32, 32), 4
 DEFAULT_CONFIGURATIONS = ("kraft2008", "opencv", "opencv+harris", "opencv+gauss3",
                           "opencv+gauss5", "opencv+gauss3+harris", "opencv+gauss5+harris",
                           "kraft2008+gauss3", "opencv+grid", "opencv+harris+grid",
-                          "opencv+grid+fallback")
+                          "opencv+grid+fallback", "opencv+orb")
 
 #: OpenCV's detectors, by the names the report gives them.
 REFERENCES = ("cv2-fast", "orb-1", "orb-8", "gftt", "gftt-harris", "sift")
@@ -38,15 +38,29 @@ REFERENCES = ("cv2-fast", "orb-1", "orb-8", "gftt", "gftt-harris", "sift")
 @dataclass(frozen=True)
 class Detector:
     """One detector: ``keypoints(pixels, n, threshold)`` gives its ``n`` strongest (x, y),
-    strongest first."""
+    strongest first; one with descriptors (:attr:`describes`) gives (points, descriptors,
+    OpenCV norm) from ``features(pixels, n, threshold)``."""
     name: str
     hardware: bool          # a cornerpipe configuration, which the processor computes too
     options: dict = field(default_factory=dict)
 
+    @property
+    def describes(self):
+        return self.options.get("orb", False) if self.hardware else self.name in _DESCRIBED
+
     def keypoints(self, pixels, n, threshold):
+        return self.features(pixels, n, threshold)[0] if self.describes else \
+            self._keypoints(pixels, n, threshold)
+
+    def _keypoints(self, pixels, n, threshold):
         if self.hardware:
             return _cornerpipe(pixels, n, threshold, **self.options)
         return _OPENCV[self.name](pixels, n, threshold)
+
+    def features(self, pixels, n, threshold):
+        if self.hardware:
+            return _cornerpipe_features(pixels, n, threshold, **self.options)
+        return _DESCRIBED[self.name](pixels, n, threshold)
 
 
 def configuration(name):
@@ -67,10 +81,13 @@ def configuration(name):
             options["grid"] = True
         elif part == "fallback" and "grid" in options and "fallback" not in options:
             options["fallback"] = True
+        elif part == "orb" and preset == "opencv" and len(options) == 1:
+            options["orb"] = True
         else:
             raise ParameterError("configurations", f"{name!r}: {part!r} is not a prefilter "
                                  f"({', '.join(PREFILTERS)}), a ranking ({', '.join(RANKS)}), "
-                                 "grid or fallback after grid, or is given twice")
+                                 "grid or fallback after grid, or orb alone after opencv, or is "
+                                 "given twice")
     return Detector(name, True, options)
 
 
@@ -95,14 +112,45 @@ def _cornerpipe(pixels, n, threshold, *, preset, prefilter=None, rank="score", g
     return np.column_stack([corners.x, corners.y]).astype(np.float64)
 
 
-def _strongest(keypoints, n):
-    """The (x, y) of OpenCV ``keypoints``, strongest first (of equal responses, in the order
-    OpenCV gave them), without repeated positions, at most ``n``."""
+def _cornerpipe_features(pixels, n, threshold, *, preset, orb):
+    """ORB features at one level (:func:`cornerpipe.features`), ORB's ``n`` best."""
+    import cv2
+
+    from ..detect import features
+    found = features(pixels, threshold, nfeatures=n)
+    order = np.argsort(-found.harris, kind="stable")
+    points = np.column_stack([found.x, found.y]).astype(np.float64)[order]
+    return points, found.descriptors[order], cv2.NORM_HAMMING
+
+
+def _described(make, norm):
+    """An OpenCV detector-extractor's ``n`` best features, strongest first."""
+    def extract(pixels, n, threshold):
+        import cv2
+        keypoints, descriptors = make(cv2, n).detectAndCompute(pixels, None)
+        points = np.array([keypoint.pt for keypoint in keypoints], dtype=np.float64)
+        order = _strongest_order(keypoints, n)
+        if descriptors is None:
+            descriptors = np.zeros((0, 32), np.uint8)
+        return points.reshape(-1, 2)[order], descriptors[order], getattr(cv2, norm)
+    return extract
+
+
+def _strongest_order(keypoints, n):
+    """The indices of OpenCV ``keypoints``, strongest first (of equal responses, in the order
+    OpenCV gave them), one per position (SIFT gives a point once per orientation), at most
+    ``n``."""
     points = np.array([keypoint.pt for keypoint in keypoints], dtype=np.float64).reshape(-1, 2)
     response = np.array([keypoint.response for keypoint in keypoints], dtype=np.float64)
-    points = points[np.argsort(-response, kind="stable")]
-    _, first = np.unique(points, axis=0, return_index=True)
-    return points[np.sort(first)][:n]
+    order = np.argsort(-response, kind="stable")
+    _, first = np.unique(points[order], axis=0, return_index=True)
+    return order[np.sort(first)][:n]
+
+
+def _strongest(keypoints, n):
+    """The (x, y) of OpenCV ``keypoints`` in :func:`_strongest_order`."""
+    points = np.array([keypoint.pt for keypoint in keypoints], dtype=np.float64).reshape(-1, 2)
+    return points[_strongest_order(keypoints, n)]
 
 
 def _fast(pixels, n, threshold):
@@ -110,13 +158,6 @@ def _fast(pixels, n, threshold):
     detector = cv2.FastFeatureDetector_create(threshold=int(threshold), nonmaxSuppression=True,
                                               type=cv2.FAST_FEATURE_DETECTOR_TYPE_9_16)
     return _strongest(detector.detect(pixels), n)
-
-
-def _orb(levels):
-    def detect(pixels, n, threshold):
-        import cv2
-        return _strongest(cv2.ORB_create(nfeatures=n, nlevels=levels).detect(pixels), n)
-    return detect
 
 
 def _gftt(harris):
@@ -128,10 +169,9 @@ def _gftt(harris):
     return detect
 
 
-def _sift(pixels, n, threshold):
-    import cv2
-    return _strongest(cv2.SIFT_create(nfeatures=n).detect(pixels), n)
-
-
-_OPENCV = {"cv2-fast": _fast, "orb-1": _orb(1), "orb-8": _orb(8), "gftt": _gftt(False),
-           "gftt-harris": _gftt(True), "sift": _sift}
+_DESCRIBED = {
+    "orb-1": _described(lambda cv2, n: cv2.ORB_create(nfeatures=n, nlevels=1), "NORM_HAMMING"),
+    "orb-8": _described(lambda cv2, n: cv2.ORB_create(nfeatures=n, nlevels=8), "NORM_HAMMING"),
+    "sift": _described(lambda cv2, n: cv2.SIFT_create(nfeatures=n), "NORM_L2"),
+}
+_OPENCV = {"cv2-fast": _fast, "gftt": _gftt(False), "gftt-harris": _gftt(True)}

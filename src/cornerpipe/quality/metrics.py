@@ -15,10 +15,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PairScores", "project", "visible", "score_pair", "coverage", "CELL"]
+__all__ = ["PairScores", "project", "visible", "score_pair", "coverage", "match_pair", "CELL",
+           "HOMOGRAPHY_PX"]
 
 #: The side of the grid cells of the coverage figure, in pixels.
 CELL = 32
+#: A homography estimated from the matches is a success when it puts the first picture's
+#: corners within this many pixels (mean) of where the true one does (HPatches' middle
+#: threshold).
+HOMOGRAPHY_PX = 5.0
 
 
 def project(homography, points):
@@ -95,3 +100,46 @@ def coverage(points, shape, cell=CELL):
     column = np.clip(np.floor(points[:, 0] / cell).astype(np.int64), 0, columns - 1)
     row = np.clip(np.floor(points[:, 1] / cell).astype(np.int64), 0, rows - 1)
     return len(np.unique(row * columns + column)) / (rows * columns)
+
+
+def _corner_error(estimated, true, shape):
+    height, width = shape
+    corners = np.array([[0, 0], [width - 1, 0], [width - 1, height - 1], [0, height - 1]],
+                       dtype=np.float64)
+    return float(np.mean(np.hypot(*(project(estimated, corners)
+                                    - project(true, corners)).T)))
+
+
+def match_pair(features_a, features_b, homography, shape_a, shape_b, epsilons, margin):
+    """How well descriptors match across a pair: ``features_*`` are (points, descriptors,
+    norm) of each picture (norm: OpenCV's NORM_HAMMING or NORM_L2). Of the keypoints both
+    pictures see, the cross-checked nearest descriptors are matched; the matching score is
+    the share of correct matches (within epsilon of the true position) in the smaller of the
+    two sets; RANSAC's homography from the matches is scored by the mean distance of A's
+    corners under it to under the true one. Returns {"matching_score": {epsilon: share},
+    "homography_error_px": px or None}."""
+    import cv2
+    homography = np.asarray(homography, dtype=np.float64)
+    (points_a, descriptors_a, norm), (points_b, descriptors_b, _) = features_a, features_b
+    seen_a = visible(points_a, shape_a, shape_b, homography, margin)
+    seen_b = visible(points_b, shape_b, shape_a, np.linalg.inv(homography), margin)
+    points_a, descriptors_a = np.asarray(points_a)[seen_a], descriptors_a[seen_a]
+    points_b, descriptors_b = np.asarray(points_b)[seen_b], descriptors_b[seen_b]
+    smaller = min(len(points_a), len(points_b))
+    if smaller == 0:
+        return {"matching_score": dict.fromkeys(epsilons, 0.0),
+                "homography_error_px": None}
+    matches = cv2.BFMatcher(norm, crossCheck=True).match(descriptors_a, descriptors_b)
+    pairs = np.array([(m.queryIdx, m.trainIdx) for m in matches], dtype=np.int64).reshape(-1, 2)
+    source, target = points_a[pairs[:, 0]], points_b[pairs[:, 1]]
+    distances = np.hypot(*(project(homography, source) - target).T) if len(pairs) else \
+        np.zeros(0)
+    error = None
+    if len(pairs) >= 4:
+        estimated, _ = cv2.findHomography(source.astype(np.float32), target.astype(np.float32),
+                                          cv2.RANSAC, 3.0)
+        if estimated is not None:
+            error = _corner_error(estimated, homography, shape_a)
+    return {"matching_score": {epsilon: float((distances <= epsilon).sum() / smaller)
+                               for epsilon in epsilons},
+            "homography_error_px": error}

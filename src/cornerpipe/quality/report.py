@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..files import json_text, write_text
+from .metrics import HOMOGRAPHY_PX
 from .pairs import GEOMETRIC
 
 __all__ = ["summarise", "render_markdown", "render_json", "plot", "NOISE_BAND", "TOLERANCE",
@@ -133,6 +134,33 @@ def _per_level(rows, family, names, count, epsilon, what="repeatability"):
     return lines
 
 
+def _matching(rows, detectors, count, epsilon):
+    """The table of matching score and homography success per family, of the detectors with
+    descriptors."""
+    names = [detector.name for detector in detectors if detector.describes]
+    if not names:
+        return []
+    families = list(dict.fromkeys(row["family"] if row["family"] != "real" else row["level"]
+                                  for row in rows))
+    lines = [f"## Matching (N = {count}, epsilon = {epsilon} px)", "",
+             "For the detectors with descriptors: the share of correct matches (cross-checked "
+             "nearest descriptors within epsilon of the true position) in the smaller set of "
+             "keypoints both pictures see, then the share of pairs whose RANSAC homography from "
+             f"the matches puts the picture's corners within {HOMOGRAPHY_PX:g} px of the true "
+             "one, each the mean over the family's levels.", "",
+             "| detector | " + " | ".join(families) + " |", "|---|" + "---|" * len(families)]
+    for name in names:
+        cells = []
+        for family in families:
+            mine = [row for row in rows if row["detector"] == name
+                    and (row["family"] == family or row["level"] == family)]
+            score = np.mean([row["counts"][count]["matching_score"][epsilon] for row in mine])
+            success = np.mean([row["counts"][count]["homography_success"] for row in mine])
+            cells.append(f"{score:.2f} / {success:.2f}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
 def _gap_to_orb(summary):
     table = summary["table"]
     recommended = summary["recommended"]
@@ -214,6 +242,7 @@ def render_markdown(rows, summary, detectors, *, command, settings, plots):
         lines += ["## For trackers", "",
                   f"**Use `{recommended}`**: {verdict}. Options: "
                   + _options_text(recommended) + ".", ""]
+    lines += _matching(rows, detectors, count, epsilon)
     lines += _gap_to_orb(summary)
     for family in ("noise", "rotation", "scale"):
         if any(row["family"] == family for row in rows):
