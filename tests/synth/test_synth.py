@@ -242,8 +242,10 @@ def test_bad_synth_option_is_one_error_line(capsys, argv, message):
     (["--lane-runs", "ecp5-85k:3:1024"],
      "argument --lane-runs: ecp5-85k:3:1024: lanes must be one of 1, 2, 4, 8, 16, not 3"),
     (["--lane-runs", "ecp5-85k:8"], "argument --lane-runs: expected target:lanes:max_width"),
+    (["--lane-runs", "ecp5-85k:8:1024:ip:opencv:router2:gauss3:2"],
+     "argument --lane-runs: expected target:lanes:max_width[:top[:preset[:router[:prefilter]]]]"),
     (["--lane-runs", "ecp5-85k:8:1024:ip:opencv:router2:2"],
-     "argument --lane-runs: expected target:lanes:max_width[:top[:preset[:router]]]"),
+     "argument --lane-runs: ecp5-85k:8:1024:ip:opencv:router2:2: unknown prefilter '2'"),
     (["--lane-runs", "ecp5-85k:8:1024:ip:opencv:2"],
      "argument --lane-runs: ecp5-85k:8:1024:ip:opencv:2: unknown router '2' (choose from "
      "router1, router2)"),
@@ -412,3 +414,29 @@ def test_a_report_names_no_local_paths(tmp_path, monkeypatch):
     assert str(tmp_path) not in document
     assert f'"work_dir": "{CACHE_NAME}/synth/xilinx-0bd79a86104ddcd7"' in document
     assert f"(log: {CACHE_NAME}/synth/ice40-8450312e606ddbc6/nextpnr-seed1.log)" in document
+
+
+def test_the_prefilter_rows_name_their_filter_and_what_it_adds():
+    """A lane run with a prefilter is spelt with it, builds it, and sits beside the same run
+    without one in a table of what it costs."""
+    from dataclasses import replace
+
+    from cornerpipe.cli.report import lane_runs
+    text = "ice40-hx8k:1:512,ice40-hx8k:1:512:processor:kraft2008::gauss5"
+    plain, filtered = lane_runs(text)
+    assert ",".join(run.argument for run in (plain, filtered)) == text
+    assert (plain.design().prefilter, filtered.design().prefilter) == (None, "gauss5")
+    result = SynthResult(
+        target="ice40-hx8k", device="iCE40 HX8K", options=spec.resolve_options().to_dict(),
+        max_width=512, max_height=512, lanes=1, registered_rams=False, keypoints=True,
+        pin_limited=False, resources=Resources(1000, 900, 0, 4, 0, 0, 16, 0, None),
+        seeds=(1,), fmax_mhz=(150.0,), goal_mhz=None, frame=(512, 512),
+        cycles_per_frame=300000, tools={}, work_dir="w")
+    bigger = replace(result, resources=Resources(1100, 1000, 0, 6, 0, 0, 16, 0, None),
+                     fmax_mhz=(140.0,))
+    text = render_markdown({}, command="cornerpipe report", seeds=(1,), versions={},
+                           date="2026-12-24", timeout=60, plot="results.png",
+                           lane_outcomes={plain: result, filtered: bigger})
+    assert "| processor, gauss5 prefilter | kraft2008 | iCE40 HX8K | 1 | 512 | 1100 |" in text
+    assert "| iCE40 HX8K | gauss5 | 1 | 512 | 1000, 1100 | +10.0 % | 900, 1000 | 4, 6 | " \
+           "150.0, 140.0 | -6.7 % |" in text

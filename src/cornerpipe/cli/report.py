@@ -34,12 +34,13 @@ def _arguments(parser):
                              f"the lane runs only (default {','.join(TARGETS)})")
     add_max_width_option(parser, "line buffer depth and frame size W x W")
     parser.add_argument("--lane-runs", type=lane_runs,
-                        default=LANE_RUNS, metavar="T:N:W[:TOP[:PRESET[:ROUTER]]],...",
+                        default=LANE_RUNS, metavar="T:N:W[:TOP[:PRESET[:ROUTER[:PREFILTER]]]],...",
                         help="the runs with the keypoint list, target:lanes:max_width of the "
                              "processor, with :ip the IP core around it, with a preset "
                              "after the top (processor or ip) opencv instead of kraft2008, "
-                             "and after that nextpnr's router (router1, the default, or "
-                             "router2); or 'none' (default "
+                             "after that nextpnr's router (router1, the default, or "
+                             "router2), and after that a prefilter (gauss3 or gauss5); or "
+                             "'none' (default "
                              + ",".join(run.argument for run in LANE_RUNS) + ")")
     parser.add_argument("--output", default="docs/results.md", metavar="FILE.md",
                         help="the Markdown report; the JSON and the PNG plot go beside it "
@@ -68,8 +69,8 @@ def target_list(text):
 
 
 def lane_runs(text):
-    """target:lanes:max_width[:top[:preset[:router]]],... (or 'none'): the syntax here, the
-    values in run."""
+    """target:lanes:max_width[:top[:preset[:router[:prefilter]]]],... (or 'none'): the syntax
+    here, the values in run."""
     from ..synth import ROUTERS, TARGETS, TOPS
     from ..synth.report import PRESETS, LaneRun
     if text == "none":
@@ -80,14 +81,15 @@ def lane_runs(text):
         try:
             target, lanes, width, *rest = fields
             lanes, width = int(lanes), int(width)
-            if len(rest) > 3:
+            if len(rest) > 4:
                 raise ValueError
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"expected target:lanes:max_width[:top[:preset[:router]]] such as "
+                f"expected target:lanes:max_width[:top[:preset[:router[:prefilter]]]] such as "
                 f"ecp5-85k:8:1024, ice40-hx8k:1:512:ip or "
                 f"ecp5-85k:8:1024:processor:opencv:router2, not {part!r}") from None
-        top, preset, router = (*rest, *("processor", spec.DEFAULT_PRESET, "")[len(rest):])
+        top, preset, router, prefilter = (
+            *rest, *("processor", spec.DEFAULT_PRESET, "", "")[len(rest):])
         if target not in TARGETS:
             raise argparse.ArgumentTypeError(f"unknown target {target!r} (choose from "
                                              f"{', '.join(TARGETS)})")
@@ -100,7 +102,11 @@ def lane_runs(text):
         if router not in ("", *ROUTERS):
             raise argparse.ArgumentTypeError(f"{part}: unknown router {router!r} (choose "
                                              f"from {', '.join(ROUTERS)})")
-        runs.append(LaneRun(preset, target, lanes, width, top, router or None))
+        if prefilter not in ("", *spec.PREFILTERS):
+            raise argparse.ArgumentTypeError(f"{part}: unknown prefilter {prefilter!r} "
+                                             f"(choose from {', '.join(spec.PREFILTERS)})")
+        runs.append(LaneRun(preset, target, lanes, width, top, router or None,
+                            prefilter or None))
     return tuple(runs)
 
 

@@ -52,32 +52,37 @@ CACHE_NAME = "<cornerpipe cache>"
 class LaneRun(NamedTuple):
     """A run with the keypoint list: the processor (``top`` "processor") or the IP core around
     it (``top`` "ip", see :func:`~cornerpipe.synth.synthesize`), routed by nextpnr's
-    ``router`` (None: :meth:`~cornerpipe.synth.Design.nextpnr_router`'s choice)."""
+    ``router`` (None: :meth:`~cornerpipe.synth.Design.nextpnr_router`'s choice), with a
+    ``prefilter`` before the segment test or none."""
     preset: str
     target: str
     lanes: int
     max_width: int
     top: str = "processor"
     router: str | None = None
+    prefilter: str | None = None
 
     @property
     def argument(self):
-        """The run as ``--lane-runs`` spells it: target:lanes:max_width[:top[:preset[:router]]]."""
+        """The run as ``--lane-runs`` spells it:
+        target:lanes:max_width[:top[:preset[:router[:prefilter]]]]."""
         fields = [self.target, str(self.lanes), str(self.max_width), self.top, self.preset,
-                  self.router or ""]
-        defaults = ["", "", "", "processor", spec.DEFAULT_PRESET, ""]
+                  self.router or "", self.prefilter or ""]
+        defaults = ["", "", "", "processor", spec.DEFAULT_PRESET, "", ""]
         while len(fields) > 3 and fields[-1] == defaults[len(fields) - 1]:
             fields.pop()
         return ":".join(fields)
 
     def design(self):
         return Design(self.target, max_width=self.max_width, preset=self.preset,
-                      lanes=self.lanes, top=self.top, router=self.router)
+                      lanes=self.lanes, top=self.top, router=self.router,
+                      prefilter=self.prefilter)
 
 
 #: The default runs: 1, 2 and 4 lanes on the iCE40 HX8K (the largest that fits is its
-#: answer), 1 to 16 lanes on the big ECP5 and the opencv preset beside kraft2008 at 8, and the
-#: IP core at 1 lane on both, as wide as the processor run beside it. Not checked here:
+#: answer), 1 to 16 lanes on the big ECP5 and the opencv preset beside kraft2008 at 8, the
+#: IP core at 1 lane on both, as wide as the processor run beside it, and the prefilters at
+#: 1 lane. Not checked here:
 #: ``cornerpipe report`` checks each run's lanes against the processor's when it starts.
 LANE_RUNS = (
     *(LaneRun("kraft2008", "ice40-hx8k", lanes, 512) for lanes in (1, 2, 4)),
@@ -86,6 +91,10 @@ LANE_RUNS = (
     LaneRun("opencv", "ecp5-85k", 8, 1024, "processor", "router2"),
     LaneRun("kraft2008", "ice40-hx8k", 1, 512, "ip"),
     LaneRun("kraft2008", "ecp5-85k", 1, 1024, "ip"),
+    # The prefilter's cost, beside the 1-lane processors above.
+    LaneRun("kraft2008", "ice40-hx8k", 1, 512, prefilter="gauss3"),
+    LaneRun("kraft2008", "ice40-hx8k", 1, 512, prefilter="gauss5"),
+    LaneRun("kraft2008", "ecp5-85k", 1, 1024, prefilter="gauss5"),
 )
 
 
@@ -177,7 +186,7 @@ def _lane_section(lane_outcomes, plot):
         "|---|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|",
     ]
     for run, result in lane_outcomes.items():
-        design = _DESIGNS[run.top]
+        design = _DESIGNS[run.top] + (f", {run.prefilter} prefilter" if run.prefilter else "")
         if not isinstance(result, SynthResult):
             lines.append(f"| {design} | {run.preset} | {run.design().device_name()} | "
                          f"{run.lanes} | {run.max_width} | {_unfinished(result)} | | | | | | | |")
@@ -189,25 +198,55 @@ def _lane_section(lane_outcomes, plot):
             f"{run.max_width} | {r.luts} | {r.luts / run.lanes:.0f} | {r.flip_flops} | "
             f"{r.block_rams} | {_per_seed(result)} | {_fmt(result.median_fmax_mhz, 1)} | "
             f"{_fmt(result.mpixels_per_second, 1)} | {_fmt(result.frames_per_second)} |")
-    return lines + [""] + _ip_section(lane_outcomes)
+    return lines + [""] + _ip_section(lane_outcomes) + _prefilter_section(lane_outcomes)
 
 
 #: How the lane section names each top.
 _DESIGNS = {"processor": "processor", "ip": "IP core"}
 
 
+def _beside(lane_outcomes, different, plain):
+    """(run, plain result, result) for each run that ``different`` picks whose ``plain``
+    counterpart is in the report too, both placed."""
+    pairs = []
+    for run, result in lane_outcomes.items():
+        bare = lane_outcomes.get(plain(run))
+        if different(run) and isinstance(result, SynthResult) and isinstance(bare, SynthResult):
+            pairs.append((run, bare, result))
+    return pairs
+
+
+def _cost_rows(pairs, names):
+    """The table of what each pair's second design adds to its first (named ``names``)."""
+    lines = [f"| target | {'prefilter | ' * (names[1] != 'IP')}pixels per clock | max_width | "
+             f"LUTs ({names[0]}, {names[1]}) | LUTs added | flip-flops ({names[0]}, "
+             f"{names[1]}) | block RAMs ({names[0]}, {names[1]}) | median Fmax, MHz "
+             f"({names[0]}, {names[1]}) | Fmax change |",
+             "|---|" + "---|" * (names[1] != "IP") + "---:|---:|---|---:|---|---|---|---:|"]
+    for run, bare, other in pairs:
+        luts = (bare.resources.luts, other.resources.luts)
+        fmax = (bare.median_fmax_mhz, other.median_fmax_mhz)
+        change = "-" if None in fmax else f"{100 * (fmax[1] / fmax[0] - 1):+.1f} %"
+        limited = " (the IP in the pin-limited wrapper)" if other.pin_limited and \
+            not bare.pin_limited else ""
+        prefilter = f"{run.prefilter} | " if names[1] != "IP" else ""
+        lines.append(
+            f"| {other.device}{limited} | {prefilter}{run.lanes} | {run.max_width} | "
+            f"{luts[0]}, {luts[1]} | {100 * (luts[1] / luts[0] - 1):+.1f} % | "
+            f"{bare.resources.flip_flops}, {other.resources.flip_flops} | "
+            f"{bare.resources.block_rams}, {other.resources.block_rams} | "
+            f"{_fmt(fmax[0], 1)}, {_fmt(fmax[1], 1)} | {change} |")
+    return lines + [""]
+
+
 def _ip_section(lane_outcomes):
     """What the IP core's wrapper costs: each IP run beside the processor run of the same
     preset, target, lanes and max_width, when both are in the report and placed."""
-    pairs = []
-    for run, wrapped in lane_outcomes.items():
-        bare = lane_outcomes.get(run._replace(top="processor"))
-        if run.top == "ip" and isinstance(wrapped, SynthResult) \
-                and isinstance(bare, SynthResult):
-            pairs.append((run, bare, wrapped))
+    pairs = _beside(lane_outcomes, lambda run: run.top == "ip",
+                    lambda run: run._replace(top="processor"))
     if not pairs:
         return []
-    lines = [
+    return [
         "### The IP core beside the bare processor",
         "",
         "`cornerpipe synth --top ip`: the processor behind AXI4-Stream and AXI4-Lite "
@@ -215,23 +254,25 @@ def _ip_section(lane_outcomes):
         "processor alone with the same settings. The wrapper's goal: at most 15 % more LUTs "
         "and at most 5 % less Fmax (medians over the seeds).",
         "",
-        "| target | pixels per clock | max_width | LUTs (processor, IP) | LUTs added | "
-        "flip-flops (processor, IP) | median Fmax, MHz (processor, IP) | Fmax change |",
-        "|---|---:|---:|---|---:|---|---|---:|",
+        *_cost_rows(pairs, ("processor", "IP")),
     ]
-    for run, bare, wrapped in pairs:
-        luts = (bare.resources.luts, wrapped.resources.luts)
-        fmax = (bare.median_fmax_mhz, wrapped.median_fmax_mhz)
-        change = "-" if None in fmax else f"{100 * (fmax[1] / fmax[0] - 1):+.1f} %"
-        limited = " (the IP in the pin-limited wrapper)" if wrapped.pin_limited and \
-            not bare.pin_limited else ""
-        lines.append(
-            f"| {wrapped.device}{limited} | {run.lanes} | {run.max_width} | "
-            f"{luts[0]}, {luts[1]} | "
-            f"{100 * (luts[1] / luts[0] - 1):+.1f} % | {bare.resources.flip_flops}, "
-            f"{wrapped.resources.flip_flops} | {_fmt(fmax[0], 1)}, {_fmt(fmax[1], 1)} | "
-            f"{change} |")
-    return lines + [""]
+
+
+def _prefilter_section(lane_outcomes):
+    """What the prefilter costs: each run with one beside the same run without."""
+    pairs = _beside(lane_outcomes, lambda run: run.prefilter is not None,
+                    lambda run: run._replace(prefilter=None))
+    if not pairs:
+        return []
+    return [
+        "### The prefilter beside the processor without it",
+        "",
+        "`cornerpipe synth --prefilter gauss3` (or `gauss5`): the Gaussian prefilter before "
+        "the segment test (docs/spec.md), with its own line buffers (2 lines for gauss3, 4 for "
+        "gauss5), beside the same processor without it.",
+        "",
+        *_cost_rows(pairs, ("without", "with")),
+    ]
 
 
 def _fmt(value, digits=0):
@@ -442,14 +483,16 @@ def write_plot(path, lane_outcomes):
     series = {}
     for run, result in lane_outcomes.items():
         if isinstance(result, SynthResult) and result.mpixels_per_second is not None:
-            series.setdefault((run.target, run.preset, run.top, run.max_width), []).append(
-                (run.lanes, result.mpixels_per_second, result.resources.luts))
+            series.setdefault((run.target, run.preset, run.top, run.max_width, run.prefilter),
+                              []).append((run.lanes, result.mpixels_per_second,
+                                          result.resources.luts))
     figure = Figure(figsize=(11, 5), layout="constrained")
     FigureCanvasAgg(figure)
     throughput, area = figure.subplots(1, 2)
-    for (target, preset, top, max_width), points in series.items():
+    for (target, preset, top, max_width, prefilter), points in series.items():
         lanes, mpixels, luts = zip(*sorted(points))
-        label = f"{target}, {preset}{', IP core' if top == 'ip' else ''}, {max_width} wide"
+        label = (f"{target}, {preset}{', IP core' if top == 'ip' else ''}"
+                 f"{f', {prefilter}' if prefilter else ''}, {max_width} wide")
         throughput.plot(lanes, mpixels, marker="o", label=label)
         area.plot(lanes, luts, marker="o", label=label)
     for (label, lanes, mpixels, luts), marker in zip(_REFERENCES, ("D", "*")):
