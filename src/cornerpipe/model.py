@@ -3,12 +3,14 @@
 It is deliberately plain; every faster path (the CPU kernel, the gateware) is tested against it.
 """
 
+from dataclasses import replace
+
 import numpy as np
 
-from . import spec
+from . import orb, spec
 from .results import CornerMaps
 
-__all__ = ["reference_maps"]
+__all__ = ["reference_maps", "reference_features"]
 
 
 def reference_maps(image, params):
@@ -36,3 +38,18 @@ def reference_maps(image, params):
     score[r:height - r, r:width - r] = np.where(inner_candidate, inner_score, 0)
     corner = spec.non_max_suppression(score, candidate, params.nms, params.nms_ties)
     return CornerMaps(candidate=candidate, score=score, corner=corner, params=params)
+
+
+def reference_features(image, params, edge):
+    """ORB features (:mod:`cornerpipe.orb`) of a checked ``image``: the corners of ``params``
+    (the ``opencv`` preset) inside ``edge``, with their angles and descriptors."""
+    corners = reference_maps(image, params).corners()
+    corners = corners[orb.inside_edge(corners.x, corners.y, corners.width, corners.height,
+                                      edge)]
+    m01, m10 = orb.moments(orb.extend(image), corners.x, corners.y)
+    bins = orb.angle_bin(m01, m10)
+    # OpenCV smooths the picture only: its frame stays unfiltered.
+    smoothed = orb.extend(image)
+    smoothed[orb.REACH:-orb.REACH, orb.REACH:-orb.REACH] = orb.blur(image)
+    return replace(corners, angle=orb.bin_angle(bins),
+                   descriptors=orb.describe(smoothed, corners.x, corners.y, bins))

@@ -65,13 +65,20 @@ class CornerMaps:
 
 @dataclass(frozen=True, eq=False)
 class Corners:
-    """Corners in raster order (by y, then x) with their scores and the parameters used."""
+    """Corners in raster order (by y, then x) with their scores and the parameters used.
+
+    ORB features (:func:`cornerpipe.features`) carry ``angle`` too, float32 degrees as
+    ``cv2.KeyPoint.angle`` (their orientation bin's), and ``descriptors``, an (N, 32) uint8
+    array; both are None for bare corners.
+    """
     x: np.ndarray
     y: np.ndarray
     score: np.ndarray
     width: int
     height: int
     params: DetectorParams
+    angle: np.ndarray | None = None
+    descriptors: np.ndarray | None = None
 
     def __len__(self):
         return len(self.x)
@@ -85,7 +92,9 @@ class Corners:
         or a boolean mask."""
         if isinstance(index, numbers.Integral) and not isinstance(index, bool):
             return Corner(int(self.x[index]), int(self.y[index]), int(self.score[index]))
-        return replace(self, x=self.x[index], y=self.y[index], score=self.score[index])
+        return replace(self, x=self.x[index], y=self.y[index], score=self.score[index],
+                       **{name: getattr(self, name)[index] for name in _FEATURES
+                          if getattr(self, name) is not None})
 
     def to_numpy(self):
         """An (N, 3) int32 array of x, y, score rows."""
@@ -93,14 +102,19 @@ class Corners:
 
     def to_cv_keypoints(self):
         """The corners as OpenCV ``cv2.KeyPoint`` objects (size 7, the circle's diameter, as
-        OpenCV's FAST gives them; ``response`` the score). Needs OpenCV installed."""
+        OpenCV's FAST gives them; ``response`` the score). ORB features are as OpenCV's ORB
+        gives them: size 31 (the patch), their ``angle``, octave 0. Needs OpenCV installed."""
         try:
             import cv2
         except ImportError:
             raise ImportError("to_cv_keypoints needs OpenCV: pip install "
                               "opencv-python-headless") from None
-        return [cv2.KeyPoint(float(x), float(y), 7.0, -1.0, float(score))
-                for x, y, score in self]
+        if self.angle is None:
+            return [cv2.KeyPoint(float(x), float(y), 7.0, -1.0, float(score))
+                    for x, y, score in self]
+        return [cv2.KeyPoint(float(x), float(y), 31.0, float(angle), float(score), 0)
+                for x, y, score, angle in zip(self.x.tolist(), self.y.tolist(),
+                                              self.score.tolist(), self.angle.tolist())]
 
     def strongest(self, count):
         """The ``count`` corners of highest score (of equal scores, the first in raster order),
@@ -116,7 +130,8 @@ class Corners:
             return NotImplemented
         return ((self.width, self.height, self.params) == (other.width, other.height, other.params)
                 and np.array_equal(self.x, other.x) and np.array_equal(self.y, other.y)
-                and np.array_equal(self.score, other.score))
+                and np.array_equal(self.score, other.score)
+                and all(_same(getattr(self, name), getattr(other, name)) for name in _FEATURES))
 
     def to_dict(self, image=None):
         record = {} if image is None else {"image": image}
@@ -124,7 +139,20 @@ class Corners:
                       params=None if self.params is None else self.params.to_dict(),
                       corners=[{"x": int(x), "y": int(y), "score": int(s)}
                                for x, y, s in zip(self.x, self.y, self.score)])
+        if self.angle is not None:
+            for corner, angle, descriptor in zip(record["corners"], self.angle.tolist(),
+                                                 self.descriptors):
+                corner.update(angle=angle, descriptor=descriptor.tobytes().hex())
         return record
+
+
+#: The fields only ORB features have.
+_FEATURES = ("angle", "descriptors")
+
+
+def _same(mine, theirs):
+    return (mine is None and theirs is None) or (
+        mine is not None and theirs is not None and np.array_equal(mine, theirs))
 
 
 def _from_record(record):
@@ -132,8 +160,13 @@ def _from_record(record):
     params = None if params is None else resolve_params(**params)
     points = record["corners"]
     column = lambda key: np.array([p[key] for p in points], dtype=np.int32)  # noqa: E731
+    features = {}
+    if points and "angle" in points[0]:
+        features = dict(angle=np.array([p["angle"] for p in points], dtype=np.float32),
+                        descriptors=np.array([bytearray.fromhex(p["descriptor"])
+                                              for p in points], dtype=np.uint8))
     return Corners(x=column("x"), y=column("y"), score=column("score"), width=record["width"],
-                   height=record["height"], params=params)
+                   height=record["height"], params=params, **features)
 
 
 def read_corners(path):
