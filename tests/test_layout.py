@@ -13,8 +13,9 @@ ARCHITECTURE = PACKAGE.parents[1] / "docs" / "architecture.md"
 
 #: What each room may import from the package (the table's last column).
 ALLOWED = {
-    "extras": set(), "spec": set(), "results": {"spec"}, "model": {"spec", "results"},
-    "cpu": {"spec", "results"}, "detect": {"spec", "model", "cpu"},
+    "extras": set(), "spec": set(), "orb": {"spec"}, "results": {"spec"},
+    "model": {"spec", "orb", "results"}, "cpu": {"spec", "orb", "results"},
+    "detect": {"spec", "orb", "model", "cpu"},
     "images": {"spec", "extras"}, "files": set(), "tools": set(), "batch": {"extras"},
     "inputs": {"spec", "images"},
     "gateware": {"spec"},

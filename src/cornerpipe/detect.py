@@ -1,14 +1,16 @@
 """The public detection API: check the arguments, then run a backend."""
 
-from . import spec
-from .model import reference_maps
+from . import orb, spec
+from .model import reference_features, reference_maps
 
-__all__ = ["detect", "corner_maps", "BACKENDS", "DEFAULT_BACKEND"]
+__all__ = ["detect", "corner_maps", "features", "BACKENDS", "DEFAULT_BACKEND"]
 
 #: ``cpu`` is the numba kernel (:mod:`cornerpipe.cpu`), ``reference`` the numpy golden model
 #: (:mod:`cornerpipe.model`); they give identical results.
 BACKENDS = ("cpu", "reference")
 DEFAULT_BACKEND = "cpu"
+#: The corners of ORB features: the opencv preset's.
+ORB_OPTIONS = spec.resolve_options(orb.PRESET)
 
 
 def _cpu():
@@ -102,3 +104,50 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
     else:
         corners = reference_maps(image, params).corners()
     return corners if max_corners is None else corners.strongest(max_corners)
+
+
+def features(image, threshold=orb.DEFAULT_THRESHOLD, *, edge=orb.DEFAULT_EDGE,
+             backend=DEFAULT_BACKEND):
+    """ORB features at one level: oriented FAST corners with 256-bit descriptors, those of
+    ``cv2.ORB_create(nfeatures=..., nlevels=1, fastThreshold=threshold, edgeThreshold=edge)``
+    (docs/spec.md, :mod:`cornerpipe.orb`).
+
+    Parameters
+    ----------
+    image : (H, W) uint8 ndarray
+        At least 7 x 7 pixels.
+    threshold : int or DetectorParams
+        The FAST threshold t, 0..255 (default 20, ORB's); the corners are the ``opencv``
+        preset's. Or a :class:`~cornerpipe.DetectorParams` of that preset.
+    edge : int
+        ORB's ``edgeThreshold`` (default 31): only corners with ``edge <= x < W - edge`` and
+        ``edge <= y < H - edge`` are kept.
+    backend : {"cpu", "reference"}
+        As for :func:`detect`; both give identical features.
+
+    Returns
+    -------
+    Corners
+        In raster order, with ``angle`` (float32 degrees, the centre of the keypoint's
+        orientation bin, as ``cv2.KeyPoint.angle``) and ``descriptors`` ((N, 32) uint8);
+        ``to_cv_keypoints()`` gives OpenCV's keypoints (size 31, octave 0) for
+        ``cv2.ORB.compute``.
+
+    Examples
+    --------
+    >>> import cornerpipe, skimage.data
+    >>> found = cornerpipe.features(skimage.data.camera())
+    >>> found.descriptors.shape == (len(found), 32), found.params.describe()
+    (True, 'preset opencv, t=20, n=9, score max-threshold, nms 3x3 suppress ties')
+    """
+    # A DetectorParams comes alone, without a preset.
+    given = isinstance(threshold, spec.DetectorParams)
+    params = _check(image, threshold, spec.DEFAULT_PRESET if given else orb.PRESET, None, None,
+                    None, None, backend)
+    if params.options.describe(preset=False) != ORB_OPTIONS.describe(preset=False):
+        raise spec.ParameterError("preset", f"must be {orb.PRESET} for ORB features (OpenCV's "
+                                            f"FAST), not {params.options.describe()}")
+    edge = orb.check_edge(edge)
+    if backend == "cpu":
+        return _cpu().cpu_features(image, params, edge)
+    return reference_features(image, params, edge)

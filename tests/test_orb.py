@@ -1,0 +1,231 @@
+"""ORB features at one level (cornerpipe.orb, model.reference_features, the CPU path) against
+OpenCV's ORB: keypoints, orientation bins, descriptors and the blur, on real pictures."""
+
+import functools
+import json
+import math
+from fractions import Fraction
+
+import cv2
+import numpy as np
+import pytest
+
+import cornerpipe
+from cornerpipe import orb, spec
+from cornerpipe.cpu import features as cpu_features
+from cornerpipe.spec import ParameterError
+from real_images import COLOUR_PHOTOGRAPHS, GRAY_IMAGES, gray_image
+
+THRESHOLDS = (12, 20, 40)
+SIDE = 160
+
+
+def _crops():
+    """Every picture cut to at most SIDE x SIDE at its centre, and the 512 x 512 ones at their
+    top left too: 25 pictures."""
+    crops = []
+    for name in GRAY_IMAGES + COLOUR_PHOTOGRAPHS:
+        height, width = gray_image(name).shape
+        top, left = max(0, (height - SIDE) // 2), max(0, (width - SIDE) // 2)
+        crops.append((name, top, left))
+        if (height, width) == (512, 512):
+            crops.append((name, 0, 0))
+    return crops
+
+
+CROPS = _crops()
+
+
+def crop(name, top, left):
+    return np.ascontiguousarray(gray_image(name)[top:top + SIDE, left:left + SIDE])
+
+
+def opencv_orb(threshold, edge=orb.DEFAULT_EDGE):
+    return cv2.ORB_create(nfeatures=1 << 20, nlevels=1, fastThreshold=threshold,
+                          edgeThreshold=edge)
+
+
+@functools.cache
+def features(crop_, threshold, edge=orb.DEFAULT_EDGE):
+    """The golden model's and the CPU path's features of a crop, checked equal."""
+    image = crop(*crop_)
+    model = cornerpipe.features(image, threshold, edge=edge, backend="reference")
+    assert cornerpipe.features(image, threshold, edge=edge) == model
+    return model
+
+
+def opencv_bins(image, threshold, edge, found):
+    """OpenCV's angle of each of ``found``'s keypoints, and its bin (checking that OpenCV finds
+    the same keypoints)."""
+    keypoints = opencv_orb(threshold, edge).detect(image, None)
+    assert sorted((int(k.pt[1]), int(k.pt[0])) for k in keypoints) == sorted(
+        zip(found.y.tolist(), found.x.tolist()))
+    angle = {(int(k.pt[0]), int(k.pt[1])): k.angle for k in keypoints}
+    angles = np.array([angle[point] for point in zip(found.x.tolist(), found.y.tolist())])
+    return angles, (angles // orb.BIN_DEGREES).astype(int) % orb.BINS
+
+
+def _check_against_opencv(image, threshold, edge, found):
+    """Keypoints equal to OpenCV's; bins mostly equal, the others within 0.5 degree of an
+    edge; descriptors equal to OpenCV's for the bins' angles. Returns (keypoints, bins equal)."""
+    angles, bins = opencv_bins(image, threshold, edge, found)
+    ours = (found.angle // np.float32(orb.BIN_DEGREES)).astype(int)
+    off = ours != bins
+    to_edge = np.abs(angles - orb.BIN_DEGREES * np.round(angles / orb.BIN_DEGREES))
+    assert (to_edge[off] < 0.5).all(), angles[off]
+    keypoints, descriptors = opencv_orb(threshold, edge).compute(image, found.to_cv_keypoints())
+    assert [k.pt for k in keypoints] == [(float(x), float(y)) for x, y in zip(found.x, found.y)]
+    if len(found):
+        np.testing.assert_array_equal(descriptors, found.descriptors)
+    return len(found), int((~off).sum())
+
+
+def test_keypoints_bins_and_descriptors_are_opencv_s():
+    """On 25 real pictures at 3 thresholds: the keypoints are OpenCV's, the bins OpenCV's for at
+    least 99.5 % of them, every descriptor bit OpenCV's; the model and the CPU path agree."""
+    assert len(CROPS) >= 20
+    counted = np.zeros(2, dtype=int)
+    for crop_ in CROPS:
+        for threshold in THRESHOLDS:
+            counted += _check_against_opencv(crop(*crop_), threshold, orb.DEFAULT_EDGE,
+                                             features(crop_, threshold))
+    keypoints, equal = counted
+    assert keypoints > 5000 and equal >= 0.995 * keypoints, counted
+
+
+@pytest.mark.parametrize("edge", [0, 4, 16])
+def test_a_small_edge_reads_the_mirrored_frame_as_opencv_does(edge):
+    """Patches and samples past the picture read its mirror image, unsmoothed, as in OpenCV's
+    framed copy; the edge keeps edge <= x < W - edge."""
+    near = 0
+    for crop_ in CROPS[::5]:
+        found = features(crop_, 20, edge)
+        _check_against_opencv(crop(*crop_), 20, edge, found)
+        height, width = crop(*crop_).shape
+        inner = max(edge, spec.BORDER)
+        assert ((found.x >= inner) & (found.x < width - inner)).all()
+        near += int((np.minimum(found.x, found.y) < orb.REACH).sum())
+    assert near > 20
+
+
+def test_a_picture_at_most_twice_the_edge_across_has_no_keypoints():
+    image = crop("grass", 0, 0)[:62]
+    assert len(cornerpipe.features(image, 20, edge=31)) == 0
+    assert len(opencv_orb(20).detect(image, None)) == 0
+    assert len(cornerpipe.features(image[:63], 20, edge=31)) == 0
+    assert len(cornerpipe.features(crop("grass", 0, 0)[:64], 20, edge=31)) > 0
+
+
+def _opencv_blur(image):
+    kernel = cv2.getGaussianKernel(7, 2, cv2.CV_32F)
+    return cv2.sepFilter2D(image, -1, kernel, kernel, borderType=cv2.BORDER_REFLECT_101)
+
+
+def test_the_blur_is_opencv_s_on_random_and_real_pictures():
+    """orb.blur and the CPU kernel equal OpenCV's float path, borders included, on pictures of
+    many widths (OpenCV's vector loop and its scalar tail) and on real ones."""
+    np.testing.assert_array_equal(
+        orb.BLUR_KERNEL, cv2.getGaussianKernel(7, 2, cv2.CV_32F).ravel()[3:])
+    generator = np.random.default_rng(7)
+    pictures = [generator.integers(0, 256, size, dtype=np.uint8)
+                for size in generator.integers(7, 90, (60, 2))]
+    pictures += [crop(*crop_) for crop_ in CROPS[:8]]
+    for image in pictures:
+        expected = _opencv_blur(image)
+        np.testing.assert_array_equal(orb.blur(image), expected)
+        out = np.empty_like(image)
+        cpu_features._blur(image, cpu_features._TAPS, cpu_features._KERNEL, out)
+        np.testing.assert_array_equal(out, expected)
+
+
+def test_orb_smooths_with_the_float_path_not_gaussian_blur_s_fixed_point():
+    """Why the blur is sepFilter2D's: ORB blurs a submatrix of its framed copy, for which
+    GaussianBlur leaves its 8-bit fixed-point path, which cv2.GaussianBlur of a whole picture
+    takes. The two differ on a real picture, and the descriptors follow the float path."""
+    image = crop(*next(each for each in CROPS if each[0] == "coins"))
+    fixed = cv2.GaussianBlur(image, (7, 7), 2, 2, borderType=cv2.BORDER_REFLECT_101)
+    assert (fixed != _opencv_blur(image)).sum() > 100
+
+
+def test_the_patch_rows_are_opencv_s_umax():
+    # ORB_Impl's umax for patchSize 31 (computed there, not exposed by cv2).
+    assert orb.PATCH_ROWS == (15, 15, 15, 15, 14, 14, 14, 13, 13, 12, 11, 10, 9, 8, 6, 3)
+    assert orb.MAX_MOMENT == 255 * 2448
+
+
+def _tangent(degrees):
+    return math.tan(math.radians(degrees))
+
+
+def test_the_edge_fractions_separate_every_pair_of_moments_from_the_tangent():
+    """Each fraction p/q is a convergent of its tangent with q > MAX_MOMENT, which is what makes
+    the comparisons exact: |t - p/q| < 1 / q**2, and the convergent before it is coarser."""
+    for k, fraction in enumerate(orb.EDGE_FRACTIONS, start=1):
+        tangent = _tangent(k * orb.BIN_DEGREES)
+        assert fraction.denominator > orb.MAX_MOMENT
+        assert abs(tangent - fraction) < 1e-12
+        coarser = Fraction(tangent).limit_denominator(orb.MAX_MOMENT)
+        assert coarser != fraction and abs(tangent - coarser) > abs(tangent - fraction)
+
+
+def test_angle_bin_is_the_floor_of_the_exact_angle():
+    generator = np.random.default_rng(3)
+    m01, m10 = generator.integers(-orb.MAX_MOMENT, orb.MAX_MOMENT + 1, (2, 200000))
+    angle = np.degrees(np.arctan2(m01, m10)) % 360
+    clear = np.abs(angle / orb.BIN_DEGREES - np.round(angle / orb.BIN_DEGREES)) > 1e-9
+    expected = (angle // orb.BIN_DEGREES).astype(int) % orb.BINS
+    np.testing.assert_array_equal(orb.angle_bin(m01, m10)[clear], expected[clear])
+    # The axes and diagonals, and tiny angles both sides of 0: fastAtan2 puts 45 and 225
+    # degrees just below.
+    cases = {(0, 0): 0, (0, 5): 0, (5, 0): 8, (0, -5): 16, (-5, 0): 24, (7, 7): 3, (7, -7): 12,
+             (-7, -7): 19, (-7, 7): 28, (1, orb.MAX_MOMENT): 0, (-1, orb.MAX_MOMENT): 31}
+    for (m01_, m10_), expected_bin in cases.items():
+        assert orb.angle_bin(m01_, m10_) == expected_bin, (m01_, m10_)
+
+
+def test_every_bin_s_pattern_is_opencv_s():
+    """For each of the 32 bins, OpenCV's descriptor of a noise picture's centre with the bin's
+    angle: every sample offset rounded as OpenCV rounds it."""
+    assert orb.ROTATED_PATTERN.shape == (orb.BINS, 256, 2, 2) and orb.REACH == 18
+    generator = np.random.default_rng(5)
+    detector = opencv_orb(20, 0)
+    for k in range(orb.BINS):
+        image = generator.integers(0, 256, (48, 48), dtype=np.uint8)
+        keypoint = cv2.KeyPoint(24.0, 24.0, 31.0, float(orb.bin_angle(k)), 0.0, 0)
+        _, descriptors = detector.compute(image, [keypoint])
+        mine = orb.describe(orb.extend(orb.blur(image)), np.array([24]), np.array([24]),
+                            np.array([k]))
+        np.testing.assert_array_equal(mine, descriptors, f"bin {k}")
+
+
+def test_corners_carry_features_through_slicing_records_and_keypoints(tmp_path):
+    found = features(CROPS[0], 20)
+    assert found.angle.dtype == np.float32 and found.descriptors.shape == (len(found), 32)
+    part = found[3:7]
+    np.testing.assert_array_equal(part.descriptors, found.descriptors[3:7])
+    assert part != found[2:6] and part == found[3:7]
+    [keypoint] = found[:1].to_cv_keypoints()
+    assert (keypoint.size, keypoint.octave, keypoint.angle) == (31.0, 0, float(found.angle[0]))
+    assert keypoint.response == float(found.score[0])
+    record = found.to_dict("camera")
+    first = record["corners"][0]
+    assert first["angle"] == float(found.angle[0])
+    assert bytes.fromhex(first["descriptor"]) == found.descriptors[0].tobytes()
+    path = tmp_path / "features.jsonl"
+    path.write_text(json.dumps(record) + "\n")
+    assert cornerpipe.read_corners(path)["camera"] == found
+    assert cornerpipe.detect(crop(*CROPS[0]), 20).angle is None
+
+
+def test_the_parameters_are_checked():
+    image = crop(*CROPS[0])
+    with pytest.raises(ParameterError, match=r"^preset must be opencv for ORB features .*, not "
+                                             r"preset kraft2008, n=9"):
+        cornerpipe.features(image, spec.resolve_params(20))
+    with pytest.raises(ParameterError, match=r"^edge must be an integer of at least 0, not -1$"):
+        cornerpipe.features(image, edge=-1)
+    with pytest.raises(ParameterError, match=r"^edge must be an integer of at least 0, not 3.0$"):
+        cornerpipe.features(image, edge=3.0)
+    with pytest.raises(ParameterError, match=r"^backend must be one of cpu, reference"):
+        cornerpipe.features(image, backend="gpu")
+    assert cornerpipe.features(image, spec.resolve_params(20, "opencv")) == features(CROPS[0], 20)
