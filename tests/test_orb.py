@@ -15,6 +15,7 @@ from cornerpipe import orb, spec
 from cornerpipe.cpu import features as cpu_features
 from cornerpipe.spec import ParameterError
 from real_images import COLOUR_PHOTOGRAPHS, GRAY_IMAGES, gray_image
+from support import only_error, run, save
 
 THRESHOLDS = (12, 20, 40)
 SIDE = 160
@@ -229,3 +230,28 @@ def test_the_parameters_are_checked():
     with pytest.raises(ParameterError, match=r"^backend must be one of cpu, reference"):
         cornerpipe.features(image, backend="gpu")
     assert cornerpipe.features(image, spec.resolve_params(20, "opencv")) == features(CROPS[0], 20)
+
+
+def test_the_command_line_writes_features_as_records_and_arrays(tmp_path, capsys):
+    image = crop(*CROPS[0])
+    picture = save(tmp_path / "crop.png", image)
+    records, arrays = tmp_path / "features.jsonl", tmp_path / "features.data"
+    status, _, _ = run(capsys, "detect", picture, "--features", "orb", "--preset", "opencv",
+                       "-t", 20, "--edge", 20, "--jsonl", records, "--npz", arrays)
+    assert status == 0
+    expected = cornerpipe.features(image, 20, edge=20)
+    assert cornerpipe.read_corners(records)["crop"] == expected
+    stored = np.load(arrays)
+    assert stored["images"].tolist() == ["crop"] and (stored["image"] == 0).all()
+    for name in ("x", "y", "score", "angle", "descriptors"):
+        np.testing.assert_array_equal(stored[name], getattr(expected, name))
+
+
+def test_the_command_line_refuses_orb_features_of_another_preset(capsys):
+    status, _, err = run(capsys, "detect", "--features", "orb")
+    assert status == 2
+    assert only_error(err).startswith("--preset must be opencv for ORB features (OpenCV's "
+                                      "FAST), not preset kraft2008")
+    status, _, err = run(capsys, "detect", "--features", "orb", "--preset", "opencv",
+                         "--edge", -1)
+    assert only_error(err) == "--edge must be an integer of at least 0, not -1"

@@ -3,7 +3,7 @@
 from . import orb, spec
 from .model import reference_features, reference_maps
 
-__all__ = ["detect", "corner_maps", "features", "BACKENDS", "DEFAULT_BACKEND"]
+__all__ = ["detect", "corner_maps", "features", "orb_params", "BACKENDS", "DEFAULT_BACKEND"]
 
 #: ``cpu`` is the numba kernel (:mod:`cornerpipe.cpu`), ``reference`` the numpy golden model
 #: (:mod:`cornerpipe.model`); they give identical results.
@@ -106,6 +106,17 @@ def detect(image, threshold, *, preset=spec.DEFAULT_PRESET, arc_length=None, sco
     return corners if max_corners is None else corners.strongest(max_corners)
 
 
+def orb_params(threshold, edge):
+    """The checked (DetectorParams, edge) of ORB features (see :func:`features`)."""
+    # A DetectorParams comes alone, without a preset.
+    given = isinstance(threshold, spec.DetectorParams)
+    params = spec.resolve_params(threshold, spec.DEFAULT_PRESET if given else orb.PRESET)
+    if params.options.describe(preset=False) != ORB_OPTIONS.describe(preset=False):
+        raise spec.ParameterError("preset", f"must be {orb.PRESET} for ORB features (OpenCV's "
+                                            f"FAST), not {params.options.describe()}")
+    return params, orb.check_edge(edge)
+
+
 def features(image, threshold=orb.DEFAULT_THRESHOLD, *, edge=orb.DEFAULT_EDGE,
              backend=DEFAULT_BACKEND):
     """ORB features at one level: oriented FAST corners with 256-bit descriptors, those of
@@ -140,14 +151,8 @@ def features(image, threshold=orb.DEFAULT_THRESHOLD, *, edge=orb.DEFAULT_EDGE,
     >>> found.descriptors.shape == (len(found), 32), found.params.describe()
     (True, 'preset opencv, t=20, n=9, score max-threshold, nms 3x3 suppress ties')
     """
-    # A DetectorParams comes alone, without a preset.
-    given = isinstance(threshold, spec.DetectorParams)
-    params = _check(image, threshold, spec.DEFAULT_PRESET if given else orb.PRESET, None, None,
-                    None, None, backend)
-    if params.options.describe(preset=False) != ORB_OPTIONS.describe(preset=False):
-        raise spec.ParameterError("preset", f"must be {orb.PRESET} for ORB features (OpenCV's "
-                                            f"FAST), not {params.options.describe()}")
-    edge = orb.check_edge(edge)
+    params, edge = orb_params(threshold, edge)
+    _check(image, params, spec.DEFAULT_PRESET, None, None, None, None, backend)
     if backend == "cpu":
         return _cpu().cpu_features(image, params, edge)
     return reference_features(image, params, edge)

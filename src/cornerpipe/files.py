@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 __all__ = ["write_text", "json_text", "write_json", "csv_text", "json_line", "CsvWriter",
-           "JsonLinesWriter", "JsonListWriter"]
+           "JsonLinesWriter", "JsonListWriter", "NpzWriter"]
 
 
 def write_text(path, text):
@@ -128,3 +128,38 @@ class JsonListWriter(_Appender):
 
     def end(self):
         self._file.write("\n]}\n")
+
+
+class NpzWriter:
+    """Every image's corners as arrays in one ``.npz`` (``-``: standard output), written when
+    closed: ``images`` (the names, in order), ``image`` (each corner's index into them), ``x``,
+    ``y``, ``score``, and for ORB features ``angle`` and ``descriptors`` ((N, 32) uint8).
+
+    A record comes as (name, Corners)."""
+
+    def __init__(self, path):
+        self._path, self._names, self._parts = path, [], []
+        if str(path) != "-":
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+
+    def add(self, record):
+        name, corners = record
+        self._names.append(name)
+        self._parts.append(corners)
+
+    def close(self):
+        import numpy as np
+
+        parts = self._parts
+        features = bool(parts) and all(part.angle is not None for part in parts)
+        arrays = {"images": np.array(self._names, dtype=str),
+                  "image": np.repeat(np.arange(len(parts), dtype=np.int32),
+                                     [len(part) for part in parts])}
+        for name in ("x", "y", "score") + (("angle", "descriptors") if features else ()):
+            arrays[name] = (np.concatenate([getattr(part, name) for part in parts]) if parts
+                            else np.zeros(0, dtype=np.int32))
+        if str(self._path) == "-":
+            np.savez(sys.stdout.buffer, **arrays)
+        else:
+            with open(self._path, "wb") as file:   # np.savez would add .npz to another name
+                np.savez(file, **arrays)

@@ -23,6 +23,7 @@ def add_parser(subparsers):
 
 def _arguments(parser):
     from ..detect import BACKENDS, DEFAULT_BACKEND
+    from ..orb import DEFAULT_EDGE as ORB_EDGE
     add_image_options(parser)
     add_detection_options(parser)
     parser.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
@@ -31,6 +32,17 @@ def _arguments(parser):
     parser.add_argument("--max-corners", type=positive_int, metavar="N",
                         help="keep the N corners of highest score per image (of equal "
                              "scores, the first in raster order)")
+    group = parser.add_argument_group("features")
+    group.add_argument("--features", choices=("orb",),
+                       help="orb: ORB features at one level, OpenCV's (angle and descriptor in "
+                            "the records; needs --preset opencv)")
+    group.add_argument("--edge", type=int, default=ORB_EDGE, metavar="E",
+                       help="with --features orb: keep the keypoints at least E pixels from "
+                            "every edge, ORB's edgeThreshold (default %(default)s)")
+    group.add_argument("--npz", metavar="FILE",
+                       help="write every image's corners as arrays in one .npz: images, image "
+                            "(each corner's index into images), x, y, score, and angle and "
+                            "descriptors with --features ('-' for stdout)")
     group = parser.add_argument_group("throughput")
     add_jobs_option(group, "images detected")
     add_scheduler_option(group, "the batch", "the files")
@@ -38,11 +50,15 @@ def _arguments(parser):
 
 def run(args):
     params = params_from_args(args)
+    if args.features == "orb":
+        from ..detect import orb_params
+        params, _ = orb_params(params, args.edge)
     jobs = args.jobs if args.jobs is not None else default_jobs()
     if args.backend == "cpu" and args.scheduler is None:
         _warm_up_cpu(runner.Feedback(args.quiet, True))
     task = functools.partial(_task, params=params, backend=args.backend,
-                             max_corners=args.max_corners, from_16_bit=args.from_16_bit,
+                             max_corners=args.max_corners, features=args.features,
+                             edge=args.edge, from_16_bit=args.from_16_bit,
                              formats=runner.output_formats(args))
 
     def summary(outcome):
@@ -53,16 +69,21 @@ def run(args):
     return runner.run_on_images(args, task, summary, jobs=jobs, scheduler=args.scheduler)
 
 
-def _task(work, *, params, backend, max_corners, from_16_bit, formats):
+def _task(work, *, params, backend, max_corners, features, edge, from_16_bit, formats):
     """Load, detect and (for ``--overlay``) draw one image: what runs on a thread or a Dask
     worker. ``work`` is an (Item, {option: path}) pair."""
     from ..detect import detect
+    from ..detect import features as orb_features
     item, paths = work
     image, unusable = runner.read(item, from_16_bit)
     if unusable:
         return unusable
     start = time.perf_counter()
-    corners = detect(image.pixels, params, backend=backend, max_corners=max_corners)
+    if features == "orb":
+        corners = orb_features(image.pixels, params, edge=edge, backend=backend)
+        corners = corners if max_corners is None else corners.strongest(max_corners)
+    else:
+        corners = detect(image.pixels, params, backend=backend, max_corners=max_corners)
     seconds = time.perf_counter() - start
     outcome = runner.Outcome(image.name, corners, {"seconds": seconds}, image.note)
     return runner.with_texts(runner.with_overlay(outcome, image, paths.get("--overlay")),

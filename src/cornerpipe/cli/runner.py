@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..batch import connect, ordered_map
-from ..files import CsvWriter, JsonLinesWriter, JsonListWriter, csv_text, json_line
+from ..files import CsvWriter, JsonLinesWriter, JsonListWriter, NpzWriter, csv_text, json_line
 from ..images import ImageError, write_overlay
 from ..inputs import expand, load
 from ..results import CSV_HEADER, JSON_SCHEMA
@@ -183,6 +183,8 @@ def with_texts(outcome, formats):
         if "record" in formats:
             outcome.texts["record"] = json_line({**corners.to_dict(outcome.name),
                                                  **outcome.extra})
+        if "arrays" in formats:
+            outcome.texts["arrays"] = (outcome.name, corners)
     return outcome
 
 
@@ -213,9 +215,10 @@ def _interrupt_flag():
 
 
 def output_formats(args):
-    """The texts a task makes for the writers: "csv" for --csv, "record" for --json/--jsonl."""
-    return {kind for kind, asked in (("csv", args.csv), ("record", args.json or args.jsonl))
-            if asked}
+    """The texts a task makes for the writers: "csv" for --csv, "record" for --json/--jsonl,
+    "arrays" for --npz (a command that has it)."""
+    return {kind for kind, asked in (("csv", args.csv), ("record", args.json or args.jsonl),
+                                     ("arrays", getattr(args, "npz", None))) if asked}
 
 
 def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
@@ -229,7 +232,8 @@ def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
     status: 130 when interrupted (with every image finished before written, and the files
     complete), else 2 when some image could not be used, else 1 when some task failed, else 0.
     """
-    stdout_busy = "-" in (args.json, args.csv, args.jsonl)
+    npz = getattr(args, "npz", None)
+    stdout_busy = "-" in (args.json, args.csv, args.jsonl, npz)
     feedback = Feedback(args.quiet, to_stderr=stdout_busy)
     sources = expand(args.images, recursive=args.recursive, frames=args.frames,
                      stdin=sys.stdin.buffer if "-" in args.images else None)
@@ -243,7 +247,8 @@ def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
     names = [name for source in sources for name in source.names()] if templates else []
     paths = {option: per_image_paths(template, names) for option, template in templates.items()}
     outputs = {option: [value] if value else [] for option, value in
-               (("--json", args.json), ("--jsonl", args.jsonl), ("--csv", args.csv))}
+               (("--json", args.json), ("--jsonl", args.jsonl), ("--csv", args.csv),
+                ("--npz", npz))}
     outputs.update(paths)
     check_outputs([source.path for source in sources if source.path is not None], outputs,
                   pictures=("--overlay",))
@@ -269,6 +274,8 @@ def _run_and_write(args, task, summary_lines, sources, paths, total, feedback, *
         if args.json:
             writers.append(("record", JsonListWriter(args.json, {"schema": JSON_SCHEMA},
                                                      "images")))
+        if getattr(args, "npz", None):
+            writers.append(("arrays", NpzWriter(args.npz)))
     except BaseException:
         for _, writer in writers:
             writer.close()
