@@ -240,9 +240,9 @@ def test_the_command_line_writes_features_as_records_and_arrays(tmp_path, capsys
                        "-t", 20, "--edge", 20, "--jsonl", records, "--npz", arrays)
     assert status == 0
     expected = cornerpipe.features(image, 20, edge=20)
-    assert cornerpipe.read_corners(records)["crop"] == expected
+    assert cornerpipe.read_corners(records)[str(picture)] == expected
     stored = np.load(arrays)
-    assert stored["images"].tolist() == ["crop"] and (stored["image"] == 0).all()
+    assert stored["images"].tolist() == [str(picture)] and (stored["image"] == 0).all()
     for name in ("x", "y", "score", "angle", "descriptors"):
         np.testing.assert_array_equal(stored[name], getattr(expected, name))
 
