@@ -135,7 +135,7 @@ def test_the_blur_is_opencv_s_on_random_and_real_pictures():
         expected = _opencv_blur(image)
         np.testing.assert_array_equal(orb.blur(image), expected)
         out = np.empty_like(image)
-        cpu_features._blur(image, cpu_features._TAPS, cpu_features._KERNEL, out)
+        cpu_features._blur(image, out)
         np.testing.assert_array_equal(out, expected)
 
 

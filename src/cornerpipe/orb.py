@@ -272,10 +272,9 @@ def angle_bin(m01, m10):
     Works on int64 arrays (or Python ints): no product exceeds 2**42.
     """
     x, y = np.asarray(m10, dtype=np.int64), np.asarray(m01, dtype=np.int64)
-    quadrant = np.select([(x > 0) & (y >= 0), (x <= 0) & (y > 0), (x < 0) & (y <= 0)],
-                         [0, 1, 2], 3)
-    x, y = (np.select([quadrant == 0, quadrant == 1, quadrant == 2], [x, y, -x], -y),
-            np.select([quadrant == 0, quadrant == 1, quadrant == 2], [y, -x, -y], x))
+    # Quadrant q holds x > 0, y >= 0 turned by q quarter turns.
+    quadrant = np.where(y >= 0, np.where(x > 0, 0, np.where(y > 0, 1, 2)), np.where(x < 0, 2, 3))
+    x, y = np.choose(quadrant, (x, y, -x, -y)), np.choose(quadrant, (y, -x, -y, x))
     # On the diagonal through the first and third quadrants fastAtan2 gives 44.99 and 224.99
     # degrees: those angles take the octant below (in the other two it gives 135 and 315).
     lower = (y < x) | ((y == x) & (quadrant % 2 == 0))

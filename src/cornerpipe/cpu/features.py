@@ -20,21 +20,21 @@ from numba import njit
 
 from .. import orb
 from .driver import cpu_corners
+from .intrinsics import fma
 
 __all__ = ["cpu_features"]
 
 _KERNEL = orb.BLUR_KERNEL
 _TAPS = np.concatenate([_KERNEL[:0:-1], _KERNEL])
 _RADIUS = orb.BLUR_RADIUS
-_ROWS = np.array(orb.PATCH_ROWS, dtype=np.int64)
+_PATCH = orb.PATCH_RADIUS
+# The patch as two (31, 31) int32 weight tables over (v, u): 1 and u inside it, 0 outside, so
+# that each row's sums run over a fixed 31 pixels, which LLVM vectorises.
+_INSIDE = np.array([[int(abs(u) <= orb.PATCH_ROWS[abs(v)]) for u in range(-_PATCH, _PATCH + 1)]
+                    for v in range(-_PATCH, _PATCH + 1)], dtype=np.int32)
+_COLUMN = _INSIDE * np.arange(-_PATCH, _PATCH + 1, dtype=np.int32)
 # Bin k's samples: pair i compares (dx, dy) = _OFFSETS[k, i, 0] with _OFFSETS[k, i, 1].
 _OFFSETS = np.ascontiguousarray(orb.ROTATED_PATTERN, dtype=np.int64)
-
-
-@njit(cache=True, inline="always")
-def _fma(a, b, c):
-    # One rounding, as a fused multiply-add: exact in float64 for these magnitudes (orb._fma).
-    return np.float32(np.float64(a) * np.float64(b) + np.float64(c))
 
 
 @njit(cache=True, inline="always")
@@ -48,70 +48,65 @@ def _mirror(index, size):
 
 
 @njit(cache=True)
-def _row_sums(row, taps, out):
-    """The blur along one row of pixels into ``out``: the taps from left to right."""
-    width = row.shape[0]
-    radius = taps.shape[0] // 2
-    for x in range(min(radius, width)):
-        total = np.float32(0)
-        for k in range(taps.shape[0]):
-            total = _fma(row[_mirror(x + k - radius, width)], taps[k], total)
-        out[x] = total
-    for x in range(radius, width - radius):
-        total = np.float32(0)
-        for k in range(taps.shape[0]):
-            total = _fma(row[x + k - radius], taps[k], total)
-        out[x] = total
-    for x in range(max(width - radius, radius), width):
-        total = np.float32(0)
-        for k in range(taps.shape[0]):
-            total = _fma(row[_mirror(x + k - radius, width)], taps[k], total)
-        out[x] = total
-
-
-@njit(cache=True)
-def _blur(image, taps, kernel, out):
-    """orb.blur of ``image`` into ``out`` (its shape): row sums of the rows y - 3 .. y + 3,
-    mirrored at the top and bottom, in a ring of 7 rows, then down the columns."""
+def _blur(image, out):
+    """orb.blur of ``image`` into ``out`` (its shape): the row sums of rows y - 3 .. y + 3,
+    mirrored at the top and bottom, in a ring of 7 rows, then down the columns. Each sum runs
+    tap by tap over a whole row in a scratch row of its own, loops that LLVM vectorises (the
+    taps and radius are constants, so no index can be negative); the rows' mirrored ends go
+    again one pixel at a time."""
     height, width = image.shape
-    radius = kernel.shape[0] - 1
-    span = 2 * radius + 1
+    span = 2 * _RADIUS + 1
     ring = np.empty((span, width), dtype=np.float32)
-    for y in range(-radius, radius):   # the rows above the first output row's last
-        _row_sums(image[_mirror(y, height)], taps, ring[(y + span) % span])
-    for y in range(height):
-        _row_sums(image[_mirror(y + radius, height)], taps, ring[(y + radius) % span])
+    sums = np.empty(width, dtype=np.float32)
+    total = np.empty(width, dtype=np.float32)
+    for y in range(-2 * _RADIUS, height):   # row sums from row -3 on, output from row 0
+        row = image[_mirror(y + _RADIUS, height)]
+        sums[:] = 0
+        for k in range(span):
+            tap = _TAPS[k]
+            for x in range(_RADIUS, width - _RADIUS):
+                sums[x] = fma(np.float32(row[x + k - _RADIUS]), tap, sums[x])
+        for x in range(width):
+            if _RADIUS <= x < width - _RADIUS:
+                continue
+            part = np.float32(0)
+            for k in range(span):
+                part = fma(np.float32(row[_mirror(x + k - _RADIUS, width)]), _TAPS[k], part)
+            sums[x] = part
+        ring[(y + _RADIUS + span) % span] = sums
+        if y < 0:
+            continue
         centre = ring[y % span]
         for x in range(width):
-            total = _fma(centre[x], kernel[0], np.float32(0))
-            for d in range(1, radius + 1):
-                pair = ring[(y + d) % span][x] + ring[(y - d + span) % span][x]
-                total = _fma(pair, kernel[d], total)
-            out[y, x] = np.uint8(min(np.rint(total), 255.0))
+            total[x] = fma(centre[x], _KERNEL[0], np.float32(0))
+        for d in range(1, _RADIUS + 1):
+            below, above, tap = ring[(y + d) % span], ring[(y - d + span) % span], _KERNEL[d]
+            for x in range(width):
+                total[x] = fma(below[x] + above[x], tap, total[x])
+        for x in range(width):
+            out[y, x] = np.uint8(min(np.rint(total[x]), np.float32(255)))
 
 
 @njit(cache=True)
-def _moments(picture, origin, xs, ys, rows):
-    """m01 and m10 of each keypoint over the patch of half widths ``rows``."""
+def _moments(picture, origin, xs, ys):
+    """m01 and m10 of each keypoint over the patch, whose rows the weight tables _INSIDE and
+    _COLUMN give as 31 pixels each (int32 sums: a moment is at most orb.MAX_MOMENT)."""
     count = xs.shape[0]
     m01 = np.empty(count, dtype=np.int64)
     m10 = np.empty(count, dtype=np.int64)
-    radius = rows.shape[0] - 1
+    side = 2 * _PATCH + 1
     for n in range(count):
-        x, y = xs[n] + origin, ys[n] + origin
-        vertical = 0
-        horizontal = 0
-        for u in range(-radius, radius + 1):
-            horizontal += u * np.int64(picture[y, x + u])
-        for v in range(1, radius + 1):
-            below = picture[y + v]
-            above = picture[y - v]
-            difference = 0
-            for u in range(-rows[v], rows[v] + 1):
-                plus, minus = np.int64(below[x + u]), np.int64(above[x + u])
-                difference += plus - minus
-                horizontal += u * (plus + minus)
-            vertical += v * difference
+        x, y = xs[n] + origin - _PATCH, ys[n] + origin
+        vertical = np.int32(0)
+        horizontal = np.int32(0)
+        for v in range(side):
+            row = picture[y + v - _PATCH, x:x + side]   # a slice: no index below is negative
+            plain = np.int32(0)
+            for u in range(side):
+                pixel = np.int32(row[u])
+                plain += _INSIDE[v, u] * pixel
+                horizontal += _COLUMN[v, u] * pixel
+            vertical += np.int32(v - _PATCH) * plain
         m01[n] = vertical
         m10[n] = horizontal
     return m01, m10
@@ -119,22 +114,31 @@ def _moments(picture, origin, xs, ys, rows):
 
 @njit(cache=True)
 def _describe(smoothed, origin, xs, ys, bins, offsets):
-    """The (N, 32) descriptors: bit j of byte i set if pair 8i + j's first sample is darker."""
+    """The (N, 32) descriptors: bit j of byte i set if pair 8i + j's first sample is darker.
+    ``offsets`` are the pairs' flat offsets in ``smoothed``, per bin, as uint64: added to a
+    keypoint's flat index they wrap around to the sample's, and numba tests no index for
+    being negative."""
     count = xs.shape[0]
     pairs = offsets.shape[1]
-    out = np.zeros((count, pairs // 8), dtype=np.uint8)
+    flat = smoothed.reshape(-1)
+    stride = smoothed.shape[1]
+    out = np.empty((count, pairs // 8), dtype=np.uint8)
     for n in range(count):
-        x, y = xs[n] + origin, ys[n] + origin
+        centre = np.uint64((ys[n] + origin) * stride + xs[n] + origin)
         pattern = offsets[bins[n]]
         for i in range(pairs // 8):
             byte = 0
             for j in range(8):
-                pair = pattern[8 * i + j]
-                first = smoothed[y + pair[0, 1], x + pair[0, 0]]
-                second = smoothed[y + pair[1, 1], x + pair[1, 0]]
-                byte |= np.int64(first < second) << j
+                pair = 8 * i + j
+                byte |= np.int64(flat[centre + pattern[pair, 0]]
+                                 < flat[centre + pattern[pair, 1]]) << j
             out[n, i] = byte
     return out
+
+
+def _flat_offsets(stride):
+    """Each bin's sample offsets (dy * stride + dx) in a picture of rows ``stride`` long."""
+    return np.ascontiguousarray(_OFFSETS[..., 1] * stride + _OFFSETS[..., 0]).view(np.uint64)
 
 
 def cpu_features(image, params, edge):
@@ -146,16 +150,16 @@ def cpu_features(image, params, edge):
     xs, ys = corners.x.astype(np.int64), corners.y.astype(np.int64)
     pixels = np.ascontiguousarray(image)
     if edge >= orb.PATCH_RADIUS:
-        m01, m10 = _moments(pixels, 0, xs, ys, _ROWS)
+        m01, m10 = _moments(pixels, 0, xs, ys)
     else:
-        m01, m10 = _moments(orb.extend(pixels), orb.REACH, xs, ys, _ROWS)
+        m01, m10 = _moments(orb.extend(pixels), orb.REACH, xs, ys)
     bins = orb.angle_bin(m01, m10).astype(np.int64)
     if edge >= orb.REACH:
         smoothed, origin = np.empty_like(pixels), 0
-        _blur(pixels, _TAPS, _KERNEL, smoothed)
+        _blur(pixels, smoothed)
     else:
         # OpenCV smooths the picture only: the frame stays as extend() mirrors it.
         smoothed, origin = orb.extend(pixels), orb.REACH
-        _blur(pixels, _TAPS, _KERNEL, smoothed[origin:-origin, origin:-origin])
-    return replace(corners, angle=orb.bin_angle(bins),
-                   descriptors=_describe(smoothed, origin, xs, ys, bins, _OFFSETS))
+        _blur(pixels, smoothed[origin:-origin, origin:-origin])
+    descriptors = _describe(smoothed, origin, xs, ys, bins, _flat_offsets(smoothed.shape[1]))
+    return replace(corners, angle=orb.bin_angle(bins), descriptors=descriptors)

@@ -1,14 +1,14 @@
 """The numba intrinsics the CPU kernel is written with: integer arithmetic that stays at its own
 width (numba widens arithmetic on small integers to 64 bits; LLVM would then put 4 pixels in a
 256-bit register instead of 32), scratch arrays on the stack, and the few LLVM operations numba
-does not offer (trailing zeros, an atomic claim of the next band)."""
+does not offer (trailing zeros, an atomic claim of the next band, a fused multiply-add)."""
 
 from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["add", "adds", "claim", "on_stack", "subs", "trailing_zeros", "umax", "umin",
+__all__ = ["add", "adds", "claim", "fma", "on_stack", "subs", "trailing_zeros", "umax", "umin",
            "uncounted", "widen", "xor"]
 
 
@@ -116,3 +116,19 @@ def claim(typingctx, counter):
         return builder.atomic_rmw("add", array.data, ir.Constant(ir.IntType(64), 1), "seq_cst")
 
     return types.int64(counter), codegen
+
+
+@intrinsic
+def fma(typingctx, a, b, c):
+    """a * b + c of float32 values, rounded once (LLVM's fma: one instruction where the CPU
+    has it, a correctly rounded library call where it has not)."""
+    if not (a == b == c == types.float32):
+        return None
+
+    def codegen(context, builder, signature, args):
+        kind = ir.FloatType()
+        function = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(kind, [kind, kind, kind]), "llvm.fma.f32")
+        return builder.call(function, args)
+
+    return types.float32(a, b, c), codegen
