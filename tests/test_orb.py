@@ -176,12 +176,15 @@ def test_angle_bin_is_the_floor_of_the_exact_angle():
     clear = np.abs(angle / orb.BIN_DEGREES - np.round(angle / orb.BIN_DEGREES)) > 1e-9
     expected = (angle // orb.BIN_DEGREES).astype(int) % orb.BINS
     np.testing.assert_array_equal(orb.angle_bin(m01, m10)[clear], expected[clear])
+    np.testing.assert_array_equal(cpu_features._bins(m01, m10), orb.angle_bin(m01, m10))
     # The axes and diagonals, and tiny angles both sides of 0: fastAtan2 puts 45 and 225
     # degrees just below.
     cases = {(0, 0): 0, (0, 5): 0, (5, 0): 8, (0, -5): 16, (-5, 0): 24, (7, 7): 3, (7, -7): 12,
              (-7, -7): 19, (-7, 7): 28, (1, orb.MAX_MOMENT): 0, (-1, orb.MAX_MOMENT): 31}
     for (m01_, m10_), expected_bin in cases.items():
         assert orb.angle_bin(m01_, m10_) == expected_bin, (m01_, m10_)
+    m01, m10 = np.array(list(cases), dtype=np.int64).T
+    np.testing.assert_array_equal(cpu_features._bins(m01, m10), list(cases.values()))
 
 
 def test_every_bin_s_pattern_is_opencv_s():

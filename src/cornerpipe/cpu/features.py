@@ -2,10 +2,9 @@
 :func:`cornerpipe.model.reference_features`.
 
 The keypoints are the CPU path's FAST corners (:func:`cornerpipe.cpu.driver.cpu_corners`)
-inside the edge, and their bins come from :func:`cornerpipe.orb.angle_bin` itself (numpy on N
-keypoints is cheap); the kernels here do the per-pixel and per-keypoint work: the blur, row by
-row through a ring of seven row sums, the moments and the descriptors. They all run on the
-calling thread.
+inside the edge; the kernels here do the per-pixel and per-keypoint work: the blur, row by row
+through a ring of seven row sums, the moments, the bins and the descriptors. They all run on
+the calling thread.
 
 The kernels read the picture around a keypoint with an ``origin``, the keypoint's offset in the
 array they are given: 0 for the picture itself, :data:`cornerpipe.orb.REACH` for the picture
@@ -33,6 +32,10 @@ _PATCH = orb.PATCH_RADIUS
 _INSIDE = np.array([[int(abs(u) <= orb.PATCH_ROWS[abs(v)]) for u in range(-_PATCH, _PATCH + 1)]
                     for v in range(-_PATCH, _PATCH + 1)], dtype=np.int32)
 _COLUMN = _INSIDE * np.arange(-_PATCH, _PATCH + 1, dtype=np.int32)
+# The bin edges' fractions as (numerator, denominator) rows.
+_EDGES = np.array([(edge.numerator, edge.denominator) for edge in orb.EDGE_FRACTIONS],
+                  dtype=np.int64)
+assert orb.BINS == 32   # _bins counts 8 bins per quadrant
 # Bin k's samples: pair i compares (dx, dy) = _OFFSETS[k, i, 0] with _OFFSETS[k, i, 1].
 _OFFSETS = np.ascontiguousarray(orb.ROTATED_PATTERN, dtype=np.int64)
 
@@ -90,26 +93,50 @@ def _blur(image, out):
 @njit(cache=True)
 def _moments(picture, origin, xs, ys):
     """m01 and m10 of each keypoint over the patch, whose rows the weight tables _INSIDE and
-    _COLUMN give as 31 pixels each (int32 sums: a moment is at most orb.MAX_MOMENT)."""
+    _COLUMN give as 31 pixels each. Pixels are read by unsigned flat index, which numba tests
+    for nothing."""
     count = xs.shape[0]
     m01 = np.empty(count, dtype=np.int64)
     m10 = np.empty(count, dtype=np.int64)
     side = 2 * _PATCH + 1
+    flat = picture.reshape(-1)
+    stride = picture.shape[1]
     for n in range(count):
-        x, y = xs[n] + origin - _PATCH, ys[n] + origin
-        vertical = np.int32(0)
-        horizontal = np.int32(0)
+        corner = np.uint64((ys[n] + origin - _PATCH) * stride + xs[n] + origin - _PATCH)
+        vertical = 0
+        horizontal = 0
         for v in range(side):
-            row = picture[y + v - _PATCH, x:x + side]   # a slice: no index below is negative
-            plain = np.int32(0)
+            start = corner + np.uint64(v * stride)
+            plain = 0
             for u in range(side):
-                pixel = np.int32(row[u])
+                pixel = np.int32(flat[start + np.uint64(u)])
                 plain += _INSIDE[v, u] * pixel
                 horizontal += _COLUMN[v, u] * pixel
-            vertical += np.int32(v - _PATCH) * plain
+            vertical += (v - _PATCH) * plain
         m01[n] = vertical
         m10[n] = horizontal
     return m01, m10
+
+
+@njit(cache=True)
+def _bins(m01, m10):
+    """orb.angle_bin, one keypoint at a time (the same folding and comparisons)."""
+    bins = np.empty(m01.shape[0], dtype=np.int64)
+    for n in range(m01.shape[0]):
+        x, y = m10[n], m01[n]
+        if x == 0 and y == 0:
+            bins[n] = 0
+            continue
+        quadrant = 0
+        while not (x > 0 and y >= 0):
+            x, y, quadrant = y, -x, quadrant + 1
+        lower = y < x or (y == x and quadrant % 2 == 0)
+        steps = 0
+        for k in range(_EDGES.shape[0]):
+            p, q = _EDGES[k, 0], _EDGES[k, 1]
+            steps += (y * q >= x * p) if lower else (x * q <= y * p)
+        bins[n] = 8 * quadrant + (steps if lower else 4 + steps)
+    return bins
 
 
 @njit(cache=True)
@@ -153,7 +180,7 @@ def cpu_features(image, params, edge):
         m01, m10 = _moments(pixels, 0, xs, ys)
     else:
         m01, m10 = _moments(orb.extend(pixels), orb.REACH, xs, ys)
-    bins = orb.angle_bin(m01, m10).astype(np.int64)
+    bins = _bins(m01, m10)
     if edge >= orb.REACH:
         smoothed, origin = np.empty_like(pixels), 0
         _blur(pixels, smoothed)
