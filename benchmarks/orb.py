@@ -67,7 +67,7 @@ def main():
 
     cv2.setNumThreads(1)
     cpu.warm_up()
-    cornerpipe.features(np.zeros((64, 64), dtype=np.uint8))   # loads the ORB kernels
+    cpu.warm_up_features()
     print(f"OpenCV {cv2.__version__} on 1 thread (cv2.getNumThreads() {cv2.getNumThreads()}); "
           f"cornerpipe's CPU path on 1 thread; {platform.machine()}, {os.cpu_count()} CPUs")
     print()

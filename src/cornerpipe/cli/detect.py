@@ -56,6 +56,9 @@ def run(args):
     jobs = args.jobs if args.jobs is not None else default_jobs()
     if args.backend == "cpu" and args.scheduler is None:
         _warm_up_cpu(runner.Feedback(args.quiet, True))
+        if args.features == "orb":
+            from ..cpu import warm_up_features
+            warm_up_features()   # keeps the ORB kernels' loading out of the first image's time
     task = functools.partial(_task, params=params, backend=args.backend,
                              max_corners=args.max_corners, features=args.features,
                              edge=args.edge, from_16_bit=args.from_16_bit,

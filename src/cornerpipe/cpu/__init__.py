@@ -12,8 +12,8 @@ re-exported here, where setting one would change nothing.
 """
 
 from .driver import cache_state, compiled_before, cpu_corners, cpu_maps, warm_up
-from .features import cpu_features
+from .features import cpu_features, warm_up_features
 from .kernel import BLOCK
 
-__all__ = ["cpu_corners", "cpu_maps", "cpu_features", "warm_up", "compiled_before",
-           "cache_state", "BLOCK"]
+__all__ = ["cpu_corners", "cpu_maps", "cpu_features", "warm_up", "warm_up_features",
+           "compiled_before", "cache_state", "BLOCK"]

@@ -12,16 +12,17 @@ framed by its mirror image (:func:`cornerpipe.orb.extend`), which only an edge s
 what a patch or a sample reaches needs.
 """
 
+import time
 from dataclasses import replace
 
 import numpy as np
 from numba import njit
 
-from .. import orb
+from .. import orb, spec
 from .driver import cpu_corners
 from .intrinsics import fma
 
-__all__ = ["cpu_features"]
+__all__ = ["cpu_features", "warm_up_features"]
 
 _KERNEL = orb.BLUR_KERNEL
 _TAPS = np.concatenate([_KERNEL[:0:-1], _KERNEL])
@@ -190,3 +191,14 @@ def cpu_features(image, params, edge):
         _blur(pixels, smoothed[origin:-origin, origin:-origin])
     descriptors = _describe(smoothed, origin, xs, ys, bins, _flat_offsets(smoothed.shape[1]))
     return replace(corners, angle=orb.bin_angle(bins), descriptors=descriptors)
+
+
+def warm_up_features():
+    """Compile the ORB kernels, or load them from numba's disk cache (as
+    :func:`cornerpipe.cpu.warm_up` does the detector's); returns the seconds taken."""
+    begin = time.perf_counter()
+    blank = np.zeros((2 * orb.DEFAULT_EDGE + 8,) * 2, dtype=np.uint8)
+    params = spec.resolve_params(orb.DEFAULT_THRESHOLD, orb.PRESET)
+    cpu_features(blank, params, orb.DEFAULT_EDGE)
+    cpu_features(blank, params, 0)   # the framed picture's array layout too
+    return time.perf_counter() - begin
