@@ -1,6 +1,6 @@
 """ORB features at one level, in one place: the contract the golden model
-(:func:`cornerpipe.model.reference_features`) and the CPU path (:mod:`cornerpipe.cpu.orb`) share,
-bit-exact with OpenCV's ``cv2.ORB_create(nlevels=1)`` (``WTA_K`` 2, ``patchSize`` 31).
+(:func:`cornerpipe.model.reference_features`) and the CPU path (:mod:`cornerpipe.cpu.features`)
+share, bit-exact with OpenCV's ``cv2.ORB_create(nlevels=1)`` (``WTA_K`` 2, ``patchSize`` 31).
 
 A keypoint is a FAST corner of the ``opencv`` preset at least :data:`DEFAULT_EDGE` pixels from
 every edge (:func:`inside_edge`). Its orientation is the intensity centroid of the unfiltered
@@ -9,8 +9,8 @@ integer moments m01, m10, quantised exactly into :data:`BINS` bins (:func:`angle
 descriptor is 256 comparisons of the point pairs of OpenCV's ``bit_pattern_31_``
 (:data:`PATTERN`), turned to the bin's angle (:func:`bin_angle`) and rounded as OpenCV's
 ``computeOrbDescriptors`` does (:data:`ROTATED_PATTERN`), on the picture smoothed as ORB's
-``GaussianBlur(img, (7, 7), 2, 2, BORDER_REFLECT_101)`` smooths it (:func:`blur`). docs/spec.md says
-why each choice matches OpenCV.
+``GaussianBlur(img, (7, 7), 2, 2, BORDER_REFLECT_101)`` smooths it (:func:`blur`).
+docs/spec.md says why each choice matches OpenCV.
 
 Beyond the picture both the moments and the samples read the picture mirrored as OpenCV's
 ``BORDER_REFLECT_101`` mirrors it (:func:`extend`): OpenCV's ORB works in a copy of the picture
