@@ -13,11 +13,13 @@ ARCHITECTURE = PACKAGE.parents[1] / "docs" / "architecture.md"
 
 #: What each room may import from the package (the table's last column).
 ALLOWED = {
-    "extras": set(), "spec": set(), "orb": {"spec"}, "results": {"spec"},
-    "model": {"spec", "orb", "results"}, "cpu": {"spec", "orb", "results"},
-    "detect": {"spec", "orb", "model", "cpu"},
+    "extras": set(), "spec": set(), "harris": set(), "orb": {"spec"}, "results": {"spec"},
+    "model": {"spec", "harris", "orb", "results"}, "grid": {"spec", "results"},
+    "cpu": {"spec", "harris", "orb", "results"},
+    "detect": {"spec", "orb", "model", "grid", "cpu", "results"},
     "images": {"spec", "extras"}, "files": set(), "tools": set(), "batch": {"extras"},
     "inputs": {"spec", "images"},
+    "quality": {"spec", "detect", "images", "files", "batch"},
     "gateware": {"spec"},
     "sim": {"spec", "results", "gateware", "files", "tools"},
     "synth": {"spec", "gateware", "sim", "files", "tools", "images", "batch"},

@@ -4,6 +4,7 @@ OpenCV's ORB: keypoints, orientation bins, descriptors and the blur, on real pic
 import functools
 import json
 import math
+from dataclasses import replace
 from fractions import Fraction
 
 import cv2
@@ -14,31 +15,22 @@ import cornerpipe
 from cornerpipe import orb, spec
 from cornerpipe.cpu import features as cpu_features
 from cornerpipe.spec import ParameterError
-from real_images import COLOUR_PHOTOGRAPHS, GRAY_IMAGES, gray_image
+from real_images import PHOTO_CROPS, gray_image, photo_crop
 from support import only_error, run, save
 
 THRESHOLDS = (12, 20, 40)
 SIDE = 160
+#: The photographs' crops and four more gray pictures (the checkerboard's corners lie on the
+#: diagonals, where the bins follow fastAtan2): each cut to its centre SIDE x SIDE.
+CROPS = (*PHOTO_CROPS, "cell", "checkerboard", "clock", "microaneurysms")
 
 
-def _crops():
-    """Every picture cut to at most SIDE x SIDE at its centre, and the 512 x 512 ones at their
-    top left too: 25 pictures."""
-    crops = []
-    for name in GRAY_IMAGES + COLOUR_PHOTOGRAPHS:
-        height, width = gray_image(name).shape
-        top, left = max(0, (height - SIDE) // 2), max(0, (width - SIDE) // 2)
-        crops.append((name, top, left))
-        if (height, width) == (512, 512):
-            crops.append((name, 0, 0))
-    return crops
-
-
-CROPS = _crops()
-
-
-def crop(name, top, left):
-    return np.ascontiguousarray(gray_image(name)[top:top + SIDE, left:left + SIDE])
+@functools.cache
+def crop(name):
+    pixels = photo_crop(name) if name in PHOTO_CROPS else gray_image(name)
+    height, width = pixels.shape
+    top, left = max(0, (height - SIDE) // 2), max(0, (width - SIDE) // 2)
+    return np.ascontiguousarray(pixels[top:top + SIDE, left:left + SIDE])
 
 
 def opencv_orb(threshold, edge=orb.DEFAULT_EDGE):
@@ -47,9 +39,9 @@ def opencv_orb(threshold, edge=orb.DEFAULT_EDGE):
 
 
 @functools.cache
-def features(crop_, threshold, edge=orb.DEFAULT_EDGE):
+def features(name, threshold, edge=orb.DEFAULT_EDGE):
     """The golden model's and the CPU path's features of a crop, checked equal."""
-    image = crop(*crop_)
+    image = crop(name)
     model = cornerpipe.features(image, threshold, edge=edge, backend="reference")
     assert cornerpipe.features(image, threshold, edge=edge) == model
     return model
@@ -57,12 +49,16 @@ def features(crop_, threshold, edge=orb.DEFAULT_EDGE):
 
 def opencv_bins(image, threshold, edge, found):
     """OpenCV's angle of each of ``found``'s keypoints, and its bin (checking that OpenCV finds
-    the same keypoints)."""
+    the same keypoints, with the same Harris responses)."""
     keypoints = opencv_orb(threshold, edge).detect(image, None)
     assert sorted((int(k.pt[1]), int(k.pt[0])) for k in keypoints) == sorted(
         zip(found.y.tolist(), found.x.tolist()))
-    angle = {(int(k.pt[0]), int(k.pt[1])): k.angle for k in keypoints}
-    angles = np.array([angle[point] for point in zip(found.x.tolist(), found.y.tolist())])
+    by_point = {(int(k.pt[0]), int(k.pt[1])): k for k in keypoints}
+    theirs = [by_point[point] for point in zip(found.x.tolist(), found.y.tolist())]
+    # ORB's response is the Harris response, as the features carry it.
+    np.testing.assert_array_equal(np.array([k.response for k in theirs], dtype=np.float32),
+                                  found.harris)
+    angles = np.array([k.angle for k in theirs])
     return angles, (angles // orb.BIN_DEGREES).astype(int) % orb.BINS
 
 
@@ -82,14 +78,15 @@ def _check_against_opencv(image, threshold, edge, found):
 
 
 def test_keypoints_bins_and_descriptors_are_opencv_s():
-    """On 25 real pictures at 3 thresholds: the keypoints are OpenCV's, the bins OpenCV's for at
-    least 99.5 % of them, every descriptor bit OpenCV's; the model and the CPU path agree."""
+    """On 24 real pictures at 3 thresholds: the keypoints and their Harris responses are
+    OpenCV's, the bins OpenCV's for at least 99.5 % of them, every descriptor bit OpenCV's; the
+    model and the CPU path agree."""
     assert len(CROPS) >= 20
     counted = np.zeros(2, dtype=int)
-    for crop_ in CROPS:
+    for name in CROPS:
         for threshold in THRESHOLDS:
-            counted += _check_against_opencv(crop(*crop_), threshold, orb.DEFAULT_EDGE,
-                                             features(crop_, threshold))
+            counted += _check_against_opencv(crop(name), threshold, orb.DEFAULT_EDGE,
+                                             features(name, threshold))
     keypoints, equal = counted
     assert keypoints > 5000 and equal >= 0.995 * keypoints, counted
 
@@ -99,22 +96,24 @@ def test_a_small_edge_reads_the_mirrored_frame_as_opencv_does(edge):
     """Patches and samples past the picture read its mirror image, unsmoothed, as in OpenCV's
     framed copy; the edge keeps edge <= x < W - edge."""
     near = 0
-    for crop_ in CROPS[::5]:
-        found = features(crop_, 20, edge)
-        _check_against_opencv(crop(*crop_), 20, edge, found)
-        height, width = crop(*crop_).shape
+    for name in CROPS[::3]:
+        found = features(name, 20, edge)
+        _check_against_opencv(crop(name), 20, edge, found)
+        height, width = crop(name).shape
         inner = max(edge, spec.BORDER)
         assert ((found.x >= inner) & (found.x < width - inner)).all()
-        near += int((np.minimum(found.x, found.y) < orb.REACH).sum())
+        to_edge = np.minimum.reduce([found.x, found.y, width - 1 - found.x,
+                                     height - 1 - found.y])
+        near += int((to_edge < orb.REACH).sum())
     assert near > 20
 
 
 def test_a_picture_at_most_twice_the_edge_across_has_no_keypoints():
-    image = crop("grass", 0, 0)[:62]
+    image = crop("grass")[:62]
     assert len(cornerpipe.features(image, 20, edge=31)) == 0
     assert len(opencv_orb(20).detect(image, None)) == 0
     assert len(cornerpipe.features(image[:63], 20, edge=31)) == 0
-    assert len(cornerpipe.features(crop("grass", 0, 0)[:64], 20, edge=31)) > 0
+    assert len(cornerpipe.features(crop("grass")[:64], 20, edge=31)) > 0
 
 
 def _opencv_blur(image):
@@ -130,7 +129,7 @@ def test_the_blur_is_opencv_s_on_random_and_real_pictures():
     generator = np.random.default_rng(7)
     pictures = [generator.integers(0, 256, size, dtype=np.uint8)
                 for size in generator.integers(7, 90, (60, 2))]
-    pictures += [crop(*crop_) for crop_ in CROPS[:8]]
+    pictures += [crop(name) for name in CROPS[:8]]
     for image in pictures:
         expected = _opencv_blur(image)
         np.testing.assert_array_equal(orb.blur(image), expected)
@@ -143,7 +142,7 @@ def test_orb_smooths_with_the_float_path_not_gaussian_blur_s_fixed_point():
     """Why the blur is sepFilter2D's: ORB blurs a submatrix of its framed copy, for which
     GaussianBlur leaves its 8-bit fixed-point path, which cv2.GaussianBlur of a whole picture
     takes. The two differ on a real picture, and the descriptors follow the float path."""
-    image = crop(*next(each for each in CROPS if each[0] == "coins"))
+    image = crop("coins")
     fixed = cv2.GaussianBlur(image, (7, 7), 2, 2, borderType=cv2.BORDER_REFLECT_101)
     assert (fixed != _opencv_blur(image)).sum() > 100
 
@@ -210,19 +209,20 @@ def test_corners_carry_features_through_slicing_records_and_keypoints(tmp_path):
     assert part != found[2:6] and part == found[3:7]
     [keypoint] = found[:1].to_cv_keypoints()
     assert (keypoint.size, keypoint.octave, keypoint.angle) == (31.0, 0, float(found.angle[0]))
-    assert keypoint.response == float(found.score[0])
+    assert keypoint.response == float(found.harris[0])
     record = found.to_dict("camera")
     first = record["corners"][0]
     assert first["angle"] == float(found.angle[0])
     assert bytes.fromhex(first["descriptor"]) == found.descriptors[0].tobytes()
     path = tmp_path / "features.jsonl"
     path.write_text(json.dumps(record) + "\n")
-    assert cornerpipe.read_corners(path)["camera"] == found
-    assert cornerpipe.detect(crop(*CROPS[0]), 20).angle is None
+    # A record holds OpenCV's float Harris response, not the exact integer form.
+    assert cornerpipe.read_corners(path)["camera"] == replace(found, harris_exact=None)
+    assert cornerpipe.detect(crop(CROPS[0]), 20).angle is None
 
 
 def test_the_parameters_are_checked():
-    image = crop(*CROPS[0])
+    image = crop(CROPS[0])
     with pytest.raises(ParameterError, match=r"^preset must be opencv for ORB features .*, not "
                                              r"preset kraft2008, n=9"):
         cornerpipe.features(image, spec.resolve_params(20))
@@ -236,17 +236,17 @@ def test_the_parameters_are_checked():
 
 
 def test_the_command_line_writes_features_as_records_and_arrays(tmp_path, capsys):
-    image = crop(*CROPS[0])
+    image = crop(CROPS[0])
     picture = save(tmp_path / "crop.png", image)
     records, arrays = tmp_path / "features.jsonl", tmp_path / "features.data"
     status, _, _ = run(capsys, "detect", picture, "--features", "orb", "--preset", "opencv",
                        "-t", 20, "--edge", 20, "--jsonl", records, "--npz", arrays)
     assert status == 0
     expected = cornerpipe.features(image, 20, edge=20)
-    assert cornerpipe.read_corners(records)[str(picture)] == expected
+    assert cornerpipe.read_corners(records)[str(picture)] == replace(expected, harris_exact=None)
     stored = np.load(arrays)
     assert stored["images"].tolist() == [str(picture)] and (stored["image"] == 0).all()
-    for name in ("x", "y", "score", "angle", "descriptors"):
+    for name in ("x", "y", "score", "harris", "angle", "descriptors"):
         np.testing.assert_array_equal(stored[name], getattr(expected, name))
 
 

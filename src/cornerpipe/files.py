@@ -133,7 +133,8 @@ class JsonListWriter(_Appender):
 class NpzWriter:
     """Every image's corners as arrays in one ``.npz`` (``-``: standard output), written when
     closed: ``images`` (the names, in order), ``image`` (each corner's index into them), ``x``,
-    ``y``, ``score``, and for ORB features ``angle`` and ``descriptors`` ((N, 32) uint8).
+    ``y``, ``score``, and ``harris``, ``angle`` and ``descriptors`` ((N, 32) uint8) when every
+    image's corners have them.
 
     A record comes as (name, Corners)."""
 
@@ -151,11 +152,12 @@ class NpzWriter:
         import numpy as np
 
         parts = self._parts
-        features = bool(parts) and all(part.angle is not None for part in parts)
         arrays = {"images": np.array(self._names, dtype=str),
                   "image": np.repeat(np.arange(len(parts), dtype=np.int32),
                                      [len(part) for part in parts])}
-        for name in ("x", "y", "score") + (("angle", "descriptors") if features else ()):
+        given = [name for name in ("harris", "angle", "descriptors")
+                 if parts and all(getattr(part, name) is not None for part in parts)]
+        for name in ["x", "y", "score", *given]:
             arrays[name] = (np.concatenate([getattr(part, name) for part in parts]) if parts
                             else np.zeros(0, dtype=np.int32))
         if str(self._path) == "-":

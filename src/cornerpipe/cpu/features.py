@@ -2,7 +2,8 @@
 :func:`cornerpipe.model.reference_features`.
 
 The keypoints are the CPU path's FAST corners (:func:`cornerpipe.cpu.driver.cpu_corners`)
-inside the edge; the kernels here do the per-pixel and per-keypoint work: the blur, row by row
+inside the edge, with their Harris responses (:func:`cornerpipe.cpu.harris.cpu_harris`); the
+kernels here do the per-pixel and per-keypoint work: the blur, row by row
 through a ring of seven row sums, the moments, the bins and the descriptors. They all run on
 the calling thread.
 
@@ -20,6 +21,7 @@ from numba import njit
 
 from .. import orb, spec
 from .driver import cpu_corners
+from .harris import cpu_harris
 from .intrinsics import fma
 
 __all__ = ["cpu_features", "warm_up_features"]
@@ -173,8 +175,8 @@ def cpu_features(image, params, edge):
     """ORB features of a checked ``image`` with checked ``params`` (the opencv preset) and
     ``edge``, exactly as :func:`cornerpipe.model.reference_features` gives them."""
     corners = cpu_corners(image, params)
-    corners = corners[orb.inside_edge(corners.x, corners.y, corners.width, corners.height,
-                                      edge)]
+    corners = cpu_harris(image, corners[orb.inside_edge(
+        corners.x, corners.y, corners.width, corners.height, edge)])
     xs, ys = corners.x.astype(np.int64), corners.y.astype(np.int64)
     pixels = np.ascontiguousarray(image)
     if edge >= orb.PATCH_RADIUS:
