@@ -91,6 +91,27 @@ def test_keypoints_bins_and_descriptors_are_opencv_s():
     assert keypoints > 5000 and equal >= 0.995 * keypoints, counted
 
 
+def test_nfeatures_keeps_what_opencv_s_orb_keeps_and_describes_it_alike():
+    """ORB's own cut: the 2N of highest FAST score, then the N of highest Harris response, ties
+    kept; detectAndCompute's keypoints, responses and (for the bins' angles) descriptors."""
+    cut = 0
+    for name in CROPS[::2]:
+        image = crop(name)
+        for nfeatures in (5, 40):
+            found = cornerpipe.features(image, 12, nfeatures=nfeatures)
+            assert found == cornerpipe.features(image, 12, nfeatures=nfeatures,
+                                                backend="reference")
+            detector = cv2.ORB_create(nfeatures=nfeatures, nlevels=1, fastThreshold=12)
+            keypoints = detector.detect(image, None)
+            assert sorted((int(k.pt[1]), int(k.pt[0]), k.response) for k in keypoints) == sorted(
+                zip(found.y.tolist(), found.x.tolist(), found.harris.tolist()))
+            _, descriptors = detector.compute(image, found.to_cv_keypoints())
+            if len(found):
+                np.testing.assert_array_equal(descriptors, found.descriptors)
+            cut += len(found) < len(features(name, 12))
+    assert cut > 10
+
+
 @pytest.mark.parametrize("edge", [0, 4, 16])
 def test_a_small_edge_reads_the_mirrored_frame_as_opencv_does(edge):
     """Patches and samples past the picture read its mirror image, unsmoothed, as in OpenCV's
@@ -230,6 +251,9 @@ def test_the_parameters_are_checked():
         cornerpipe.features(image, edge=-1)
     with pytest.raises(ParameterError, match=r"^edge must be an integer of at least 0, not 3.0$"):
         cornerpipe.features(image, edge=3.0)
+    with pytest.raises(ParameterError, match=r"^nfeatures must be a positive integer or None, "
+                                             r"not 0$"):
+        cornerpipe.features(image, nfeatures=0)
     with pytest.raises(ParameterError, match=r"^backend must be one of cpu, reference"):
         cornerpipe.features(image, backend="gpu")
     assert cornerpipe.features(image, spec.resolve_params(20, "opencv")) == features(CROPS[0], 20)

@@ -192,21 +192,21 @@ def _spread(image, params, backend, mask, harris, grid, main):
     return spread.gather(main, fallback, select(main, fallback, grid))
 
 
-def orb_params(threshold, edge):
-    """The checked (DetectorParams, edge) of ORB features (see :func:`features`)."""
+def orb_params(threshold, edge, nfeatures=None):
+    """The checked (DetectorParams, edge, nfeatures) of ORB features (see :func:`features`)."""
     # A DetectorParams comes alone, without a preset.
     given = isinstance(threshold, spec.DetectorParams)
     params = spec.resolve_params(threshold, spec.DEFAULT_PRESET if given else orb.PRESET)
     if params.options.describe(preset=False) != ORB_OPTIONS.describe(preset=False):
         raise spec.ParameterError("preset", f"must be {orb.PRESET} for ORB features (OpenCV's "
                                             f"FAST), not {params.options.describe()}")
-    return params, orb.check_edge(edge)
+    return params, orb.check_edge(edge), orb.check_nfeatures(nfeatures)
 
 
-def features(image, threshold=orb.DEFAULT_THRESHOLD, *, edge=orb.DEFAULT_EDGE,
+def features(image, threshold=orb.DEFAULT_THRESHOLD, *, edge=orb.DEFAULT_EDGE, nfeatures=None,
              backend=DEFAULT_BACKEND):
     """ORB features at one level: oriented FAST corners with 256-bit descriptors, those of
-    ``cv2.ORB_create(nfeatures=..., nlevels=1, fastThreshold=threshold, edgeThreshold=edge)``
+    ``cv2.ORB_create(nfeatures, nlevels=1, fastThreshold=threshold, edgeThreshold=edge)``
     (docs/spec.md, :mod:`cornerpipe.orb`).
 
     Parameters
@@ -219,14 +219,19 @@ def features(image, threshold=orb.DEFAULT_THRESHOLD, *, edge=orb.DEFAULT_EDGE,
     edge : int
         ORB's ``edgeThreshold`` (default 31): only corners with ``edge <= x < W - edge`` and
         ``edge <= y < H - edge`` are kept.
+    nfeatures : int, optional
+        ORB's ``nfeatures`` N: keep the 2N corners of highest FAST score, then of those the N
+        of highest Harris response (ties at the cut all stay, as in OpenCV); default every
+        corner (OpenCV's own default is 500).
     backend : {"cpu", "reference"}
         As for :func:`detect`; both give identical features.
 
     Returns
     -------
     Corners
-        In raster order, with ``angle`` (float32 degrees, the centre of the keypoint's
-        orientation bin, as ``cv2.KeyPoint.angle``) and ``descriptors`` ((N, 32) uint8);
+        In raster order, with ``harris`` (ORB's response), ``angle`` (float32 degrees, the
+        centre of the keypoint's orientation bin, as ``cv2.KeyPoint.angle``) and
+        ``descriptors`` ((N, 32) uint8);
         ``to_cv_keypoints()`` gives OpenCV's keypoints (size 31, octave 0) for
         ``cv2.ORB.compute``.
 
@@ -237,8 +242,8 @@ def features(image, threshold=orb.DEFAULT_THRESHOLD, *, edge=orb.DEFAULT_EDGE,
     >>> found.descriptors.shape == (len(found), 32), found.params.describe()
     (True, 'preset opencv, t=20, n=9, score max-threshold, nms 3x3 suppress ties')
     """
-    params, edge = orb_params(threshold, edge)
+    params, edge, nfeatures = orb_params(threshold, edge, nfeatures)
     _check(image, params, spec.DEFAULT_PRESET, None, None, None, None, None, backend, None)
     if backend == "cpu":
-        return _cpu().cpu_features(image, params, edge)
-    return reference_features(image, params, edge)
+        return _cpu().cpu_features(image, params, edge, nfeatures)
+    return reference_features(image, params, edge, nfeatures)

@@ -56,13 +56,12 @@ def reference_harris(image, corners):
                    harris_exact=harris.exact_response(a, b, c))
 
 
-def reference_features(image, params, edge):
-    """ORB features (:mod:`cornerpipe.orb`) of a checked ``image``: the corners of ``params``
-    (the ``opencv`` preset) inside ``edge``, with their Harris responses, angles and
+def reference_features(image, params, edge, nfeatures=None):
+    """ORB features (:mod:`cornerpipe.orb`) of a checked ``image``: ORB's keypoints among the
+    corners of ``params`` (the ``opencv`` preset), with their Harris responses, angles and
     descriptors."""
-    corners = reference_maps(image, params).corners()
-    corners = reference_harris(image, corners[orb.inside_edge(
-        corners.x, corners.y, corners.width, corners.height, edge)])
+    corners = orb.keypoints(reference_maps(image, params).corners(), edge, nfeatures,
+                            lambda kept: reference_harris(image, kept))
     m01, m10 = orb.moments(orb.extend(image), corners.x, corners.y)
     bins = orb.angle_bin(m01, m10)
     # OpenCV smooths the picture only: its frame stays unfiltered.

@@ -28,7 +28,8 @@ from .spec import check_integer
 __all__ = ["PRESET", "DEFAULT_THRESHOLD", "DEFAULT_EDGE", "PATCH_RADIUS", "PATCH_ROWS",
            "MAX_MOMENT", "BINS", "BIN_DEGREES", "EDGE_FRACTIONS", "BLUR_KERNEL", "BLUR_RADIUS",
            "PATTERN", "ROTATED_PATTERN", "REACH", "DESCRIPTOR_BYTES", "check_edge",
-           "inside_edge", "extend", "blur", "moments", "angle_bin", "bin_angle", "describe"]
+           "check_nfeatures", "inside_edge", "retain_best", "keypoints", "extend", "blur",
+           "moments", "angle_bin", "bin_angle", "describe"]
 
 #: The FAST preset of ORB's keypoints (``FastFeatureDetector::create(fastThreshold, true)``).
 PRESET = "opencv"
@@ -212,6 +213,34 @@ def inside_edge(x, y, width, height, edge):
     if width <= 2 * edge or height <= 2 * edge:
         return np.zeros(len(x), dtype=bool)
     return (x >= edge) & (x < width - edge) & (y >= edge) & (y < height - edge)
+
+
+def check_nfeatures(nfeatures):
+    """ORB's ``nfeatures``: a positive integer, or None for every keypoint."""
+    if nfeatures is None:
+        return None
+    return check_integer("nfeatures", nfeatures, least=1, expected="a positive integer or None")
+
+
+def retain_best(responses, count):
+    """Which of the keypoints ORB's ``KeyPointsFilter::retainBest(keypoints, count)`` keeps:
+    all if there are at most ``count``, else those whose response is at least the count-th
+    largest (ties at that response all stay, whatever their order)."""
+    if len(responses) <= count:
+        return np.ones(len(responses), dtype=bool)
+    return responses >= np.partition(responses, len(responses) - count)[len(responses) - count]
+
+
+def keypoints(corners, edge, nfeatures, with_harris):
+    """ORB's keypoints among FAST ``corners`` (a Corners, in raster order, which they keep):
+    those inside ``edge``; with ``nfeatures`` N, the 2N of highest FAST score, then, their
+    Harris responses added by ``with_harris(corners)``, the N of highest Harris response, each
+    cut as retain_best cuts (ORB's HARRIS_SCORE, at one level)."""
+    corners = corners[inside_edge(corners.x, corners.y, corners.width, corners.height, edge)]
+    if nfeatures is not None:
+        corners = corners[retain_best(corners.score, 2 * nfeatures)]
+    corners = with_harris(corners)
+    return corners if nfeatures is None else corners[retain_best(corners.harris, nfeatures)]
 
 
 def extend(picture, border=REACH):

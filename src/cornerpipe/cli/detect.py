@@ -56,6 +56,9 @@ def _arguments(parser):
     group.add_argument("--edge", type=int, default=ORB_EDGE, metavar="E",
                        help="with --features orb: keep the keypoints at least E pixels from "
                             "every edge, ORB's edgeThreshold (default %(default)s)")
+    group.add_argument("--nfeatures", type=positive_int, metavar="N",
+                       help="with --features orb: ORB's nfeatures, the 2N corners of highest "
+                            "score, then the N of highest Harris response (default: all)")
     group.add_argument("--npz", metavar="FILE",
                        help="write every image's corners as arrays in one .npz: images, image "
                             "(each corner's index into images), x, y, score, and harris, angle "
@@ -73,7 +76,7 @@ def run(args):
         if grid is not None:
             raise UsageError("--grid does not go with --features orb (OpenCV's ORB at one level "
                              "has no grid)")
-        params, _ = orb_params(params, args.edge)
+        params, _, _ = orb_params(params, args.edge, args.nfeatures)
     jobs = args.jobs if args.jobs is not None else default_jobs()
     if args.backend == "cpu" and args.scheduler is None:
         _warm_up_cpu(runner.Feedback(args.quiet, True))
@@ -84,7 +87,8 @@ def run(args):
     harris = args.harris or args.rank == "harris" or args.features == "orb"
     task = functools.partial(_task, params=params, backend=args.backend,
                              max_corners=args.max_corners, mask=mask, rank=args.rank,
-                             harris=harris, grid=grid, features=args.features, edge=args.edge,
+                             harris=harris, grid=grid, features=args.features,
+                             orb_options=dict(edge=args.edge, nfeatures=args.nfeatures),
                              from_16_bit=args.from_16_bit,
                              formats=runner.output_formats(args))
 
@@ -99,8 +103,8 @@ def run(args):
                                 csv_header=CSV_HARRIS_HEADER if harris else CSV_HEADER)
 
 
-def _task(work, *, params, backend, max_corners, mask, rank, harris, grid, features, edge,
-          from_16_bit, formats):
+def _task(work, *, params, backend, max_corners, mask, rank, harris, grid, features,
+          orb_options, from_16_bit, formats):
     """Load, detect and (for ``--overlay``) draw one image: what runs on a thread or a Dask
     worker. ``work`` is an (Item, {option: path}) pair."""
     from ..detect import detect
@@ -113,7 +117,7 @@ def _task(work, *, params, backend, max_corners, mask, rank, harris, grid, featu
     start = time.perf_counter()
     try:
         if features == "orb":
-            corners = orb_features(image.pixels, params, edge=edge, backend=backend)
+            corners = orb_features(image.pixels, params, backend=backend, **orb_options)
             corners = corners if mask is None else corners.within(mask)
             corners = corners if max_corners is None else corners.strongest(max_corners, rank)
         else:

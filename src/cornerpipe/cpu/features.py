@@ -1,11 +1,11 @@
 """ORB features on the CPU: :mod:`cornerpipe.orb` as numba kernels, bit-exact with
 :func:`cornerpipe.model.reference_features`.
 
-The keypoints are the CPU path's FAST corners (:func:`cornerpipe.cpu.driver.cpu_corners`)
-inside the edge, with their Harris responses (:func:`cornerpipe.cpu.harris.cpu_harris`); the
-kernels here do the per-pixel and per-keypoint work: the blur, row by row
-through a ring of seven row sums, the moments, the bins and the descriptors. They all run on
-the calling thread.
+The keypoints are ORB's (:func:`cornerpipe.orb.keypoints`) among the CPU path's FAST corners
+(:func:`cornerpipe.cpu.driver.cpu_corners`), with their Harris responses
+(:func:`cornerpipe.cpu.harris.cpu_harris`); the kernels here do the per-pixel and
+per-keypoint work: the blur, row by row through a ring of seven row sums, the moments, the
+bins and the descriptors. They all run on the calling thread.
 
 The kernels read the picture around a keypoint with an ``origin``, the keypoint's offset in the
 array they are given: 0 for the picture itself, :data:`cornerpipe.orb.REACH` for the picture
@@ -171,12 +171,12 @@ def _flat_offsets(stride):
     return np.ascontiguousarray(_OFFSETS[..., 1] * stride + _OFFSETS[..., 0]).view(np.uint64)
 
 
-def cpu_features(image, params, edge):
-    """ORB features of a checked ``image`` with checked ``params`` (the opencv preset) and
-    ``edge``, exactly as :func:`cornerpipe.model.reference_features` gives them."""
-    corners = cpu_corners(image, params)
-    corners = cpu_harris(image, corners[orb.inside_edge(
-        corners.x, corners.y, corners.width, corners.height, edge)])
+def cpu_features(image, params, edge, nfeatures=None):
+    """ORB features of a checked ``image`` with checked ``params`` (the opencv preset),
+    ``edge`` and ``nfeatures``, exactly as :func:`cornerpipe.model.reference_features` gives
+    them."""
+    corners = orb.keypoints(cpu_corners(image, params), edge, nfeatures,
+                            lambda kept: cpu_harris(image, kept))
     xs, ys = corners.x.astype(np.int64), corners.y.astype(np.int64)
     pixels = np.ascontiguousarray(image)
     if edge >= orb.PATCH_RADIUS:
