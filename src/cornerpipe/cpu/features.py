@@ -29,6 +29,7 @@ __all__ = ["cpu_features", "warm_up_features"]
 _KERNEL = orb.BLUR_KERNEL
 _TAPS = np.concatenate([_KERNEL[:0:-1], _KERNEL])
 _RADIUS = orb.BLUR_RADIUS
+assert _RADIUS == 3   # _blur writes the 7 taps out
 _PATCH = orb.PATCH_RADIUS
 # The patch as two (31, 31) int32 weight tables over (v, u): 1 and u inside it, 0 outside, so
 # that each row's sums run over a fixed 31 pixels, which LLVM vectorises.
@@ -56,25 +57,30 @@ def _mirror(index, size):
 @njit(cache=True)
 def _blur(image, out):
     """orb.blur of ``image`` into ``out`` (its shape): the row sums of rows y - 3 .. y + 3,
-    mirrored at the top and bottom, in a ring of 7 rows, then down the columns. Each sum runs
-    tap by tap over a whole row in a scratch row of its own, loops that LLVM vectorises (the
-    taps and radius are constants, so no index can be negative); the rows' mirrored ends go
-    again one pixel at a time."""
+    mirrored at the top and bottom, in a ring of 7 rows, then down the columns. The row sums
+    run over a float32 copy of the row, the 7 taps written out, in scratch rows of their own:
+    loops that LLVM vectorises (the taps and radius are constants, so no index can be
+    negative); the rows' mirrored ends go again one pixel at a time."""
     height, width = image.shape
     span = 2 * _RADIUS + 1
     ring = np.empty((span, width), dtype=np.float32)
+    pixels = np.empty(width, dtype=np.float32)
     sums = np.empty(width, dtype=np.float32)
     total = np.empty(width, dtype=np.float32)
     for y in range(-2 * _RADIUS, height):   # row sums from row -3 on, output from row 0
         row = image[_mirror(y + _RADIUS, height)]
-        sums[:] = 0
-        for k in range(span):
-            tap = _TAPS[k]
-            for x in range(_RADIUS, width - _RADIUS):
-                sums[x] = fma(np.float32(row[x + k - _RADIUS]), tap, sums[x])
         for x in range(width):
-            if _RADIUS <= x < width - _RADIUS:
-                continue
+            pixels[x] = row[x]
+        for x in range(_RADIUS, width - _RADIUS):
+            part = fma(pixels[x - 3], _TAPS[0], np.float32(0))
+            part = fma(pixels[x - 2], _TAPS[1], part)
+            part = fma(pixels[x - 1], _TAPS[2], part)
+            part = fma(pixels[x], _TAPS[3], part)
+            part = fma(pixels[x + 1], _TAPS[4], part)
+            part = fma(pixels[x + 2], _TAPS[5], part)
+            sums[x] = fma(pixels[x + 3], _TAPS[6], part)
+        for end in range(2 * _RADIUS):   # the mirrored ends: x = 0, 1, 2, W - 3, W - 2, W - 1
+            x = end if end < _RADIUS else width - 2 * _RADIUS + end
             part = np.float32(0)
             for k in range(span):
                 part = fma(np.float32(row[_mirror(x + k - _RADIUS, width)]), _TAPS[k], part)
@@ -83,12 +89,14 @@ def _blur(image, out):
         if y < 0:
             continue
         centre = ring[y % span]
+        below1, above1 = ring[(y + 1) % span], ring[(y - 1 + span) % span]
+        below2, above2 = ring[(y + 2) % span], ring[(y - 2 + span) % span]
+        below3, above3 = ring[(y + 3) % span], ring[(y - 3 + span) % span]
         for x in range(width):
-            total[x] = fma(centre[x], _KERNEL[0], np.float32(0))
-        for d in range(1, _RADIUS + 1):
-            below, above, tap = ring[(y + d) % span], ring[(y - d + span) % span], _KERNEL[d]
-            for x in range(width):
-                total[x] = fma(below[x] + above[x], tap, total[x])
+            part = fma(centre[x], _KERNEL[0], np.float32(0))
+            part = fma(below1[x] + above1[x], _KERNEL[1], part)
+            part = fma(below2[x] + above2[x], _KERNEL[2], part)
+            total[x] = fma(below3[x] + above3[x], _KERNEL[3], part)
         for x in range(width):
             out[y, x] = np.uint8(min(np.rint(total[x]), np.float32(255)))
 
