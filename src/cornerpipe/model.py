@@ -7,10 +7,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from . import harris, spec
+from . import harris, orb, spec
 from .results import CornerMaps
 
-__all__ = ["reference_maps", "reference_harris"]
+__all__ = ["reference_maps", "reference_harris", "reference_features"]
 
 
 def reference_maps(image, params):
@@ -54,3 +54,18 @@ def reference_harris(image, corners):
     a, b, c = harris.sums(image, corners.x, corners.y)
     return replace(corners, harris=harris.response(a, b, c),
                    harris_exact=harris.exact_response(a, b, c))
+
+
+def reference_features(image, params, edge, nfeatures=None):
+    """ORB features (:mod:`cornerpipe.orb`) of a checked ``image``: ORB's keypoints among the
+    corners of ``params`` (the ``opencv`` preset), with their Harris responses, angles and
+    descriptors."""
+    corners = orb.keypoints(reference_maps(image, params).corners(), edge, nfeatures,
+                            lambda kept: reference_harris(image, kept))
+    m01, m10 = orb.moments(orb.extend(image), corners.x, corners.y)
+    bins = orb.angle_bin(m01, m10)
+    # OpenCV smooths the picture only: its frame stays unfiltered.
+    smoothed = orb.extend(image)
+    smoothed[orb.REACH:-orb.REACH, orb.REACH:-orb.REACH] = orb.blur(image)
+    return replace(corners, angle=orb.bin_angle(bins),
+                   descriptors=orb.describe(smoothed, corners.x, corners.y, bins))

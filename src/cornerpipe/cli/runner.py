@@ -19,6 +19,7 @@ from ..files import (
     CsvWriter,
     JsonLinesWriter,
     JsonListWriter,
+    NpzWriter,
     Staging,
     csv_text,
     json_line,
@@ -212,6 +213,8 @@ def with_texts(outcome, formats):
         if "record" in formats:
             outcome.texts["record"] = json_line({**corners.to_dict(outcome.name),
                                                  **outcome.extra})
+        if "arrays" in formats:
+            outcome.texts["arrays"] = (outcome.name, corners)
     return outcome
 
 
@@ -276,6 +279,8 @@ class _Files:
             if args.json:
                 self.writers.append(("record", JsonListWriter(
                     args.json, {"schema": JSON_SCHEMA}, "images")))
+            if getattr(args, "npz", None):
+                self.writers.append(("arrays", NpzWriter(args.npz)))
             for folder in dict.fromkeys(Path(path).parent for each in paths.values()
                                         for path in each):
                 if not folder.exists():
@@ -324,9 +329,10 @@ def _remove_if_empty(folder):
 
 
 def output_formats(args):
-    """The texts a task makes for the writers: "csv" for --csv, "record" for --json/--jsonl."""
-    return {kind for kind, asked in (("csv", args.csv), ("record", args.json or args.jsonl))
-            if asked}
+    """The texts a task makes for the writers: "csv" for --csv, "record" for --json/--jsonl,
+    "arrays" for --npz (a command that has it)."""
+    return {kind for kind, asked in (("csv", args.csv), ("record", args.json or args.jsonl),
+                                     ("arrays", getattr(args, "npz", None))) if asked}
 
 
 def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
@@ -343,7 +349,8 @@ def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
     work failed; else 0. ``csv_header`` is the --csv file's first row (its columns are the
     corners' rows).
     """
-    stdout_busy = "-" in (args.json, args.csv, args.jsonl)
+    npz = getattr(args, "npz", None)
+    stdout_busy = "-" in (args.json, args.csv, args.jsonl, npz)
     feedback = Feedback(args.quiet, to_stderr=stdout_busy)
     sources = expand(args.images, recursive=args.recursive, frames=args.frames,
                      stdin=sys.stdin.buffer if "-" in args.images else None)
@@ -357,7 +364,8 @@ def run_on_images(args, task, summary_lines, *, per_image_outputs=None, jobs=1,
     names = [name for source in sources for name in source.names()] if templates else []
     paths = {option: per_image_paths(template, names) for option, template in templates.items()}
     outputs = {option: [value] if value else [] for option, value in
-               (("--json", args.json), ("--jsonl", args.jsonl), ("--csv", args.csv))}
+               (("--json", args.json), ("--jsonl", args.jsonl), ("--csv", args.csv),
+                ("--npz", npz))}
     outputs.update(paths)
     # The files of records go into folders that exist; a per-image file's folder is made.
     check_outputs([source.path for source in sources if source.path is not None], outputs,
