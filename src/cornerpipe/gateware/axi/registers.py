@@ -111,7 +111,10 @@ CONFIG_FIELDS = (
     Field("nms", 11, 3, "NMS window size: 0 (off), 3 or 5"),
     Field("nms_ties", 14, 1, "0 keep, 1 suppress"),
     Field("keypoints", 15, 1, "the keypoint stream is present"),
-    Field("grid_max_per_cell", 16, 5, "the grid's most keypoints per cell (0: no grid, "
+    # Fixed when the core is generated, like the fields above: 0 in every build before there
+    # were prefilters, so version 2's drivers read those builds as before.
+    Field("prefilter", 16, 2, "0 none, 1 gauss3, 2 gauss5"),
+    Field("grid_max_per_cell", 18, 5, "the grid's most keypoints per cell (0: no grid, "
                                       "no GRID_* registers)"),
 )
 
@@ -122,7 +125,9 @@ def config_word(config):
     values = {"lanes": config.lanes, "arc_length": options.arc_length,
               "score": spec.SCORES.index(options.score), "nms": options.nms,
               "nms_ties": spec.NMS_TIES.index(options.nms_ties),
-              "keypoints": int(config.keypoints), "grid_max_per_cell": config.grid_max_per_cell}
+              "keypoints": int(config.keypoints),
+              "prefilter": (None, *spec.PREFILTERS).index(options.prefilter),
+              "grid_max_per_cell": config.grid_max_per_cell}
     for field in CONFIG_FIELDS:
         # A value wider than its field would spill into the next one: 16 lanes did in
         # version 1.
