@@ -54,9 +54,9 @@ def register_checks(config):
     }
     if config.grid_max_per_cell:
         checks.update({
-            "GRID_CELL_WIDTH": lambda value: 1 <= value <= config.max_width,
-            "GRID_CELL_HEIGHT": lambda value: 1 <= value <= config.max_height,
-            "GRID_PER_CELL": lambda value: 1 <= value <= config.grid_max_per_cell,
+            "GRID_CELL_WIDTH": lambda value: (value >= 1) & (value <= config.max_width),
+            "GRID_CELL_HEIGHT": lambda value: (value >= 1) & (value <= config.max_height),
+            "GRID_PER_CELL": lambda value: (value >= 1) & (value <= config.grid_max_per_cell),
         })
     return checks
 
