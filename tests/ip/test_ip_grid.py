@@ -8,6 +8,7 @@ import types
 import numpy as np
 import pytest
 from amaranth.sim import Simulator
+from test_axi_lite import read, write
 
 import cornerpipe
 from cornerpipe import grid
@@ -17,7 +18,6 @@ from cornerpipe.gateware.axi.lite import AXI_LITE_MEMBERS, OKAY, SLVERR
 from cornerpipe.gateware.axi.registers import register_map
 from cornerpipe.sim.amaranth import pauses
 from real_images import photo_crop
-from test_axi_lite import read, write
 
 pytestmark = pytest.mark.amaranth_sim
 
