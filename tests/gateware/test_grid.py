@@ -41,16 +41,17 @@ def frames(lanes):
             (second, 10, (5, 20, 2))]
 
 
-def run_grid(lanes, seed):
+def run_grid(lanes, seed, stalls=STALLS, grid_max_per_cell=MAX_PER_CELL):
     config = ProcessorConfig.create(max_width=48, max_height=24, lanes=lanes,
-                                    grid_max_per_cell=MAX_PER_CELL)
+                                    grid_max_per_cell=grid_max_per_cell)
     processor = FastProcessor(config)
     beats, settings_at = [], {}
     for image, threshold, cells in frames(lanes):
         settings_at[len(beats)] = (threshold, image.shape[1], image.shape[0], *cells)
         beats += frame_beats(image, lanes)
-    inputs = (processor.threshold, processor.width, processor.height, processor.cell_width,
-              processor.cell_height, processor.per_cell)
+    inputs = (processor.threshold, processor.width, processor.height,
+              *((processor.cell_width, processor.cell_height, processor.per_cell)
+                if grid_max_per_cell else ()))
 
     def before(ctx, index):
         if index not in settings_at:
@@ -59,11 +60,11 @@ def run_grid(lanes, seed):
             ctx.set(signal, value)
         return True
 
-    source = StreamSource(processor.i, beats, pause=pauses(STALLS, seed), before=before,
+    source = StreamSource(processor.i, beats, pause=pauses(stalls, seed), before=before,
                           seed=seed)
-    sink = StreamSink(processor.o, pause=pauses(STALLS, seed + 1), after=source,
+    sink = StreamSink(processor.o, pause=pauses(stalls, seed + 1), after=source,
                       count=len(beats))
-    listing = StreamSink(processor.keypoints, pause=pauses(STALLS, seed + 2), after=source,
+    listing = StreamSink(processor.keypoints, pause=pauses(stalls, seed + 2), after=source,
                          count=len(settings_at),
                          last=processor.keypoints.payload.shape()["end"].offset)
     run = run_bench(processor, source, sink, keypoints=listing, errors=processor.errors)
@@ -88,6 +89,16 @@ def test_grid_matches_the_golden_selection(lanes):
         capped += len(expected) < len(main)
     # Every frame's grid drops some corners: the selection is under test, not a pass-through.
     assert capped == len(listed)
+
+
+def test_the_grid_adds_no_stall_at_full_rate():
+    """With no gaps and no stalls, the frames' dense beats leave on the same cycles as from the
+    processor without a grid: the selector never holds the keypoint list back so long that the
+    pipeline waits."""
+    _, with_grid = run_grid(4, seed=0, stalls=0.0)
+    _, without = run_grid(4, seed=0, stalls=0.0, grid_max_per_cell=0)
+    assert with_grid.delivered == without.delivered
+    assert len(with_grid.keypoints) < len(without.keypoints)
 
 
 def test_default_processor_has_no_grid():
