@@ -19,6 +19,7 @@ from cornerpipe.sim.codec import (
     frame_beats,
     split_keypoint_frames,
 )
+from pictures import pattern
 from real_images import photo_crop
 from unused_elaboratables import attributes, construction_error
 
@@ -41,12 +42,13 @@ def frames(lanes):
             (second, 10, (5, 20, 2))]
 
 
-def run_grid(lanes, seed, stalls=STALLS, grid_max_per_cell=MAX_PER_CELL):
+def run_grid(lanes, seed, stalls=STALLS, grid_max_per_cell=MAX_PER_CELL, frames_of=None,
+             reader_stalls=None):
     config = ProcessorConfig.create(max_width=48, max_height=24, lanes=lanes,
                                     grid_max_per_cell=grid_max_per_cell)
     processor = FastProcessor(config)
     beats, settings_at = [], {}
-    for image, threshold, cells in frames(lanes):
+    for image, threshold, cells in (frames(lanes) if frames_of is None else frames_of):
         settings_at[len(beats)] = (threshold, image.shape[1], image.shape[0], *cells)
         beats += frame_beats(image, lanes)
     inputs = (processor.threshold, processor.width, processor.height,
@@ -64,7 +66,9 @@ def run_grid(lanes, seed, stalls=STALLS, grid_max_per_cell=MAX_PER_CELL):
                           seed=seed)
     sink = StreamSink(processor.o, pause=pauses(stalls, seed + 1), after=source,
                       count=len(beats))
-    listing = StreamSink(processor.keypoints, pause=pauses(stalls, seed + 2), after=source,
+    listing = StreamSink(processor.keypoints, after=source,
+                         pause=pauses(stalls if reader_stalls is None else reader_stalls,
+                                      seed + 2),
                          count=len(settings_at),
                          last=processor.keypoints.payload.shape()["end"].offset)
     run = run_bench(processor, source, sink, keypoints=listing, errors=processor.errors)
@@ -99,6 +103,30 @@ def test_the_grid_adds_no_stall_at_full_rate():
     _, without = run_grid(4, seed=0, stalls=0.0, grid_max_per_cell=0)
     assert with_grid.delivered == without.delivered
     assert len(with_grid.keypoints) < len(without.keypoints)
+
+
+def test_small_frames_behind_a_slow_reader():
+    """Frames back to back, each with its own cells, while the keypoint reader stalls on most
+    cycles: frames without corners pass the keypoint list while the grid still sends the
+    first frame, so later SOFs wait for room in the settings queue (without that wait, the
+    queue drops a frame's settings and a later frame is cut by another's cells), and every
+    frame still gets its own selection."""
+    rng = np.random.default_rng(2)
+    # Frames without corners pass the keypoint list while the grid still sends the first one.
+    flat = np.zeros((7, 16), dtype=np.uint8)
+    noise = pattern("noise", 16, 7, rng)
+    small = [(frames(1)[0][0], 10, (5, 3, 2)), (flat, 20, (16, 7, 1)), (flat, 20, (1, 1, 1)),
+             (noise, 5, (16, 7, 1)), (noise, 5, (2, 7, 2)), (noise, 5, (4, 7, 1))]
+    config, run = run_grid(1, seed=3, stalls=0.0, frames_of=small, reader_stalls=0.97)
+    listed = split_keypoint_frames(run.keypoints, config)
+    assert len(listed) == len(small)
+    for words, (image, threshold, (width, height, per_cell)) in zip(listed, small):
+        model = cornerpipe.corner_maps(image, threshold, backend="reference")
+        main = model.corners()
+        expected = main[grid.select(main, None, grid.resolve_grid(
+            (width, height), threshold=threshold, per_cell=per_cell))]
+        got = decode_keypoints(words, image.shape, config, model.params)
+        assert list(zip(got.x, got.y)) == list(zip(expected.x, expected.y))
 
 
 def test_default_processor_has_no_grid():

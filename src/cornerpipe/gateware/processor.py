@@ -244,7 +244,9 @@ class FastProcessor(wiring.Component):
     the input too.
     ``threshold``, ``width`` (a multiple of ``lanes``) and ``height`` are runtime inputs
     sampled with each SOF: a frame takes them as they were in the cycle before its SOF is
-    taken. ``errors`` counts malformed frames.
+    taken. ``errors`` counts malformed frames. With ``grid_max_per_cell``, ``cell_width``,
+    ``cell_height`` and ``per_cell`` are sampled the same way, and ``keypoints`` gives the best
+    ``per_cell`` keypoints of each cell (:mod:`.stages.grid`).
     """
 
     def __init__(self, config=None, **parameters):
