@@ -371,6 +371,9 @@ class FastProcessor(wiring.Component):
                                                                depth=GRID_FRAMES)
         before = Signal.like(settings)
         m.d.sync += before.eq(settings)
+        # The handshake into the front end, connected in elaborate, redriven here (the later
+        # assignment wins): only with a grid does the input's ready depend on its SOF flag.
+        # The rank is the score until the keypoint beat carries another response.
         waits = self.i.payload.sof & ~queue.w_rdy
         m.d.comb += [
             front.valid.eq(self.i.valid & ~waits),
