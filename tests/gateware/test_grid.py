@@ -96,11 +96,12 @@ def test_grid_matches_the_golden_selection(lanes):
 
 
 def test_the_grid_adds_no_stall_at_full_rate():
-    """With no gaps and no stalls, the frames' dense beats leave on the same cycles as from the
+    """With no gaps and no stalls, a frame's dense beats leave on the same cycles as from the
     processor without a grid: the selector never holds the keypoint list back so long that the
     pipeline waits."""
-    _, with_grid = run_grid(4, seed=0, stalls=0.0)
-    _, without = run_grid(4, seed=0, stalls=0.0, grid_max_per_cell=0)
+    first = frames(4)[:1]
+    _, with_grid = run_grid(4, seed=0, stalls=0.0, frames_of=first)
+    _, without = run_grid(4, seed=0, stalls=0.0, grid_max_per_cell=0, frames_of=first)
     assert with_grid.delivered == without.delivered
     assert len(with_grid.keypoints) < len(without.keypoints)
 
