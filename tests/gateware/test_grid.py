@@ -21,6 +21,7 @@ from cornerpipe.sim.codec import (
 )
 from pictures import pattern
 from real_images import photo_crop
+from support import only_error, run
 from unused_elaboratables import attributes, construction_error
 
 pytestmark = pytest.mark.amaranth_sim
@@ -187,3 +188,18 @@ def test_cell_index_divides_by_the_cell_size(stalls):
     if not stalls:
         assert {out - into for into, out in zip(run.accepted, run.delivered)} == {dut.latency}
         assert dut.latency == 6       # the bits of 47
+
+
+def test_verilog_with_a_grid(capsys, tmp_path):
+    """``cornerpipe verilog --grid-max-per-cell M`` writes the processor with the grid's
+    inputs; a value out of range is one error line that names the option's parameter."""
+    target = tmp_path / "grid.v"
+    status, _, _ = run(capsys, "verilog", "--max-width", 32, "--max-height", 16,
+                       "--grid-max-per-cell", 2, "-o", target)
+    assert status == 0
+    text = target.read_text()
+    assert all(f"input [{bits}:0] {name}" in text
+               for name, bits in (("cell_width", 5), ("cell_height", 4), ("per_cell", 1)))
+    status, _, err = run(capsys, "verilog", "--grid-max-per-cell", 17, "-o", target)
+    assert status != 0
+    assert only_error(err) == "--grid-max-per-cell must be an integer in 0..16, not 17"

@@ -30,6 +30,9 @@ def add_design_options(parser, name):
     add_max_width_option(parser)
     add_max_height_option(parser)
     add_lanes_option(parser)
+    parser.add_argument("--grid-max-per-cell", type=int, default=0, metavar="M",
+                        help="the grid on the keypoint list: at most M keypoints per cell, "
+                             "cell size and per-cell count set at runtime (default 0, no grid)")
     add_name_option(parser, name)
 
 
@@ -40,7 +43,8 @@ def design_config(args, **structure):
     options = options_from_args(args)
     check_module_name(args.name)
     return options, processor_config(options, max_width=args.max_width,
-                                     max_height=args.max_height, lanes=args.lanes, **structure)
+                                     max_height=args.max_height, lanes=args.lanes,
+                                     grid_max_per_cell=args.grid_max_per_cell, **structure)
 
 
 def _arguments(parser):
