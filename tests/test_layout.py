@@ -20,6 +20,7 @@ ALLOWED = {
     "images": {"spec", "extras"}, "files": set(), "tools": set(), "batch": {"extras"},
     "inputs": {"spec", "images"},
     "quality": {"spec", "detect", "images", "files", "batch"},
+    "tracking": {"spec", "detect", "cpu", "orb", "boards"},
     "gateware": {"spec"},
     "sim": {"spec", "results", "gateware", "files", "tools"},
     "synth": {"spec", "gateware", "sim", "files", "tools", "images", "batch"},

@@ -28,6 +28,7 @@ EXTRAS = {
     "cluster": ("dask", "distributed"),
     "plot": ("matplotlib",),
     "evaluate": ("cv2", "scipy"),
+    "track": ("cv2", "av", "matplotlib"),
 }
 
 

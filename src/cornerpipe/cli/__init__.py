@@ -1,5 +1,5 @@
 """The ``cornerpipe`` command line: one module per subcommand (``detect``, ``simulate``,
-``verilog``, ``ip``, ``synth``, ``report``, ``board``, ``evaluate``), each with its
+``verilog``, ``ip``, ``synth``, ``report``, ``board``, ``evaluate``, ``track``), each with its
 ``add_parser`` and its ``run``, on top of :mod:`.options` (the parser, the argument types and
 the shared options) and :mod:`.runner` (the run over images).
 
@@ -40,7 +40,7 @@ class ExitStatus(enum.IntEnum):
 def build_parser():
     from importlib import metadata
 
-    from . import board, detect, evaluate, ip, report, simulate, synth, verilog
+    from . import board, detect, evaluate, ip, report, simulate, synth, track, verilog
     from .options import Parser, add_subcommands
     parser = Parser(prog="cornerpipe",
                     description="FAST corner detection: golden model, CPU path and FPGA "
@@ -48,7 +48,7 @@ def build_parser():
     parser.add_argument("--version", action="version",
                         version=f"cornerpipe {metadata.version('cornerpipe')}")
     commands = add_subcommands(parser, "command", "COMMAND")
-    for command in (detect, simulate, verilog, ip, synth, report, board, evaluate):
+    for command in (detect, simulate, verilog, ip, synth, report, board, evaluate, track):
         command.add_parser(commands)
     return parser
 

@@ -12,10 +12,10 @@ re-exported here, where setting one would change nothing.
 """
 
 from .driver import cache_state, compiled_before, cpu_corners, cpu_maps, warm_up
-from .features import cpu_features, warm_up_features
+from .features import cpu_describe, cpu_features, warm_up_features
 from .grid import cpu_select
 from .harris import cpu_harris
 from .kernel import BLOCK
 
-__all__ = ["cpu_corners", "cpu_maps", "cpu_harris", "cpu_select", "cpu_features", "warm_up",
-           "warm_up_features", "compiled_before", "cache_state", "BLOCK"]
+__all__ = ["cpu_corners", "cpu_maps", "cpu_harris", "cpu_select", "cpu_features", "cpu_describe",
+           "warm_up", "warm_up_features", "compiled_before", "cache_state", "BLOCK"]

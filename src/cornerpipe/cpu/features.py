@@ -183,8 +183,14 @@ def cpu_features(image, params, edge, nfeatures=None):
     """ORB features of a checked ``image`` with checked ``params`` (the opencv preset),
     ``edge`` and ``nfeatures``, exactly as :func:`cornerpipe.model.reference_features` gives
     them."""
-    corners = orb.keypoints(cpu_corners(image, params), edge, nfeatures,
-                            lambda kept: cpu_harris(image, kept))
+    return cpu_describe(image, cpu_corners(image, params), edge, nfeatures)
+
+
+def cpu_describe(image, corners, edge, nfeatures=None):
+    """ORB features of ``corners``, the opencv preset's FAST corners of ``image`` in raster
+    order from wherever they were found (this CPU path, a simulated processor, a board): ORB's
+    keypoints among them, with their Harris responses, angles and descriptors."""
+    corners = orb.keypoints(corners, edge, nfeatures, lambda kept: cpu_harris(image, kept))
     xs, ys = corners.x.astype(np.int64), corners.y.astype(np.int64)
     pixels = np.ascontiguousarray(image)
     if edge >= orb.PATCH_RADIUS:

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..spec import ParameterError, check_integer
 
-__all__ = ["track", "Features", "cpu_extractor", "orb_reference", "MATCHERS",
+__all__ = ["track", "Features", "cpu_extractor", "board_extractor", "orb_reference", "MATCHERS",
            "DEFAULT_MAX_FEATURES", "DEFAULT_KEYFRAME_INLIERS"]
 
 #: How matches are kept: both ways nearest (cross-check) or Lowe's ratio test.
@@ -42,12 +42,42 @@ def _from_corners(corners):
 def cpu_extractor(threshold=20, edge=31, max_features=DEFAULT_MAX_FEATURES,
                   backend="cpu"):
     """cornerpipe's ORB features of a frame (:func:`cornerpipe.features`), the
-    ``max_features`` of highest Harris response, as ORB keeps them."""
+    ``max_features`` ORB keeps (``nfeatures``: those of highest Harris response)."""
     from ..detect import features
 
     def extract(pixels):
-        return _from_corners(features(pixels, threshold, edge=edge, backend=backend,
-                                      max_features=max_features))
+        return _from_corners(features(pixels, threshold, edge=edge, nfeatures=max_features,
+                                      backend=backend))
+    return extract
+
+
+def board_extractor(port, threshold=20, edge=31, max_features=DEFAULT_MAX_FEATURES):
+    """The ORB features of the corners a board finds (:class:`cornerpipe.boards.host.Board`
+    on ``port``, a serial port or ``socket://HOST:PORT`` for ``board simulate``), built with the
+    opencv preset: its corners are the CPU path's, and their orientations and descriptors
+    are computed here, on the host, as :func:`cpu_extractor` computes them."""
+    from .. import spec
+    from ..boards.host import Board, BoardError, open_port
+    from ..cpu import cpu_describe
+    from ..orb import check_edge, check_nfeatures
+    params = spec.resolve_params(threshold, "opencv")
+    check_edge(edge)
+    check_nfeatures(max_features)
+    link = open_port(port)
+    board = Board(link)
+    built = board.info().options
+    if built != params.options:
+        link.close()
+        raise BoardError(f"the board's build detects with {built.describe()}, not the opencv "
+                         "preset the ORB features are made of: build it with --preset opencv")
+
+    def extract(pixels):
+        corners, reply = board.detect(pixels, params)
+        if reply.dropped:
+            raise BoardError(f"the board dropped {reply.dropped} of the frame's {reply.count} "
+                             "keypoints (its FIFO or link was full): raise the threshold")
+        return _from_corners(cpu_describe(pixels, corners, edge, max_features))
+    extract.close = link.close
     return extract
 
 
