@@ -212,9 +212,9 @@ class FastProcessor(wiring.Component):
     survives NMS (x, y, score, count) and an end beat per frame. Each output has a queue of
     its own: a stall on either holds the other back once its queue is full (a few beats), and
     the input too.
-    ``threshold``, ``width`` (a multiple of ``lanes``) and ``height`` are runtime inputs
-    sampled with each SOF: a frame takes them as they were in the cycle before its SOF is
-    taken. ``errors`` counts malformed frames.
+    ``threshold``, ``width`` (a multiple of ``lanes``) and ``height`` are runtime inputs: a
+    frame takes them as they were in the cycle before its SOF is taken, whatever they are in
+    any other cycle (docs/spec.md, "Runtime inputs"). ``errors`` counts malformed frames.
     """
 
     def __init__(self, config=None, **parameters):

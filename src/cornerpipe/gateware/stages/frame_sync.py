@@ -35,8 +35,9 @@ class FrameSync(wiring.Component):
     run of beats outside any frame.
 
     A frame takes ``threshold``, ``width`` and ``height`` as they were in the cycle before its
-    SOF is taken (registered here, so that no path runs from them into the frame's set-up);
-    the first SOF after a reset is taken a cycle after it at the earliest.
+    SOF is taken, whatever they are in any other cycle (docs/spec.md, "Runtime inputs"; they
+    are registered here, so that no path runs from them into the frame's set-up); the first
+    SOF after a reset is taken a cycle after it at the earliest.
 
     Latency: 1 cycle. Stall rule: not a :class:`~..pipeline.Stage`'s, as this stage is where
     beats come from: ``i.ready`` follows ``o.ready`` only while a frame is taken or an SOF
