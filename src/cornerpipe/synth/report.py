@@ -317,7 +317,8 @@ def render_markdown(outcomes, *, command, seeds, versions, date, timeout, plot,
         lines.append("")
     lines += _lane_section(lane_outcomes, plot)
     results = _finished(outcomes)
-    cycles = sorted({(result.options["preset"], result.cycles_per_frame) for result in results})
+    cycles = sorted({(result.options["preset"], result.registered_rams, result.cycles_per_frame)
+                     for result in results})
     goals = {result.target: result.goal_mhz for result in results if result.goal_mhz}
     lines += [
         "## Where the numbers come from",
@@ -353,9 +354,10 @@ def render_markdown(outcomes, *, command, seeds, versions, date, timeout, plot,
         "(without it an ECP5 block RAM delivers its data over 4 ns after the clock). The other "
         "rows are without.",
         f"- frames/s: median Fmax over the cycles one {size} frame (scikit-image's `camera`, "
-        f"t = {spec.DEFAULT_THRESHOLD}) takes in the Verilator simulation of the same "
-        "processor, keypoint list "
-        "included: " + ", ".join(f"{preset} {count} cycles" for preset, count in cycles) + ".",
+        f"t = {spec.DEFAULT_THRESHOLD}) takes in the Verilator simulation of the row's own "
+        "processor (its options, `registered_rams` and keypoint list or none): "
+        + ", ".join(f"{preset}{' with `registered_rams`' if registered else ''} {count} cycles"
+                    for preset, registered, count in cycles) + ".",
         "- pin-limited wrapper: the package has fewer pins than the processor's ports, so "
         "the runtime settings (threshold, width, height) enter through a shift register and "
         "the status outputs leave as one parity bit (`cornerpipe.synth.PinLimitedTop`); its "
