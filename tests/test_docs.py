@@ -1,6 +1,7 @@
 """The documents run as written: every shell command of README.md and docs/*.md (their ```sh,
-```console and ```bash blocks) that runs in under a minute here is run, in order, in a fresh
-folder per document, with the venv's ``cornerpipe`` on PATH, and must exit 0; the longer ones
+```console and ```bash blocks, and the ``$ `` lines of blocks of no language) that runs in
+under a minute here is run, in order, in a fresh folder per document, with the venv's
+``cornerpipe`` on PATH, and must exit 0; the longer ones
 are listed in :data:`NOT_RUN` with the reason, and the list is kept in step with the documents.
 Beside them: what the documents say about the project itself (its licence, its benchmarks, the
 demo's figures, the runtime-input rule stated once) holds.
@@ -23,7 +24,9 @@ from support import SOURCE
 
 PROJECT = SOURCE.parent
 DOCUMENTS = [PROJECT / "README.md", *sorted((PROJECT / "docs").glob("*.md"))]
-SHELL_BLOCK = re.compile(r"^```(sh|console|bash)\n(.*?)^```", re.S | re.M)
+#: The blocks whose commands run: shell blocks, and blocks of no language (whose ``$ `` lines
+#: are commands, as a console's).
+SHELL = ("sh", "console", "bash", "")
 
 #: The documents' commands that are not run here, and why.
 NOT_RUN = {
@@ -52,16 +55,18 @@ NOT_RUN = {
 
 
 def commands(document):
-    """The shell commands of ``document``'s shell blocks, in order: a console block's lines
-    after ``$ ``, every other block's lines without their comments."""
-    found = []
-    for language, body in SHELL_BLOCK.findall(document.read_text()):
-        for line in body.splitlines():
-            if language == "console":
-                if line.startswith("$ "):
-                    found.append(line[2:].strip())
-            elif line.strip():
-                found.append(re.sub(r"\s+#\s.*$", "", line).strip())
+    """The shell commands of ``document``'s shell blocks, in order: a console block's (or a
+    block of no language's) lines after ``$ ``, a sh or bash block's lines without their
+    comments."""
+    found, language = [], None      # None: outside a block
+    for line in document.read_text().splitlines():
+        if line.startswith("```"):
+            language = line[3:].strip() if language is None else None
+        elif language in ("console", ""):
+            if line.startswith("$ "):
+                found.append(line[2:].strip())
+        elif language in SHELL and line.strip():
+            found.append(re.sub(r"\s+#\s.*$", "", line).strip())
     return found
 
 
