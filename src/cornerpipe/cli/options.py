@@ -8,7 +8,7 @@ import re
 from .. import spec
 from ..batch import default_jobs
 from ..extras import need
-from ..images import FROM_16_BIT
+from ..images import FROM_16_BIT, read_image
 from ..inputs import parse_frames
 
 #: A Verilog (and SystemVerilog) simple identifier.
@@ -144,6 +144,39 @@ def add_detection_options(parser, threshold=True):
     group.add_argument("--score", metavar="S", help=" or ".join(spec.SCORES))
     group.add_argument("--nms", type=int, metavar="K", help="NMS window: 0 (off), 3 or 5")
     group.add_argument("--nms-ties", metavar="T", help=" or ".join(spec.NMS_TIES))
+    group.add_argument("--prefilter", metavar="F",
+                       help=f"smooth the picture first: {' or '.join(spec.PREFILTERS)}, as "
+                            "OpenCV's GaussianBlur with k = 3 or 5 (default: none)")
+
+
+def cell_size(text):
+    """``--grid``'s WIDTHxHEIGHT; the library checks the sizes."""
+    width, times, height = text.partition("x")
+    if not (times and width.isdigit() and height.isdigit()):
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels such as 32x32, not "
+                                         f"{text!r}")
+    return int(width), int(height)
+
+
+def add_grid_options(parser):
+    """The grid that spreads the corners over the picture (docs/spec.md)."""
+    group = parser.add_argument_group("grid")
+    group.add_argument("--grid", type=cell_size, metavar="WxH",
+                       help="keep the best corners of each cell of W x H pixels (default: no "
+                            "grid)")
+    group.add_argument("--per-cell", type=int, metavar="K",
+                       help="the most corners a cell keeps (default 1 with --grid)")
+    group.add_argument("--fallback-threshold", type=int, metavar="T",
+                       help="below --threshold: where a cell has too few corners, take those "
+                            "of a detection at T instead (ORB-SLAM's rule)")
+    group.add_argument("--fallback-min", type=int, metavar="M",
+                       help="too few is fewer than M (default 1 with --fallback-threshold)")
+
+
+def add_mask_option(parser):
+    parser.add_argument("--mask", metavar="FILE",
+                        help="a picture of the images' size: corners only where it is not 0 "
+                             "(after NMS, as OpenCV's mask); read as the images are")
 
 
 def add_image_options(parser):
@@ -168,7 +201,8 @@ def add_image_options(parser):
     group.add_argument("--jsonl", metavar="FILE",
                        help="write corners as JSON Lines, one image per line ('-' for stdout)")
     group.add_argument("--csv", metavar="FILE",
-                       help="write corners as CSV (image,x,y,score; '-' for stdout)")
+                       help="write corners as CSV (image,x,y,score, and harris with --harris; '-' "
+                            "for stdout)")
     group.add_argument("--overlay", metavar="FILE.png",
                        help="write the image with its corners marked (one file per image)")
     group.add_argument("--quiet", "-q", action="store_true",
@@ -237,13 +271,32 @@ def add_scheduler_option(parser, what, sees):
 def options_from_args(args):
     """The :class:`~cornerpipe.spec.DetectorOptions` of --preset and its overrides."""
     return spec.resolve_options(args.preset, arc_length=args.arc_length, score=args.score,
-                                nms=args.nms, nms_ties=args.nms_ties)
+                                nms=args.nms, nms_ties=args.nms_ties,
+                                prefilter=args.prefilter)
 
 
 def params_from_args(args):
     """The :class:`~cornerpipe.spec.DetectorParams` of --threshold, --preset and its
     overrides."""
     return spec.resolve_params(args.threshold, options_from_args(args))
+
+
+def grid_from_args(args, params):
+    """The :class:`~cornerpipe.grid.GridParams` of --grid and its options, or None."""
+    from ..grid import resolve_grid
+    return resolve_grid(args.grid, threshold=params.threshold, per_cell=args.per_cell,
+                        fallback_threshold=args.fallback_threshold,
+                        fallback_min=args.fallback_min,
+                        rank=getattr(args, "rank", None) if args.grid is not None else None)
+
+
+def mask_from_args(args):
+    """The --mask picture as a boolean array (None without --mask), read like the images
+    (--from-16-bit included); a file that cannot be read is an ImageError that names it."""
+    if args.mask is None:
+        return None
+    return read_image(args.mask, name=f"--mask {args.mask}",
+                      from_16_bit=args.from_16_bit).pixels != 0
 
 
 def processor_config(options, *, argument=None, **parameters):
