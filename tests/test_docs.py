@@ -47,6 +47,9 @@ NOT_RUN = {
         "tests/boards/test_simulated_board.py runs it with the next command",
     "cornerpipe board run --port socket://127.0.0.1:5555 --check picture.png":
         "needs the simulated board of the command before",
+    "fusesoc --cores-root ip/ run --target sim --tool verilator cornerpipe:ip:cornerpipe_fast_ip":
+        "builds and runs the IP core's Verilog bench (a minute, most of it the C++ compiler); "
+        "tests/ip/test_ip_files.py lints the bench with Verilator's timing instead",
     "make formal": "every formal check (many minutes)",
     ".venv/bin/python -m cornerpipe.formal axi_lite streams_processor_lanes1":
         "solver runs of minutes, in the .venv make creates; tests/formal runs them",
