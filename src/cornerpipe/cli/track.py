@@ -1,6 +1,8 @@
 """``cornerpipe track``: ORB features followed through a video, a folder or a glob of frames,
 from the CPU path or a board, with OpenCV's ORB beside them on request."""
 
+import numpy as np
+
 from . import ExitStatus
 from .options import UsageError, add_command, frames, positive_int
 from .runner import Feedback, check_outputs, progress
@@ -36,8 +38,10 @@ def _ratio(text):
 
 def _arguments(parser):
     from ..tracking import DEFAULT_KEYFRAME_INLIERS, DEFAULT_MAX_FEATURES, MATCHERS
-    parser.add_argument("inputs", nargs="+", metavar="INPUT",
-                        help="a video, a folder of frames or a glob pattern (quoted), in order")
+    parser.add_argument("inputs", nargs="*", metavar="INPUT",
+                        help="a video, a folder of frames or a glob pattern (quoted), in order "
+                             "(default: a camera moved over scikit-image's astronaut along a "
+                             f"known path, {SYNTHETIC_FRAMES} frames of 640 x 480)")
     parser.add_argument("--frames", type=frames, metavar="START:STOP:STEP",
                         help="the frames to take of a video, counted from 0 like a Python slice")
     group = parser.add_argument_group("features")
@@ -80,8 +84,35 @@ def _arguments(parser):
     group.add_argument("--quiet", "-q", action="store_true", help="no progress")
 
 
+#: The frames of the built-in input.
+SYNTHETIC_FRAMES = 100
+
+
+def _synthetic(args):
+    """The built-in input: the frames of tracking.synthetic.moving_camera."""
+    from ..extras import need
+    need("pictures")
+    import skimage.data
+    from PIL import Image
+
+    from ..tracking.synthetic import moving_camera
+    astronaut = np.asarray(Image.fromarray(skimage.data.astronaut()).convert("L"))
+    indices = range(SYNTHETIC_FRAMES)[args.frames or slice(None)]
+    if not indices:
+        raise UsageError(f"--frames selects none of the built-in path's {SYNTHETIC_FRAMES} "
+                         "frames")
+
+    def read():
+        for index, (frame, _) in enumerate(moving_camera(astronaut, frames=SYNTHETIC_FRAMES)):
+            if index in indices:
+                yield f"synthetic#{index}", frame
+    return read, len(indices)
+
+
 def _frames(args):
     from ..inputs import expand, load
+    if not args.inputs:
+        return _synthetic(args)
     sources = list(expand(args.inputs, frames=args.frames))
     for source in sources:
         if source.kind == "problem":
