@@ -207,8 +207,10 @@ def render_markdown(rows, summary, detectors, *, command, settings, plots):
         f"{settings['margin']} px to the edge of either picture are left out, and both "
         "directions are pooled. cornerpipe's configurations run through the CPU path, which is "
         "bit-exact with the processor, so their figures are the hardware's "
-        f"(threshold {settings['threshold']}; `opencv+gauss3` is the `opencv` preset behind the "
-        "`gauss3` prefilter, `+harris` ranks by the Harris response). The pictures: "
+        f"(threshold {settings['threshold']}; "
+        + "; ".join(text for part, text in _LEGEND.items()
+                    if any(part in detector.name.split("+") for detector in detectors))
+        + "). The pictures: "
         f"{', '.join(settings['images']) or 'none'}; the real pairs: "
         f"{', '.join(settings['real_pairs']) or 'none (Debian opencv-doc not installed)'}.",
         "",
@@ -240,7 +242,7 @@ def render_markdown(rows, summary, detectors, *, command, settings, plots):
                         + ("at least" if noise >= NOISE_GAIN else "short of")
                         + f" the {NOISE_GAIN:+.2f} a tracker on a noisy camera wants)")
         lines += ["## For trackers", "",
-                  f"**Use `{recommended}`**: {verdict}. Options: "
+                  f"**Use `{recommended}`**: {verdict}. On the command line: "
                   + _options_text(recommended) + ".", ""]
     lines += _matching(rows, detectors, count, epsilon)
     lines += _gap_to_orb(summary)
@@ -267,11 +269,27 @@ def render_markdown(rows, summary, detectors, *, command, settings, plots):
 
 
 def _options_text(name):
+    """The ``cornerpipe detect`` options of a configuration."""
     preset, *parts = name.split("+")
-    options = [f"`--preset {preset}`"]
-    for part in parts:
-        options.append("`--rank harris`" if part == "harris" else f"`--prefilter {part}`")
-    return " ".join(options)
+    options = [f"--preset {preset}"]
+    words = {"harris": "--rank harris", "grid": "--grid 32x32 --per-cell 4",
+             "fallback": "--fallback-threshold T", "orb": "--features orb --nfeatures N"}
+    options += [words.get(part, f"--prefilter {part}") for part in parts]
+    return "`cornerpipe detect " + " ".join(options) + "`"
+
+
+#: What each part of a configuration's name adds, for the report's legend.
+_LEGEND = {
+    "harris": "`+harris` ranks the corners by their Harris response (docs/spec.md), which "
+              "the processor computes with the keypoints",
+    "gauss3": "`+gauss3` and `+gauss5` put the prefilter before the segment test",
+    "grid": "`+grid` keeps the best 4 of each 32 x 32 cell and caps every cell's best first, "
+            "`+fallback` adds ORB-SLAM's lower threshold where a cell found none",
+    "orb": "`opencv+orb` is the ORB features (`cornerpipe.features`): the corners ranked as "
+           "ORB ranks them, the 2N of highest score, then the N of highest Harris response (a cut "
+           "of the processor's keypoint list with its Harris sums), with their descriptors "
+           "(from the CPU path until the processor carries them)",
+}
 
 
 def render_json(rows, summary, *, command, settings, date):
