@@ -190,3 +190,32 @@ def test_the_reply_reader_is_past_each_reply(simulated_board):
         assert reader.read()["seq"] == 7
         port.write(protocol.info_request(8))
         assert reader.read()["seq"] == 8
+
+
+def test_track_on_the_board_gives_the_cpu_paths_records(simulated_board):
+    """`cornerpipe track --port`: the board's corners, described on the host, are the CPU
+    path's features, so every record but the times is the same; a board built with another
+    preset than ORB's is refused in one line."""
+    from cornerpipe.boards.host import BoardError
+    from cornerpipe.tracking import board_extractor, cpu_extractor, track
+    from cornerpipe.tracking.synthetic import moving_camera
+    preset, address = simulated_board
+    if preset != "opencv":
+        with pytest.raises(BoardError, match="build it with --preset opencv"):
+            board_extractor(f"socket://{address}", 40, edge=8)
+        return
+    frames = [frame for frame, _ in moving_camera(gray_image("camera"), frames=5,
+                                                  size=(48, 40), noise=0, seed=3)]
+    extract = board_extractor(f"socket://{address}", 40, edge=8, max_features=100)
+    try:
+        on_board = list(track(frames, extractor=extract))
+    finally:
+        extract.close()
+    on_cpu = list(track(frames, extractor=cpu_extractor(40, edge=8, max_features=100)))
+
+    def without_times(records):
+        return [{key: value for key, value in record.items() if key != "seconds"}
+                for record in records]
+    assert without_times(on_board) == without_times(on_cpu)
+    assert all(record["features"] > 10 for record in on_cpu)
+    assert all(record["inliers"] >= 8 for record in on_cpu[1:])
