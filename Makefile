@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 
 $(STAMP): pyproject.toml
 	test -x $(PYTHON) || python3 -m venv $(VENV)
-	$(PYTHON) -m pip install --quiet --upgrade pip
+	$(PYTHON) -m pip install --quiet --upgrade pip 'setuptools>=77'
 	$(PYTHON) -m pip install --quiet -e '.[all,test]'
 	touch $(STAMP)
 
