@@ -16,7 +16,8 @@ __all__ = ["PIXEL_BITS", "LANES", "BOUND_COPIES", "input_layout", "Tags", "beat_
            "beat_rest_layout", "line_buffers_layout", "columns_layout", "window_layout",
            "terms_layout", "term", "flags_layout", "segment_layout",
            "score_layout", "candidate_layout", "nms_input_layout", "output_layout",
-           "nms_output_layout", "dense_layout", "queued_layout", "keypoint_layout"]
+           "nms_output_layout", "dense_layout", "queued_layout", "keypoint_layout",
+           "HARRIS_SUM_BITS", "harris_layout"]
 
 PIXEL_BITS = 8
 THRESHOLD_BITS = 8
@@ -140,19 +141,34 @@ def dense_layout(score, lanes):
     return data.ArrayLayout(output_layout(score), lanes)
 
 
-def queued_layout(score, lanes):
+#: Bits of the Harris sums a and b (c takes one more, signed): |Ix|, |Iy| <= 4 x 255, so each
+#: is at most 49 x 1020^2 < 2^26, and |c| <= sqrt(a b) (cornerpipe.harris).
+HARRIS_SUM_BITS = 26
+
+#: The Harris sums of a pixel (:func:`cornerpipe.harris.sums`): a = sum Ix^2, b = sum Iy^2,
+#: c = sum Ix Iy over the 7 x 7 block.
+harris_layout = data.StructLayout({"a": HARRIS_SUM_BITS, "b": HARRIS_SUM_BITS,
+                                   "c": signed(HARRIS_SUM_BITS + 1)})
+
+
+def queued_layout(score, lanes, harris=False):
     """A dense output beat as it waits in the keypoint queue: the lanes, whether the beat ends
     its frame, and whether any of its lanes is a corner (worked out before the queue, so that
-    the keypoint list's decisions on the queue's head wait for no OR of the lanes)."""
-    return data.StructLayout({"pixels": dense_layout(score, lanes), "eof": 1, "any_corner": 1})
+    the keypoint list's decisions on the queue's head wait for no OR of the lanes); with
+    ``harris``, each lane's Harris sums too."""
+    sums = {"harris": data.ArrayLayout(harris_layout, lanes)} if harris else {}
+    return data.StructLayout({"pixels": dense_layout(score, lanes), "eof": 1, "any_corner": 1,
+                              **sums})
 
 
-def keypoint_layout(score, *, max_width, max_height):
+def keypoint_layout(score, *, max_width, max_height, harris=False):
     """A beat of the keypoint list: a corner that survived NMS, its position and score, and
     ``count``, the number of keypoints before it in its frame. The frame ends with one beat
     with ``end`` set whose ``count`` is the frame's number of keypoints (its score is 0, its x
-    and y those of the frame's last beat)."""
+    and y those of the frame's last beat). With ``harris``, the corner's Harris sums follow
+    (:data:`harris_layout`; 0 on the end beat)."""
+    sums = {"harris": harris_layout} if harris else {}
     return data.StructLayout({
         "x": range(max_width), "y": range(max_height), "score": SCORE_BITS[score],
-        "count": range(max_width * max_height + 1), "end": 1,
+        "count": range(max_width * max_height + 1), "end": 1, **sums,
     })

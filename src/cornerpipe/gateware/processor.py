@@ -20,6 +20,7 @@ from .layouts import (
 from .pipeline import KEEP, PerLane
 from .stages.candidate import Candidate
 from .stages.frame_sync import FrameSync
+from .stages.harris import HarrisSums
 from .stages.keypoints import KeypointList
 from .stages.line_memory import DP16KD_MAX_DEPTH
 from .stages.nms import NonMaxSuppression
@@ -79,11 +80,15 @@ class ProcessorConfig:
     #: is then the register of ``registered_rams``. For ECP5 synthesis; simulators need a model
     #: of the primitive (the Verilator builds include one).
     ecp5_block_rams: bool = False
+    #: The Harris sums of each keypoint on the keypoint list (stages.harris.HarrisSums, beside
+    #: the window, with line buffers of its own): needs the keypoint list and an NMS.
+    harris: bool = False
 
     @classmethod
     def create(cls, *, max_width=512, max_height=4096, options=None,
                preset=spec.DEFAULT_PRESET, arc_length=None, score=None, nms=None, nms_ties=None,
-               lanes=1, registered_rams=False, keypoints=True, ecp5_block_rams=False):
+               lanes=1, registered_rams=False, keypoints=True, ecp5_block_rams=False,
+               harris=False):
         """The checked configuration. ``options`` (a :class:`~cornerpipe.spec.DetectorOptions`,
         checked when it was made) gives the detector options at once, instead of ``preset``
         and its overrides."""
@@ -99,14 +104,18 @@ class ProcessorConfig:
                                        arc_length=arc_length, score=score, nms=nms,
                                        nms_ties=nms_ties)
         for name, value in (("registered_rams", registered_rams), ("keypoints", keypoints),
-                            ("ecp5_block_rams", ecp5_block_rams)):
+                            ("ecp5_block_rams", ecp5_block_rams), ("harris", harris)):
             if not isinstance(value, bool):
                 raise ValueError(f"{name} must be True or False, not {value!r}")
         if ecp5_block_rams and not registered_rams:
             raise ValueError("ecp5_block_rams needs registered_rams: the DP16KD output "
                              "register is the register behind each read")
+        if harris and not (keypoints and options.nms):
+            raise spec.ParameterError("harris", "needs the keypoint list and an NMS of 3 or 5 "
+                                                "(the 9 x 9 neighbourhood must have arrived by "
+                                                "the time a pixel leaves the NMS)")
         return cls(max_width, max_height, options, lanes, registered_rams, keypoints,
-                   ecp5_block_rams)
+                   ecp5_block_rams, harris)
 
     def check_frame(self, width, height):
         """Reject a frame size this processor does not take (it would count the frame as
@@ -163,6 +172,17 @@ class ProcessorConfig:
                                             score=options.score, max_width=self.max_width,
                                             lanes=lanes, ecp5_block_rams=self.ecp5_block_rams)),
         }
+
+    def harris_sums(self):
+        """The Harris unit beside the pipeline (``harris``): (its class, its parameters). It
+        takes the beats the window takes and delivers each output pixel's sums with that
+        pixel's beat out of the NMS."""
+        behind_front = list(self.stages().values())[1:]
+        return HarrisSums, dict(
+            latency=sum(stage.latency_for(**parameters) for stage, parameters in behind_front),
+            lag=self.lag, lag_beats=self.lag_beats, max_width=self.max_width,
+            max_height=self.max_height, lanes=self.lanes,
+            registered_rams=self.registered_rams, ecp5_block_rams=self.ecp5_block_rams)
 
     @property
     def latency(self):
@@ -231,7 +251,8 @@ class FastProcessor(wiring.Component):
         self.latency = config.latency
         score = self.options.score
         listing = {"keypoints": Out(stream.Signature(keypoint_layout(
-            score, max_width=self.max_width, max_height=self.max_height)))} \
+            score, max_width=self.max_width, max_height=self.max_height,
+            harris=config.harris)))} \
             if config.keypoints else {}
         super().__init__({
             "i": In(stream.Signature(input_layout(self.lanes))),
@@ -251,6 +272,15 @@ class FastProcessor(wiring.Component):
             m.submodules[name] = stage
         stages = list(stages.values())
         front, nms = stages[0], stages[-1]
+        if self.config.harris:
+            stage, parameters = self.config.harris_sums()
+            m.submodules.harris = harris = stage(**parameters)
+            # Beside the window, on the front end's beats; the frame's height is latched with
+            # each SOF the front end takes, as there.
+            m.d.comb += [harris.i.valid.eq(front.o.valid), harris.i.payload.eq(front.o.payload),
+                         harris.height.eq(self.height),
+                         harris.start.eq(self.i.valid & self.i.ready & self.i.payload.sof)]
+            stages.append(harris)
 
         wiring.connect(m, wiring.flipped(self.i), front.i)
         m.d.comb += [
@@ -275,14 +305,16 @@ class FastProcessor(wiring.Component):
         queues = [queue]
         if self.config.keypoints:
             m.submodules.keypoint_queue = keypoint_queue = SyncFIFOBuffered(
-                width=queued_layout(score, lanes).size, depth=OUTPUT_QUEUE_DEPTH)
+                width=queued_layout(score, lanes, self.config.harris).size,
+                depth=OUTPUT_QUEUE_DEPTH)
             queues.append(keypoint_queue)
         advance = _enable_copies(m, [each.w_level for each in queues], len(stages))
         # Each stage stalls on its own copy of the enable (they are equal on every cycle), so
         # the ready between two stages is not a wire any more; valid and payload are.
         for stage, enable in zip(stages, advance):
             m.d.comb += stage.o.ready.eq(enable)
-        for upstream, downstream in zip(stages, stages[1:]):
+        chain = stages[:-1] if self.config.harris else stages
+        for upstream, downstream in zip(chain, chain[1:]):
             m.d.comb += [downstream.i.valid.eq(upstream.o.valid),
                          downstream.i.payload.eq(upstream.o.payload)]
         pixels = Signal(dense_layout(score, lanes))
@@ -303,12 +335,14 @@ class FastProcessor(wiring.Component):
         # and whether any of its lanes is a corner. A stall of either reader holds the other
         # back once that one's queue is full, and the pipeline and the input with it.
         m.submodules.keypoint_list = keypoints = KeypointList(
-            score=score, lanes=lanes, max_width=self.max_width, max_height=self.max_height)
-        queued = Signal(queued_layout(score, lanes))
+            score=score, lanes=lanes, max_width=self.max_width, max_height=self.max_height,
+            harris=self.config.harris)
+        queued = Signal(queued_layout(score, lanes, self.config.harris))
         m.d.comb += [
             queued.pixels.eq(pixels),
             queued.eof.eq(nms.o.payload[lanes - 1].eof),
             queued.any_corner.eq(Cat(out.pixel.corner for out in nms.o.payload) != 0),
+            *([queued.harris.eq(harris.o.payload)] if self.config.harris else []),
             keypoint_queue.w_data.eq(queued),
             keypoint_queue.w_en.eq(emit),
             keypoints.i.valid.eq(keypoint_queue.r_rdy),

@@ -19,15 +19,17 @@ class KeypointList(wiring.Component):
     busy, and a stalled keypoint reader, hold the dense stream back: nothing is dropped, the
     processor's input waits instead.
 
-    The position is counted here from the beats' ``sof`` and ``eol`` flags.
+    The position is counted here from the beats' ``sof`` and ``eol`` flags. With ``harris``
+    each keypoint carries its lane's Harris sums from the beat as well.
     """
 
-    def __init__(self, *, score, lanes, max_width, max_height):
+    def __init__(self, *, score, lanes, max_width, max_height, harris=False):
         self.lanes = lanes
+        self.harris = harris
         super().__init__({
-            "i": In(stream.Signature(queued_layout(score, lanes))),
+            "i": In(stream.Signature(queued_layout(score, lanes, harris))),
             "o": Out(stream.Signature(keypoint_layout(score, max_width=max_width,
-                                                      max_height=max_height))),
+                                                      max_height=max_height, harris=harris))),
         })
 
     def elaborate(self, platform):
@@ -64,6 +66,9 @@ class KeypointList(wiring.Component):
             self.o.payload.count.eq(count),
             self.o.payload.end.eq(~has_corners),
         ]
+        if self.harris:
+            sums = Signal.like(self.i.payload.harris)
+            m.d.comb += self.o.payload.harris.eq(Mux(has_corners, sums[lowest], 0))
 
         sent = self.o.valid & self.o.ready
         # The pending corners after the lowest is sent, kept in a register beside them, and
@@ -120,4 +125,6 @@ class KeypointList(wiring.Component):
                              has_corners.eq(beat.any_corner), idle.eq(0),
                              scores.eq(Cat(pixel.score for pixel in beat.pixels)),
                              end_pending.eq(beat.eof), beat_x.eq(x), beat_y.eq(y)]
+                if self.harris:
+                    m.d.sync += sums.eq(beat.harris)
         return m
