@@ -45,6 +45,9 @@ def _arguments(parser):
     add_max_width_option(group, "generate the processor for this width", default=None,
                          default_text="fits the image")
     add_lanes_option(group)
+    group.add_argument("--harris", action="store_true",
+                       help="generate the processor with the Harris sums on its keypoint list, "
+                            "and check the responses from them against the model's")
     group.add_argument("--clock-mhz", type=positive_float, default=130.0, metavar="F",
                        help="clock for the frames/s figure (default %(default)g, the paper's)")
     group.add_argument("--vcd", metavar="FILE.vcd",
@@ -57,7 +60,8 @@ def run(args):
     params = params_from_args(args)
     if args.max_width is not None:
         # The processor's own checks, before any image is read.
-        processor_config(params.options, max_width=args.max_width, lanes=args.lanes)
+        processor_config(params.options, max_width=args.max_width, lanes=args.lanes,
+                         harris=args.harris)
     if args.vcd == "-":
         raise UsageError("--vcd needs a file: a waveform does not go to standard output")
     task = functools.partial(_task, params=params, mask=mask_from_args(args), args=args,
@@ -83,6 +87,7 @@ def run(args):
 
 def _task(work, *, params, mask, args, progress):
     from ..detect import corner_maps
+    from ..model import reference_harris
     from ..sim import HardwareError, simulate
     from ..spec import ParameterError
     item, paths = work
@@ -93,7 +98,8 @@ def _task(work, *, params, mask, args, progress):
     try:
         result = simulate(image.pixels, params, simulator=args.simulator, stalls=args.stalls,
                           seed=args.seed, max_width=args.max_width, lanes=args.lanes,
-                          vcd=paths.get("--vcd"), progress=progress, mask=mask)
+                          vcd=paths.get("--vcd"), progress=progress, mask=mask,
+                          harris=args.harris)
     except ParameterError as error:   # the image's size or the mask's, in the command line's words
         problem = error.worded(option_name)
     except ValueError as error:
@@ -108,7 +114,10 @@ def _task(work, *, params, mask, args, progress):
     mismatches = int(np.count_nonzero((result.maps.corner != model.corner)
                                       | (result.maps.score != model.score)
                                       | (result.maps.candidate != model.candidate)))
-    keypoints_match = result.corners == model.corners()
+    listed = model.corners()
+    if args.harris:
+        listed = reference_harris(image.pixels, listed)
+    keypoints_match = result.corners == listed
     outcome = runner.Outcome(image.name, result.corners, {
         "result": result, "mismatches": mismatches, "keypoints_match": keypoints_match},
         image.note)

@@ -53,6 +53,9 @@ def _arguments(parser):
                         help="the line buffers in ECP5 DP16KD blocks, instantiated with their "
                              "output register (implies --registered-rams)")
     add_keypoints_option(parser)
+    parser.add_argument("--harris", action="store_true",
+                        help="the Harris sums a, b, c of each keypoint on the keypoint list "
+                             "(needs it, and an NMS)")
     parser.add_argument("-o", "--output", required=True, metavar="FILE.v",
                         help="where to write it ('-' for stdout)")
 
@@ -63,7 +66,7 @@ def run(args):
     from ..gateware import FastProcessor
     options, config = design_config(
         args, registered_rams=args.registered_rams or args.ecp5_block_rams,
-        ecp5_block_rams=args.ecp5_block_rams, keypoints=args.keypoints)
+        ecp5_block_rams=args.ecp5_block_rams, keypoints=args.keypoints, harris=args.harris)
     check_outputs([], {"--output": [args.output]})
     text = verilog.convert(FastProcessor(config), name=args.name)
     if args.output == "-":

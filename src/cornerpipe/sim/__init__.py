@@ -66,7 +66,8 @@ def _fitting_width(width):
 
 def simulate(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESET,
              arc_length=None, score=None, nms=None, nms_ties=None, simulator="verilator",
-             stalls=0.0, seed=0, max_width=None, lanes=1, vcd=None, progress=None, mask=None):
+             stalls=0.0, seed=0, max_width=None, lanes=1, vcd=None, progress=None, mask=None,
+             harris=False):
     """Stream ``image`` through the FAST processor in a simulator.
 
     Takes :func:`cornerpipe.detect`'s detection arguments (a
@@ -77,7 +78,9 @@ def simulate(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRE
     clock cycle, of a gap in the input and (independently) of a stall on the output, drawn from
     ``seed``; the keypoint list is stalled the same way. The processor is generated with
     ``max_width`` (default: the smallest power of two of at least 16 that holds the image
-    width) and ``lanes`` pixels per clock (1, 2, 4 or 8; the image width must be a multiple).
+    width) and ``lanes`` pixels per clock (1, 2, 4 or 8; the image width must be a multiple);
+    with ``harris`` it computes the Harris sums of each keypoint, and the corners carry their
+    responses (``harris``, ``harris_exact``), as ``detect(..., harris=True)``'s do.
 
     Returns the :class:`StreamRun`, with ``corners`` (read from the processor's keypoint list)
     and ``maps`` (from its dense output) in the same form as :func:`cornerpipe.detect`'s and
@@ -99,7 +102,8 @@ def simulate(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRE
     # Height costs only counter bits: one generous default keeps one build per width.
     config = ProcessorConfig.create(
         max_width=_fitting_width(width) if max_width is None else max_width,
-        max_height=max(4096, _fitting_width(height)), lanes=lanes, options=params.options)
+        max_height=max(4096, _fitting_width(height)), lanes=lanes, options=params.options,
+        harris=harris)
     try:
         config.check_frame(width, height)
     except spec.ParameterError as problem:

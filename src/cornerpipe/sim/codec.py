@@ -9,6 +9,7 @@ import numpy as np
 from amaranth.hdl import Shape
 from amaranth.lib import data
 
+from .. import harris
 from ..gateware.layouts import PIXEL_BITS, input_layout, keypoint_layout, output_layout
 from ..results import CornerMaps, Corners
 from . import HardwareError
@@ -115,7 +116,7 @@ def decode_frame(outputs, shape, params, lanes=1):
 
 def _keypoint_layout(config):
     return keypoint_layout(config.options.score, max_width=config.max_width,
-                           max_height=config.max_height)
+                           max_height=config.max_height, harris=config.harris)
 
 
 def split_keypoint_frames(keypoints, config):
@@ -136,7 +137,8 @@ def split_keypoint_frames(keypoints, config):
 def decode_keypoints(keypoints, shape, config, params):
     """The corners of one frame from the processor's keypoint list; checks that the list ends
     with one end beat whose count is the number of keypoints, and that each keypoint's count
-    is its index."""
+    is its index. A processor generated with ``harris`` lists each keypoint's Harris sums:
+    the corners then carry the responses computed from them (:mod:`cornerpipe.harris`)."""
     height, width = shape
     layout = _keypoint_layout(config)
     beats = [decode(layout, int(word)) for word in keypoints]
@@ -147,7 +149,13 @@ def decode_keypoints(keypoints, shape, config, params):
                                           for index, beat in enumerate(listed)):
         raise HardwareError(f"the keypoint list holds {len(listed)} keypoints but counts "
                             f"{end['count']}")
+    responses = {}
+    if config.harris:
+        a, b, c = (np.array([beat["harris"][name] for beat in listed], dtype=np.int64)
+                   for name in "abc")
+        responses = dict(harris=harris.response(a, b, c),
+                         harris_exact=harris.exact_response(a, b, c))
     return Corners(x=np.array([beat["x"] for beat in listed], dtype=np.int32),
                    y=np.array([beat["y"] for beat in listed], dtype=np.int32),
                    score=np.array([beat["score"] for beat in listed], dtype=np.int32),
-                   width=width, height=height, params=params)
+                   width=width, height=height, params=params, **responses)

@@ -135,6 +135,8 @@ def _build_key(config, trace):
         "lanes": config.lanes, "registered_rams": config.registered_rams,
         "keypoints": config.keypoints, "ecp5_block_rams": config.ecp5_block_rams,
         "options": config.options.to_dict(), "trace": trace,
+        # Only when on, so that the builds made before the option keep their keys.
+        **({"harris": True} if config.harris else {}),
         "sources": source_digest(here / HARNESS, here / DP16KD_MODEL),
         "optimisation": list(optimisation()),
         **toolchain_description(),
@@ -310,7 +312,7 @@ def run_verilator(config, beats, settings, *, stalls=0.0, seed=0, expected=None,
     if idle_limit is None:
         idle_limit = (config.lag + 2) * config.max_width + config.latency + 64
     listing = keypoint_layout(config.options.score, max_width=config.max_width,
-                              max_height=config.max_height)
+                              max_height=config.max_height, harris=config.harris)
     end_bit = listing["end"].offset if config.keypoints else 0
     in_words = (input_layout(config.lanes).size + 31) // 32
     out_words = (dense_layout(config.options.score, config.lanes).size + 31) // 32
