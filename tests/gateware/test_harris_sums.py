@@ -21,6 +21,7 @@ from cornerpipe.sim.amaranth import run_amaranth
 from cornerpipe.sim.codec import decode, decode_keypoints, frame_beats, split_keypoint_frames
 from pictures import pattern
 from real_images import photo_crop
+from support import only_error, run
 
 THRESHOLD = 20
 WIDTH, HEIGHT = 32, 24
@@ -120,3 +121,12 @@ def test_harris_needs_the_keypoint_list_and_an_nms(options):
 def test_harris_is_a_flag():
     with pytest.raises(ValueError, match="harris must be True or False, not 1"):
         ProcessorConfig.create(max_width=WIDTH, harris=1)
+
+
+@pytest.mark.parametrize("command", ["verilog", "ip"])
+def test_cli_harris_needs_an_nms(capsys, tmp_path, command):
+    status, _, err = run(capsys, command, "--harris", "--nms", "0", "--max-width", "32",
+                         "-o", tmp_path / "out")
+    assert status == 2
+    assert only_error(err).startswith("--harris needs the keypoint list and an NMS of 3 or 5")
+

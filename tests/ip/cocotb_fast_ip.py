@@ -30,9 +30,15 @@ from cocotbext.axi import (
 )
 
 import cornerpipe
-from cornerpipe import spec
+from cornerpipe import harris, spec
 from cornerpipe.gateware import ProcessorConfig
-from cornerpipe.gateware.axi.core import DENSE_WORD_BITS, KEYPOINT_BITS, SCORE_LSB
+from cornerpipe.gateware.axi.core import (
+    DENSE_WORD_BITS,
+    HARRIS_FIELD_BITS,
+    KEYPOINT_BITS,
+    SCORE_LSB,
+    keypoint_bits,
+)
 from cornerpipe.gateware.axi.registers import MAGIC, VERSION, config_word, register_map
 from pictures import picture
 from real_images import gray_image
@@ -276,7 +282,7 @@ class Bench:
             assert sof == [int(row == 0)] + [0] * (width // LANES - 1), f"line {row}: TUSER"
             words.append(pixels)
         listed = await with_timeout(self.keypoints.recv(), TIMEOUT_US, "us")
-        size = KEYPOINT_BITS // 8
+        size = keypoint_bits(CONFIG) // 8
         beats = [int.from_bytes(bytes(listed.tdata[index:index + size]), "little")
                  for index in range(0, len(listed.tdata), size)]
         return np.array(words, dtype=np.int64), beats
@@ -297,6 +303,11 @@ def check(words, beats, image, threshold, cap=0):
     assert end == kept, f"end beat counts {end}, expected {kept}"
     got = [(beat & 0xFFFF, (beat >> 16) & 0xFFFF, (beat >> 32) & 0xFFFF) for beat in listed]
     expected = list(zip(corners.x.tolist(), corners.y.tolist(), corners.score.tolist()))
+    if CONFIG.harris:    # the Harris sums after the score, c signed
+        got = [fields + _harris_sums(beat) for fields, beat in zip(got, listed)]
+        sums = harris.sums(image, corners.x, corners.y)
+        expected = [fields + tuple(int(value[index]) for value in sums)
+                    for index, fields in enumerate(expected)]
     assert got == expected[:kept], f"keypoints {got} != {expected[:kept]}"
     height, width = image.shape
     TALLY.frames += 1
@@ -305,6 +316,14 @@ def check(words, beats, image, threshold, cap=0):
     TALLY.keypoints += len(listed)
     TALLY.save()
     return len(corners)
+
+
+def _harris_sums(beat):
+    """(a, b, c) of a keypoint beat of a build with the Harris sums."""
+    field_mask = (1 << HARRIS_FIELD_BITS) - 1
+    a, b, c = ((beat >> (KEYPOINT_BITS + HARRIS_FIELD_BITS * index)) & field_mask
+               for index in range(3))
+    return a, b, c - (c >> (HARRIS_FIELD_BITS - 1) << HARRIS_FIELD_BITS)
 
 
 def frames(seed):

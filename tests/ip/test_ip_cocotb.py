@@ -21,8 +21,10 @@ from cornerpipe.tools import cache_dir
 pytestmark = pytest.mark.cocotb
 
 TESTS = Path(__file__).parent
-#: The builds: both lane counts with both presets, small enough for seconds of simulation.
-BUILDS = [dict(max_width=32, max_height=16, lanes=lanes, preset=preset)
+#: The builds: both lane counts with both presets, small enough for seconds of simulation;
+#: those of the opencv preset with the Harris sums on the keypoint stream.
+BUILDS = [dict(max_width=32, max_height=16, lanes=lanes, preset=preset,
+               **({"harris": True} if preset == "opencv" else {}))
           for lanes in (1, 4) for preset in ("kraft2008", "opencv")]
 
 
@@ -52,7 +54,8 @@ def _build(settings, monkeypatch):
     return runner, build_dir
 
 
-@pytest.mark.parametrize("settings", BUILDS, ids=lambda s: f"{s['lanes']}lane-{s['preset']}")
+@pytest.mark.parametrize("settings", BUILDS, ids=lambda s: f"{s['lanes']}lane-{s['preset']}"
+                                                           + ("-harris" if s.get("harris") else ""))
 def test_cocotb_suite(settings, tmp_path, monkeypatch):
     runner, build_dir = _build(settings, monkeypatch)
     results = tmp_path / "tally.json"

@@ -26,11 +26,14 @@ def add_parser(subparsers):
 
 def add_design_options(parser, name):
     """What ``verilog`` and ``ip`` generate: the detector options, the widest and tallest
-    frame, the lanes and the module's ``name`` (its default)."""
+    frame, the lanes, the Harris sums and the module's ``name`` (its default)."""
     add_detection_options(parser, threshold=False)
     add_max_width_option(parser)
     add_max_height_option(parser)
     add_lanes_option(parser)
+    parser.add_argument("--harris", action="store_true",
+                        help="the Harris sums a, b, c of each keypoint on the keypoint list "
+                             "(needs it, and an NMS)")
     add_name_option(parser, name)
 
 
@@ -40,7 +43,8 @@ def design_config(args, **structure):
     options = options_from_args(args)
     check_module_name(args.name)
     return options, processor_config(options, max_width=args.max_width,
-                                     max_height=args.max_height, lanes=args.lanes, **structure)
+                                     max_height=args.max_height, lanes=args.lanes,
+                                     harris=args.harris, **structure)
 
 
 def _arguments(parser):
@@ -53,9 +57,6 @@ def _arguments(parser):
                         help="the line buffers in ECP5 DP16KD blocks, instantiated with their "
                              "output register (implies --registered-rams)")
     add_keypoints_option(parser)
-    parser.add_argument("--harris", action="store_true",
-                        help="the Harris sums a, b, c of each keypoint on the keypoint list "
-                             "(needs it, and an NMS)")
     parser.add_argument("-o", "--output", required=True, metavar="FILE.v",
                         help="where to write it ('-' for stdout)")
 
@@ -66,7 +67,7 @@ def run(args):
     from ..gateware import FastProcessor
     options, config = design_config(
         args, registered_rams=args.registered_rams or args.ecp5_block_rams,
-        ecp5_block_rams=args.ecp5_block_rams, keypoints=args.keypoints, harris=args.harris)
+        ecp5_block_rams=args.ecp5_block_rams, keypoints=args.keypoints)
     check_outputs([], {"--output": [args.output]})
     text = verilog.convert(FastProcessor(config), name=args.name)
     if args.output == "-":

@@ -26,7 +26,7 @@ from .lite import AXI_LITE_MEMBERS, AxiLiteRegisters
 from .registers import most_keypoints, register_map
 
 __all__ = ["FastIP", "AxiTop", "register_checks", "DENSE_WORD_BITS", "KEYPOINT_BITS",
-           "SCORE_LSB", "IP_NAME"]
+           "HARRIS_FIELD_BITS", "keypoint_bits", "SCORE_LSB", "IP_NAME"]
 
 #: The Verilog module name of the generated core.
 IP_NAME = "cornerpipe_fast_ip"
@@ -37,11 +37,19 @@ SCORE_LSB = 4
 #: (48 bits, not 64: the core's ports then fit the pins of an ECP5-85k's CABGA381 package.)
 KEYPOINT_BITS = 48
 KEYPOINT_FIELD_BITS = 16
+#: With the Harris sums (ProcessorConfig.harris), a keypoint beat goes on with a [79:48],
+#: b [111:80] and c [143:112] (signed), each in 32 bits.
+HARRIS_FIELD_BITS = 32
 #: Frames whose keypoint cap is kept: one leaving, one entering. A third frame's SOF comes
 #: only after the second has been taken in whole and FrameSync has sent it on to its last
 #: output beat; by then the first has left the keypoint stream, unless the stream's reader
 #: holds it back (and with it the input).
 FRAMES_IN_FLIGHT = 2
+
+
+def keypoint_bits(config):
+    """The width of a keypoint beat's ``tdata`` for ``config``."""
+    return KEYPOINT_BITS + (3 * HARRIS_FIELD_BITS if config.harris else 0)
 
 
 def register_checks(config):
@@ -62,7 +70,8 @@ class FastIP(wiring.Component):
     EOL), ``m_axis_dense_*`` (``tdata``: per pixel a 16-bit word, bit 0 corner, bit 1
     candidate, the score from bit 4; ``tuser``, ``tlast`` as on the input),
     ``m_axis_keypoints_*`` (``tdata``: x [15:0], y [31:16], score [47:32], or on the frame's
-    end beat the number of keypoints sent in [31:0]; ``tlast`` on the end beat),
+    end beat the number of keypoints sent in [31:0]; ``tlast`` on the end beat; with the
+    config's ``harris``, the Harris sums a [79:48], b [111:80] and c [143:112] follow),
     ``s_axi_ctrl_*`` (AXI4-Lite, the registers of :func:`.registers.register_map`) and
     ``irq`` (level: IRQ_STATUS & IRQ_ENABLE != 0). It runs in the ``sync`` domain; the
     generated Verilog makes that from ``aclk`` and ``aresetn`` (:class:`AxiTop`).
@@ -86,7 +95,8 @@ class FastIP(wiring.Component):
             "m_axis_dense_tdata": Out(DENSE_WORD_BITS * lanes), "m_axis_dense_tuser": Out(1),
             "m_axis_dense_tlast": Out(1), "m_axis_dense_tvalid": Out(1),
             "m_axis_dense_tready": In(1),
-            "m_axis_keypoints_tdata": Out(KEYPOINT_BITS), "m_axis_keypoints_tlast": Out(1),
+            "m_axis_keypoints_tdata": Out(keypoint_bits(config)),
+            "m_axis_keypoints_tlast": Out(1),
             "m_axis_keypoints_tvalid": Out(1), "m_axis_keypoints_tready": In(1),
             **{f"s_axi_ctrl_{name}": flow(width) for name, flow, width in AXI_LITE_MEMBERS},
             "irq": Out(1),
@@ -192,8 +202,9 @@ class FastIP(wiring.Component):
             self.m_axis_keypoints_tvalid.eq(cap.o.valid & passes),
             cap.o.ready.eq(self.m_axis_keypoints_tready & passes),
             self.m_axis_keypoints_tlast.eq(keypoint.end),
-            self.m_axis_keypoints_tdata.eq(Cat(_padded(keypoint.x, field),
-                                               _padded(keypoint.y, field), keypoint.score)),
+            self.m_axis_keypoints_tdata.eq(Cat(
+                _padded(keypoint.x, field), _padded(keypoint.y, field), keypoint.score,
+                *(_harris_fields(keypoint.harris) if config.harris else ()))),
         ]
         with datapath.If(keypoint.end):
             datapath.d.comb += self.m_axis_keypoints_tdata.eq(keypoint.count)
@@ -229,6 +240,13 @@ class FastIP(wiring.Component):
 def _padded(value, width):
     """``value`` zero-extended to ``width`` bits."""
     return Cat(value, C(0, width - len(value)))
+
+
+def _harris_fields(sums):
+    """The Harris sums of a keypoint beat in HARRIS_FIELD_BITS each, c sign-extended."""
+    c = sums.c
+    return (_padded(sums.a, HARRIS_FIELD_BITS), _padded(sums.b, HARRIS_FIELD_BITS),
+            Cat(c, c[-1].replicate(HARRIS_FIELD_BITS - len(c))))
 
 
 class AxiTop(Elaboratable):
