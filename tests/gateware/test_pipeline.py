@@ -11,6 +11,7 @@ from cornerpipe.gateware.processor import ProcessorConfig
 from cornerpipe.gateware.stages import line_buffers
 from cornerpipe.gateware.stages.candidate import Candidate
 from cornerpipe.gateware.stages.frame_sync import FrameSync
+from cornerpipe.gateware.stages.harris import HarrisSums
 from cornerpipe.gateware.stages.line_buffers import LineBuffers
 from cornerpipe.gateware.stages.line_memory import LineMemory
 from cornerpipe.gateware.stages.nms import NonMaxSuppression
@@ -63,7 +64,7 @@ def test_a_stall_does_not_gate_the_line_buffers_write(monkeypatch):
 
 #: Every class whose latency the processor sums, or that one of them builds.
 LATENCY_CLASSES = [FrameSync, Window, Thresholder, Candidate, SadScore, MaxThresholdScore,
-                   SegmentTest, NonMaxSuppression, LineBuffers, PerLane]
+                   SegmentTest, NonMaxSuppression, LineBuffers, PerLane, HarrisSums]
 
 
 def _keywords(function):

@@ -203,8 +203,9 @@ class FastIP(wiring.Component):
             cap.o.ready.eq(self.m_axis_keypoints_tready & passes),
             self.m_axis_keypoints_tlast.eq(keypoint.end),
             self.m_axis_keypoints_tdata.eq(Cat(
-                _padded(keypoint.x, field), _padded(keypoint.y, field), keypoint.score,
-                *(_harris_fields(keypoint.harris) if config.harris else ()))),
+                _padded(keypoint.x, field), _padded(keypoint.y, field),
+                *((_padded(keypoint.score, field), *_harris_fields(keypoint.harris))
+                  if config.harris else (keypoint.score,)))),
         ]
         with datapath.If(keypoint.end):
             datapath.d.comb += self.m_axis_keypoints_tdata.eq(keypoint.count)
