@@ -1,16 +1,18 @@
 """The public detection API: check the arguments, then run a backend."""
 
 from . import grid as spread
-from . import spec
-from .model import reference_harris, reference_maps
+from . import orb, spec
+from .model import reference_features, reference_harris, reference_maps
 from .results import RANKS
 
-__all__ = ["detect", "corner_maps", "BACKENDS", "DEFAULT_BACKEND"]
+__all__ = ["detect", "corner_maps", "features", "orb_params", "BACKENDS", "DEFAULT_BACKEND"]
 
 #: ``cpu`` is the numba kernel (:mod:`cornerpipe.cpu`), ``reference`` the numpy golden model
 #: (:mod:`cornerpipe.model`); they give identical results.
 BACKENDS = ("cpu", "reference")
 DEFAULT_BACKEND = "cpu"
+#: The corners of ORB features: the opencv preset's.
+ORB_OPTIONS = spec.resolve_options(orb.PRESET)
 
 
 def _cpu():
@@ -19,9 +21,10 @@ def _cpu():
     return cpu
 
 
-def _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend, mask):
+def _check(image, threshold, preset, arc_length, score, nms, nms_ties, prefilter, backend,
+           mask):
     params = spec.resolve_params(threshold, preset, arc_length=arc_length, score=score,
-                                 nms=nms, nms_ties=nms_ties)
+                                 nms=nms, nms_ties=nms_ties, prefilter=prefilter)
     spec.check_image(image)
     spec.check_mask(mask, image.shape)   # before the detection, not after it
     if backend not in BACKENDS:
@@ -31,8 +34,8 @@ def _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend, 
 
 
 def corner_maps(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESET,
-                arc_length=None, score=None, nms=None, nms_ties=None, backend=DEFAULT_BACKEND,
-                mask=None):
+                arc_length=None, score=None, nms=None, nms_ties=None, prefilter=None,
+                backend=DEFAULT_BACKEND, mask=None):
     """Per-pixel maps of a FAST detection: ``candidate`` (the corner flag before NMS),
     ``score`` and ``corner`` (after NMS).
 
@@ -41,15 +44,16 @@ def corner_maps(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_
     NMS as in :func:`detect`; ``candidate`` and ``score`` stay the whole image's, the maps NMS
     worked on, so that ``corner_maps(..., mask=m).corners()`` is ``detect(..., mask=m)``.
     """
-    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend, mask)
+    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, prefilter,
+                    backend, mask)
     maps = _cpu().cpu_maps(image, params) if backend == "cpu" else reference_maps(image, params)
     return maps if mask is None else maps.within(mask)
 
 
 def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESET,
-           arc_length=None, score=None, nms=None, nms_ties=None, backend=DEFAULT_BACKEND,
-           max_corners=None, mask=None, rank="score", harris=False, grid=None, per_cell=None,
-           fallback_threshold=None, fallback_min=None):
+           arc_length=None, score=None, nms=None, nms_ties=None, prefilter=None,
+           backend=DEFAULT_BACKEND, max_corners=None, mask=None, rank="score", harris=False,
+           grid=None, per_cell=None, fallback_threshold=None, fallback_min=None):
     """Detect FAST corners in a grayscale image.
 
     Parameters
@@ -60,7 +64,7 @@ def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESE
         0..255, default 35 (``spec.DEFAULT_THRESHOLD``, the command line's). A circle pixel
         is bright if ``I_x > I_p + t`` and dark if ``I_x < I_p - t``.
         Or a :class:`~cornerpipe.DetectorParams` (``spec.resolve_params``), which holds every
-        detection parameter, checked once when it was made: then give none of the four below
+        detection parameter, checked once when it was made: then give none of the five below
         nor ``preset``.
     preset : {"kraft2008", "opencv"}
         Supplies every parameter left as ``None``.
@@ -72,6 +76,9 @@ def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESE
         Non-maximum suppression window; 0 turns it off.
     nms_ties : {"keep", "suppress"}, optional
         Whether a corner survives a neighbour of equal score.
+    prefilter : {None, "gauss3", "gauss5"}, optional
+        Smooth the image first, as ``cv2.GaussianBlur(image, (k, k), 0)`` (k = 3 or 5), bit
+        for bit; then pixels within 3 + k // 2 of an edge are never corners (docs/spec.md).
     backend : {"cpu", "reference"}
         The implementation to run; both give identical results. ``cpu`` (the default) is
         compiled with numba and uses every core for large images; its first call in a
@@ -142,7 +149,8 @@ def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESE
     >>> len(spread) <= 16 * 16 * 2
     True
     """
-    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, backend, mask)
+    params = _check(image, threshold, preset, arc_length, score, nms, nms_ties, prefilter,
+                    backend, mask)
     if max_corners is not None:
         spec.check_integer("max_corners", max_corners, least=1,
                            expected="a positive integer or None")
@@ -182,3 +190,60 @@ def _spread(image, params, backend, mask, harris, grid, main):
                             backend, mask, harris)
     select = _cpu().cpu_select if backend == "cpu" else spread.select
     return spread.gather(main, fallback, select(main, fallback, grid))
+
+
+def orb_params(threshold, edge, nfeatures=None):
+    """The checked (DetectorParams, edge, nfeatures) of ORB features (see :func:`features`)."""
+    # A DetectorParams comes alone, without a preset.
+    given = isinstance(threshold, spec.DetectorParams)
+    params = spec.resolve_params(threshold, spec.DEFAULT_PRESET if given else orb.PRESET)
+    if params.options.describe(preset=False) != ORB_OPTIONS.describe(preset=False):
+        raise spec.ParameterError("preset", f"must be {orb.PRESET} for ORB features (OpenCV's "
+                                            f"FAST), not {params.options.describe()}")
+    return params, orb.check_edge(edge), orb.check_nfeatures(nfeatures)
+
+
+def features(image, threshold=orb.DEFAULT_THRESHOLD, *, edge=orb.DEFAULT_EDGE, nfeatures=None,
+             backend=DEFAULT_BACKEND):
+    """ORB features at one level: oriented FAST corners with 256-bit descriptors, those of
+    ``cv2.ORB_create(nfeatures, nlevels=1, fastThreshold=threshold, edgeThreshold=edge)``
+    (docs/spec.md, :mod:`cornerpipe.orb`).
+
+    Parameters
+    ----------
+    image : (H, W) uint8 ndarray
+        At least 7 x 7 pixels.
+    threshold : int or DetectorParams
+        The FAST threshold t, 0..255 (default 20, ORB's); the corners are the ``opencv``
+        preset's. Or a :class:`~cornerpipe.DetectorParams` of that preset.
+    edge : int
+        ORB's ``edgeThreshold`` (default 31): only corners with ``edge <= x < W - edge`` and
+        ``edge <= y < H - edge`` are kept.
+    nfeatures : int, optional
+        ORB's ``nfeatures`` N: keep the 2N corners of highest FAST score, then of those the N
+        of highest Harris response (ties at the cut all stay, as in OpenCV); default every
+        corner (OpenCV's own default is 500).
+    backend : {"cpu", "reference"}
+        As for :func:`detect`; both give identical features.
+
+    Returns
+    -------
+    Corners
+        In raster order, with ``harris`` (ORB's response), ``angle`` (float32 degrees, the
+        centre of the keypoint's orientation bin, as ``cv2.KeyPoint.angle``) and
+        ``descriptors`` ((N, 32) uint8);
+        ``to_cv_keypoints()`` gives OpenCV's keypoints (size 31, octave 0) for
+        ``cv2.ORB.compute``.
+
+    Examples
+    --------
+    >>> import cornerpipe, skimage.data
+    >>> found = cornerpipe.features(skimage.data.camera())
+    >>> found.descriptors.shape == (len(found), 32), found.params.describe()
+    (True, 'preset opencv, t=20, n=9, score max-threshold, nms 3x3 suppress ties')
+    """
+    params, edge, nfeatures = orb_params(threshold, edge, nfeatures)
+    _check(image, params, spec.DEFAULT_PRESET, None, None, None, None, None, backend, None)
+    if backend == "cpu":
+        return _cpu().cpu_features(image, params, edge, nfeatures)
+    return reference_features(image, params, edge, nfeatures)

@@ -3,16 +3,12 @@ subcommand takes (each defined here once), and the library's parameters in the w
 command line (:func:`option_name`, :func:`spelled`)."""
 
 import argparse
-import re
 
 from .. import spec
 from ..batch import default_jobs
 from ..extras import need
 from ..images import FROM_16_BIT, read_image
 from ..inputs import parse_frames
-
-#: A Verilog (and SystemVerilog) simple identifier.
-VERILOG_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_$]*")
 
 
 class UsageError(Exception):
@@ -124,12 +120,6 @@ def seed_list(text):
     return seeds
 
 
-def check_module_name(name):
-    if not VERILOG_IDENTIFIER.fullmatch(name):
-        raise UsageError(f"--name must be a Verilog identifier (a letter or _, then letters, "
-                         f"digits, _ or $), not {name!r}")
-
-
 # -- the options several subcommands share ---------------------------------------------------
 
 def add_detection_options(parser, threshold=True):
@@ -144,6 +134,9 @@ def add_detection_options(parser, threshold=True):
     group.add_argument("--score", metavar="S", help=" or ".join(spec.SCORES))
     group.add_argument("--nms", type=int, metavar="K", help="NMS window: 0 (off), 3 or 5")
     group.add_argument("--nms-ties", metavar="T", help=" or ".join(spec.NMS_TIES))
+    group.add_argument("--prefilter", metavar="F",
+                       help=f"smooth the picture first: {' or '.join(spec.PREFILTERS)}, as "
+                            "OpenCV's GaussianBlur with k = 3 or 5 (default: none)")
 
 
 def cell_size(text):
@@ -268,7 +261,8 @@ def add_scheduler_option(parser, what, sees):
 def options_from_args(args):
     """The :class:`~cornerpipe.spec.DetectorOptions` of --preset and its overrides."""
     return spec.resolve_options(args.preset, arc_length=args.arc_length, score=args.score,
-                                nms=args.nms, nms_ties=args.nms_ties)
+                                nms=args.nms, nms_ties=args.nms_ties,
+                                prefilter=args.prefilter)
 
 
 def params_from_args(args):

@@ -65,9 +65,9 @@ def _fitting_width(width):
 
 
 def simulate(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESET,
-             arc_length=None, score=None, nms=None, nms_ties=None, simulator="verilator",
-             stalls=0.0, seed=0, max_width=None, lanes=1, vcd=None, progress=None, mask=None,
-             harris=False):
+             arc_length=None, score=None, nms=None, nms_ties=None, prefilter=None,
+             simulator="verilator", stalls=0.0, seed=0, max_width=None, lanes=1, vcd=None,
+             progress=None, mask=None, harris=False):
     """Stream ``image`` through the FAST processor in a simulator.
 
     Takes :func:`cornerpipe.detect`'s detection arguments (a
@@ -90,7 +90,7 @@ def simulate(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRE
     from .codec import decode_frame, decode_keypoints, frame_beats
 
     params = spec.resolve_params(threshold, preset, arc_length=arc_length, score=score,
-                                 nms=nms, nms_ties=nms_ties)
+                                 nms=nms, nms_ties=nms_ties, prefilter=prefilter)
     spec.check_image(image)
     spec.check_mask(mask, image.shape)
     if simulator not in SIMULATORS:
