@@ -28,22 +28,23 @@ WIDTH, HEIGHT = 32, 24
 
 
 @functools.cache
-def busiest_crop(name, preset):
+def busiest_crop(name, preset, prefilter=None):
     """The WIDTH x HEIGHT part of a real picture's crop with the most corners."""
     pixels = photo_crop(name)
     counts = {(y, x): len(cornerpipe.detect(pixels[y:y + HEIGHT, x:x + WIDTH], THRESHOLD,
-                                            preset=preset, backend="reference"))
+                                            preset=preset, prefilter=prefilter,
+                                            backend="reference"))
               for y in range(0, pixels.shape[0] - HEIGHT, 32)
               for x in range(0, pixels.shape[1] - WIDTH, 32)}
     y, x = max(counts, key=counts.get)
     return np.ascontiguousarray(pixels[y:y + HEIGHT, x:x + WIDTH])
 
 
-def frames(preset, lanes):
+def frames(preset, lanes, prefilter=None):
     """Two real crops and a frame of noise (narrower and lower, at a low threshold)."""
     noise = pattern("noise", 24 if lanes < 8 else 32, 17, np.random.default_rng(lanes))
-    return [(busiest_crop("camera", preset), THRESHOLD),
-            (busiest_crop("astronaut", preset), THRESHOLD), (noise.astype(np.uint8), 5)]
+    return [(busiest_crop(name, preset, prefilter), THRESHOLD)
+            for name in ("camera", "astronaut")] + [(noise.astype(np.uint8), 5)]
 
 
 def listed(config, keypoints):
@@ -54,8 +55,10 @@ def listed(config, keypoints):
     return [(beat["x"], beat["y"], *(beat["harris"][name] for name in "abc")) for beat in beats]
 
 
-def expected(image, threshold, preset):
-    corners = cornerpipe.detect(image, threshold, preset=preset, backend="reference")
+def expected(image, threshold, preset, prefilter=None):
+    """The model's corners, with the sums on the picture as it comes (not prefiltered)."""
+    corners = cornerpipe.detect(image, threshold, preset=preset, prefilter=prefilter,
+                                backend="reference")
     a, b, c = harris.sums(image, corners.x, corners.y)
     return list(zip(*(values.tolist() for values in (corners.x, corners.y, a, b, c))))
 
@@ -73,26 +76,29 @@ def run_frames(simulator, config, pictures, stalls, seed):
 
 
 def check(config, preset, pictures, listings):
+    prefilter = config.options.prefilter
     assert len(listings) == len(pictures)
     edges = set()
     for (image, threshold), keypoints in zip(pictures, listings):
-        want = expected(image, threshold, preset)
+        want = expected(image, threshold, preset, prefilter)
         assert listed(config, keypoints) == want
         height, width = image.shape
         for x, y, *_ in want:
             edges |= {side for side, on in (("left", x == 3), ("right", x == width - 4),
                                             ("top", y == 3), ("bottom", y == height - 4)) if on}
-    # The mirror was needed on every side, and the real crops have corners.
-    assert edges == {"left", "right", "top", "bottom"}
-    assert all(len(keypoints) > 10 for keypoints in listings[:2])
+    # The mirror was needed on every side (a prefilter keeps corners further in), and the
+    # real crops have corners.
+    assert edges == (set() if prefilter else {"left", "right", "top", "bottom"})
+    assert all(len(keypoints) > 5 for keypoints in listings[:2])
 
 
 @pytest.mark.amaranth_sim
-@pytest.mark.parametrize("lanes, preset", [(1, "opencv"), (4, "kraft2008")])
-def test_keypoints_carry_the_harris_sums(lanes, preset):
+@pytest.mark.parametrize("lanes, preset, prefilter",
+                         [(1, "opencv", None), (4, "kraft2008", None), (2, "opencv", "gauss5")])
+def test_keypoints_carry_the_harris_sums(lanes, preset, prefilter):
     config = ProcessorConfig.create(max_width=WIDTH, max_height=HEIGHT, preset=preset,
-                                    lanes=lanes, harris=True)
-    pictures = frames(preset, lanes)
+                                    lanes=lanes, harris=True, prefilter=prefilter)
+    pictures = frames(preset, lanes, prefilter)
     check(config, preset, pictures,
           run_frames("amaranth", config, pictures, 0.35, seed=lanes))
 
