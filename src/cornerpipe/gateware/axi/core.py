@@ -195,17 +195,13 @@ class FastIP(wiring.Component):
             frame_end.dense_taken.eq(dense.valid & dense.ready),
             frame_end.end_taken.eq(end_sent),
         ]
-        field = KEYPOINT_FIELD_BITS
         datapath.d.comb += [
             Cat(cap.limit, cap.capped).eq(limits.r_data),
             limits.r_en.eq(end_sent),
             self.m_axis_keypoints_tvalid.eq(cap.o.valid & passes),
             cap.o.ready.eq(self.m_axis_keypoints_tready & passes),
             self.m_axis_keypoints_tlast.eq(keypoint.end),
-            self.m_axis_keypoints_tdata.eq(Cat(
-                _padded(keypoint.x, field), _padded(keypoint.y, field),
-                *((_padded(keypoint.score, field), *_harris_fields(keypoint.harris))
-                  if config.harris else (keypoint.score,)))),
+            self.m_axis_keypoints_tdata.eq(_keypoint_data(keypoint, config.harris)),
         ]
         with datapath.If(keypoint.end):
             datapath.d.comb += self.m_axis_keypoints_tdata.eq(keypoint.count)
@@ -243,11 +239,17 @@ def _padded(value, width):
     return Cat(value, C(0, width - len(value)))
 
 
-def _harris_fields(sums):
-    """The Harris sums of a keypoint beat in HARRIS_FIELD_BITS each, c sign-extended."""
-    c = sums.c
-    return (_padded(sums.a, HARRIS_FIELD_BITS), _padded(sums.b, HARRIS_FIELD_BITS),
-            Cat(c, c[-1].replicate(HARRIS_FIELD_BITS - len(c))))
+def _keypoint_data(keypoint, harris):
+    """A keypoint beat's ``tdata``: x, y and the score in 16 bits each, and with ``harris``
+    the sums in HARRIS_FIELD_BITS each, c sign-extended."""
+    field = KEYPOINT_FIELD_BITS
+    position = (_padded(keypoint.x, field), _padded(keypoint.y, field))
+    if not harris:
+        return Cat(*position, keypoint.score)
+    sums = keypoint.harris
+    return Cat(*position, _padded(keypoint.score, field), _padded(sums.a, HARRIS_FIELD_BITS),
+               _padded(sums.b, HARRIS_FIELD_BITS),
+               Cat(sums.c, sums.c[-1].replicate(HARRIS_FIELD_BITS - len(sums.c))))
 
 
 class AxiTop(Elaboratable):
