@@ -12,8 +12,9 @@ from .line_buffers import LineBuffers
 
 __all__ = ["HarrisSums"]
 
-#: What each beat takes into the line buffers beside its pixels: whether its line ends, whether
-#: it starts the frame's output, and the row mirrors of its columns (see HarrisSums).
+#: What each beat takes into the line buffers beside its pixels: whether its line ends, and
+#: whether its columns' centre row is row 3 (``top``) or row ``height - 4`` (``bottom``), where
+#: a row one past the frame's edge is mirrored (see HarrisSums).
 _REST = data.StructLayout({"line_end": 1, "top": 1, "bottom": 1})
 #: The vertical parts of the derivatives of one pixel column, at each of the block's rows:
 #: ``smooth`` = I(y-1) + 2 I(y) + I(y+1), ``slope`` = I(y+1) - I(y-1); and whether the column
@@ -24,8 +25,9 @@ _COLUMN = data.StructLayout({
     "slope": data.ArrayLayout(signed(PIXEL_BITS + 1), _ROWS),
     "first": 1, "last": 1,
 })
-#: Cycles of the sums themselves: the line buffers' aside, the column parts, their shift, the
-#: derivatives, the products, the column sums (3 levels), their shift, the block sums (3).
+#: Cycles of the sums themselves: the line buffers' read (a cycle more with registered_rams,
+#: counted apart), the column parts' shift register, the derivatives, the products, the
+#: column sums (3 levels), their shift register, the block sums (3 levels).
 _OWN_LATENCY = 1 + 1 + 1 + 1 + 3 + 1 + 3
 
 
