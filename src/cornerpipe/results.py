@@ -94,7 +94,10 @@ class Corners:
     ``max_corners``) gives them strongest first, :meth:`in_raster_order` back in raster order.
     Equality compares the order too. ``harris`` (float32, OpenCV's ORB response) and
     ``harris_exact`` (int64, the exact integer form that ranks) are None unless the Harris
-    responses were asked for (:mod:`cornerpipe.harris`).
+    responses were asked for (:mod:`cornerpipe.harris`). ORB features
+    (:func:`cornerpipe.features`) carry ``angle``, float32 degrees as ``cv2.KeyPoint.angle``
+    (their orientation bin's), and ``descriptors``, an (N, 32) uint8 array; both are None for
+    bare corners.
     """
     x: np.ndarray
     y: np.ndarray
@@ -104,6 +107,8 @@ class Corners:
     params: DetectorParams
     harris: np.ndarray | None = None
     harris_exact: np.ndarray | None = None
+    angle: np.ndarray | None = None
+    descriptors: np.ndarray | None = None
 
     def __len__(self):
         return len(self.x)
@@ -122,9 +127,9 @@ class Corners:
         or a boolean mask."""
         if isinstance(index, numbers.Integral) and not isinstance(index, bool):
             return Corner(int(self.x[index]), int(self.y[index]), int(self.score[index]))
-        harris = {name: getattr(self, name)[index] for name in ("harris", "harris_exact")
-                  if getattr(self, name) is not None}
-        return replace(self, x=self.x[index], y=self.y[index], score=self.score[index], **harris)
+        extra = {name: getattr(self, name)[index] for name in _PER_CORNER
+                 if getattr(self, name) is not None}
+        return replace(self, x=self.x[index], y=self.y[index], score=self.score[index], **extra)
 
     def to_numpy(self):
         """An (N, 3) int32 array of x, y, score rows."""
@@ -133,15 +138,21 @@ class Corners:
     def to_cv_keypoints(self):
         """The corners as OpenCV ``cv2.KeyPoint`` objects (size 7, the circle's diameter, as
         OpenCV's FAST gives them; ``response`` the score, or the Harris response when the
-        corners have it, as ORB gives it). Needs OpenCV installed."""
+        corners have it, as ORB gives it). ORB features are as OpenCV's ORB gives them: size 31
+        (the patch), their ``angle``, octave 0. Needs OpenCV installed."""
         try:
             import cv2
         except ImportError:
             raise ImportError("to_cv_keypoints needs OpenCV: pip install "
                               "opencv-python-headless") from None
         responses = self.score if self.harris is None else self.harris
-        return [cv2.KeyPoint(float(x), float(y), 7.0, -1.0, float(response))
-                for x, y, response in zip(self.x.tolist(), self.y.tolist(), responses.tolist())]
+        if self.angle is None:
+            return [cv2.KeyPoint(float(x), float(y), 7.0, -1.0, float(response))
+                    for x, y, response in zip(self.x.tolist(), self.y.tolist(),
+                                              responses.tolist())]
+        return [cv2.KeyPoint(float(x), float(y), 31.0, float(angle), float(response), 0)
+                for x, y, angle, response in zip(self.x.tolist(), self.y.tolist(),
+                                                 self.angle.tolist(), responses.tolist())]
 
     def strongest(self, count=None, rank="score"):
         """The ``count`` corners of highest score, or of highest Harris response with
@@ -188,8 +199,8 @@ class Corners:
         return ((self.width, self.height, self.params) == (other.width, other.height, other.params)
                 and np.array_equal(self.x, other.x) and np.array_equal(self.y, other.y)
                 and np.array_equal(self.score, other.score)
-                and _same_or_none(self.harris, other.harris)
-                and _same_or_none(self.harris_exact, other.harris_exact))
+                and all(_same_or_none(getattr(self, name), getattr(other, name))
+                        for name in _PER_CORNER))
 
     def to_dict(self, image=None):
         record = {} if image is None else {"image": image}
@@ -200,7 +211,15 @@ class Corners:
         if self.harris is not None:
             for point, harris in zip(record["corners"], self.harris.tolist()):
                 point["harris"] = harris
+        if self.angle is not None:
+            for point, angle, descriptor in zip(record["corners"], self.angle.tolist(),
+                                                self.descriptors):
+                point.update(angle=angle, descriptor=descriptor.tobytes().hex())
         return record
+
+
+#: The optional fields that hold a value per corner.
+_PER_CORNER = ("harris", "harris_exact", "angle", "descriptors")
 
 
 def _same_or_none(one, other):
@@ -215,8 +234,13 @@ def _from_record(record):
     column = lambda key: np.array([p[key] for p in points], dtype=np.int32)  # noqa: E731
     harris = (np.array([p["harris"] for p in points], dtype=np.float32)
               if points and "harris" in points[0] else None)
+    features = {}
+    if points and "angle" in points[0]:
+        features = dict(angle=np.array([p["angle"] for p in points], dtype=np.float32),
+                        descriptors=np.array([bytearray.fromhex(p["descriptor"])
+                                              for p in points], dtype=np.uint8))
     return Corners(x=column("x"), y=column("y"), score=column("score"), width=record["width"],
-                   height=record["height"], params=params, harris=harris)
+                   height=record["height"], params=params, harris=harris, **features)
 
 
 def _from_csv_rows(rows):

@@ -25,11 +25,17 @@ def add_parser(subparsers):
 
 def add_design_options(parser, name):
     """What ``verilog`` and ``ip`` generate: the detector options, the widest and tallest
-    frame, the lanes and the module's ``name`` (its default)."""
+    frame, the lanes, the Harris sums and the module's ``name`` (its default)."""
     add_detection_options(parser, threshold=False)
     add_max_width_option(parser)
     add_max_height_option(parser)
     add_lanes_option(parser)
+    parser.add_argument("--grid-max-per-cell", type=int, default=0, metavar="M",
+                        help="the grid on the keypoint list: at most M keypoints per cell, "
+                             "cell size and per-cell count set at runtime (default 0, no grid)")
+    parser.add_argument("--harris", action="store_true",
+                        help="the Harris sums a, b, c of each keypoint on the keypoint list "
+                             "(needs it, and an NMS)")
     add_name_option(parser, name)
 
 
@@ -40,7 +46,9 @@ def design_config(args, **structure):
     options = options_from_args(args)
     check_module_name(args.name)
     return options, processor_config(options, max_width=args.max_width,
-                                     max_height=args.max_height, lanes=args.lanes, **structure)
+                                     max_height=args.max_height, lanes=args.lanes,
+                                     grid_max_per_cell=args.grid_max_per_cell,
+                                     harris=args.harris, **structure)
 
 
 def _arguments(parser):

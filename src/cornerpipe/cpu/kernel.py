@@ -14,7 +14,9 @@ turns into vector instructions, in four phases:
 4. *Non-maximum suppression* (:func:`_suppress_row`) of each candidate of a row once the rows
    below it are scored.
 
-Arcs of 9 pixels, those of both presets, have a shorter score of their own.
+Arcs of 9 pixels, those of both presets, have a segment test of their own
+(:func:`_segment_test_9`), which gives the max-threshold score's margin as well: phase 3 then
+only copies it.
 
 :func:`detect_bands` cuts the image into bands of rows that every thread working on it claims
 one by one (:mod:`cornerpipe.cpu.driver` starts the threads); a band also scores the
@@ -237,11 +239,65 @@ def _best_margin(v, w, p, flag):
 
 
 @njit(cache=True, inline="always")
-def _best_margin_9(v, p, flag):
-    """_best_margin for arcs of 9: the window of 8 starting at i plus pixel i + 8."""
-    flip = np.uint8(255) if flag == 2 else np.uint8(0)
-    m = _margins(v, p, flip)
-    return _best_union(_windows_of_8(m), _rotate(m, 8))
+def _inner(a, b, darkest):
+    """What an arc's pixels a and b give it: the smaller, or for the ``darkest`` the larger."""
+    return umax(a, b) if darkest else umin(a, b)
+
+
+@njit(cache=True, inline="always")
+def _halves(a, b, darkest):
+    """For a and b, the two halves of the circle (8 values each) in circular order, and the
+    arcs of 9 starting in a (a from index i on, b up to index i): the largest of their minima,
+    or for the ``darkest`` the smallest of their maxima. The running minima (maxima) of a
+    from each index to its end and of b from its start to each index give them."""
+    s7 = a[7]
+    s6 = _inner(a[6], s7, darkest)
+    s5 = _inner(a[5], s6, darkest)
+    s4 = _inner(a[4], s5, darkest)
+    s3 = _inner(a[3], s4, darkest)
+    s2 = _inner(a[2], s3, darkest)
+    s1 = _inner(a[1], s2, darkest)
+    s0 = _inner(a[0], s1, darkest)
+    p0 = b[0]
+    p1 = _inner(p0, b[1], darkest)
+    p2 = _inner(p1, b[2], darkest)
+    p3 = _inner(p2, b[3], darkest)
+    p4 = _inner(p3, b[4], darkest)
+    p5 = _inner(p4, b[5], darkest)
+    p6 = _inner(p5, b[6], darkest)
+    p7 = _inner(p6, b[7], darkest)
+    outer = not darkest
+    return _inner(_inner(_inner(_inner(s0, p0, darkest), _inner(s1, p1, darkest), outer),
+                         _inner(_inner(s2, p2, darkest), _inner(s3, p3, darkest), outer), outer),
+                  _inner(_inner(_inner(s4, p4, darkest), _inner(s5, p5, darkest), outer),
+                         _inner(_inner(s6, p6, darkest), _inner(s7, p7, darkest), outer), outer),
+                  outer)
+
+
+@njit(cache=True, inline="always")
+def _extreme_arc_9(v, darkest):
+    """The smallest value of the brightest arc of 9 of the circle values v, or for the
+    ``darkest`` the largest value of the darkest. An arc of 9 is the end of one half of the
+    circle (0..7 or 8..15) and the start of the other, so the running minima of the halves
+    give all 16 (59 operations, where doubling windows takes 79 and keeps more values live)."""
+    return _inner(_halves(v[:8], v[8:], darkest), _halves(v[8:], v[:8], darkest), not darkest)
+
+
+@njit(cache=True, inline="always")
+def _segment_test_9(v, p, t8):
+    """_segment_test for arcs of 9, and the candidate's best margin (see _best_margin; any
+    value when it is no candidate).
+
+    An arc of 9 is bright when its smallest value is brighter than p + t8, so the brightest
+    arc (the one whose smallest value is largest) decides, and the best margin over arcs of 9
+    (saturated margins keep the order of the values) is that smallest value minus p; likewise
+    for the dark ones. The test and the max-threshold score are then one computation."""
+    bright = _extreme_arc_9(v, False)
+    dark = _extreme_arc_9(v, True)
+    is_bright = bright > adds(p, t8)
+    is_dark = dark < subs(p, t8)
+    margin = subs(bright, p) if is_bright else subs(p, dark)
+    return np.uint8(is_bright) | add(np.uint8(is_dark), np.uint8(is_dark)), margin
 
 
 # --- the phases of a row -------------------------------------------------------------------
@@ -286,15 +342,14 @@ def _screen(flat, top, count, width, centre, t8, screened_blocks):
 
 
 @njit(cache=True, inline="always")
-def _test_block(flat, first, width, centre, t8, n8, result):
-    """Phase 2: result[j] = _segment_test of the block's pixel j."""
-    # Arcs of 9, those of both presets, with the length a constant: LLVM simplifies the test
-    # (5% faster).
+def _test_block(flat, first, width, centre, t8, n8, result, arcs):
+    """Phase 2: result[j] = _segment_test of the block's pixel j; for arcs of 9, those of both
+    presets, also arcs[j] = its best margin (_segment_test_9), for the max-threshold score."""
     if n8 == 9:
         for j in range(np.uint64(BLOCK)):
             i = first + j
             v = _gather(flat, i, width, _ROW, _COL)
-            result[j] = _segment_test(v, flat[i + centre], t8, np.uint8(9))
+            result[j], arcs[j] = _segment_test_9(v, flat[i + centre], t8)
     else:
         for j in range(np.uint64(BLOCK)):
             i = first + j
@@ -308,7 +363,8 @@ def _score_block(flat, first, width, centre, rotated_rows, rotated_columns, t8, 
     """Phase 3: the scores of the block's pixels into scores[row:row + lanes], 0 for those that
     are no candidates (result[j] == 0). rotated_rows and rotated_columns place the circle rotated
     by n - 8 (see _best_margin); sums and arcs hold a block's scores before they go to the
-    score row. (OpenCV's fits 8 bits: its loop keeps 32 pixels a vector if it leaves it so.)"""
+    score row; for arcs of 9, arcs holds the max-threshold margins already (_test_block).
+    (OpenCV's score fits 8 bits: its loop keeps 32 pixels a vector if it leaves it so.)"""
     if kind == SAD:
         for j in range(np.uint64(BLOCK)):
             i = first + j
@@ -317,12 +373,7 @@ def _score_block(flat, first, width, centre, rotated_rows, rotated_columns, t8, 
         for j in range(lanes):
             scores[row + j] = sums[j] if result[j] else np.uint16(0)
     else:  # MAX_THRESHOLD
-        if n == 9:
-            for j in range(np.uint64(BLOCK)):
-                i = first + j
-                v = _gather(flat, i, width, _ROW, _COL)
-                arcs[j] = _best_margin_9(v, flat[i + centre], result[j])
-        else:
+        if n != 9:
             for j in range(np.uint64(BLOCK)):
                 i = first + j
                 v = _gather(flat, i, width, _ROW, _COL)
@@ -454,7 +505,7 @@ def _band(flat, height, width, xlim, t, n, kind, nms, keep, y0, y1, all_candidat
             for k in range(listed):
                 block = screened_blocks[k]
                 x0 = _block_start(block, count)
-                _test_block(flat, top + x0, w64, centre, t8, n8, result)
+                _test_block(flat, top + x0, w64, centre, t8, n8, result, arcs)
                 if xlim < count:
                     for j in range(max(xlim - np.int64(x0), 0), BLOCK):
                         result[j] = 0

@@ -20,6 +20,8 @@ from .layouts import (
 from .pipeline import KEEP, PerLane
 from .stages.candidate import Candidate
 from .stages.frame_sync import FrameSync
+from .stages.grid import KeypointGrid
+from .stages.harris import HarrisSums
 from .stages.keypoints import KeypointList
 from .stages.line_memory import DP16KD_MAX_DEPTH
 from .stages.nms import NonMaxSuppression
@@ -28,7 +30,7 @@ from .stages.thresholder import Thresholder
 from .stages.window import Window
 
 __all__ = ["FastProcessor", "ProcessorConfig", "MAX_WIDTH_LIMIT", "MAX_HEIGHT_LIMIT",
-           "TOP_NAME"]
+           "TOP_NAME", "GRID_MAX_PER_CELL_LIMIT"]
 
 #: The Verilog module name the processor is generated under unless told otherwise.
 TOP_NAME = "cornerpipe_fast"
@@ -46,6 +48,12 @@ OUTPUT_QUEUE_DEPTH = 6
 MAX_WIDTH_LIMIT = DP16KD_MAX_DEPTH
 #: The tallest frame: the height costs only counter bits, but the bound keeps them sane.
 MAX_HEIGHT_LIMIT = 1 << 16
+#: The most keypoints per cell a grid may be generated for: each is a slot of every word of
+#: the grid's two memories.
+GRID_MAX_PER_CELL_LIMIT = 16
+#: Frames whose grid settings are kept: the one in the grid and the next; a third frame's SOF
+#: waits until the first frame's end beat has left the grid.
+GRID_FRAMES = 2
 
 
 def _check_size(name, value, least, most, why=""):
@@ -80,12 +88,18 @@ class ProcessorConfig:
     #: is then the register of ``registered_rams``. For ECP5 synthesis; simulators need a model
     #: of the primitive (the Verilator builds include one).
     ecp5_block_rams: bool = False
+    #: The grid on the keypoint list (gateware/stages/grid.py), keeping at most this many
+    #: keypoints per cell (the runtime ``per_cell`` up to it); 0, no grid.
+    grid_max_per_cell: int = 0
+    #: The Harris sums of each keypoint on the keypoint list (stages.harris.HarrisSums, beside
+    #: the window, with line buffers of its own): needs the keypoint list and an NMS.
+    harris: bool = False
 
     @classmethod
     def create(cls, *, max_width=512, max_height=4096, options=None,
                preset=spec.DEFAULT_PRESET, arc_length=None, score=None, nms=None, nms_ties=None,
                prefilter=None, lanes=1, registered_rams=False, keypoints=True,
-               ecp5_block_rams=False):
+               ecp5_block_rams=False, grid_max_per_cell=0, harris=False):
         """The checked configuration. ``options`` (a :class:`~cornerpipe.spec.DetectorOptions`,
         checked when it was made) gives the detector options at once, instead of ``preset``
         and its overrides."""
@@ -101,14 +115,23 @@ class ProcessorConfig:
                                        arc_length=arc_length, score=score, nms=nms,
                                        nms_ties=nms_ties, prefilter=prefilter)
         for name, value in (("registered_rams", registered_rams), ("keypoints", keypoints),
-                            ("ecp5_block_rams", ecp5_block_rams)):
+                            ("ecp5_block_rams", ecp5_block_rams), ("harris", harris)):
             if not isinstance(value, bool):
                 raise ValueError(f"{name} must be True or False, not {value!r}")
         if ecp5_block_rams and not registered_rams:
             raise ValueError("ecp5_block_rams needs registered_rams: the DP16KD output "
                              "register is the register behind each read")
+        grid_max_per_cell = spec.check_integer("grid_max_per_cell", grid_max_per_cell, least=0,
+                                               most=GRID_MAX_PER_CELL_LIMIT)
+        if grid_max_per_cell and not keypoints:
+            raise ValueError("grid_max_per_cell needs keypoints=True: the grid selects from the "
+                             "keypoint list")
+        if harris and not (keypoints and options.nms):
+            raise spec.ParameterError("harris", "needs the keypoint list and an NMS of 3 or 5 "
+                                                "(the 9 x 9 neighbourhood must have arrived by "
+                                                "the time a pixel leaves the NMS)")
         return cls(max_width, max_height, options, lanes, registered_rams, keypoints,
-                   ecp5_block_rams)
+                   ecp5_block_rams, grid_max_per_cell, harris)
 
     def check_frame(self, width, height):
         """Reject a frame size this processor does not take (it would count the frame as
@@ -178,6 +201,17 @@ class ProcessorConfig:
                                             lanes=lanes, ecp5_block_rams=self.ecp5_block_rams)),
         }
 
+    def harris_sums(self):
+        """The Harris unit beside the pipeline (``harris``): (its class, its parameters). It
+        takes the beats the window takes and delivers each output pixel's sums with that
+        pixel's beat out of the NMS."""
+        behind_front = list(self.stages().values())[1:]
+        return HarrisSums, dict(
+            latency=sum(stage.latency_for(**parameters) for stage, parameters in behind_front),
+            lag=self.lag, lag_beats=self.lag_beats, max_width=self.max_width,
+            max_height=self.max_height, lanes=self.lanes,
+            registered_rams=self.registered_rams, ecp5_block_rams=self.ecp5_block_rams)
+
     @property
     def latency(self):
         """Clock cycles from a pixel entering to its beat leaving with no stalls, on top of
@@ -227,9 +261,12 @@ class FastProcessor(wiring.Component):
     survives NMS (x, y, score, count) and an end beat per frame. Each output has a queue of
     its own: a stall on either holds the other back once its queue is full (a few beats), and
     the input too.
-    ``threshold``, ``width`` (a multiple of ``lanes``) and ``height`` are runtime inputs
-    sampled with each SOF: a frame takes them as they were in the cycle before its SOF is
-    taken. ``errors`` counts malformed frames.
+    ``threshold``, ``width`` (a multiple of ``lanes``) and ``height`` are runtime inputs: a
+    frame takes them as they were in the cycle before its SOF is taken, whatever they are in
+    any other cycle (docs/spec.md, "Runtime inputs"). ``errors`` counts malformed frames.
+    With ``grid_max_per_cell``, ``cell_width``, ``cell_height`` and ``per_cell`` are taken the
+    same way, and ``keypoints`` gives the best ``per_cell`` keypoints of each cell
+    (:mod:`.stages.grid`).
     """
 
     def __init__(self, config=None, **parameters):
@@ -246,8 +283,13 @@ class FastProcessor(wiring.Component):
         self.latency = config.latency
         score = self.options.score
         listing = {"keypoints": Out(stream.Signature(keypoint_layout(
-            score, max_width=self.max_width, max_height=self.max_height)))} \
+            score, max_width=self.max_width, max_height=self.max_height,
+            harris=config.harris)))} \
             if config.keypoints else {}
+        grid = {"cell_width": In(range(self.max_width + 1)),
+                "cell_height": In(range(self.max_height + 1)),
+                "per_cell": In(range(config.grid_max_per_cell + 1))} \
+            if config.grid_max_per_cell else {}
         super().__init__({
             "i": In(stream.Signature(input_layout(self.lanes))),
             "o": Out(stream.Signature(dense_layout(score, self.lanes))),
@@ -256,6 +298,7 @@ class FastProcessor(wiring.Component):
             "width": In(range(self.max_width + 1)),
             "height": In(range(self.max_height + 1)),
             "errors": Out(16),
+            **grid,
         })
 
     def elaborate(self, platform):
@@ -266,6 +309,15 @@ class FastProcessor(wiring.Component):
             m.submodules[name] = stage
         stages = list(stages.values())
         front, nms = stages[0], stages[-1]
+        if self.config.harris:
+            stage, parameters = self.config.harris_sums()
+            m.submodules.harris = harris = stage(**parameters)
+            # Beside the window, on the front end's beats; the frame's height is latched with
+            # each SOF the front end takes, as there.
+            m.d.comb += [harris.i.valid.eq(front.o.valid), harris.i.payload.eq(front.o.payload),
+                         harris.height.eq(self.height),
+                         harris.start.eq(front.i.valid & front.i.ready & front.i.payload.sof)]
+            stages.append(harris)
 
         wiring.connect(m, wiring.flipped(self.i), front.i)
         m.d.comb += [
@@ -290,14 +342,16 @@ class FastProcessor(wiring.Component):
         queues = [queue]
         if self.config.keypoints:
             m.submodules.keypoint_queue = keypoint_queue = SyncFIFOBuffered(
-                width=queued_layout(score, lanes).size, depth=OUTPUT_QUEUE_DEPTH)
+                width=queued_layout(score, lanes, self.config.harris).size,
+                depth=OUTPUT_QUEUE_DEPTH)
             queues.append(keypoint_queue)
         advance = _enable_copies(m, [each.w_level for each in queues], len(stages))
         # Each stage stalls on its own copy of the enable (they are equal on every cycle), so
         # the ready between two stages is not a wire any more; valid and payload are.
         for stage, enable in zip(stages, advance):
             m.d.comb += stage.o.ready.eq(enable)
-        for upstream, downstream in zip(stages, stages[1:]):
+        chain = stages[:-1] if self.config.harris else stages
+        for upstream, downstream in zip(chain, chain[1:]):
             m.d.comb += [downstream.i.valid.eq(upstream.o.valid),
                          downstream.i.payload.eq(upstream.o.payload)]
         pixels = Signal(dense_layout(score, lanes))
@@ -318,17 +372,50 @@ class FastProcessor(wiring.Component):
         # and whether any of its lanes is a corner. A stall of either reader holds the other
         # back once that one's queue is full, and the pipeline and the input with it.
         m.submodules.keypoint_list = keypoints = KeypointList(
-            score=score, lanes=lanes, max_width=self.max_width, max_height=self.max_height)
-        queued = Signal(queued_layout(score, lanes))
+            score=score, lanes=lanes, max_width=self.max_width, max_height=self.max_height,
+            harris=self.config.harris)
+        queued = Signal(queued_layout(score, lanes, self.config.harris))
         m.d.comb += [
             queued.pixels.eq(pixels),
             queued.eof.eq(nms.o.payload[lanes - 1].eof),
             queued.any_corner.eq(Cat(out.pixel.corner for out in nms.o.payload) != 0),
+            *([queued.harris.eq(harris.o.payload)] if self.config.harris else []),
             keypoint_queue.w_data.eq(queued),
             keypoint_queue.w_en.eq(emit),
             keypoints.i.valid.eq(keypoint_queue.r_rdy),
             keypoints.i.payload.eq(keypoint_queue.r_data),
             keypoint_queue.r_en.eq(keypoints.i.ready),
         ]
-        wiring.connect(m, keypoints.o, wiring.flipped(self.keypoints))
+        if not self.config.grid_max_per_cell:
+            wiring.connect(m, keypoints.o, wiring.flipped(self.keypoints))
+            return m
+        self._grid(m, keypoints.o, front.i)
         return m
+
+    def _grid(self, m, listed, front):
+        """The grid between the keypoint list and the ``keypoints`` output, and its settings:
+        as they were in the cycle before each SOF is taken, queued until the frame's end beat
+        has left the grid. An SOF waits while the queue is full."""
+        config = self.config
+        m.submodules.grid = grid = KeypointGrid(
+            listed.payload.shape(), rank="score", max_per_cell=config.grid_max_per_cell,
+            max_width=self.max_width, max_height=self.max_height)
+        settings = Cat(self.cell_width, self.cell_height, self.per_cell)
+        m.submodules.grid_settings = queue = SyncFIFOBuffered(width=len(settings),
+                                                               depth=GRID_FRAMES)
+        before = Signal.like(settings)
+        m.d.sync += before.eq(settings)
+        # The handshake into the front end, connected in elaborate, redriven here (the later
+        # assignment wins): only with a grid does the input's ready depend on its SOF flag.
+        # The rank is the score until the keypoint beat carries another response.
+        waits = self.i.payload.sof & ~queue.w_rdy
+        m.d.comb += [
+            front.valid.eq(self.i.valid & ~waits),
+            self.i.ready.eq(front.ready & ~waits),
+            queue.w_en.eq(front.valid & front.ready & self.i.payload.sof),
+            queue.w_data.eq(before),
+            Cat(grid.cell_width, grid.cell_height, grid.per_cell).eq(queue.r_data),
+            queue.r_en.eq(grid.frame_done),
+        ]
+        wiring.connect(m, listed, grid.i)
+        wiring.connect(m, grid.o, wiring.flipped(self.keypoints))
