@@ -83,20 +83,20 @@ CHECKS = (
     Check("window_max_threshold_best", "4 per-window logic", "MaxThresholdScore from free "
           "arc minima", lambda: BestArcBench(arc_length=9), "prove", 6),
     # FrameSync's properties read its flags and counts, not the pixels it passes on: run cut
-    # to them (32.6 s of CPU cut; uncut, over 300 s of wall time on a loaded machine).
+    # to them (32.6 s of CPU cut, 69.7 s uncut).
     Check("conservation_framesync", "2 conservation", "FrameSync, lanes 4, lag 3 (nms 0), "
           "12 x 7 frames, max_width 12", lambda: FrameSyncBench(**FRAME_SYNC), "bmc", 34,
           cone=True),
     Check("conservation_keypoints", "2 conservation", "KeypointList, lanes 1, sad, "
           "max_width 8, max_height 8", lambda: KeypointListBench(
               score="sad", lanes=1, max_width=8, max_height=8), "bmc", 20),
-    # The processor's frame flags and beats, not its pixels or scores: cut (6.3 s of CPU; uncut,
-    # over 300 s of wall time on a loaded machine).
+    # The processor's frame flags and beats, not its pixels or scores: cut (6.3 s of CPU,
+    # 21.5 s uncut).
     Check("conservation_processor_frame", "2 conservation", "processor, lanes 4, nms 0, no "
           "keypoint list, max_width 12, max_height 7: one 12 x 7 frame, no gaps or stalls",
           lambda: ProcessorFrameBench(FRAME_PROCESSOR, width=12, height=7), "bmc",
           FRAME_PROCESSOR.cycles_per_frame(12, 7) + 2, cone=True),
-    # Cut, as conservation_framesync (7.7 s of CPU).
+    # Cut, as conservation_framesync (7.7 s of CPU, 18.4 s uncut).
     Check("recovery_framesync", "3 recovery", "FrameSync, lanes 4, lag 3 (nms 0), 6 cycles "
           "of garbage, then 12 x 7 frames", lambda: RecoveryBench(**FRAME_SYNC, garbage=6),
           "bmc", 30, cone=True),
