@@ -4,6 +4,8 @@ the table ``make formal`` runs and ``tests/formal`` runs a test per row of."""
 from dataclasses import dataclass
 
 from ..gateware import ProcessorConfig
+from ..gateware.layouts import CIRCLE_SIZE
+from ..gateware.stages.score import ARC_MINIMA_LATENCY, MaxThresholdScore
 from .driver import run_sby
 from .properties.axi_lite import AxiLiteBench
 from .properties.conservation import (
@@ -77,10 +79,14 @@ CHECKS = (
     # max-threshold in two halves (properties/window.py): the arc minima one arc a step,
     # complete in a bounded check of the pipeline's latency + 16 steps; then the maximum
     # over the arcs from free arc minima.
+    # Deep enough for the last arc's step (ArcMinimaBench), and for the score behind the
+    # minima plus the cycle the induction steps from (BestArcBench).
     Check("window_max_threshold_arcs_n9", "4 per-window logic", "MaxThresholdScore's arc "
-          "minima, n = 9, one arc a step", lambda: ArcMinimaBench(arc_length=9), "bmc", 18),
+          "minima, n = 9, one arc a step", lambda: ArcMinimaBench(arc_length=9), "bmc",
+          ARC_MINIMA_LATENCY + CIRCLE_SIZE),
     Check("window_max_threshold_best", "4 per-window logic", "MaxThresholdScore from free "
-          "arc minima", lambda: BestArcBench(arc_length=9), "prove", 6),
+          "arc minima", lambda: BestArcBench(arc_length=9), "prove",
+          MaxThresholdScore.latency_for(arc_length=9) + 1),
     Check("conservation_framesync", "2 conservation", "FrameSync, lanes 4, lag 3 (nms 0), "
           "12 x 7 frames, max_width 12", lambda: FrameSyncBench(**FRAME_SYNC), "bmc", 34),
     Check("conservation_keypoints", "2 conservation", "KeypointList, lanes 1, sad, "

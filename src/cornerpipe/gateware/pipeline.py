@@ -144,19 +144,16 @@ def minimum(a, b):
     return Mux(a < b, a, b)
 
 
-def pipelined_tree(m, values, combine, name, levels_per_stage=1, register_after=None):
+def pipelined_tree(m, values, combine, name, levels_per_stage=1):
     """Reduce ``values`` with a balanced tree of ``combine``, with a register after every
-    ``levels_per_stage`` levels (or after the levels in ``register_after``, counted from 1) and
-    after the last. Returns (result, latency in cycles)."""
+    ``levels_per_stage`` levels and after the last. Returns (result, latency in cycles)."""
     values = list(values)
     level = latency = 0
     while len(values) > 1:
         paired = [combine(values[k], values[k + 1]) for k in range(0, len(values) - 1, 2)]
         values = paired + values[len(paired) * 2:]
         level += 1
-        stage_ends = (level % levels_per_stage == 0) if register_after is None \
-            else level in register_after
-        if stage_ends or len(values) == 1:
+        if level % levels_per_stage == 0 or len(values) == 1:
             registered = []
             for index, value in enumerate(values):
                 register = Signal(value.shape(), name=f"{name}_l{level}_{index}", **DATA)

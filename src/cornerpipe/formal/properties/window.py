@@ -18,7 +18,7 @@ from amaranth.hdl import Assert, Assume, C, Cat, Elaboratable, Module, Mux, Rese
 from ...gateware.layouts import BOUND_COPIES, CIRCLE_SIZE, PIXEL_BITS, term, terms_layout
 from ...gateware.pipeline import delayed
 from ...gateware.stages.candidate import Candidate
-from ...gateware.stages.score import MaxThresholdScore, arc_minima
+from ...gateware.stages.score import ARC_MINIMA_LATENCY, MaxThresholdScore, arc_minima
 from ...gateware.stages.thresholder import Thresholder
 from .common import counting_up_to, free
 
@@ -300,18 +300,16 @@ class ArcMinimaBench(Elaboratable):
 
 class FreeArcMinima(MaxThresholdScore):
     """MaxThresholdScore whose arc minima are ``minima``, values a bench chooses: the
-    minima of the beat that came in ``ARC_LATENCY`` cycles before (the arc minima's own
-    latency), so that the rest of the tree runs as in the stage."""
-
-    ARC_LATENCY = 2
+    minima of the beat that came in ``ARC_MINIMA_LATENCY`` cycles before (the arc minima's
+    own latency), so that the rest of the tree runs as in the stage."""
 
     def __init__(self, *, arc_length):
         self.minima = [Signal(PIXEL_BITS, name=f"arc_minimum{k}") for k in range(CIRCLE_SIZE)]
         super().__init__(arc_length=arc_length)
 
     def arc_minima(self, m, beat):
-        return ([delayed(m, minimum, self.ARC_LATENCY, f"free_arc{k}")
-                 for k, minimum in enumerate(self.minima)], self.ARC_LATENCY)
+        return ([delayed(m, minimum, ARC_MINIMA_LATENCY, f"free_arc{k}")
+                 for k, minimum in enumerate(self.minima)], ARC_MINIMA_LATENCY)
 
 
 class BestArcBench(Elaboratable):

@@ -1,15 +1,16 @@
 """The corner score trees, chosen at generation time: ``sad`` (Kraft 2008 eq. 1) or
 ``max-threshold`` (OpenCV's)."""
 
-from amaranth.hdl import Signal
+from amaranth.hdl import Cat, Mux, Signal
 from amaranth.lib import stream
 from amaranth.lib.wiring import In, Out
 
-from ...spec import SCORE_BITS, SCORES
+from ...spec import SCORE_BITS, SCORES, arcs
 from ..layouts import CIRCLE_SIZE, PIXEL_BITS, score_layout, term, terms_layout
 from ..pipeline import DATA, Stage, delayed, maximum, minimum, pipelined_tree
 
-__all__ = ["SadScore", "MaxThresholdScore", "arc_minima", "SCORE_STAGES", "score_stage"]
+__all__ = ["SadScore", "MaxThresholdScore", "arc_minima", "ARC_MINIMA_LATENCY", "SCORE_STAGES",
+           "score_stage"]
 
 
 class _ScoreStage(Stage):
@@ -70,30 +71,42 @@ class MaxThresholdScore(_ScoreStage):
     ``max over arcs of (min term on the arc) + t - 1``, over both polarities. A pixel is never
     both bright and dark, so an arc is all bright, all dark or neither, and its best term is
     the minimum of its margins where it is all of one polarity, else 0: the minima run over
-    the margins once for both polarities, beside the ANDs of each polarity's flags, which mask
-    them at the end. The arc minima come from minima over 2, 4 and 8 neighbours (doubling),
-    and an arc of n = 8 + k is the minimum of the two 8-runs starting at its first and at its
-    (n - 8)th pixel.
+    the margins once for both polarities, and a mask per arc, whether its flags are all of one
+    polarity, clears the others at the end. The arc minima come from minima over 2, 4 and 8
+    neighbours (doubling), and an arc of n = 8 + k is the minimum of the two 8-runs starting
+    at its first and at its (n - 8)th pixel.
 
-    Latency: 5 cycles (runs of 2 and 4; runs of 8 and the 16 masked arc minima; the maximum
-    over the arcs, 4 levels in 3 cycles). Stall rule: ``i.ready`` follows ``o.ready``.
+    One comparison per cycle, as the ``sad`` tree has one adder per cycle: a minimum or a
+    maximum is a carry chain (the comparison) and a LUT (the choice), and two of them in one
+    cycle were the ``opencv`` preset's critical path (97.5 against 146.1 MHz on the iCE40
+    HX8K). The last maximum adds t - 1 to both of its inputs beside the comparison, so the
+    sum is no third step.
+
+    Latency: 8 cycles (runs of 2, 4 and 8; the 16 masked arc minima; the maximum over the
+    arcs, 4 levels, the last with t - 1 added). Stall rule: ``i.ready`` follows ``o.ready``.
     """
 
     score = "max-threshold"
 
     @staticmethod
     def latency_for(*, arc_length):
-        return 5
+        return ARC_MINIMA_LATENCY + 4
 
     def tree(self, m, beat):
         minima, latency = self.arc_minima(m, beat)
-        best, tree_latency = pipelined_tree(m, minima, maximum, "best_arc",
-                                            register_after={1, 3})
-        threshold = delayed(m, beat.threshold, latency + tree_latency, "threshold",
-                            shape=PIXEL_BITS, **DATA)
-        score = Signal(SCORE_BITS[self.score])
-        m.d.comb += score.eq(best + threshold - 1)
-        return score, latency + tree_latency
+        half = CIRCLE_SIZE // 2
+        # Maxima over each half of the arcs, then the last level by hand (see the docstring).
+        (first, tree_latency), (second, _) = (
+            pipelined_tree(m, minima[start:start + half], maximum, f"best_arc_{start}")
+            for start in (0, half))
+        latency += tree_latency
+        # t - 1 in 8 bits: the score's low bits, all that is kept, are the same.
+        less_one = Signal(PIXEL_BITS)
+        m.d.comb += less_one.eq(beat.threshold - 1)
+        less_one = delayed(m, less_one, latency, "threshold_less_one", **DATA)
+        score = Signal(SCORE_BITS[self.score], **DATA)
+        m.d.sync += score.eq(Mux(first > second, first + less_one, second + less_one))
+        return score, latency + 1
 
     def arc_minima(self, m, beat):
         # A method of its own, so that the formal bench of the rest of the tree can put free
@@ -101,33 +114,32 @@ class MaxThresholdScore(_ScoreStage):
         return arc_minima(m, beat, arc_length=self.arc_length)
 
 
+#: The cycles :func:`arc_minima` takes: runs of 2, 4 and 8, then the masked arc minima.
+ARC_MINIMA_LATENCY = 4
+
+
 def arc_minima(m, beat, *, arc_length):
     """The first half of :class:`MaxThresholdScore`'s tree, on ``beat`` (a ``terms_layout``
     value): each arc's smallest margin where the arc is all of one polarity, else 0, in the
-    order of the arcs' first pixels; and the cycles they took."""
+    order of the arcs' first pixels; and the cycles they took (``ARC_MINIMA_LATENCY``)."""
     size = CIRCLE_SIZE
-    # (the minimum margin, and per polarity whether all flags are set) of each run
-    runs = [beat.margin[k] for k in range(size)]
-    complete = {"bright": [beat.bright[k] for k in range(size)],
-                "dark": [beat.dark[k] for k in range(size)]}
-    for span in (1, 2, 4):  # runs of 2, 4, 8
-        runs = [minimum(runs[k], runs[(k + span) % size]) for k in range(size)]
-        for polarity, flags in complete.items():
-            complete[polarity] = [flags[k] & flags[(k + span) % size] for k in range(size)]
-        if span == 2:
-            runs = [delayed(m, run, 1, f"run4_{k}", **DATA) for k, run in enumerate(runs)]
-            for polarity, flags in complete.items():
-                complete[polarity] = [delayed(m, flag, 1, f"{polarity}_run4_{k}", shape=1, **DATA)
-                                      for k, flag in enumerate(flags)]
+    # Whether each arc is all of one polarity: a few LUTs deep, so found in the first cycle
+    # and then only waiting beside the minima (16 bits, not 16 + 16 flags of each run).
+    one_polarity = Signal(size)
+    m.d.comb += one_polarity.eq(Cat(
+        Cat(beat.bright[k] for k in arc).all() | Cat(beat.dark[k] for k in arc).all()
+        for arc in arcs(arc_length)))
+    masks = delayed(m, one_polarity, ARC_MINIMA_LATENCY - 1, "one_polarity", **DATA)
+    runs = [beat.margin[k] for k in range(size)]   # the minimum margin of each run
+    for span in (1, 2, 4):  # runs of 2, 4, 8, a register behind each
+        runs = [delayed(m, minimum(runs[k], runs[(k + span) % size]), 1, f"run{2 * span}_{k}",
+                        shape=PIXEL_BITS, **DATA) for k in range(size)]
     shift = arc_length - 8
-    minima = []
-    for start in range(size):
-        other = (start + shift) % size
-        one_polarity = ((complete["bright"][start] & complete["bright"][other])
-                        | (complete["dark"][start] & complete["dark"][other]))
-        arc_minimum = minimum(runs[start], runs[other]) & one_polarity.replicate(PIXEL_BITS)
-        minima.append(delayed(m, arc_minimum, 1, f"arc_{start}", shape=PIXEL_BITS, **DATA))
-    return minima, 2  # the two registered steps above
+    minima = [delayed(m, minimum(runs[start], runs[(start + shift) % size])
+                      & masks[start].replicate(PIXEL_BITS), 1, f"arc_{start}",
+                      shape=PIXEL_BITS, **DATA)
+              for start in range(size)]
+    return minima, ARC_MINIMA_LATENCY
 
 
 #: The score stage for each score name of the spec.
