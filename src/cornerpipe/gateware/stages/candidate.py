@@ -20,7 +20,7 @@ class Candidate(Stage):
     flags need not be delayed along the score tree, only the single candidate flag. Both follow
     the stall rule on the one ``o.ready``, so they stay in step.
 
-    Latency: the score tree's (``SadScore`` and ``MaxThresholdScore`` 5 cycles). Stall rule:
+    Latency: the score tree's (``SadScore`` 5 cycles, ``MaxThresholdScore`` 8). Stall rule:
     the :class:`~..pipeline.Stage`'s.
     """
 
