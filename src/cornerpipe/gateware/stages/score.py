@@ -90,7 +90,7 @@ class MaxThresholdScore(_ScoreStage):
 
     @staticmethod
     def latency_for(*, arc_length):
-        return ARC_MINIMA_LATENCY + 4
+        return ARC_MINIMA_LATENCY + 4     # and a cycle per level of the maximum over 16 arcs
 
     def tree(self, m, beat):
         minima, latency = self.arc_minima(m, beat)
