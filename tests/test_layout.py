@@ -13,12 +13,14 @@ ARCHITECTURE = PACKAGE.parents[1] / "docs" / "architecture.md"
 
 #: What each room may import from the package (the table's last column).
 ALLOWED = {
-    "extras": set(), "spec": set(), "harris": set(), "results": {"spec"},
-    "model": {"spec", "harris", "results"}, "grid": {"spec", "results"},
-    "cpu": {"spec", "harris", "results"}, "detect": {"spec", "model", "grid", "cpu", "results"},
+    "extras": set(), "spec": set(), "harris": set(), "orb": {"spec"}, "results": {"spec"},
+    "model": {"spec", "harris", "orb", "results"}, "grid": {"spec", "results"},
+    "cpu": {"spec", "harris", "orb", "results"},
+    "detect": {"spec", "orb", "model", "grid", "cpu", "results"},
     "images": {"spec", "extras"}, "files": set(), "tools": set(), "batch": {"extras"},
     "inputs": {"spec", "images"},
     "quality": {"spec", "detect", "images", "files", "batch"},
+    "tracking": {"spec", "detect", "cpu", "orb", "boards"},
     "gateware": {"spec"},
     "sim": {"spec", "results", "gateware", "files", "tools"},
     "synth": {"spec", "gateware", "sim", "files", "tools", "images", "batch"},

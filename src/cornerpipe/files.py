@@ -16,7 +16,8 @@ import tempfile
 from pathlib import Path
 
 __all__ = ["write_text", "json_text", "write_json", "csv_text", "json_line", "place",
-           "Staging", "staged_for", "CsvWriter", "JsonLinesWriter", "JsonListWriter"]
+           "Staging", "staged_for", "CsvWriter", "JsonLinesWriter", "JsonListWriter",
+           "NpzWriter"]
 
 
 def _beside(target):
@@ -184,6 +185,54 @@ class JsonListWriter(_Appender):
 
     def end(self):
         self._file.write("\n]}\n")
+
+
+class NpzWriter:
+    """Every image's corners as arrays in one ``.npz`` (``-``: standard output), written when
+    closed: ``images`` (the names, in order), ``image`` (each corner's index into them), ``x``,
+    ``y``, ``score``, and ``harris``, ``angle`` and ``descriptors`` ((N, 32) uint8) when every
+    image's corners have them. Like the other writers' files, it is written beside ``path``
+    and moved onto it on :meth:`close` (``keep``), or not written at all.
+
+    A record comes as (name, Corners)."""
+
+    def __init__(self, path):
+        self._path, self._names, self._parts, self._closed = path, [], [], False
+
+    def add(self, record):
+        name, corners = record
+        self._names.append(name)
+        self._parts.append(corners)
+
+    def close(self, keep=True):
+        """Write the arrays (``keep``) or nothing; once closed, closing again does nothing."""
+        import numpy as np
+
+        if self._closed:
+            return
+        self._closed = True
+        if not keep:
+            return
+        parts = self._parts
+        arrays = {"images": np.array(self._names, dtype=str),
+                  "image": np.repeat(np.arange(len(parts), dtype=np.int32),
+                                     [len(part) for part in parts])}
+        given = [name for name in ("harris", "angle", "descriptors")
+                 if parts and all(getattr(part, name) is not None for part in parts)]
+        for name in ["x", "y", "score", *given]:
+            arrays[name] = (np.concatenate([getattr(part, name) for part in parts]) if parts
+                            else np.zeros(0, dtype=np.int32))
+        if str(self._path) == "-":
+            np.savez(sys.stdout.buffer, **arrays)
+            return
+        target = _target(self._path)
+        written, descriptor = _beside(target)
+        try:
+            with open(descriptor, "wb") as file:   # np.savez would add .npz to another name
+                np.savez(file, **arrays)
+            place(written, target)
+        finally:
+            written.unlink(missing_ok=True)
 
 
 class Staging:

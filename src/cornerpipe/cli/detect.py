@@ -8,6 +8,7 @@ from ..batch import default_jobs
 from ..results import CSV_HARRIS_HEADER, CSV_HEADER, RANKS
 from . import runner
 from .options import (
+    UsageError,
     add_command,
     add_detection_options,
     add_grid_options,
@@ -31,6 +32,7 @@ def add_parser(subparsers):
 
 def _arguments(parser):
     from ..detect import BACKENDS, DEFAULT_BACKEND
+    from ..orb import DEFAULT_EDGE as ORB_EDGE
     add_image_options(parser)
     add_detection_options(parser)
     add_mask_option(parser)
@@ -49,6 +51,20 @@ def _arguments(parser):
                         help="give each corner its Harris response, as OpenCV's ORB computes "
                              "it: a harris field in --json/--jsonl, a harris column in --csv")
     add_grid_options(parser)
+    group = parser.add_argument_group("features")
+    group.add_argument("--features", choices=("orb",),
+                       help="orb: ORB features at one level, OpenCV's (angle, Harris response "
+                            "and descriptor in the records; needs --preset opencv)")
+    group.add_argument("--edge", type=int, default=ORB_EDGE, metavar="E",
+                       help="with --features orb: keep the keypoints at least E pixels from "
+                            "every edge, ORB's edgeThreshold (default %(default)s)")
+    group.add_argument("--nfeatures", type=positive_int, metavar="N",
+                       help="with --features orb: ORB's nfeatures, the 2N corners of highest "
+                            "score, then the N of highest Harris response (default: all)")
+    group.add_argument("--npz", metavar="FILE",
+                       help="write every image's corners as arrays in one .npz: images, image "
+                            "(each corner's index into images), x, y, score, and harris, angle "
+                            "and descriptors when the corners have them ('-' for stdout)")
     group = parser.add_argument_group("throughput")
     add_jobs_option(group, "images detected")
     add_scheduler_option(group, "the batch", "the files")
@@ -57,13 +73,25 @@ def _arguments(parser):
 def run(args):
     params, mask = params_from_args(args), mask_from_args(args)
     grid = grid_from_args(args, params)
+    if args.features == "orb":
+        from ..detect import orb_params
+        if grid is not None:
+            raise UsageError("--grid does not go with --features orb (OpenCV's ORB at one level "
+                             "has no grid)")
+        params, _, _ = orb_params(params, args.edge, args.nfeatures)
     jobs = args.jobs if args.jobs is not None else default_jobs()
     if args.backend == "cpu" and args.scheduler is None:
         _warm_up_cpu(runner.Feedback(args.quiet, True))
-    harris = args.harris or args.rank == "harris"
+        if args.features == "orb":
+            from ..cpu import warm_up_features
+            warm_up_features()   # keeps the ORB kernels' loading out of the first image's time
+    # ORB features always carry ORB's Harris response.
+    harris = args.harris or args.rank == "harris" or args.features == "orb"
     task = functools.partial(_task, params=params, backend=args.backend,
                              max_corners=args.max_corners, mask=mask, rank=args.rank,
-                             harris=harris, grid=grid, from_16_bit=args.from_16_bit,
+                             harris=harris, grid=grid, features=args.features,
+                             orb_options=dict(edge=args.edge, nfeatures=args.nfeatures),
+                             from_16_bit=args.from_16_bit,
                              formats=runner.output_formats(args))
 
     described = params.describe() if grid is None else f"{params.describe()}, {grid.describe()}"
@@ -77,11 +105,12 @@ def run(args):
                                 csv_header=CSV_HARRIS_HEADER if harris else CSV_HEADER)
 
 
-def _task(work, *, params, backend, max_corners, mask, rank, harris, grid, from_16_bit,
-          formats):
+def _task(work, *, params, backend, max_corners, mask, rank, harris, grid, features,
+          orb_options, from_16_bit, formats):
     """Load, detect and (for ``--overlay``) draw one image: what runs on a thread or a Dask
     worker. ``work`` is an (Item, {option: path}) pair."""
     from ..detect import detect
+    from ..detect import features as orb_features
     from ..spec import ParameterError
     item, paths = work
     image, unusable = runner.read(item, from_16_bit)
@@ -89,8 +118,13 @@ def _task(work, *, params, backend, max_corners, mask, rank, harris, grid, from_
         return unusable
     start = time.perf_counter()
     try:
-        corners = detect(image.pixels, params, backend=backend, max_corners=max_corners,
-                         mask=mask, rank=rank, harris=harris, grid=grid)
+        if features == "orb":
+            corners = orb_features(image.pixels, params, backend=backend, **orb_options)
+            corners = corners if mask is None else corners.within(mask)
+            corners = corners if max_corners is None else corners.strongest(max_corners, rank)
+        else:
+            corners = detect(image.pixels, params, backend=backend, max_corners=max_corners,
+                             mask=mask, rank=rank, harris=harris, grid=grid)
     except ParameterError as error:   # a --mask of another size than this image's
         return runner.Outcome(image.name, note=image.note,
                               problem=f"{image.name}: {error.worded(option_name)}")
