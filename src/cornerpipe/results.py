@@ -183,16 +183,6 @@ class Corners:
         masks) is non-zero, in the same order."""
         return self[check_mask(mask, (self.height, self.width))[self.y, self.x]]
 
-    def _rank_key(self, rank):
-        if rank not in RANKS:
-            raise ParameterError("rank", f"must be one of {', '.join(RANKS)}, not {rank!r}")
-        if rank == "score":
-            return self.score.astype(np.int64)
-        if self.harris_exact is None:
-            raise ParameterError("rank", "'harris' needs corners with their Harris responses "
-                                         "(detect(..., harris=True))")
-        return self.harris_exact
-
     def __eq__(self, other):
         if not isinstance(other, Corners):
             return NotImplemented

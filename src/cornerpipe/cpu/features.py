@@ -21,7 +21,7 @@ from numba import njit
 
 from .. import orb, spec
 from .driver import cpu_corners
-from .harris import cpu_harris
+from .harris import cpu_harris, mirrored
 from .intrinsics import fma
 
 __all__ = ["cpu_features", "warm_up_features"]
@@ -44,16 +44,6 @@ assert orb.BINS == 32   # _bins counts 8 bins per quadrant
 _OFFSETS = np.ascontiguousarray(orb.ROTATED_PATTERN, dtype=np.int64)
 
 
-@njit(cache=True, inline="always")
-def _mirror(index, size):
-    # BORDER_REFLECT_101 for an index at most size - 1 beyond the picture.
-    if index < 0:
-        return -index
-    if index >= size:
-        return 2 * size - 2 - index
-    return index
-
-
 @njit(cache=True)
 def _blur(image, out):
     """orb.blur of ``image`` into ``out`` (its shape): the row sums of rows y - 3 .. y + 3,
@@ -68,7 +58,7 @@ def _blur(image, out):
     sums = np.empty(width, dtype=np.float32)
     total = np.empty(width, dtype=np.float32)
     for y in range(-2 * _RADIUS, height):   # row sums from row -3 on, output from row 0
-        row = image[_mirror(y + _RADIUS, height)]
+        row = image[mirrored(y + _RADIUS, height)]
         for x in range(width):
             pixels[x] = row[x]
         for x in range(_RADIUS, width - _RADIUS):
@@ -83,7 +73,7 @@ def _blur(image, out):
             x = end if end < _RADIUS else width - 2 * _RADIUS + end
             part = np.float32(0)
             for k in range(span):
-                part = fma(np.float32(row[_mirror(x + k - _RADIUS, width)]), _TAPS[k], part)
+                part = fma(np.float32(row[mirrored(x + k - _RADIUS, width)]), _TAPS[k], part)
             sums[x] = part
         ring[(y + _RADIUS + span) % span] = sums
         if y < 0:

@@ -9,7 +9,7 @@ from numba import njit
 
 from .. import harris
 
-__all__ = ["sums_kernel", "harris_sums", "cpu_harris"]
+__all__ = ["sums_kernel", "harris_sums", "cpu_harris", "mirrored"]
 
 # The loop below spells out OpenCV's derivative; the spec's tables must be that one.
 assert harris.DERIVATIVE_X == ((-1, 0, 1), (-2, 0, 2), (-1, 0, 1))
@@ -18,8 +18,9 @@ _REACH = harris.REACH
 
 
 @njit(cache=True, inline="always")
-def _mirrored(k, size):
-    """BORDER_REFLECT_101 for the one pixel past an edge that a corner's block reads."""
+def mirrored(k, size):
+    """BORDER_REFLECT_101 for an index at most ``size - 1`` past an edge: the one pixel a
+    corner's block reads past it here, or the samples of an ORB patch (:mod:`.features`)."""
     if k < 0:
         return -k
     if k >= size:
@@ -37,8 +38,8 @@ def sums_kernel(image, xs, ys, out):
     for n in range(xs.shape[0]):
         # The corner's 9 x 9 neighbourhood, copied once: each pixel is read by six derivatives.
         for k in range(side):
-            rows[k] = _mirrored(ys[n] - _REACH + k, height)
-            columns[k] = _mirrored(xs[n] - _REACH + k, width)
+            rows[k] = mirrored(ys[n] - _REACH + k, height)
+            columns[k] = mirrored(xs[n] - _REACH + k, width)
         for j in range(side):
             for i in range(side):
                 around[j, i] = image[rows[j], columns[i]]
