@@ -34,8 +34,8 @@ def real_image(request):
 
 
 #: The tool-heavy kinds of test (pyproject.toml's markers), in the order ``make test`` starts
-#: them: under ``pytest -n 2 --dist loadgroup`` each worker takes the next test when it is
-#: done, so the tests of minutes go first and the many quick ones even out the end.
+#: them: under ``pytest -n 2`` each worker takes the next tests when it is done, so the tests
+#: of minutes go first and the many quick ones even out the end.
 SLOW_FIRST = ("synth", "install", "formal", "cocotb", "verilator", "amaranth_sim")
 
 
@@ -47,7 +47,7 @@ def _rank(item):
 def pytest_configure(config):
     # pytest-xdist registers its mark; without it (``-p no:xdist``) the mark is still known.
     config.addinivalue_line("markers", "xdist_group(name): run on one xdist worker with the "
-                            "other tests of its group (make test's --dist loadgroup)")
+                            "other tests of its group under --dist loadgroup)")
 
 
 def pytest_collection_modifyitems(items):
