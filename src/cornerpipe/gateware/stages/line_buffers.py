@@ -57,6 +57,20 @@ class LineBuffers(Stage):
             "o": Out(stream.Signature(columns_layout(value_shape, count, rest_shape))),
         }, count=count, depth=depth, rest_shape=rest_shape, registered=registered, ecp5=ecp5)
 
+    def fed_by(self, beats, ready):
+        """The statements that feed these buffers from ``beats``, a stream of pixel beats
+        (``pixels``, ``threshold``, ``tags``), carrying the threshold and tags as ``rest``, and
+        take ``ready`` from what reads the columns: what a stage that keeps lines of the
+        picture does first."""
+        return [
+            self.i.valid.eq(beats.valid),
+            self.i.payload.value.eq(beats.payload.pixels),
+            self.i.payload.line_end.eq(beats.payload.tags[0].line_end),
+            self.i.payload.rest.threshold.eq(beats.payload.threshold),
+            self.i.payload.rest.tags.eq(beats.payload.tags),
+            self.o.ready.eq(ready),
+        ]
+
     def _lanes(self):
         """The memory word, and per lane a function that takes the lane's part of a value, or
         of a word (its lines, newest first), or of a column: a word is laid out by lanes, as

@@ -71,14 +71,7 @@ class Prefilter(Stage):
             data.ArrayLayout(PIXEL_BITS, lanes), **_line_buffers(
                 name=self.name, max_width=self.max_width, lanes=lanes,
                 registered_rams=self.registered_rams, ecp5_block_rams=self.ecp5_block_rams)))
-        m.d.comb += [
-            lines.i.valid.eq(self.i.valid),
-            lines.i.payload.value.eq(self.i.payload.pixels),
-            lines.i.payload.line_end.eq(self.i.payload.tags[0].line_end),
-            lines.i.payload.rest.threshold.eq(self.i.payload.threshold),
-            lines.i.payload.rest.tags.eq(self.i.payload.tags),
-            lines.o.ready.eq(self.o.ready),
-        ]
+        m.d.comb += lines.fed_by(self.i, self.o.ready)
         column = lines.o.payload.column
         # The column pass, per lane of the column just read: at most 255 x 2 ** (k - 1).
         column_sum_bits = PIXEL_BITS + len(taps) - 1

@@ -58,14 +58,7 @@ class Window(Stage):
             data.ArrayLayout(PIXEL_BITS, lanes), **_line_buffers(
                 max_width=self.max_width, lanes=lanes, registered_rams=self.registered_rams,
                 ecp5_block_rams=self.ecp5_block_rams)))
-        m.d.comb += [
-            lines.i.valid.eq(self.i.valid),
-            lines.i.payload.value.eq(self.i.payload.pixels),
-            lines.i.payload.line_end.eq(self.i.payload.tags[0].line_end),
-            lines.i.payload.rest.threshold.eq(self.i.payload.threshold),
-            lines.i.payload.rest.tags.eq(self.i.payload.tags),
-            lines.o.ready.eq(self.o.ready),
-        ]
+        m.d.comb += lines.fed_by(self.i, self.o.ready)
         column = lines.o.payload.column
         lag_beats = beats_behind(RADIUS, lanes)
 
