@@ -197,7 +197,12 @@ def test_failed_build_is_reported_and_never_reused(tmp_path, monkeypatch):
     builds = tmp_path / "cache" / "verilator"
     assert list(builds.iterdir()) == []
 
-    monkeypatch.delenv("CXX")
+    # The compiler, through a script that notes what it compiles.
+    compiled = tmp_path / "compiled.txt"
+    compiler = tmp_path / "c++"
+    compiler.write_text(f'#!/bin/sh\necho "$@" >> {compiled}\nexec g++ "$@"\n')
+    compiler.chmod(0o755)
+    monkeypatch.setenv("CXX", str(compiler))
     executable = build(processor)
     assert executable.exists()
     image = gray_image("microaneurysms")[:16, :16].copy()
@@ -205,10 +210,21 @@ def test_failed_build_is_reported_and_never_reused(tmp_path, monkeypatch):
     assert result.maps.equals(corner_maps(image, 10, backend="reference"))
     assert list(builds.iterdir()) == [executable.parent]
 
-    # A waveform needs tracing compiled in: a cache entry of its own, next to the fast one.
+    def runtime_compiles():
+        return sum("include/verilated.cpp" in line for line in compiled.read_text().splitlines())
+    assert runtime_compiles() == 1
+    # Another design with the same flags takes Verilator's runtime as the first compiled it.
+    wider = ProcessorConfig.create(max_width=32, max_height=4096)
+    build(wider)
+    assert runtime_compiles() == 1
+    assert simulate(image, 10, max_width=32).maps.equals(result.maps)
+
+    # A waveform needs tracing compiled in: a cache entry of its own, next to the fast one,
+    # and a runtime of its own.
     traced = build(processor, trace=True)
     assert traced.parent != executable.parent and executable.exists()
-    assert sorted(builds.iterdir()) == sorted([executable.parent, traced.parent])
+    assert len(list(builds.iterdir())) == 3 and traced.parent in builds.iterdir()
+    assert runtime_compiles() == 2
 
 
 def test_a_build_made_at_once_twice_is_compiled_once(tmp_path, monkeypatch):
@@ -218,12 +234,13 @@ def test_a_build_made_at_once_twice_is_compiled_once(tmp_path, monkeypatch):
     import time
 
     from cornerpipe.sim import verilator
+    monkeypatch.setenv("CORNERPIPE_CACHE_DIR", str(tmp_path / "cache"))
     compiled = []
 
     def compile_slowly(command, cwd, **options):
         compiled.append(cwd)
         time.sleep(0.5)
-        (cwd / "obj").mkdir()
+        (cwd / "obj").mkdir(exist_ok=True)
         (cwd / "obj" / "harness").write_text("built")
         return subprocess.CompletedProcess(command, 0, "", "")
     monkeypatch.setattr(verilator.subprocess, "run", compile_slowly)
