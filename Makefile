@@ -17,7 +17,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PYTHON) -m ruff check src tests benchmarks
-	$(PYTHON) -m pytest -q -n 2
+	$(PYTHON) -m pytest -q -n 2 --dist loadgroup --no-loadscope-reorder
 
 formal: $(STAMP)
 	$(PYTHON) -m cornerpipe.formal

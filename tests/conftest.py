@@ -1,6 +1,8 @@
 """Shared fixtures: the real test images, and small helpers to build hand-made patches."""
 
 import os
+import subprocess
+import sys
 
 import pytest
 
@@ -44,10 +46,30 @@ def _rank(item):
                  if item.get_closest_marker(marker)), len(SLOW_FIRST))
 
 
+#: What compiles the CPU kernels (or loads them from numba's disk cache) in a process of its
+#: own: see :func:`pytest_configure`.
+WARM_UP = ("from cornerpipe.cpu import warm_up, warm_up_features; "
+           "warm_up(); warm_up_features()")
+
+
 def pytest_configure(config):
     # pytest-xdist registers its mark; without it (``-p no:xdist``) the mark is still known.
     config.addinivalue_line("markers", "xdist_group(name): run on one xdist worker with the "
                             "other tests of its group under --dist loadgroup)")
+    # Under pytest -n, the controller has numba compile the CPU kernels once into its disk
+    # cache while the workers start on the tool-heavy tests, which do not need them; on a
+    # fresh clone each worker, and each command-line test's process, would otherwise compile
+    # them for itself.
+    if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
+        config.warm_up = subprocess.Popen([sys.executable, "-c", WARM_UP],
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def pytest_unconfigure(config):
+    warm_up = getattr(config, "warm_up", None)
+    if warm_up is not None and warm_up.poll() is None:
+        warm_up.terminate()
+        warm_up.wait()
 
 
 def pytest_collection_modifyitems(items):
