@@ -29,6 +29,14 @@ def same_build(lanes, preset):
     return pytest.mark.xdist_group(f"verilator-{lanes}-{preset}-{MAX_WIDTH}")
 
 
+@pytest.fixture
+def optimised(monkeypatch):
+    """Builds with the C++ optimised (cornerpipe.sim.verilator.OPTIMISATION) rather than the
+    suite's quick builds: the two 1-lane builds here run some eighty whole frames, where the
+    optimised loop saves more than its longer compile costs."""
+    monkeypatch.setenv("CORNERPIPE_VERILATOR_OPTIMISE", "1")
+
+
 @functools.cache
 def reference(name, threshold, preset="kraft2008"):
     """The golden model's maps of a real picture, worked out once for all the tests here."""
@@ -38,7 +46,7 @@ def reference(name, threshold, preset="kraft2008"):
 @pytest.mark.parametrize("preset", [pytest.param(preset, marks=same_build(1, preset))
                                     for preset in ("kraft2008", "opencv")])
 @pytest.mark.parametrize("name", GRAY_IMAGES)
-def test_real_image_is_bit_exact(name, preset):
+def test_real_image_is_bit_exact(name, preset, optimised):
     image = gray_image(name)
     for threshold in (20, 35):
         model = reference(name, threshold, preset)
@@ -134,7 +142,7 @@ def test_ecp5_block_rams_on_real_images(lanes):
 
 
 @same_build(1, "kraft2008")
-def test_stalls_stretch_the_frame():
+def test_stalls_stretch_the_frame(optimised):
     image = gray_image("coins")
     continuous = simulate(image, 35, max_width=MAX_WIDTH)
     stalled = simulate(image, 35, max_width=MAX_WIDTH, stalls=0.5, seed=3)
@@ -144,7 +152,7 @@ def test_stalls_stretch_the_frame():
 
 
 @same_build(1, "kraft2008")
-def test_run_reports_its_own_simulation_time():
+def test_run_reports_its_own_simulation_time(optimised):
     image = gray_image("coins")
     height, width = image.shape
     # The configuration simulate() picks for this image with MAX_WIDTH: the same build.
