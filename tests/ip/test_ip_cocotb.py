@@ -15,7 +15,12 @@ import pytest
 from cornerpipe.gateware import ProcessorConfig
 from cornerpipe.gateware.axi import IP_NAME
 from cornerpipe.ip import ip_files
-from cornerpipe.sim.verilator import PCH_INCLUDE, QUICK_BUILD, verilator_environment
+from cornerpipe.sim.verilator import (
+    PCH_INCLUDE,
+    QUICK_BUILD,
+    RuntimeObjects,
+    verilator_environment,
+)
 from cornerpipe.tools import cache_dir
 
 pytestmark = pytest.mark.cocotb
@@ -28,9 +33,28 @@ BUILDS = [dict(max_width=32, max_height=16, lanes=lanes, preset=preset,
           for lanes in (1, 4) for preset in ("kraft2008", "opencv")]
 
 
+#: What the builds compile with besides the sources: Verilator's options and make's.
+BUILD_ARGS = ["-Wno-fatal", "-Wno-lint", "-Wno-style", "-O1"]
+TIMESCALE = ("1ns", "1ps")
+
+
+def _runner(runtime):
+    """cocotb's Verilator runner, its make told to keep the runtime objects copied into the
+    build directory when ``runtime`` (a bool) says there are some."""
+    from cocotb_tools.runner import Verilator
+
+    class Runner(Verilator):
+        def _build_command(self):
+            commands = super()._build_command()
+            if runtime:
+                commands[-1].append(RuntimeObjects.MAKE_OPTION)
+            return commands
+    return Runner()
+
+
 def _build(settings, monkeypatch):
-    """The cocotb runner and its build directory for ``settings``, built if not cached."""
-    from cocotb_tools.runner import get_runner
+    """The cocotb runner and its build directory for ``settings``, built if not cached, with
+    Verilator's runtime objects from the first of these builds."""
     files = ip_files(ProcessorConfig.create(**settings))
     verilog = files[f"{IP_NAME}.v"]
     key = hashlib.sha256(json.dumps([verilog, metadata.version("cocotb"),
@@ -42,15 +66,18 @@ def _build(settings, monkeypatch):
     # The runner's make call takes no arguments; make reads them from MAKEFLAGS too. The C++
     # compiles without optimisation, as the suite's other Verilator builds: cocotb's Python,
     # not the model, sets the pace of these runs.
-    monkeypatch.setenv("MAKEFLAGS", " ".join((PCH_INCLUDE, *QUICK_BUILD)))
-    runner = get_runner("verilator")
-    if not (build_dir / IP_NAME).exists():
-        build_dir.mkdir(parents=True, exist_ok=True)
-        source = build_dir / f"{IP_NAME}.v"
-        source.write_text(verilog)
-        runner.build(sources=[source], hdl_toplevel=IP_NAME, build_dir=build_dir,
-                     build_args=["-Wno-fatal", "-Wno-lint", "-Wno-style", "-O1"],
-                     timescale=("1ns", "1ps"))
+    make_flags = " ".join((PCH_INCLUDE, *QUICK_BUILD))
+    monkeypatch.setenv("MAKEFLAGS", make_flags)
+    if (build_dir / IP_NAME).exists():
+        return _runner(False), build_dir
+    runtime = RuntimeObjects("cocotb", metadata.version("cocotb"), make_flags, *BUILD_ARGS,
+                             *TIMESCALE)
+    runner = _runner(runtime.seed(build_dir))
+    source = build_dir / f"{IP_NAME}.v"
+    source.write_text(verilog)
+    runner.build(sources=[source], hdl_toplevel=IP_NAME, build_dir=build_dir,
+                 build_args=BUILD_ARGS, timescale=TIMESCALE)
+    runtime.keep(build_dir)
     return runner, build_dir
 
 

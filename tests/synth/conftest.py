@@ -27,9 +27,8 @@ class Report(NamedTuple):
 @pytest.fixture(scope="session")
 def small_report(tmp_path_factory):
     """The report of both presets on ice40-hx8k and xc3s, one seed, and of LANE_RUNS, every run
-    made here on an empty cache (under ``--dist loadgroup`` the tests that use it stay on one
-    xdist worker and it runs once; under ``make test``'s ``-n 2`` each worker that runs one of
-    them makes its own)."""
+    made here on an empty cache (the tests that use it carry the xdist group "small_report",
+    which ``make test``'s ``--dist loadgroup`` keeps on one worker: it runs once)."""
     cache = tmp_path_factory.mktemp("report-cache")
     output = tmp_path_factory.mktemp("report") / "docs" / "results.md"
     out, err = io.StringIO(), io.StringIO()

@@ -15,6 +15,7 @@ import io
 import json
 import os
 import re
+import statistics
 import struct
 from pathlib import Path
 
@@ -81,6 +82,8 @@ def test_the_report_of_the_small_sweep(first):
     assert (lane["preset"], lane["target"], lane["lanes"], lane["top"]) == \
         ("kraft2008", "ice40-hx8k", 2, "processor")
     assert result["seeds"] == [1, 2] and len(result["fmax_mhz"]) == 2
+    assert result["median_fmax_mhz"] == pytest.approx(statistics.median(result["fmax_mhz"]))
+    assert result["mpixels_per_second"] == pytest.approx(2 * result["median_fmax_mhz"])
     assert result["timed_out_seeds"] == [] and result["timeout"] is None
     assert document["timeout_s"] == 1800 and document["timed_out"] == []
 

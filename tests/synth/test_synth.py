@@ -110,11 +110,12 @@ def check_placed(result, out, err, target):
     assert any(line.startswith(f"nextpnr-{TARGETS[target].nextpnr}") for line in err)
 
 
-def test_ice40_up5k_two_seeds(capsys, tmp_path):
-    """The small package has fewer pins than the processor's ports: the pin-limited wrapper."""
-    result, out, err = synth(capsys, tmp_path, "ice40-up5k", "--seeds", "3,5")
+def test_ice40_up5k_pin_limited(capsys, tmp_path):
+    """The small package has fewer pins than the processor's ports: the pin-limited wrapper.
+    (One seed, not the default: several seeds and their median are test_report_sweep's.)"""
+    result, out, err = synth(capsys, tmp_path, "ice40-up5k", "--seeds", "5")
     check_placed(result, out, err, "ice40-up5k")
-    assert result["seeds"] == [3, 5]
+    assert result["seeds"] == [5]
     resources = result["resources"]
     assert result["pin_limited"]
     # iCE40 has no LUT RAM: every memory is in 4 kbit blocks.

@@ -27,7 +27,7 @@ from ..gateware import TOP_NAME as TOP
 from ..tools import ToolError, cache_dir, locked
 from . import StreamRun
 
-__all__ = ["run_verilator", "build", "cached_build", "build_key",
+__all__ = ["run_verilator", "build", "cached_build", "build_key", "RuntimeObjects",
            "source_digest", "toolchain_description", "verilator_environment", "PCH_INCLUDE"]
 
 HARNESS = "harness.cpp"
@@ -270,9 +270,9 @@ def cached_build(target, name, description, write_sources, *, top, make_flags=""
         try:
             sources = write_sources(scratch)
             make = f"CXX={compiler} LINK={compiler} {make_flags} {PCH_INCLUDE}"
-            runtime = _runtime_folder(make, extra)
-            if _seed_runtime(runtime, scratch / "obj"):
-                make += f" --old-file={MAKEFILE}"
+            runtime = RuntimeObjects(make, *extra)
+            if runtime.seed(scratch / "obj"):
+                make += f" {RuntimeObjects.MAKE_OPTION}"
             command = [
                 sys.executable, "-m", "verilator", "--cc", "--exe", "--build", *sources,
                 "--top-module", top, "--prefix", "Vtop", "-o", name, "--Mdir", "obj",
@@ -289,7 +289,7 @@ def cached_build(target, name, description, write_sources, *, top, make_flags=""
                 raise ToolError(f"the Verilator build failed (exit {result.returncode}): "
                                 f"{' | '.join(line.strip() for line in lines[:3])}")
             write_json(scratch / "build.json", description)
-            _keep_runtime(scratch / "obj", runtime)
+            runtime.keep(scratch / "obj")
             shutil.move(str(built), scratch / name)
             shutil.rmtree(scratch / "obj")
             try:
@@ -303,45 +303,46 @@ def cached_build(target, name, description, write_sources, *, top, make_flags=""
     return executable
 
 
-#: Verilator's runtime library (verilated.cpp and the rest) as each build compiles it: the
-#: same for the same flags, whatever the model, and most of a small build's compile time.
-RUNTIME_OBJECTS = "verilated*.o"
-#: The makefile Verilator writes for a build, which its runtime's objects depend on.
-MAKEFILE = "Vtop.mk"
+class RuntimeObjects:
+    """Verilator's runtime library (verilated.cpp and the rest) as the builds with ``flags``
+    (make's arguments and Verilator's options) compile it: the same whatever the model, and
+    most of a small build's compile time. The first such build keeps its objects in the
+    cache; the next copy them into their object folder before make runs, newer than their
+    sources, and tell make (``--old-file``) not to remake them for the makefile Verilator has
+    just written, which they depend on."""
 
+    #: The runtime's objects in a build's object folder.
+    PATTERN = "verilated*.o"
+    #: make's option that keeps them, when they were copied in.
+    MAKE_OPTION = "--old-file=Vtop.mk"
 
-def _runtime_folder(make, extra):
-    """Where the runtime objects compiled with make's arguments ``make`` and Verilator's
-    ``extra`` options are kept, once compiled."""
-    key = build_key({"make": make, "extra": list(extra), **toolchain_description()})
-    return cache_dir() / "verilator-runtime" / key
+    def __init__(self, *flags):
+        key = build_key({"flags": list(flags), **toolchain_description()})
+        self.folder = cache_dir() / "verilator-runtime" / key
 
+    def seed(self, objects):
+        """Copy the kept objects, if any, into the object folder ``objects``; whether there
+        were any."""
+        kept = sorted(self.folder.glob(self.PATTERN))
+        objects.mkdir(parents=True, exist_ok=True)
+        for path in kept:
+            shutil.copyfile(path, objects / path.name)
+        return bool(kept)
 
-def _seed_runtime(runtime, objects):
-    """Copy the kept runtime objects, if any, into the object folder ``objects`` of a new
-    build; whether there were any. A copy is newer than its sources, so make keeps it, once
-    told (``--old-file``) not to remake it because Verilator has just written the makefile."""
-    kept = sorted(runtime.glob(RUNTIME_OBJECTS))
-    objects.mkdir()
-    for path in kept:
-        shutil.copyfile(path, objects / path.name)
-    return bool(kept)
-
-
-def _keep_runtime(objects, runtime):
-    """Keep the runtime objects of a finished build for the builds with its flags, unless
-    they are kept already."""
-    compiled = sorted(objects.glob(RUNTIME_OBJECTS))
-    if runtime.exists() or not compiled:
-        return
-    runtime.parent.mkdir(parents=True, exist_ok=True)
-    scratch = Path(tempfile.mkdtemp(prefix=f"{runtime.name}.", dir=runtime.parent))
-    for path in compiled:
-        shutil.copyfile(path, scratch / path.name)
-    try:
-        scratch.rename(runtime)
-    except OSError:         # another build kept them first
-        shutil.rmtree(scratch, ignore_errors=True)
+    def keep(self, objects):
+        """Keep the runtime objects of the finished build in ``objects``, unless kept
+        already."""
+        compiled = sorted(objects.glob(self.PATTERN))
+        if self.folder.exists() or not compiled:
+            return
+        self.folder.parent.mkdir(parents=True, exist_ok=True)
+        scratch = Path(tempfile.mkdtemp(prefix=f"{self.folder.name}.", dir=self.folder.parent))
+        for path in compiled:
+            shutil.copyfile(path, scratch / path.name)
+        try:
+            scratch.rename(self.folder)
+        except OSError:         # another build kept them first
+            shutil.rmtree(scratch, ignore_errors=True)
 
 
 def _words(values, count):
