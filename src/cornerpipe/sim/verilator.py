@@ -193,6 +193,10 @@ OPTIMISATION = ("OPT_FAST='-O2 -march=native'", "OPT_GLOBAL=-O2")
 #: environment: no optimisation, for runs of a few frames where the compiler's time is most
 #: of the cost (the test suite sets it). The model computes the same; it only runs slower.
 QUICK_BUILD = ("OPT_FAST=-O0", "OPT_SLOW=-O0", "OPT_GLOBAL=-O0")
+#: Verilator's options for a quick build: the model in one C++ file, which takes less compiler
+#: time in all than the files Verilator splits a large model into for make to compile at once
+#: (each of them parses the headers again, and they share a precompiled header made first).
+QUICK_BUILD_OPTIONS = ("--output-split", "0")
 
 
 def optimisation():
@@ -235,7 +239,7 @@ def build(config, *, trace=False, progress=None):
             (folder / name).write_bytes((Path(__file__).parent / name).read_bytes())
         return sources
 
-    extra = []
+    extra = list(QUICK_BUILD_OPTIONS) if optimisation() == QUICK_BUILD else []
     if trace:
         extra += ["--trace", "-CFLAGS", "-DCORNERPIPE_TRACE", "--timescale", TRACE_TIMESCALE]
     if config.keypoints:
