@@ -379,13 +379,13 @@ def test_no_progress_bar_when_stderr_is_not_a_terminal(capsys, tmp_path):
 
 
 def test_the_first_cpu_kernel_compile_announces_itself(tmp_path):
-    """An empty numba cache: the kernel compiles (some 10 s), and says so first."""
+    """An empty numba cache: the kernel compiles (some 30 s), and says so first."""
     image = save(tmp_path / "small.png", picture(24, 20, 1))
     child = process("detect", image, env={"NUMBA_CACHE_DIR": str(tmp_path / "numba")})
     out, err = child.communicate(timeout=300)
     assert child.returncode == 0, err
     lines = err.splitlines()
-    assert lines[0] == "compiling the CPU kernel (once per machine; about 15 s)..."
+    assert lines[0] == "compiling the CPU kernel (once per machine; about 30 s)..."
     assert lines[1].startswith("compiled the CPU kernel in ") and str(tmp_path) in lines[1]
     assert out.startswith(f"{image}: 24 x 20")
     # The next run loads the kernel from that cache, and says nothing of it however long the

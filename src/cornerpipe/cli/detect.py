@@ -135,7 +135,7 @@ def _task(work, *, params, backend, max_corners, mask, rank, harris, grid, featu
 
 
 def _warm_up_cpu(feedback):
-    """Load the CPU kernel, or compile it (once per machine, some 15 s), saying so first when
+    """Load the CPU kernel, or compile it (once per machine, some 30 s), saying so first when
     it is to be compiled (or, when numba's cache cannot tell, once it takes long enough to be
     noticed)."""
     from ..cpu import cache_state, compiled_before, warm_up
@@ -143,7 +143,7 @@ def _warm_up_cpu(feedback):
 
     def announce():
         announced.set()
-        feedback.note("compiling the CPU kernel (once per machine; about 15 s)...")
+        feedback.note("compiling the CPU kernel (once per machine; about 30 s)...")
 
     cached = compiled_before()
     timer = threading.Timer(0 if cached is False else 1.5, announce)
