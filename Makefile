@@ -4,10 +4,12 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: demo test formal install clean
 
+# --no-compile: pip does not byte-compile the thousands of modules it installs (half the
+# install's time); Python compiles the few a run imports when it first imports them.
 $(STAMP): pyproject.toml
 	test -x $(PYTHON) || python3 -m venv $(VENV)
 	$(PYTHON) -m pip install --quiet --upgrade pip 'setuptools>=77'
-	$(PYTHON) -m pip install --quiet -e '.[all,test]'
+	$(PYTHON) -m pip install --quiet --no-compile -e '.[all,test]'
 	touch $(STAMP)
 
 install: $(STAMP)
