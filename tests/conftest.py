@@ -1,8 +1,11 @@
 """Shared fixtures: the real test images, and small helpers to build hand-made patches."""
 
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
+from pathlib import Path
 
 import pytest
 
@@ -11,6 +14,7 @@ import pytest
 # of their cost. Set here, before any test, so that the command-line tests' processes get it too.
 os.environ.setdefault("CORNERPIPE_VERILATOR_OPTIMISE", "0")
 
+import warm_up
 from real_images import SQUARE_IMAGES, gray_image
 
 #: Every 512 x 512 gray image shipped in scikit-image's wheel, plus astronaut in gray.
@@ -46,11 +50,6 @@ def _rank(item):
                  if item.get_closest_marker(marker)), len(SLOW_FIRST))
 
 
-#: What compiles the CPU kernels (or loads them from numba's disk cache) in a process of its
-#: own: see :func:`pytest_configure`.
-WARM_UP = ("from cornerpipe.cpu import warm_up, warm_up_features; "
-           "warm_up(); warm_up_features()")
-
 
 def pytest_configure(config):
     # pytest-xdist registers its mark; without it (``-p no:xdist``) the mark is still known.
@@ -59,17 +58,23 @@ def pytest_configure(config):
     # Under pytest -n, the controller has numba compile the CPU kernels once into its disk
     # cache while the workers start on the tool-heavy tests, which do not need them; on a
     # fresh clone each worker, and each command-line test's process, would otherwise compile
-    # them for itself.
+    # them for itself. The warm-up is a ``cornerpipe detect`` run, which the test of the first
+    # compile reads (the workers inherit the variable that names its folder).
     if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
-        config.warm_up = subprocess.Popen([sys.executable, "-c", WARM_UP],
-                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        folder = tempfile.mkdtemp(prefix="cornerpipe-warm-up-")
+        os.environ[warm_up.FOLDER] = folder
+        config.warm_up = folder, subprocess.Popen(
+            [sys.executable, Path(__file__).with_name("warm_up.py"), folder],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def pytest_unconfigure(config):
-    warm_up = getattr(config, "warm_up", None)
-    if warm_up is not None and warm_up.poll() is None:
-        warm_up.terminate()
-        warm_up.wait()
+    folder, process = getattr(config, "warm_up", (None, None))
+    if process is not None:
+        if process.poll() is None:
+            process.terminate()
+            process.wait()
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def pytest_collection_modifyitems(items):

@@ -7,6 +7,7 @@ import csv
 import io
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -18,6 +19,7 @@ import pytest
 from PIL import Image
 
 import cornerpipe
+import warm_up
 from cornerpipe.cli import runner
 from pictures import picture
 from support import ERROR, SOURCE, only_error, process, run, save
@@ -378,19 +380,41 @@ def test_no_progress_bar_when_stderr_is_not_a_terminal(capsys, tmp_path):
     assert status == 0 and err == []
 
 
+def _first_compile(tmp_path):
+    """``cornerpipe detect`` on a small picture with nothing in numba's cache: (its exit
+    status, stdout, stderr, the picture, the cache it compiled into). The suite's warm-up
+    (conftest.py, warm_up.py) is such a run when it found the cache empty, as on a fresh
+    clone; otherwise it is made here, on a cache of its own."""
+    folder = os.environ.get(warm_up.FOLDER)
+    if folder is not None:
+        status = Path(folder) / "status"
+        deadline = time.monotonic() + 300
+        while not status.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert status.exists(), f"the suite's warm-up wrote no status into {folder}"
+        err = (Path(folder) / "err").read_text()
+        if err:
+            return (int(status.read_text()), (Path(folder) / "out").read_text(), err,
+                    Path(folder) / "small.png", None)
+    image = save(tmp_path / "small.png", picture(*warm_up.SIZE, 1))
+    cache = tmp_path / "numba"
+    child = process("detect", image, env={"NUMBA_CACHE_DIR": str(cache)})
+    out, err = child.communicate(timeout=300)
+    return child.returncode, out, err, image, cache
+
+
 def test_the_first_cpu_kernel_compile_announces_itself(tmp_path):
     """An empty numba cache: the kernel compiles (some 30 s), and says so first."""
-    image = save(tmp_path / "small.png", picture(24, 20, 1))
-    child = process("detect", image, env={"NUMBA_CACHE_DIR": str(tmp_path / "numba")})
-    out, err = child.communicate(timeout=300)
-    assert child.returncode == 0, err
+    status, out, err, image, cache = _first_compile(tmp_path)
+    assert status == 0, err
     lines = err.splitlines()
     assert lines[0] == "compiling the CPU kernel (once per machine; about 30 s)..."
-    assert lines[1].startswith("compiled the CPU kernel in ") and str(tmp_path) in lines[1]
-    assert out.startswith(f"{image}: 24 x 20")
+    assert re.fullmatch(r"compiled the CPU kernel in [\d.]+ s; numba keeps it in .+", lines[1])
+    assert cache is None or str(cache) in lines[1]
+    assert out.startswith(f"{image}: {warm_up.SIZE[0]} x {warm_up.SIZE[1]}")
     # The next run loads the kernel from that cache, and says nothing of it however long the
     # load takes on a busy machine.
-    child = process("detect", image, env={"NUMBA_CACHE_DIR": str(tmp_path / "numba")})
+    child = process("detect", image, env={} if cache is None else {"NUMBA_CACHE_DIR": str(cache)})
     again, err = child.communicate(timeout=300)
     assert child.returncode == 0 and err == "" and again.startswith(f"{image}: 24 x 20")
 

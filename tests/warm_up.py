@@ -1,0 +1,35 @@
+"""The suite's warm-up, which conftest.py runs in a process of its own under ``pytest -n``:
+``cornerpipe detect`` on a small picture, which loads the CPU kernels from numba's disk cache
+or compiles them into it (saying so, as on a user's first run), then the ORB kernels. What
+detect printed goes into the folder named on the command line, as ``out`` and ``err``, then
+its exit status, as ``status``: the first compile's test (test_cli_batch.py) reads them
+rather than compile the kernels a second time."""
+
+import contextlib
+import os
+import sys
+from pathlib import Path
+
+from cornerpipe.cli import main
+from cornerpipe.cpu import warm_up_features
+from pictures import picture
+from support import save
+
+#: The environment variable that names the warm-up's folder, for the workers' tests.
+FOLDER = "CORNERPIPE_TESTS_WARM_UP"
+#: The picture's size, which the test reads back in detect's summary.
+SIZE = (24, 20)
+
+
+def run(folder):
+    image = save(folder / "small.png", picture(*SIZE, 1))
+    with open(folder / "out", "w") as out, open(folder / "err", "w") as err, \
+            contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main(["detect", str(image)])
+    (folder / "status.part").write_text(str(status))
+    os.replace(folder / "status.part", folder / "status")
+    warm_up_features()
+
+
+if __name__ == "__main__":
+    run(Path(sys.argv[1]))
