@@ -18,6 +18,7 @@ from cornerpipe.ip import ip_files
 from cornerpipe.sim.verilator import (
     PCH_INCLUDE,
     QUICK_BUILD,
+    QUICK_BUILD_OPTIONS,
     RuntimeObjects,
     verilator_environment,
 )
@@ -33,8 +34,9 @@ BUILDS = [dict(max_width=32, max_height=16, lanes=lanes, preset=preset,
           for lanes in (1, 4) for preset in ("kraft2008", "opencv")]
 
 
-#: What the builds compile with besides the sources: Verilator's options and make's.
-BUILD_ARGS = ["-Wno-fatal", "-Wno-lint", "-Wno-style", "-O1"]
+#: What the builds compile with besides the sources: Verilator's options (the model in one C++
+#: file, as the suite's other quick builds) and make's.
+BUILD_ARGS = ["-Wno-fatal", "-Wno-lint", "-Wno-style", "-O1", *QUICK_BUILD_OPTIONS]
 TIMESCALE = ("1ns", "1ps")
 
 

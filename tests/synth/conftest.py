@@ -8,10 +8,15 @@ from typing import NamedTuple
 import pytest
 
 from cornerpipe.cli import main
+from cornerpipe.tools import cache_dir
 
 WIDTH = 16  # the smallest line buffers keep every tool run to seconds
 #: The report's lane runs: two lanes, bare and in the IP core.
 LANE_RUNS = (f"ice40-hx8k:2:{WIDTH}", f"ice40-hx8k:2:{WIDTH}:ip")
+#: What the report's cache takes from the session's: the Verilator builds that count its
+#: cycles per frame (the synth tests' own runs count them on the same processors), Verilator's
+#: runtime objects, and the locks that keep two builders of one build apart.
+SHARED = ("verilator", "verilator-runtime", "locks")
 
 
 class Report(NamedTuple):
@@ -26,10 +31,14 @@ class Report(NamedTuple):
 
 @pytest.fixture(scope="session")
 def small_report(tmp_path_factory):
-    """The report of both presets on ice40-hx8k and xc3s, one seed, and of LANE_RUNS, every run
-    made here on an empty cache (the tests that use it carry the xdist group "small_report",
-    which ``make test``'s ``--dist loadgroup`` keeps on one worker: it runs once)."""
+    """The report of both presets on ice40-hx8k and xc3s, one seed, and of LANE_RUNS, every
+    synthesis and placement run made here on an empty cache (the tests that use it carry the
+    xdist group "small_report", which ``make test``'s ``--dist loadgroup`` keeps on one worker:
+    it runs once); its Verilator builds are the session's (SHARED)."""
     cache = tmp_path_factory.mktemp("report-cache")
+    for name in SHARED:
+        (cache_dir() / name).mkdir(parents=True, exist_ok=True)
+        (cache / name).symlink_to(cache_dir() / name, target_is_directory=True)
     output = tmp_path_factory.mktemp("report") / "docs" / "results.md"
     out, err = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as patch:
