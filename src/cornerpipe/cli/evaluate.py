@@ -169,5 +169,6 @@ def run(args):
                                               settings=settings, plots=plots))
     if summary.get("recommended"):
         progress(f"evaluate: recommended for trackers: {summary['recommended']}")
-    progress(f"evaluate: wrote {output}, {json_path} and {len(plots)} plots")
+    written = [str(output), str(json_path), *(str(path) for _, path in plots)]
+    progress(f"evaluate: wrote {', '.join(written[:-1])} and {written[-1]}")
     return ExitStatus.SUCCESS
