@@ -2,7 +2,7 @@
 
 import pytest
 
-from cornerpipe.formal.driver import ENGINE, sby_text
+from cornerpipe.formal.driver import ENGINE, ENGINE_NOT_UNROLLED, sby_text
 
 
 def test_sby_text_names_mode_depth_engine_and_design():
@@ -10,6 +10,8 @@ def test_sby_text_names_mode_depth_engine_and_design():
     assert "mode prove\ndepth 7\ntimeout 60\n" in text
     assert f"[engines]\n{ENGINE}\n" in text
     assert "read_rtlil top.il\nprep -top top\n" in text
+    assert f"[engines]\n{ENGINE_NOT_UNROLLED}\n" in sby_text("bmc", 7, 60,
+                                                            engine=ENGINE_NOT_UNROLLED)
 
 
 @pytest.mark.parametrize(("mode", "depth", "message"), [

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from ..gateware import ProcessorConfig
 from ..gateware.layouts import CIRCLE_SIZE
 from ..gateware.stages.score import ARC_MINIMA_LATENCY, MaxThresholdScore
-from .driver import run_sby
+from .driver import ENGINE, ENGINE_NOT_UNROLLED, run_sby
 from .properties.axi_lite import AxiLiteBench
 from .properties.conservation import (
     FrameSyncBench,
@@ -62,6 +62,7 @@ class Check:
     depth: int
     timeout: int = 300
     cone: bool = False     # cut to what the properties read (driver.CONE)
+    engine: str = ENGINE   # or ENGINE_NOT_UNROLLED (driver.py says where it is faster)
 
 
 CHECKS = (
@@ -101,7 +102,7 @@ CHECKS = (
     Check("conservation_processor_frame", "2 conservation", "processor, lanes 4, nms 0, no "
           "keypoint list, max_width 12, max_height 7: one 12 x 7 frame, no gaps or stalls",
           lambda: ProcessorFrameBench(FRAME_PROCESSOR, width=12, height=7), "bmc",
-          FRAME_PROCESSOR.cycles_per_frame(12, 7) + 2, cone=True),
+          FRAME_PROCESSOR.cycles_per_frame(12, 7) + 2, cone=True, engine=ENGINE_NOT_UNROLLED),
     # Cut, as conservation_framesync (7.7 s of CPU, 18.4 s uncut).
     Check("recovery_framesync", "3 recovery", "FrameSync, lanes 4, lag 3 (nms 0), 6 cycles "
           "of garbage, then 12 x 7 frames", lambda: RecoveryBench(**FRAME_SYNC, garbage=6),
@@ -114,7 +115,8 @@ CHECKS = (
           lambda: ProcessorRecoveryBench(FRAME_PROCESSOR, width=12, height=7,
                                          garbage=PROCESSOR_GARBAGE),
           "bmc", ProcessorRecoveryBench.depth_for(FRAME_PROCESSOR, width=12, height=7,
-                                                  garbage=PROCESSOR_GARBAGE), cone=True),
+                                                  garbage=PROCESSOR_GARBAGE), cone=True,
+          engine=ENGINE_NOT_UNROLLED),
     Check("grid_selector", "6 grid", "GridSelector, 2 cells a row, 2 rows of cells, at most 2 "
           "per cell", GridSelectorBench, "bmc", 12, cone=True),
     Check("axi_lite", "5 AXI4-Lite slave", "the IP's register map, max_width 8, max_height 8",
@@ -125,4 +127,4 @@ CHECKS = (
 def run_check(check, root=None):
     """Run ``check``; returns the driver's :class:`~.driver.FormalResult`."""
     return run_sby(check.name, check.bench(), mode=check.mode, depth=check.depth,
-                   timeout=check.timeout, cone=check.cone, root=root)
+                   timeout=check.timeout, cone=check.cone, engine=check.engine, root=root)
