@@ -1,6 +1,7 @@
 """Every property set passes, as cornerpipe.formal.CHECKS has it, and fails on a mutant, a
 deliberately broken design, with a counterexample trace."""
 
+import json
 import os
 import shutil
 from dataclasses import replace
@@ -141,12 +142,24 @@ MUTANTS = {
 }
 
 
+#: The mutant whose counterexample is written as a VCD waveform too, as a failing check's is;
+#: the others' as the Yosys witness alone, since the waveform of a large design takes smtbmc
+#: longer than finding the counterexample (14 s of the processor's hang mutant's 34 s).
+WAVEFORM = "count_off_by_one"
+
+
 @pytest.mark.parametrize("name", MUTANTS)
 def test_mutant_fails_with_a_trace(name, root):
     bench, check_name = MUTANTS[name]
     check = next(check for check in CHECKS if check.name == check_name)
-    result = run_check(replace(check, name=f"mutant_{name}", bench=bench), root=root)
+    result = run_check(replace(check, name=f"mutant_{name}", bench=bench), root=root,
+                       vcd=name == WAVEFORM)
     assert result.status == "FAIL"
     assert result.failed
     assert result.trace is not None and result.trace.exists()
+    if name == WAVEFORM:
+        assert result.trace.suffix == ".vcd" and "$enddefinitions" in result.trace.read_text()
+    else:
+        assert result.trace.suffix == ".yw"
+        assert json.loads(result.trace.read_text())["format"] == "Yosys Witness Trace"
     shutil.rmtree(result.workdir.parent)

@@ -124,7 +124,9 @@ CHECKS = (
 )
 
 
-def run_check(check, root=None):
-    """Run ``check``; returns the driver's :class:`~.driver.FormalResult`."""
+def run_check(check, root=None, vcd=True):
+    """Run ``check``; returns the driver's :class:`~.driver.FormalResult` (``vcd``: see
+    :func:`~.driver.run_sby`)."""
     return run_sby(check.name, check.bench(), mode=check.mode, depth=check.depth,
-                   timeout=check.timeout, cone=check.cone, engine=check.engine, root=root)
+                   timeout=check.timeout, cone=check.cone, engine=check.engine, vcd=vcd,
+                   root=root)
