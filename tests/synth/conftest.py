@@ -11,6 +11,9 @@ from cornerpipe.cli import main
 from cornerpipe.tools import cache_dir
 
 WIDTH = 16  # the smallest line buffers keep every tool run to seconds
+#: The report's targets: the placed one is the small iCE40 whose package has fewer pins than
+#: the processor's ports (the pin-limited wrapper), which the synth tests then read.
+TARGETS = ("ice40-up5k", "xc3s")
 #: The report's lane runs: two lanes, bare and in the IP core.
 LANE_RUNS = (f"ice40-hx8k:2:{WIDTH}", f"ice40-hx8k:2:{WIDTH}:ip")
 #: What the report's cache takes from the session's: the Verilator builds that count its
@@ -31,7 +34,7 @@ class Report(NamedTuple):
 
 @pytest.fixture(scope="session")
 def small_report(tmp_path_factory):
-    """The report of both presets on ice40-hx8k and xc3s, one seed, and of LANE_RUNS, every
+    """The report of both presets on ice40-up5k and xc3s, one seed, and of LANE_RUNS, every
     synthesis and placement run made here on an empty cache (the tests that use it carry the
     xdist group "small_report", which ``make test``'s ``--dist loadgroup`` keeps on one worker:
     it runs once); its Verilator builds are the session's (SHARED)."""
@@ -44,7 +47,7 @@ def small_report(tmp_path_factory):
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("CORNERPIPE_CACHE_DIR", str(cache))
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            status = main(["report", "--targets", "ice40-hx8k,xc3s", "--max-width", str(WIDTH),
+            status = main(["report", "--targets", ",".join(TARGETS), "--max-width", str(WIDTH),
                            "--seeds", "1", "--lane-runs", ",".join(LANE_RUNS),
                            "--output", str(output)])
     return Report(status, out.getvalue(), err.getvalue().splitlines(), output, cache)
