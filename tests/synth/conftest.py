@@ -14,8 +14,9 @@ WIDTH = 16  # the smallest line buffers keep every tool run to seconds
 #: The report's targets: the placed one is the small iCE40 whose package has fewer pins than
 #: the processor's ports (the pin-limited wrapper), which the synth tests then read.
 TARGETS = ("ice40-up5k", "xc3s")
-#: The report's lane runs: two lanes, bare and in the IP core.
-LANE_RUNS = (f"ice40-hx8k:2:{WIDTH}", f"ice40-hx8k:2:{WIDTH}:ip")
+#: The report's lane runs: one lane, bare and in the IP core (what more lanes make of the
+#: rows is test_synth's, on made results).
+LANE_RUNS = (f"ice40-hx8k:1:{WIDTH}", f"ice40-hx8k:1:{WIDTH}:ip")
 #: What the report's cache takes from the session's: the Verilator builds that count its
 #: cycles per frame (the synth tests' own runs count them on the same processors), Verilator's
 #: runtime objects, and the locks that keep two builders of one build apart.

@@ -131,12 +131,13 @@ def test_ice40_up5k_pin_limited(capsys, tmp_path, small_report):
 
 @pytest.mark.xdist_group("small_report")
 def test_the_ip_core_top(capsys, tmp_path, small_report):
-    """``--top ip`` synthesises the IP core: the processor and its AXI wrapper, behind the
-    pin-limited wrapper with only the handshakes as pins. The small report's IP run."""
-    result, out, err = synth(capsys, tmp_path, "ice40-hx8k", "--lanes", "2", "--seeds", "1",
-                             "--top", "ip", report=small_report)
+    """``--top ip`` synthesises the IP core: the processor and its AXI wrapper (at one lane
+    its ports fit the HX8K's pins; the pin-limited wrapper is the up5k test's). The small
+    report's IP run."""
+    result, out, err = synth(capsys, tmp_path, "ice40-hx8k", "--seeds", "1", "--top", "ip",
+                             report=small_report)
     check_placed(result, out, err, "ice40-hx8k")
-    assert result["top"] == "ip" and result["pin_limited"] and result["lanes"] == 2
+    assert result["top"] == "ip" and not result["pin_limited"] and result["lanes"] == 1
     assert "the IP core" in out[0]
     assert any("(the IP core)" in line for line in err)
     assert any(line.startswith("nextpnr-ice40 ice40-hx8k seed 1: reusing") for line in err)
@@ -218,20 +219,20 @@ def test_report_on_a_small_configuration(small_report):
         assert f"| ice40-up5k (pin-limited wrapper) | " \
                f"{results[preset, 'ice40-up5k']['resources']['luts']} |" in text
         assert f"| xc3s | {results[preset, 'xc3s']['resources']['luts']} |" in text
-    # The two-lane run: twice the pixels per clock, its LUTs per lane beside xf::cv::fast's.
+    # The lane run, its LUTs per lane beside xf::cv::fast's.
     lane_run, ip_run = document["lanes"]
-    two, ip = lane_run["result"], ip_run["result"]
-    assert (lane_run["lanes"], two["lanes"], two["target"]) == (2, 2, "ice40-hx8k")
-    assert (lane_run["top"], two["top"], ip_run["top"], ip["top"]) == ("processor",) * 2 + \
+    bare, ip = lane_run["result"], ip_run["result"]
+    assert (lane_run["lanes"], bare["lanes"], bare["target"]) == (1, 1, "ice40-hx8k")
+    assert (lane_run["top"], bare["top"], ip_run["top"], ip["top"]) == ("processor",) * 2 + \
         ("ip",) * 2
-    assert two["mpixels_per_second"] == pytest.approx(2 * two["median_fmax_mhz"])
-    assert f"| processor | kraft2008 | {two['device']} | 2 | {WIDTH} | " \
-           f"{two['resources']['luts']} | {two['resources']['luts'] / 2:.0f} |" in text
+    assert bare["mpixels_per_second"] == pytest.approx(bare["median_fmax_mhz"])
+    assert f"| processor | kraft2008 | {bare['device']} | 1 | {WIDTH} | " \
+           f"{bare['resources']['luts']} | {bare['resources']['luts']} |" in text
     assert "xf::cv::fast takes 8 pixels per clock in 20956 LUTs" in text
     # The IP core's run, and beside the processor's what its wrapper adds.
-    assert ip["resources"]["luts"] > two["resources"]["luts"]
-    luts = (two["resources"]["luts"], ip["resources"]["luts"])
-    assert f" | 2 | {WIDTH} | {luts[0]}, {luts[1]} | " \
+    assert ip["resources"]["luts"] > bare["resources"]["luts"]
+    luts = (bare["resources"]["luts"], ip["resources"]["luts"])
+    assert f" | 1 | {WIDTH} | {luts[0]}, {luts[1]} | " \
            f"{100 * (luts[1] / luts[0] - 1):+.1f} % |" in text
     # The per-run summary goes to stdout, one line per preset and target, and per lane run.
     assert len(out.splitlines()) == len(PRESETS) * 2 + 2
@@ -390,9 +391,9 @@ def _reset_flip_flops(tmp_path, lanes):
 def test_the_reset_reaches_control_registers_only(tmp_path):
     """The datapath's registers take no reset (cornerpipe.gateware.pipeline.DATA): of the
     flip-flops a lane adds, fewer than half have one (valid flags and tags; 136 of 373 at
-    16 wide, the second lane's), where with a reset on every register nearly all would (320 of 361). One reset
-    net to every flip-flop left router1 unable to route the 8-lane processor on the
-    ECP5-85k."""
+    16 wide, the second lane's), where with a reset on every register nearly all would (320
+    of 361). One reset net to every flip-flop left router1 unable to route the 8-lane
+    processor on the ECP5-85k."""
     reset_1, all_1 = _reset_flip_flops(tmp_path, 1)
     reset_2, all_2 = _reset_flip_flops(tmp_path, 2)
     added_per_lane = all_2 - all_1
@@ -470,3 +471,20 @@ def test_the_prefilter_rows_name_their_filter_and_what_it_adds():
     assert "| processor, gauss5 prefilter | kraft2008 | iCE40 HX8K | 1 | 512 | 1100 |" in text
     assert "| iCE40 HX8K | gauss5 | 1 | 512 | 1000, 1100 | +10.0 % | 900, 1000 | 4, 6 | " \
            "150.0, 140.0 | -6.7 % |" in text
+
+
+def test_a_lane_runs_row_counts_every_lane():
+    """Several pixels per clock: LUTs per lane and Mpixel/s (the median Fmax times the lanes)
+    in the lane table, on a made result (the session's lane runs are of one lane)."""
+    result = SynthResult(
+        target="ecp5-85k", device="ECP5-85k", options=spec.resolve_options().to_dict(),
+        max_width=1024, max_height=1024, lanes=4, registered_rams=False, keypoints=True,
+        pin_limited=False, resources=Resources(3000, 2000, 0, 8, 0, 0, 16, 0, None),
+        seeds=(1, 2, 3), fmax_mhz=(150.0, 170.0, 160.0), goal_mhz=100.0, frame=(1024, 1024),
+        cycles_per_frame=270000, tools={}, work_dir="w")
+    assert result.mpixels_per_second == pytest.approx(640.0)
+    text = render_markdown({}, command="cornerpipe report", seeds=(1, 2, 3), versions={},
+                           date="2026-12-24", timeout=60, plot="results.png",
+                           lane_outcomes={LaneRun("kraft2008", "ecp5-85k", 4, 1024): result})
+    assert "| processor | kraft2008 | ECP5-85k | 4 | 1024 | 3000 | 750 | 2000 | 8 | " \
+           "150.0, 170.0, 160.0 | 160.0 | 640.0 | 593 |" in text
