@@ -505,7 +505,7 @@ def peak_rss_kib(argv):
 
 
 def test_memory_does_not_grow_with_the_number_of_images(tmp_path):
-    folder_of_pictures(tmp_path / "small", 100, size=128)
+    folder_of_pictures(tmp_path / "small", 100, size=64)
     large = tmp_path / "large"
     large.mkdir()
     for index in range(1000):

@@ -66,12 +66,12 @@ def test_real_image_is_bit_exact(name, preset, optimised):
             assert points(result.corners) == opencv_keypoints(image, threshold)
 
 
-#: (lanes, preset) builds for the multi-lane regression: every lane count, both presets at 8
-#: and 16.
+#: (lanes, preset) builds for the multi-lane regression: every lane count, both presets at 16,
+#: the widest (tests/gateware/test_lanes.py has both at 8 too, in Amaranth's simulator).
 LANE_BUILDS = [pytest.param(lanes, preset, id=f"{lanes}-{preset}",
                              marks=same_build(lanes, preset))
                for lanes, preset in [(2, "opencv"), (4, "kraft2008"), (8, "kraft2008"),
-                                     (8, "opencv"), (16, "kraft2008"), (16, "opencv")]]
+                                     (16, "kraft2008"), (16, "opencv")]]
 
 
 @pytest.mark.parametrize("lanes, preset", LANE_BUILDS)

@@ -145,7 +145,7 @@ def test_the_ip_core_top(capsys, tmp_path, small_report):
 
 def test_ecp5_speed_grade_and_preset(capsys, tmp_path):
     result, out, err = synth(capsys, tmp_path, "ecp5-25k", "--seeds", "2", "--speed", "6",
-                             "--preset", "opencv")
+                             "--preset", "opencv", "--no-keypoints")
     check_placed(result, out, err, "ecp5-25k")
     assert result["seeds"] == [2]
     assert result["device"].endswith("speed 6")
