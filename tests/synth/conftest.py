@@ -14,6 +14,8 @@ WIDTH = 16  # the smallest line buffers keep every tool run to seconds
 #: The report's targets: the placed one is the small iCE40 whose package has fewer pins than
 #: the processor's ports (the pin-limited wrapper), which the synth tests then read.
 TARGETS = ("ice40-up5k", "xc3s")
+#: Its preset (what a second one makes of the tables is test_synth's, on made results).
+PRESETS = ("kraft2008",)
 #: The report's lane runs: one lane, bare and in the IP core (what more lanes make of the
 #: rows is test_synth's, on made results).
 LANE_RUNS = (f"ice40-hx8k:1:{WIDTH}", f"ice40-hx8k:1:{WIDTH}:ip")
@@ -25,18 +27,19 @@ SHARED = ("verilator", "verilator-runtime", "locks")
 
 class Report(NamedTuple):
     """A finished ``cornerpipe report``: its exit status, stdout, stderr's lines, its Markdown's
-    path and the cache it ran on."""
+    path, the cache it ran on and its presets."""
     status: int
     out: str
     err: list
     output: object
     cache: object
+    presets: tuple
 
 
 @pytest.fixture(scope="session")
 def small_report(tmp_path_factory):
-    """The report of both presets on ice40-up5k and xc3s, one seed, and of LANE_RUNS, every
-    synthesis and placement run made here on an empty cache (the tests that use it carry the
+    """The report of PRESETS on TARGETS, one seed, and of LANE_RUNS, every synthesis and
+    placement run made here on an empty cache (the tests that use it carry the
     xdist group "small_report", which ``make test``'s ``--dist loadgroup`` keeps on one worker:
     it runs once); its Verilator builds are the session's (SHARED)."""
     cache = tmp_path_factory.mktemp("report-cache")
@@ -48,7 +51,7 @@ def small_report(tmp_path_factory):
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("CORNERPIPE_CACHE_DIR", str(cache))
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            status = main(["report", "--targets", ",".join(TARGETS), "--max-width", str(WIDTH),
-                           "--seeds", "1", "--lane-runs", ",".join(LANE_RUNS),
-                           "--output", str(output)])
-    return Report(status, out.getvalue(), err.getvalue().splitlines(), output, cache)
+            status = main(["report", "--targets", ",".join(TARGETS), "--presets",
+                           ",".join(PRESETS), "--max-width", str(WIDTH), "--seeds", "1",
+                           "--lane-runs", ",".join(LANE_RUNS), "--output", str(output)])
+    return Report(status, out.getvalue(), err.getvalue().splitlines(), output, cache, PRESETS)

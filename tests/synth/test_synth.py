@@ -188,15 +188,15 @@ def test_xilinx_resources_only(capsys, tmp_path, request, target):
 
 @pytest.mark.xdist_group("small_report")
 def test_report_on_a_small_configuration(small_report):
-    status, out, err, output, _ = small_report
+    status, out, err, output, _, presets = small_report
     assert status == 0, err
     # Every run of the report is made there, none reused from an earlier one: yosys for each
     # preset and target and each lane run, nextpnr for each placed one.
     assert not any("reusing" in line for line in err)
     assert sum(bool(re.search(r"\] yosys synth_[^:]*: done in", line)) for line in err) \
-        == 2 * len(PRESETS) + 2
+        == 2 * len(presets) + 2
     assert sum(bool(re.search(r"\] nextpnr-ice40 ice40-up5k seed 1: [\d.]+ MHz in", line))
-               for line in err) == len(PRESETS)
+               for line in err) == len(presets)
     assert sum(bool(re.search(r"\] nextpnr-ice40 ice40-hx8k seed 1: [\d.]+ MHz in", line))
                for line in err) == 2
     text = output.read_text()
@@ -208,9 +208,9 @@ def test_report_on_a_small_configuration(small_report):
     assert document["failures"] == []
     assert document["seeds"] == [1] and document["frame"] == [WIDTH, WIDTH]
     results = {(r["options"]["preset"], r["target"]): r for r in document["results"]}
-    assert set(results) == {(preset, target) for preset in PRESETS
+    assert set(results) == {(preset, target) for preset in presets
                             for target in ("ice40-up5k", "xc3s")}
-    for preset in PRESETS:
+    for preset in presets:
         placed = results[preset, "ice40-up5k"]
         assert document["fmax_mhz"][preset] == {"ice40-up5k": placed["median_fmax_mhz"]}
         assert document["frames_per_second"][preset]["ice40-up5k"] == pytest.approx(
@@ -235,7 +235,7 @@ def test_report_on_a_small_configuration(small_report):
     assert f" | 1 | {WIDTH} | {luts[0]}, {luts[1]} | " \
            f"{100 * (luts[1] / luts[0] - 1):+.1f} % |" in text
     # The per-run summary goes to stdout, one line per preset and target, and per lane run.
-    assert len(out.splitlines()) == len(PRESETS) * 2 + 2
+    assert len(out.splitlines()) == len(presets) * 2 + 2
 
 
 @pytest.mark.parametrize(("argv", "message"), [
@@ -285,6 +285,9 @@ def test_bad_synth_option_is_one_error_line(capsys, argv, message):
     (["--lane-runs", "ecp5-85k:8:1024:processor:orb"],
      "argument --lane-runs: ecp5-85k:8:1024:processor:orb: unknown preset 'orb' (choose from "
      "kraft2008, opencv)"),
+    (["--presets", "orb"], "argument --presets: unknown preset 'orb' (choose from "
+     "kraft2008, opencv)"),
+    (["--presets", "opencv,opencv"], "argument --presets: expected distinct presets"),
     (["--timeout", "0"], "argument --timeout: expected a positive number, not '0'"),
     (["--timeout", "-5"], "argument --timeout: expected a positive number, not '-5'"),
     (["--timeout", "soon"], "argument --timeout: expected a positive number, not 'soon'"),
@@ -445,6 +448,32 @@ def test_a_report_names_no_local_paths(tmp_path, monkeypatch):
     assert str(tmp_path) not in document
     assert f'"work_dir": "{CACHE_NAME}/synth/xilinx-0bd79a86104ddcd7"' in document
     assert f"(log: {CACHE_NAME}/synth/ice40-8450312e606ddbc6/nextpnr-seed1.log)" in document
+
+
+def test_each_preset_has_its_table():
+    """Both presets' results (the session's small report runs one): a table of every target
+    per preset, in PRESETS' order, and each preset's figures in the JSON."""
+    from dataclasses import replace
+    kraft = SynthResult(
+        target="xc7", device="Xilinx 7 series", options=spec.resolve_options().to_dict(),
+        max_width=16, max_height=16, lanes=1, registered_rams=False, keypoints=False,
+        pin_limited=False, resources=Resources(1200, 1300, 0, 0, 0, 0, 4, 0, None), seeds=(1,),
+        fmax_mhz=(), goal_mhz=None, frame=(16, 16), cycles_per_frame=300, tools={},
+        work_dir="w")
+    opencv = replace(kraft, options=spec.resolve_options("opencv").to_dict(),
+                     resources=Resources(2100, 2200, 0, 0, 0, 0, 4, 0, None))
+    outcomes = {("opencv", "xc7"): opencv, ("kraft2008", "xc7"): kraft}
+    details = dict(command="cornerpipe report", seeds=(1,), versions={}, date="2026-12-24",
+                   timeout=60, plot="results.png", lane_outcomes={})
+    text = render_markdown(outcomes, **details)
+    headings = [line for line in text.splitlines() if line.startswith("### ")]
+    assert [heading.split()[1] for heading in headings] == list(PRESETS)
+    for preset, luts in (("kraft2008", 1200), ("opencv", 2100)):
+        table = text.split(f"### {preset} (", 1)[1].split("###", 1)[0]
+        assert f"| xc7 | {luts} |" in table
+    document = render_json(outcomes, **details)
+    assert sorted((r["options"]["preset"], r["resources"]["luts"])
+                  for r in document["results"]) == [("kraft2008", 1200), ("opencv", 2100)]
 
 
 def test_the_prefilter_rows_name_their_filter_and_what_it_adds():

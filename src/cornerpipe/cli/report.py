@@ -26,12 +26,15 @@ def add_parser(subparsers):
 
 def _arguments(parser):
     from ..synth import TARGETS
-    from ..synth.report import DEFAULT_TIMEOUT_SECONDS, LANE_RUNS
+    from ..synth.report import DEFAULT_TIMEOUT_SECONDS, LANE_RUNS, PRESETS
     add_seeds_option(parser)
     parser.add_argument("--targets", type=target_list, default=tuple(TARGETS),
                         metavar="T,T,...",
                         help="the targets of the tables beside the paper's, or 'none' for "
                              f"the lane runs only (default {','.join(TARGETS)})")
+    parser.add_argument("--presets", type=preset_list, default=PRESETS, metavar="P,P,...",
+                        help="the presets of those tables (default "
+                             f"{','.join(PRESETS)})")
     add_max_width_option(parser, "line buffer depth and frame size W x W")
     parser.add_argument("--lane-runs", type=lane_runs,
                         default=LANE_RUNS, metavar="T:N:W[:TOP[:PRESET[:ROUTER[:PREFILTER]]]],...",
@@ -66,6 +69,19 @@ def target_list(text):
             raise argparse.ArgumentTypeError(f"unknown target {name!r} (choose from "
                                              f"{', '.join(TARGETS)})")
     return names
+
+
+def preset_list(text):
+    """preset,preset,...: distinct presets, in the tables' order."""
+    from ..synth.report import PRESETS
+    names = text.split(",")
+    for name in names:
+        if name not in PRESETS:
+            raise argparse.ArgumentTypeError(f"unknown preset {name!r} (choose from "
+                                             f"{', '.join(PRESETS)})")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"expected distinct presets, not {text!r}")
+    return tuple(preset for preset in PRESETS if preset in names)
 
 
 def lane_runs(text):
@@ -132,10 +148,12 @@ def run(args):
     runs = ",".join(lane_run.argument for lane_run in args.lane_runs)
     # --jobs and --scheduler say where the runs go, not what they give: not in the command.
     command = (f"cornerpipe report --seeds {','.join(map(str, args.seeds))} --targets "
-               f"{','.join(args.targets) or 'none'} --max-width {args.max_width} --lane-runs "
-               f"{runs or 'none'} --timeout {args.timeout:g} --output {args.output}")
+               f"{','.join(args.targets) or 'none'} --presets {','.join(args.presets)} "
+               f"--max-width {args.max_width} --lane-runs {runs or 'none'} "
+               f"--timeout {args.timeout:g} --output {args.output}")
     outcomes, lane_outcomes = run_report(args.targets, args.seeds, args.max_width,
-                                         args.lane_runs, timeout=args.timeout,
+                                         args.lane_runs, presets=args.presets,
+                                         timeout=args.timeout,
                                          jobs=args.jobs, scheduler=args.scheduler,
                                          progress=progress)
     _, document, plot = write_report(args.output, outcomes, command=command, seeds=args.seeds,

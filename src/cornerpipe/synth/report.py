@@ -99,11 +99,12 @@ LANE_RUNS = (
 
 
 def run_report(targets=tuple(TARGETS), seeds=(1, 2, 3), max_width=512, lane_runs=LANE_RUNS,
-               *, timeout=DEFAULT_TIMEOUT_SECONDS, jobs=None, scheduler=None, progress=None):
-    """(outcomes, lane_outcomes): {(preset, target): outcome} for every preset in PRESETS and
-    every target, the processor with the paper's interface (the dense output stream only, no
-    keypoint list), and {LaneRun: outcome} for each of ``lane_runs`` (LaneRuns or tuples of
-    their fields).
+               *, presets=PRESETS, timeout=DEFAULT_TIMEOUT_SECONDS, jobs=None, scheduler=None,
+               progress=None):
+    """(outcomes, lane_outcomes): {(preset, target): outcome} for every one of ``presets`` (of
+    PRESETS) and every target, the processor with the paper's interface (the dense output
+    stream only, no keypoint list), and {LaneRun: outcome} for each of ``lane_runs``
+    (LaneRuns or tuples of their fields).
 
     An outcome is a :class:`~cornerpipe.synth.SynthResult`, a
     :class:`~cornerpipe.synth.TimedOut` when none of its placement runs finished within
@@ -113,7 +114,7 @@ def run_report(targets=tuple(TARGETS), seeds=(1, 2, 3), max_width=512, lane_runs
     """
     base = {(preset, target): Design(target, max_width=max_width, preset=preset,
                                      keypoints=False)
-            for preset in PRESETS for target in targets}
+            for preset in presets for target in targets}
     lanes = {run: run.design() for run in map(LaneRun._make, lane_runs)}
     designs = [*base.values(), *lanes.values()]
     outcomes = dict(zip(designs, sweep(designs, seeds, timeout=timeout, jobs=jobs,
