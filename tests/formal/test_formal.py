@@ -143,8 +143,8 @@ MUTANTS = {
 
 
 #: The mutant whose counterexample is written as a VCD waveform too, as a failing check's is;
-#: the others' as the Yosys witness alone, since the waveform of a large design takes smtbmc
-#: longer than finding the counterexample (14 s of the processor's hang mutant's 34 s).
+#: the others' as the Yosys witness alone, since the waveform of a large design can take
+#: smtbmc longer than finding the counterexample (docs/verification.md).
 WAVEFORM = "count_off_by_one"
 
 

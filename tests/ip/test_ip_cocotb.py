@@ -38,16 +38,25 @@ BUILDS = [dict(max_width=32, max_height=16, lanes=lanes, preset=preset,
 #: file, as the suite's other quick builds) and make's.
 BUILD_ARGS = ["-Wno-fatal", "-Wno-lint", "-Wno-style", "-O1", *QUICK_BUILD_OPTIONS]
 TIMESCALE = ("1ns", "1ps")
+#: What the builds make public to VPI in place of the runner's ``--public-flat-rw`` (every
+#: signal): the top's, whose ports are all the bench touches (see _runner).
+PUBLIC = ("--public-depth", "1")
 
 
 def _runner(runtime):
     """cocotb's Verilator runner, its make told to keep the runtime objects copied into the
-    build directory when ``runtime`` (a bool) says there are some."""
+    build directory when ``runtime`` (a bool) says there are some. The runner makes every
+    signal of the design public to VPI (``--public-flat-rw``); the bench reads and drives the
+    top's ports only, so only the top's are made public: a model whose insides Verilator may
+    optimise compiles in less time and runs faster."""
     from cocotb_tools.runner import Verilator
 
     class Runner(Verilator):
         def _build_command(self):
             commands = super()._build_command()
+            verilate = commands[0]
+            public = verilate.index("--public-flat-rw")
+            verilate[public:public + 1] = PUBLIC
             if runtime:
                 commands[-1].append(RuntimeObjects.MAKE_OPTION)
             return commands
@@ -60,8 +69,8 @@ def _build(settings, monkeypatch):
     files = ip_files(ProcessorConfig.create(**settings))
     verilog = files[f"{IP_NAME}.v"]
     key = hashlib.sha256(json.dumps([verilog, metadata.version("cocotb"),
-                                     metadata.version("verilator"),
-                                     QUICK_BUILD]).encode()).hexdigest()[:20]
+                                     metadata.version("verilator"), QUICK_BUILD, BUILD_ARGS,
+                                     PUBLIC]).encode()).hexdigest()[:20]
     build_dir = cache_dir() / "cocotb" / key
     for name, value in verilator_environment().items():
         monkeypatch.setenv(name, value)
@@ -73,7 +82,7 @@ def _build(settings, monkeypatch):
     if (build_dir / IP_NAME).exists():
         return _runner(False), build_dir
     runtime = RuntimeObjects("cocotb", metadata.version("cocotb"), make_flags, *BUILD_ARGS,
-                             *TIMESCALE)
+                             *TIMESCALE, *PUBLIC)
     runner = _runner(runtime.seed(build_dir))
     source = build_dir / f"{IP_NAME}.v"
     source.write_text(verilog)
