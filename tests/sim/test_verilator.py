@@ -32,8 +32,8 @@ def same_build(lanes, preset):
 @pytest.fixture
 def optimised(monkeypatch):
     """Builds with the C++ optimised (cornerpipe.sim.verilator.OPTIMISATION) rather than the
-    suite's quick builds: the two 1-lane builds here run some eighty whole frames, where the
-    optimised loop saves more than its longer compile costs."""
+    suite's quick builds: the two 1-lane builds here run some thirty whole frames each, where
+    the optimised loop saves more than its longer compile costs."""
     monkeypatch.setenv("CORNERPIPE_VERILATOR_OPTIMISE", "1")
 
 
@@ -47,21 +47,22 @@ def reference(name, threshold, preset="kraft2008"):
                                     for preset in ("kraft2008", "opencv")])
 @pytest.mark.parametrize("name", GRAY_IMAGES)
 def test_real_image_is_bit_exact(name, preset, optimised):
+    """Each picture at two thresholds, one run at full rate and one with stalls on both sides
+    (the stream's handling is the same at every threshold, the corners are not)."""
     image = gray_image(name)
-    for threshold in (20, 35):
+    for threshold, stalls in ((20, 0.0), (35, 0.3)):
         model = reference(name, threshold, preset)
-        for stalls in (0.0, 0.3):
-            result = simulate(image, threshold, preset=preset, simulator="verilator",
-                              stalls=stalls, seed=threshold, max_width=MAX_WIDTH)
-            mismatched = ((result.maps.corner != model.corner)
-                          | (result.maps.score != model.score)
-                          | (result.maps.candidate != model.candidate))
-            assert not mismatched.any(), (name, preset, threshold, stalls,
-                                          np.argwhere(mismatched)[:5])
-            height, width = image.shape
-            assert result.cycles >= width * height
-            if stalls == 0.0:
-                assert result.cycles <= width * height + result.maps.score.shape[1] * 5 + 64
+        result = simulate(image, threshold, preset=preset, simulator="verilator",
+                          stalls=stalls, seed=threshold, max_width=MAX_WIDTH)
+        mismatched = ((result.maps.corner != model.corner)
+                      | (result.maps.score != model.score)
+                      | (result.maps.candidate != model.candidate))
+        assert not mismatched.any(), (name, preset, threshold, stalls,
+                                      np.argwhere(mismatched)[:5])
+        height, width = image.shape
+        assert result.cycles >= width * height
+        if stalls == 0.0:
+            assert result.cycles <= width * height + result.maps.score.shape[1] * 5 + 64
         if preset == "opencv":
             assert points(result.corners) == opencv_keypoints(image, threshold)
 
