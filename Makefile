@@ -4,14 +4,14 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: demo test formal install clean
 
-# --no-compile: pip does not byte-compile the thousands of modules it installs (half the
-# install's time); Python compiles the few a run imports when it first imports them.
+# pip byte-compiles what it installs: where PYTHONDONTWRITEBYTECODE is set, as on these
+# machines, nothing else would, and every process would compile its imports again.
 # --no-build-isolation: cornerpipe's editable build runs on the setuptools the line before
 # installs (pyproject.toml's build requirement), not in a fresh environment of its own.
 $(STAMP): pyproject.toml
 	test -x $(PYTHON) || python3 -m venv $(VENV)
 	$(PYTHON) -m pip install --quiet --upgrade pip 'setuptools>=77'
-	$(PYTHON) -m pip install --quiet --no-compile --no-build-isolation -e '.[all,test]'
+	$(PYTHON) -m pip install --quiet --no-build-isolation -e '.[all,test]'
 	touch $(STAMP)
 
 install: $(STAMP)
