@@ -19,8 +19,11 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(PYTHON) -m cornerpipe.demo
 
+# compileall: cornerpipe's own modules byte-compiled once, for the same reason as the install's
+# (an editable install leaves them in src/), rather than in each of the suite's processes.
 test: $(STAMP)
 	$(PYTHON) -m ruff check src tests benchmarks
+	$(PYTHON) -m compileall -q src
 	$(PYTHON) -m pytest -q -n 2 --dist loadgroup --no-loadscope-reorder
 
 formal: $(STAMP)
