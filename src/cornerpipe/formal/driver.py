@@ -115,8 +115,8 @@ def run_sby(name, design, *, mode, depth, timeout=600, cone=False, engine=ENGINE
     shutil.rmtree(folder, ignore_errors=True)
     folder.mkdir(parents=True)
     (folder / "top.il").write_text(rtlil.convert(design, ports=[], name="top"))
-    (folder / "task.sby").write_text(sby_text(mode, depth, timeout, cone=cone,
-                                                      engine=engine, vcd=vcd))
+    text = sby_text(mode, depth, timeout, cone=cone, engine=engine, vcd=vcd)
+    (folder / "task.sby").write_text(text)
     started = time.monotonic()
     run = _sby("-f", "task.sby", cwd=folder)
     seconds = time.monotonic() - started
