@@ -50,7 +50,6 @@ def _rank(item):
                  if item.get_closest_marker(marker)), len(SLOW_FIRST))
 
 
-
 def pytest_configure(config):
     # pytest-xdist registers its mark; without it (``-p no:xdist``) the mark is still known.
     config.addinivalue_line("markers", "xdist_group(name): run on one xdist worker with the "

@@ -396,7 +396,7 @@ def _first_compile(tmp_path):
         if err:
             return (int(status.read_text()), (Path(folder) / "out").read_text(), err,
                     Path(folder) / "small.png", None)
-    image = save(tmp_path / "small.png", picture(*warm_up.SIZE, 1))
+    image = warm_up.small_picture(tmp_path)
     cache = tmp_path / "numba"
     child = process("detect", image, env={"NUMBA_CACHE_DIR": str(cache)})
     out, err = child.communicate(timeout=300)
@@ -411,12 +411,13 @@ def test_the_first_cpu_kernel_compile_announces_itself(tmp_path):
     assert lines[0] == "compiling the CPU kernel (once per machine; about 30 s)..."
     assert re.fullmatch(r"compiled the CPU kernel in [\d.]+ s; numba keeps it in .+", lines[1])
     assert cache is None or str(cache) in lines[1]
-    assert out.startswith(f"{image}: {warm_up.SIZE[0]} x {warm_up.SIZE[1]}")
+    summary = f"{image}: {warm_up.SIZE[0]} x {warm_up.SIZE[1]}"
+    assert out.startswith(summary)
     # The next run loads the kernel from that cache, and says nothing of it however long the
     # load takes on a busy machine.
     child = process("detect", image, env={} if cache is None else {"NUMBA_CACHE_DIR": str(cache)})
     again, err = child.communicate(timeout=300)
-    assert child.returncode == 0 and err == "" and again.startswith(f"{image}: 24 x 20")
+    assert child.returncode == 0 and err == "" and again.startswith(summary)
 
 
 def test_max_corners_keeps_the_best(capsys, tmp_path):

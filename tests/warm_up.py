@@ -21,8 +21,13 @@ FOLDER = "CORNERPIPE_TESTS_WARM_UP"
 SIZE = (24, 20)
 
 
+def small_picture(folder):
+    """The picture detect runs on, saved in ``folder``; its path."""
+    return save(folder / "small.png", picture(*SIZE, 1))
+
+
 def run(folder):
-    image = save(folder / "small.png", picture(*SIZE, 1))
+    image = small_picture(folder)
     with open(folder / "out", "w") as out, open(folder / "err", "w") as err, \
             contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         status = main(["detect", str(image)])
