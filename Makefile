@@ -4,14 +4,16 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: demo test formal install clean
 
-# pip byte-compiles what it installs: where PYTHONDONTWRITEBYTECODE is set, as on these
-# machines, nothing else would, and every process would compile its imports again.
+# The venv is byte-compiled after pip, on every core (compileall -j 0) rather than file by
+# file as pip does: where PYTHONDONTWRITEBYTECODE is set, as on these machines, nothing else
+# would write the .pyc files, and every process would compile its imports again.
 # --no-build-isolation: cornerpipe's editable build runs on the setuptools the line before
 # installs (pyproject.toml's build requirement), not in a fresh environment of its own.
 $(STAMP): pyproject.toml
 	test -x $(PYTHON) || python3 -m venv $(VENV)
-	$(PYTHON) -m pip install --quiet --upgrade pip 'setuptools>=77'
-	$(PYTHON) -m pip install --quiet --no-build-isolation -e '.[all,test]'
+	$(PYTHON) -m pip install --quiet --no-compile --upgrade pip 'setuptools>=77'
+	$(PYTHON) -m pip install --quiet --no-compile --no-build-isolation -e '.[all,test]'
+	$(PYTHON) -m compileall -q -j 0 $(VENV)/lib
 	touch $(STAMP)
 
 install: $(STAMP)
