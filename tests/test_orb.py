@@ -184,7 +184,7 @@ def test_the_edge_fractions_separate_every_pair_of_moments_from_the_tangent():
     for k, fraction in enumerate(orb.EDGE_FRACTIONS, start=1):
         tangent = _tangent(k * orb.BIN_DEGREES)
         assert fraction.denominator > orb.MAX_MOMENT
-        assert abs(tangent - fraction) < 1e-12
+        assert abs(tangent - fraction) < 1 / fraction.denominator ** 2
         coarser = Fraction(tangent).limit_denominator(orb.MAX_MOMENT)
         assert coarser != fraction and abs(tangent - coarser) > abs(tangent - fraction)
 
@@ -199,8 +199,10 @@ def test_angle_bin_is_the_floor_of_the_exact_angle():
     np.testing.assert_array_equal(cpu_features._bins(m01, m10), orb.angle_bin(m01, m10))
     # The axes and diagonals, and tiny angles both sides of 0: fastAtan2 puts 45 and 225
     # degrees just below.
-    cases = {(0, 0): 0, (0, 5): 0, (5, 0): 8, (0, -5): 16, (-5, 0): 24, (7, 7): 3, (7, -7): 12,
-             (-7, -7): 19, (-7, 7): 28, (1, orb.MAX_MOMENT): 0, (-1, orb.MAX_MOMENT): 31}
+    eighth = orb.BINS // 8
+    cases = {(0, 0): 0, (0, 5): 0, (5, 0): 2 * eighth, (0, -5): 4 * eighth, (-5, 0): 6 * eighth,
+             (7, 7): eighth - 1, (7, -7): 3 * eighth, (-7, -7): 5 * eighth - 1,
+             (-7, 7): 7 * eighth, (1, orb.MAX_MOMENT): 0, (-1, orb.MAX_MOMENT): orb.BINS - 1}
     for (m01_, m10_), expected_bin in cases.items():
         assert orb.angle_bin(m01_, m10_) == expected_bin, (m01_, m10_)
     m01, m10 = np.array(list(cases), dtype=np.int64).T
@@ -208,7 +210,7 @@ def test_angle_bin_is_the_floor_of_the_exact_angle():
 
 
 def test_every_bin_s_pattern_is_opencv_s():
-    """For each of the 32 bins, OpenCV's descriptor of a noise picture's centre with the bin's
+    """For each of the bins, OpenCV's descriptor of a noise picture's centre with the bin's
     angle: every sample offset rounded as OpenCV rounds it."""
     assert orb.ROTATED_PATTERN.shape == (orb.BINS, 256, 2, 2) and orb.REACH == 18
     generator = np.random.default_rng(5)

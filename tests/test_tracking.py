@@ -30,13 +30,13 @@ def test_the_cpu_path_follows_the_camera_within_a_pixel(camera_path):
               for record, (_, truth) in zip(records[1:], camera_path[1:])]
     assert np.median(errors) <= 1.0, np.median(errors)
     assert records[0]["homography"] is None and records[0]["keyframe_renewed"]
-    # Nearly as many of the matches survive RANSAC as of OpenCV's ORB at one level on the
-    # same frames: its features are ours but for the angle, which ours quantise to 32 bins
-    # (docs/tracking.md measures what that costs).
+    # As many of the matches survive RANSAC as of OpenCV's ORB at one level on the same
+    # frames, or more: its features are ours but for the angle, which ours quantise to
+    # orb.BINS bins (docs/tracking.md measures what fewer would cost).
     ours = np.median([record["inliers"] / record["matches"] for record in records[1:]])
     reference = list(track(frames, extractor=orb_reference(1)))
     theirs = np.median([record["inliers"] / record["matches"] for record in reference[1:]])
-    assert ours >= theirs - 0.02, (ours, theirs)
+    assert ours >= theirs, (ours, theirs)
     # The keyframe's homography maps the keyframe to this frame: the product of the steps.
     record = next(record for record in records[5:] if record["keyframe"] is not None
                   and record["keyframe"] < record["frame"] - 2)

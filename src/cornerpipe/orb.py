@@ -26,7 +26,8 @@ import numpy as np
 from .spec import check_integer
 
 __all__ = ["PRESET", "DEFAULT_THRESHOLD", "DEFAULT_EDGE", "PATCH_RADIUS", "PATCH_ROWS",
-           "MAX_MOMENT", "BINS", "BIN_DEGREES", "EDGE_FRACTIONS", "BLUR_KERNEL", "BLUR_RADIUS",
+           "MAX_MOMENT", "BINS", "OCTANT_BINS", "BIN_DEGREES", "EDGE_FRACTIONS", "BLUR_KERNEL",
+           "BLUR_RADIUS",
            "PATTERN", "ROTATED_PATTERN", "REACH", "DESCRIPTOR_BYTES", "check_edge",
            "check_nfeatures", "inside_edge", "retain_best", "keypoints", "extend", "blur",
            "moments", "angle_bin", "bin_angle", "describe"]
@@ -63,27 +64,42 @@ PATCH_ROWS = _patch_rows(PATCH_RADIUS)
 #: The largest |m10| (and |m01|, the patch being symmetric): 255 times the patch's sum of |u|.
 MAX_MOMENT = 255 * sum((2 if v else 1) * d * (d + 1) // 2 for v, d in enumerate(PATCH_ROWS))
 
-#: Orientation bins: 32, so that the bin edges fall on the octants' (see angle_bin).
-BINS = 32
+#: Orientation bins: 128, so that the bin edges fall on the octants' (see angle_bin), 16 to an
+#: octant. Finer bins turn the pattern closer to OpenCV's own angle: on the tracker's
+#: synthetic path the matches' inlier ratio is OpenCV ORB's or better from 128 bins on, and
+#: below it at 32 and 64 (docs/spec.md, "Orientation").
+BINS = 128
+#: The bins of an octant: its bin edges are multiples of 45 / OCTANT_BINS degrees.
+OCTANT_BINS = BINS // 8
 BIN_DEGREES = 360 / BINS
 
 
+def _tangents(prec=50):
+    """tan(k * 45 / OCTANT_BINS degrees) for k = 1 .. OCTANT_BINS - 1 in ``prec`` digits:
+    halving from tan 45 = 1 (tan(x/2) = tan x / (1 + sec x)) to the first edge, then adding it
+    (tan(a + b) = (tan a + tan b) / (1 - tan a tan b))."""
+    getcontext().prec = prec
+    step, halvings = Decimal(1), OCTANT_BINS.bit_length() - 1
+    assert 1 << halvings == OCTANT_BINS  # bin edges at 45 / 2**j degrees
+    for _ in range(halvings):
+        step = step / (1 + (1 + step * step).sqrt())
+    tangents = [step]
+    while len(tangents) < OCTANT_BINS - 1:
+        last = tangents[-1]
+        tangents.append((last + step) / (1 - last * step))
+    return tangents
+
+
 def _edge_fractions():
-    """For each bin edge 11.25, 22.5 and 33.75 degrees inside the first octant, a fraction p/q
+    """For each bin edge inside the first octant (k * 45 / OCTANT_BINS degrees), a fraction p/q
     with q > MAX_MOMENT that no ratio m01/m10 of two moments lies between it and the tangent.
 
     It is the first convergent of the tangent's continued fraction past MAX_MOMENT: a fraction
     between a convergent p/q and the number it approximates has a denominator larger than q.
-    The tangents are written from sqrt(2) (tan 22.5 = sqrt 2 - 1, the others by halving and
-    by 45 - 11.25), in 50 digits, far more than the convergents need.
+    The tangents come from :func:`_tangents`, in 50 digits, far more than the convergents need.
     """
-    getcontext().prec = 50
-    root2 = Decimal(2).sqrt()
-    tan_22 = root2 - 1
-    tan_11 = tan_22 / (1 + (1 + tan_22 * tan_22).sqrt())      # tan(x/2) = tan x / (1 + sec x)
-    tan_33 = (1 - tan_11) / (1 + tan_11)                      # tan(45 - x)
     fractions = []
-    for tangent in (tan_11, tan_22, tan_33):
+    for tangent in _tangents():
         rest, (p0, p1), (q0, q1) = tangent, (0, 1), (1, 0)
         while q1 <= MAX_MOMENT:
             term = int(rest)
@@ -93,8 +109,12 @@ def _edge_fractions():
     return tuple(fractions)
 
 
-#: tan of 11.25, 22.5 and 33.75 degrees as fractions exact for every pair of moments.
+#: The tangents of the bin edges inside the first octant as fractions exact for every pair of
+#: moments.
 EDGE_FRACTIONS = _edge_fractions()
+#: No cross-multiplication of angle_bin's reaches this: a moment times a fraction's numerator
+#: or denominator.
+assert MAX_MOMENT * max(edge.denominator for edge in EDGE_FRACTIONS) < 2 ** 62
 
 #: getGaussianKernel(7, 2, CV_32F): the Gaussian of sigma 2 over 7 taps, summing to 1, in
 #: float32 (the taps from the centre out; the kernel is symmetric).
@@ -174,7 +194,7 @@ PATTERN.setflags(write=False)
 
 def bin_angle(bins):
     """The angle of each bin, in degrees as ``cv2.KeyPoint.angle``: the bin's centre, exact in
-    float32 (a multiple of 45/8)."""
+    float32 (a multiple of 45 / (2 OCTANT_BINS), a power of two's fraction of 45)."""
     return ((np.asarray(bins) + 0.5) * BIN_DEGREES).astype(np.float32)
 
 
@@ -297,8 +317,8 @@ def angle_bin(m01, m10):
     Turned by quarter turns into the first quadrant, (x, y) with x > 0 and y >= 0, the angle is
     below 45 degrees if y < x, and its bin in the octant counts the EDGE_FRACTIONS that y / x
     reaches (by cross-multiplication); above, 90 degrees less the angle has the tangent x / y,
-    and the bin is 4 more than the count of the EDGE_FRACTIONS that x / y does not exceed.
-    Works on int64 arrays (or Python ints): no product exceeds 2**42.
+    and the bin is OCTANT_BINS more than the count of the EDGE_FRACTIONS that x / y does not
+    exceed. Works on int64 arrays (or Python ints): no product reaches 2**62.
     """
     x, y = np.asarray(m10, dtype=np.int64), np.asarray(m01, dtype=np.int64)
     # Quadrant q holds x > 0, y >= 0 turned by q quarter turns.
@@ -310,8 +330,8 @@ def angle_bin(m01, m10):
     steps = sum(np.where(lower, y * edge.denominator >= x * edge.numerator,
                          x * edge.denominator <= y * edge.numerator).astype(np.int64)
                 for edge in EDGE_FRACTIONS)
-    octant_bin = np.where(lower, steps, 4 + steps)
-    return np.where((x == 0) & (y == 0), 0, 8 * quadrant + octant_bin)
+    octant_bin = np.where(lower, steps, OCTANT_BINS + steps)
+    return np.where((x == 0) & (y == 0), 0, 2 * OCTANT_BINS * quadrant + octant_bin)
 
 
 def describe(smoothed, x, y, bins):

@@ -39,7 +39,7 @@ _COLUMN = _INSIDE * np.arange(-_PATCH, _PATCH + 1, dtype=np.int32)
 # The bin edges' fractions as (numerator, denominator) rows.
 _EDGES = np.array([(edge.numerator, edge.denominator) for edge in orb.EDGE_FRACTIONS],
                   dtype=np.int64)
-assert orb.BINS == 32   # _bins counts 8 bins per quadrant
+_OCTANT_BINS = orb.OCTANT_BINS
 # Bin k's samples: pair i compares (dx, dy) = _OFFSETS[k, i, 0] with _OFFSETS[k, i, 1].
 _OFFSETS = np.ascontiguousarray(orb.ROTATED_PATTERN, dtype=np.int64)
 
@@ -136,7 +136,7 @@ def _bins(m01, m10):
         for k in range(_EDGES.shape[0]):
             p, q = _EDGES[k, 0], _EDGES[k, 1]
             steps += (y * q >= x * p) if lower else (x * q <= y * p)
-        bins[n] = 8 * quadrant + (steps if lower else 4 + steps)
+        bins[n] = 2 * _OCTANT_BINS * quadrant + (steps if lower else _OCTANT_BINS + steps)
     return bins
 
 
