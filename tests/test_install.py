@@ -63,7 +63,8 @@ def test_a_light_install_detects_and_names_the_extra_it_lacks(tmp_path):
         carried = {name for name in archive.namelist() if name.startswith("cornerpipe/")}
     expected = _package_files()
     # The C++ harnesses and the Verilog model, read beside their modules at run time.
-    assert {"cornerpipe/sim/harness.cpp", "cornerpipe/sim/dp16kd_model.v",
+    assert {"cornerpipe/sim/harness.cpp", "cornerpipe/sim/ip_harness.cpp",
+            "cornerpipe/sim/ports.h", "cornerpipe/sim/dp16kd_model.v",
             "cornerpipe/boards/board_harness.cpp"} <= expected
     assert carried == expected
 

@@ -87,7 +87,26 @@ def test_the_command_writes_records_a_video_and_a_plot(capsys, tmp_path, camera_
     assert plot.stat().st_size > 1000
 
 
+@pytest.mark.verilator
+def test_the_ip_core_in_verilator_gives_the_cpu_path_s_records(capsys, tmp_path):
+    """The first frames of the built-in path through the IP core (its registers, its video
+    and keypoint streams, in Verilator): every record but its times the CPU path's."""
+    records = {}
+    for backend in ("cpu", "ip"):
+        path = tmp_path / f"{backend}.jsonl"
+        status, _, err = run(capsys, "track", "--frames", "0:3", "--backend", backend,
+                             "--jsonl", path, "--quiet")
+        assert status == 0, err
+        records[backend] = [json.loads(line) for line in path.read_text().splitlines()]
+        for record in records[backend]:
+            del record["seconds"]
+    assert len(records["ip"]) == 3 and records["ip"][1]["inliers"] > 100
+    assert records["ip"] == records["cpu"]
+
+
 @pytest.mark.parametrize("argv, message", [
+    (["--port", "socket://127.0.0.1:1", "--backend", "ip"],
+     "--port takes the corners from the board: it does not go with --backend ip"),
     (["--ratio", "1.5"], "argument --ratio: expected a number between 0 and 1, not '1.5'"),
     (["--camera", "1,2,3"], "argument --camera: expected fx,fy,cx,cy"),
     (["--threshold", "300"], "--threshold must be"),

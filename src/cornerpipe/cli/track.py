@@ -45,8 +45,11 @@ def _arguments(parser):
     parser.add_argument("--frames", type=frames, metavar="START:STOP:STEP",
                         help="the frames to take of a video, counted from 0 like a Python slice")
     group = parser.add_argument_group("features")
-    group.add_argument("--backend", choices=("cpu", "reference"), default="cpu",
-                       help="cpu (numba, the default) or reference (the golden model)")
+    group.add_argument("--backend", choices=("cpu", "reference", "ip"), default="cpu",
+                       help="cpu (numba, the default), reference (the golden model) or ip "
+                            "(the IP core in Verilator, driven through its AXI4-Lite registers "
+                            "and streams; the orientations and descriptors of its corners "
+                            "are computed on the host)")
     group.add_argument("--port", metavar="PORT",
                        help="take each frame's corners from a board on this serial port (or "
                             "socket://HOST:PORT for `board simulate`); the orientations and "
@@ -128,10 +131,12 @@ def _frames(args):
 
 
 def _extractor(args):
-    from ..tracking import board_extractor, cpu_extractor
+    from ..tracking import board_extractor, cpu_extractor, ip_extractor
     if args.port is not None:
         return board_extractor(args.port, threshold=args.threshold, edge=args.edge,
                                max_features=args.max_features)
+    if args.backend == "ip":
+        return ip_extractor(args.threshold, args.edge, args.max_features, progress=progress)
     return cpu_extractor(args.threshold, args.edge, args.max_features, backend=args.backend)
 
 
@@ -143,6 +148,9 @@ def run(args):
     from ..tracking.outputs import OverlayVideo, plot_records
     check_integer("threshold", args.threshold, least=0, most=255)
     check_edge(args.edge)
+    if args.port is not None and args.backend != "cpu":
+        raise UsageError(f"--port takes the corners from the board: it does not go with "
+                         f"--backend {args.backend}")
     check_outputs(args.inputs, {option: [path] for option, path in (
         ("--jsonl", args.jsonl), ("--video", args.video), ("--plot", args.plot),
         ("--reference", args.reference)) if path is not None}, pictures=("--plot",))

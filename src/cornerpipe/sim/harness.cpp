@@ -28,49 +28,13 @@
 
 // Verilator escapes the "__" of Amaranth's port names (i__valid) as "___05F".
 #include "Vtop.h"
+#include "ports.h"
 #include "verilated.h"
 #ifdef CORNERPIPE_TRACE
 #include "verilated_vcd_c.h"
 #endif
 
-template <typename T> constexpr int words_of() {
-    if constexpr (std::is_integral_v<T>) return sizeof(T) > 4 ? 2 : 1;
-    else return T::Words;
-}
-
-template <typename T> void store(T& port, const uint32_t* words) {
-    if constexpr (std::is_integral_v<T>) {
-        uint64_t value = words[0];
-        if constexpr (sizeof(T) > 4) value |= uint64_t(words[1]) << 32;
-        port = T(value);
-    } else {
-        for (int k = 0; k < T::Words; ++k) port[k] = words[k];
-    }
-}
-
-template <typename T> void load(const T& port, uint32_t* words) {
-    if constexpr (std::is_integral_v<T>) {
-        uint64_t value = port;
-        words[0] = uint32_t(value);
-        if constexpr (sizeof(T) > 4) words[1] = uint32_t(value >> 32);
-    } else {
-        for (int k = 0; k < T::Words; ++k) words[k] = port[k];
-    }
-}
-
 struct Setting { uint64_t beat; uint32_t threshold, width, height; };
-
-static std::vector<uint32_t> read_words(const char* path) {
-    std::vector<uint32_t> words;
-    std::FILE* file = std::fopen(path, "rb");
-    if (!file) return words;
-    std::fseek(file, 0, SEEK_END);
-    words.resize(std::size_t(std::ftell(file)) / 4);
-    std::fseek(file, 0, SEEK_SET);
-    if (std::fread(words.data(), 4, words.size(), file) != words.size()) words.clear();
-    std::fclose(file);
-    return words;
-}
 
 int main(int argc, char** argv) {
     if (argc < 10) {

@@ -28,9 +28,12 @@ from ..tools import ToolError, cache_dir, locked
 from . import StreamRun
 
 __all__ = ["run_verilator", "build", "cached_build", "build_key", "RuntimeObjects",
-           "source_digest", "toolchain_description", "verilator_environment", "PCH_INCLUDE"]
+           "source_digest", "toolchain_description", "verilator_environment", "PCH_INCLUDE",
+           "PORTS_HEADER", "optimisation", "verilator_options"]
 
 HARNESS = "harness.cpp"
+#: The port and file helpers the harnesses include (harness.cpp, ip_harness.cpp).
+PORTS_HEADER = "ports.h"
 #: A model of the ECP5 block RAM, for processors built with ecp5_block_rams.
 DP16KD_MODEL = "dp16kd_model.v"
 
@@ -138,7 +141,7 @@ def _build_key(config, trace):
         "trace": {"timescale": TRACE_TIMESCALE, "reset": True} if trace else False,
         # Only when on, so that the builds made before the option keep their keys.
         **({"harris": True} if config.harris else {}),
-        "sources": source_digest(here / HARNESS, here / DP16KD_MODEL),
+        "sources": source_digest(here / HARNESS, here / PORTS_HEADER, here / DP16KD_MODEL),
         "optimisation": list(optimisation()),
         **toolchain_description(),
     }
@@ -210,6 +213,11 @@ def optimisation():
 PCH_INCLUDE = "CFG_CXXFLAGS_PCH_I=-include"
 
 
+def verilator_options():
+    """Verilator's own options that go with :func:`optimisation`'s C++ flags."""
+    return list(QUICK_BUILD_OPTIONS) if optimisation() == QUICK_BUILD else []
+
+
 def build(config, *, trace=False, progress=None):
     """The path of the harness executable for a :class:`~cornerpipe.gateware.ProcessorConfig`,
     built if not cached.
@@ -235,11 +243,11 @@ def build(config, *, trace=False, progress=None):
         sources = [f"{TOP}.v", HARNESS]
         if config.ecp5_block_rams:
             sources.insert(1, DP16KD_MODEL)
-        for name in sources[1:]:
+        for name in [*sources[1:], PORTS_HEADER]:
             (folder / name).write_bytes((Path(__file__).parent / name).read_bytes())
         return sources
 
-    extra = list(QUICK_BUILD_OPTIONS) if optimisation() == QUICK_BUILD else []
+    extra = verilator_options()
     if trace:
         extra += ["--trace", "-CFLAGS", "-DCORNERPIPE_TRACE", "--timescale", TRACE_TIMESCALE]
     if config.keypoints:

@@ -11,8 +11,8 @@ import numpy as np
 
 from ..spec import ParameterError, check_integer
 
-__all__ = ["track", "Features", "cpu_extractor", "board_extractor", "orb_reference", "MATCHERS",
-           "DEFAULT_MAX_FEATURES", "DEFAULT_KEYFRAME_INLIERS"]
+__all__ = ["track", "Features", "cpu_extractor", "ip_extractor", "board_extractor",
+           "orb_reference", "MATCHERS", "DEFAULT_MAX_FEATURES", "DEFAULT_KEYFRAME_INLIERS"]
 
 #: How matches are kept: both ways nearest (cross-check) or Lowe's ratio test.
 MATCHERS = ("cross-check", "ratio")
@@ -48,6 +48,40 @@ def cpu_extractor(threshold=20, edge=31, max_features=DEFAULT_MAX_FEATURES,
     def extract(pixels):
         return _from_corners(features(pixels, threshold, edge=edge, nfeatures=max_features,
                                       backend=backend))
+    return extract
+
+
+def ip_extractor(threshold=20, edge=31, max_features=DEFAULT_MAX_FEATURES, *, lanes=1,
+                 progress=None):
+    """The ORB features of the corners the IP core finds, simulated in Verilator
+    (:func:`cornerpipe.sim.ip_core.run_ip`: the generated core driven through its AXI4-Lite
+    registers and video stream, its keypoint stream read), built with the opencv preset for
+    each frame size met, at ``lanes`` pixels per clock; their orientations and descriptors
+    are computed on the host, as :func:`cpu_extractor` computes them, so that the records
+    equal the CPU path's. ``progress`` hears about a build."""
+    from .. import spec
+    from ..cpu import cpu_describe
+    from ..extras import need
+    from ..orb import check_edge, check_nfeatures
+    from ..results import Corners
+    need("hdl", "sim")
+    from ..gateware import ProcessorConfig
+    from ..sim.ip_core import run_ip
+    params = spec.resolve_params(threshold, "opencv")
+    check_edge(edge)
+    check_nfeatures(max_features)
+    configs = {}
+
+    def extract(pixels):
+        height, width = pixels.shape
+        if pixels.shape not in configs:
+            configs[pixels.shape] = ProcessorConfig.create(
+                max_width=width, max_height=height, options=params.options, lanes=lanes)
+        [frame] = run_ip(configs[pixels.shape], [(pixels, params.threshold)],
+                         progress=progress)
+        x, y, score = frame.keypoints.T
+        corners = Corners(x=x, y=y, score=score, width=width, height=height, params=params)
+        return _from_corners(cpu_describe(pixels, corners, edge, max_features))
     return extract
 
 
