@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from cornerpipe.tracking import orb_reference, track
+from cornerpipe.grid import resolve_grid
+from cornerpipe.tracking import cpu_extractor, orb_reference, track
 from cornerpipe.tracking.synthetic import corner_error, moving_camera
 from real_images import gray_image
 from support import only_error, run
@@ -87,6 +88,30 @@ def test_the_command_writes_records_a_video_and_a_plot(capsys, tmp_path, camera_
     assert plot.stat().st_size > 1000
 
 
+def test_a_grid_spreads_the_corners_before_they_are_described(camera_path):
+    """ORB-SLAM's order: the corners inside the edge, the best four of each 32 x 32 cell by
+    their Harris response, at most 300 of them, every cell's best first; then described."""
+    grid = resolve_grid((32, 32), threshold=20, per_cell=4, rank="harris")
+    frames = [frame for frame, _ in camera_path[:3]]
+
+    def cells(features):
+        counts = {}
+        for x, y in features.points.astype(int):
+            counts[x // 32, y // 32] = counts.get((x // 32, y // 32), 0) + 1
+        return counts
+    every = cpu_extractor(max_features=None, grid=grid)(frames[0])
+    extract = cpu_extractor(max_features=300, grid=grid)
+    capped = extract(frames[0])
+    assert len(every) > 300 and len(capped) == 300 and capped.descriptors.shape == (300, 32)
+    assert max(cells(every).values()) == 4 and len(cells(every)) >= 100
+    # The cap takes every cell's best before any cell's second.
+    assert set(cells(capped)) == set(cells(every))
+    points = every.points.astype(int)
+    assert ((points >= 31) & (points < np.array(SIZE) - 31)).all()
+    records = list(track(frames, extractor=extract))
+    assert all(record["inliers"] > 50 for record in records[1:])
+
+
 @pytest.mark.verilator
 def test_the_ip_core_in_verilator_gives_the_cpu_path_s_records(capsys, tmp_path):
     """The first frames of the built-in path through the IP core (its registers, its video
@@ -107,6 +132,9 @@ def test_the_ip_core_in_verilator_gives_the_cpu_path_s_records(capsys, tmp_path)
 @pytest.mark.parametrize("argv, message", [
     (["--port", "socket://127.0.0.1:1", "--backend", "ip"],
      "--port takes the corners from the board: it does not go with --backend ip"),
+    (["--grid", "32x32", "--backend", "ip"],
+     "--grid spreads the CPU path's corners: it does not go with --backend ip"),
+    (["--per-cell", "2"], "--per-cell needs a --grid"),
     (["--ratio", "1.5"], "argument --ratio: expected a number between 0 and 1, not '1.5'"),
     (["--camera", "1,2,3"], "argument --camera: expected fx,fy,cx,cy"),
     (["--threshold", "300"], "--threshold must be"),

@@ -4,7 +4,7 @@ from the CPU path or a board, with OpenCV's ORB beside them on request."""
 import numpy as np
 
 from . import ExitStatus
-from .options import UsageError, add_command, frames, positive_int
+from .options import UsageError, add_command, add_grid_options, frames, positive_int
 from .runner import Feedback, check_outputs, progress
 
 
@@ -62,6 +62,7 @@ def _arguments(parser):
     group.add_argument("--max-features", type=positive_int, default=DEFAULT_MAX_FEATURES,
                        metavar="N", help="the features of highest Harris response kept per "
                                          "frame (default %(default)s)")
+    add_grid_options(parser)
     group = parser.add_argument_group("matching")
     group.add_argument("--matcher", choices=MATCHERS, default="cross-check",
                        help="cross-checked nearest descriptors (the default) or Lowe's ratio "
@@ -137,7 +138,8 @@ def _extractor(args):
                                max_features=args.max_features)
     if args.backend == "ip":
         return ip_extractor(args.threshold, args.edge, args.max_features, progress=progress)
-    return cpu_extractor(args.threshold, args.edge, args.max_features, backend=args.backend)
+    return cpu_extractor(args.threshold, args.edge, args.max_features, backend=args.backend,
+                         grid=args.spread)
 
 
 def run(args):
@@ -151,6 +153,15 @@ def run(args):
     if args.port is not None and args.backend != "cpu":
         raise UsageError(f"--port takes the corners from the board: it does not go with "
                          f"--backend {args.backend}")
+    from ..grid import resolve_grid
+    # The grid ranks as ORB ranks, by the Harris response.
+    args.spread = resolve_grid(args.grid, threshold=args.threshold, per_cell=args.per_cell,
+                               fallback_threshold=args.fallback_threshold,
+                               fallback_min=args.fallback_min,
+                               rank="harris" if args.grid is not None else None)
+    if args.spread is not None and (args.port is not None or args.backend == "ip"):
+        raise UsageError("--grid spreads the CPU path's corners: it does not go with "
+                         + ("--port" if args.port is not None else "--backend ip"))
     check_outputs(args.inputs, {option: [path] for option, path in (
         ("--jsonl", args.jsonl), ("--video", args.video), ("--plot", args.plot),
         ("--reference", args.reference)) if path is not None}, pictures=("--plot",))

@@ -40,14 +40,40 @@ def _from_corners(corners):
 
 
 def cpu_extractor(threshold=20, edge=31, max_features=DEFAULT_MAX_FEATURES,
-                  backend="cpu"):
+                  backend="cpu", grid=None):
     """cornerpipe's ORB features of a frame (:func:`cornerpipe.features`), the
-    ``max_features`` ORB keeps (``nfeatures``: those of highest Harris response)."""
+    ``max_features`` ORB keeps (``nfeatures``: those of highest Harris response).
+
+    With ``grid`` (a :class:`~cornerpipe.grid.GridParams`, :func:`cornerpipe.grid.resolve_grid`)
+    the corners are spread as ORB-SLAM spreads them before it describes them: the opencv
+    preset's corners at least ``edge`` pixels from every edge, the best of each cell by the
+    grid's rank (its fallback threshold where a cell found too few), then at most
+    ``max_features`` of them, every cell's best first (:func:`cornerpipe.detect` with that
+    grid, a mask of the edge and ``max_corners``); each described as ORB describes it."""
     from ..detect import features
+    if grid is None:
+        def extract(pixels):
+            return _from_corners(features(pixels, threshold, edge=edge,
+                                          nfeatures=max_features, backend=backend))
+        return extract
+    from .. import spec
+    from ..cpu import cpu_describe
+    from ..detect import detect
+    from ..orb import check_edge, check_nfeatures, inside_edge
+    params = spec.resolve_params(threshold, "opencv")
+    check_edge(edge)
+    check_nfeatures(max_features)
+    masks = {}
 
     def extract(pixels):
-        return _from_corners(features(pixels, threshold, edge=edge, nfeatures=max_features,
-                                      backend=backend))
+        height, width = pixels.shape
+        if pixels.shape not in masks:
+            ys, xs = np.mgrid[:height, :width]
+            masks[pixels.shape] = inside_edge(xs.ravel(), ys.ravel(), width, height,
+                                              edge).reshape(height, width)
+        corners = detect(pixels, params, backend=backend, grid=grid, mask=masks[pixels.shape],
+                         max_corners=max_features, rank=grid.rank)
+        return _from_corners(cpu_describe(pixels, corners.in_raster_order(), edge))
     return extract
 
 
