@@ -104,12 +104,13 @@ def test_keypoints_carry_the_harris_sums(lanes, preset, prefilter):
 
 
 @pytest.mark.verilator
-def test_verilator_keypoints_carry_the_harris_sums():
-    """At 2 lanes in Verilator with stalls, and through the codec into Corners: the float
-    responses and the exact form, as detect(..., harris=True) gives them."""
-    config = ProcessorConfig.create(max_width=64, max_height=HEIGHT, preset="opencv", lanes=2,
-                                    harris=True)
-    pictures = frames("opencv", 2)
+@pytest.mark.parametrize("lanes", [1, 4])
+def test_verilator_keypoints_carry_the_harris_sums(lanes):
+    """In Verilator with stalls, and through the codec into Corners: the float responses and
+    the exact form, as detect(..., harris=True) gives them."""
+    config = ProcessorConfig.create(max_width=64, max_height=HEIGHT, preset="opencv",
+                                    lanes=lanes, harris=True)
+    pictures = frames("opencv", lanes)
     listings = run_frames("verilator", config, pictures, 0.3, seed=5)
     check(config, "opencv", pictures, listings)
     for (image, threshold), keypoints in zip(pictures, listings):
