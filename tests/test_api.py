@@ -13,6 +13,7 @@ import pytest
 import cornerpipe
 from cornerpipe import spec
 from cornerpipe.cli import build_parser
+from cornerpipe.cli.options import fill_detection_defaults
 from cornerpipe.detect import BACKENDS
 from oracles import opencv_keypoints, points
 from real_images import gray_image
@@ -30,8 +31,14 @@ def random_mask(shape, seed=0):
 # --- the threshold's default -------------------------------------------------------------------
 
 def test_threshold_defaults_to_the_command_lines():
-    cli_default = build_parser().parse_args(["detect"]).threshold
-    assert cli_default == spec.DEFAULT_THRESHOLD == 35
+    cli_default = build_parser().parse_args(["simulate"]).threshold
+    detect_args = build_parser().parse_args(["detect"])
+    fill_detection_defaults(detect_args, orb=False)
+    assert cli_default == detect_args.threshold == spec.DEFAULT_THRESHOLD == 35
+    # --features orb takes the defaults of cornerpipe.features: ORB's.
+    fill_detection_defaults(orb_args := build_parser().parse_args(["detect"]), orb=True)
+    features_defaults = inspect.signature(cornerpipe.features).parameters["threshold"].default
+    assert (orb_args.threshold, orb_args.preset) == (features_defaults, "opencv") == (20, "opencv")
     for function in (cornerpipe.detect, cornerpipe.corner_maps, cornerpipe.simulate,
                      spec.resolve_params):
         assert inspect.signature(function).parameters["threshold"].default == cli_default

@@ -276,8 +276,16 @@ def test_the_command_line_writes_features_as_records_and_arrays(tmp_path, capsys
         np.testing.assert_array_equal(stored[name], getattr(expected, name))
 
 
-def test_the_command_line_refuses_orb_features_of_another_preset(capsys):
-    status, _, err = run(capsys, "detect", "--features", "orb")
+def test_the_command_line_takes_orb_s_defaults_and_refuses_another_preset(tmp_path, capsys):
+    """--features orb alone is cornerpipe.features with its defaults (ORB's: the opencv
+    preset, t = 20); another preset given is refused."""
+    image = crop(CROPS[1])
+    picture, records = save(tmp_path / "crop.png", image), tmp_path / "features.jsonl"
+    status, _, err = run(capsys, "detect", picture, "--features", "orb", "--jsonl", records)
+    assert status == 0, err
+    assert cornerpipe.read_corners(records)[str(picture)] == replace(
+        cornerpipe.features(image), harris_exact=None)
+    status, _, err = run(capsys, "detect", "--features", "orb", "--preset", "kraft2008")
     assert status == 2
     assert only_error(err).startswith("--preset must be opencv for ORB features (OpenCV's "
                                       "FAST), not preset kraft2008")

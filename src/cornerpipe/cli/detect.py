@@ -16,6 +16,7 @@ from .options import (
     add_jobs_option,
     add_mask_option,
     add_scheduler_option,
+    fill_detection_defaults,
     grid_from_args,
     mask_from_args,
     option_name,
@@ -34,7 +35,7 @@ def _arguments(parser):
     from ..detect import BACKENDS, DEFAULT_BACKEND
     from ..orb import DEFAULT_EDGE as ORB_EDGE
     add_image_options(parser)
-    add_detection_options(parser)
+    add_detection_options(parser, orb_defaults=True)
     add_mask_option(parser)
     parser.add_argument("--backend", choices=BACKENDS, default=DEFAULT_BACKEND,
                         help="cpu (numba, the default) or reference (the numpy golden model); "
@@ -54,7 +55,8 @@ def _arguments(parser):
     group = parser.add_argument_group("features")
     group.add_argument("--features", choices=("orb",),
                        help="orb: ORB features at one level, OpenCV's (angle, Harris response "
-                            "and descriptor in the records; needs --preset opencv)")
+                            "and descriptor in the records), of the opencv preset's corners "
+                            "(the default preset with it)")
     group.add_argument("--edge", type=int, default=ORB_EDGE, metavar="E",
                        help="with --features orb: keep the keypoints at least E pixels from "
                             "every edge, ORB's edgeThreshold (default %(default)s)")
@@ -71,6 +73,7 @@ def _arguments(parser):
 
 
 def run(args):
+    fill_detection_defaults(args, orb=args.features == "orb")
     params, mask = params_from_args(args), mask_from_args(args)
     grid = grid_from_args(args, params)
     if args.features == "orb":

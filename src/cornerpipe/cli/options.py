@@ -122,14 +122,24 @@ def seed_list(text):
 
 # -- the options several subcommands share ---------------------------------------------------
 
-def add_detection_options(parser, threshold=True):
+def add_detection_options(parser, threshold=True, orb_defaults=False):
+    """The detector's options. With ``orb_defaults`` (detect, which has --features orb) the
+    threshold and the preset default to None, for :func:`fill_detection_defaults` to make
+    ORB's (t = 20, the opencv preset) with --features orb and the others' otherwise."""
+    from ..orb import DEFAULT_THRESHOLD as ORB_THRESHOLD
+    from ..orb import PRESET as ORB_PRESET
     group = parser.add_argument_group("detection")
+    with_orb = "; {} with --features orb, ORB's" if orb_defaults else ""
     if threshold:
-        group.add_argument("--threshold", "-t", type=int, default=spec.DEFAULT_THRESHOLD,
-                           metavar="T", help="intensity threshold 0..255 (default %(default)s)")
-    group.add_argument("--preset", default=spec.DEFAULT_PRESET, metavar="P",
-                       help=f"{' or '.join(spec.PRESETS)} (default %(default)s); the options "
-                            "below override it")
+        group.add_argument("--threshold", "-t", type=int,
+                           default=None if orb_defaults else spec.DEFAULT_THRESHOLD,
+                           metavar="T", help=f"intensity threshold 0..255 (default "
+                                             f"{spec.DEFAULT_THRESHOLD}"
+                                             f"{with_orb.format(ORB_THRESHOLD)})")
+    group.add_argument("--preset", default=None if orb_defaults else spec.DEFAULT_PRESET,
+                       metavar="P",
+                       help=f"{' or '.join(spec.PRESETS)} (default {spec.DEFAULT_PRESET}"
+                            f"{with_orb.format(ORB_PRESET)}); the options below override it")
     group.add_argument("--arc-length", type=int, metavar="N", help="contiguous pixels, 9..16")
     group.add_argument("--score", metavar="S", help=" or ".join(spec.SCORES))
     group.add_argument("--nms", type=int, metavar="K", help="NMS window: 0 (off), 3 or 5")
@@ -263,6 +273,17 @@ def options_from_args(args):
     return spec.resolve_options(args.preset, arc_length=args.arc_length, score=args.score,
                                 nms=args.nms, nms_ties=args.nms_ties,
                                 prefilter=args.prefilter)
+
+
+def fill_detection_defaults(args, orb):
+    """--threshold's and --preset's defaults where add_detection_options left them None: ORB's
+    with ``orb`` (--features orb), else the detector's."""
+    from ..orb import DEFAULT_THRESHOLD as ORB_THRESHOLD
+    from ..orb import PRESET as ORB_PRESET
+    if args.threshold is None:
+        args.threshold = ORB_THRESHOLD if orb else spec.DEFAULT_THRESHOLD
+    if args.preset is None:
+        args.preset = ORB_PRESET if orb else spec.DEFAULT_PRESET
 
 
 def params_from_args(args):
