@@ -46,16 +46,10 @@ def build_simulation(board, config, *, fifo_depth=None, progress=None):
     cached."""
     description = _description(board, config, fifo_depth)
     target = cache_dir() / "board-sim" / build_key(description)
-    executable = target / "board_harness"
-    if executable.exists():
-        return executable
-    if progress:
-        progress(f"building the Verilator simulation of the {board.name} design (max_width "
-                 f"{config.max_width}, {config.options.describe()}); cached in {target}")
-    from amaranth.back import verilog
-    from amaranth.hdl import ClockDomain, Module
 
     def write_sources(folder):
+        from amaranth.back import verilog
+        from amaranth.hdl import ClockDomain, Module
         core = _core(board, config, fifo_depth)
         m = Module()
         m.domains.sync = domain = ClockDomain(reset_less=True)
@@ -67,7 +61,10 @@ def build_simulation(board, config, *, fifo_depth=None, progress=None):
         return [f"{TOP}.v", HARNESS]
 
     return cached_build(target, "board_harness", description, write_sources, top=TOP,
-                        make_flags="OPT_FAST=-O2")
+                        make_flags="OPT_FAST=-O2", progress=progress,
+                        announce=f"building the Verilator simulation of the {board.name} design "
+                                 f"(max_width {config.max_width}, {config.options.describe()}); "
+                                 f"cached in {target}")
 
 
 def _die_with_parent():

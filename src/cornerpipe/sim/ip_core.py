@@ -48,13 +48,6 @@ def build_ip(config, *, progress=None):
         "optimisation": list(optimisation()), **toolchain_description(),
     }
     target = cache_dir() / "verilator" / build_key(description)
-    executable = target / "ip_harness"
-    if executable.exists():
-        return executable
-    if progress:
-        progress(f"building the IP core's Verilator simulation (max_width {config.max_width}, "
-                 f"{config.lanes} pixel(s) per clock, {config.options.describe()}); cached in "
-                 f"{target}")
 
     def write_sources(folder):
         from amaranth.back import verilog
@@ -66,7 +59,11 @@ def build_ip(config, *, progress=None):
         return [f"{TOP}.v", IP_HARNESS]
 
     return cached_build(target, "ip_harness", description, write_sources, top=TOP,
-                        make_flags=" ".join(optimisation()), extra=verilator_options())
+                        make_flags=" ".join(optimisation()), extra=verilator_options(),
+                        progress=progress,
+                        announce=f"building the IP core's Verilator simulation (max_width "
+                                 f"{config.max_width}, {config.lanes} pixel(s) per clock, "
+                                 f"{config.options.describe()}); cached in {target}")
 
 
 def video_beats(image, lanes):

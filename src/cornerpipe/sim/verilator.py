@@ -226,17 +226,9 @@ def build(config, *, trace=False, progress=None):
     """
     key, description = _build_key(config, trace)
     target = cache_dir() / "verilator" / key
-    executable = target / "harness"
-    if executable.exists():
-        return executable
-    compiler = _check_host_tools()
-    if progress:
-        progress(f"building the Verilator simulation (max_width {config.max_width}, "
-                 f"{config.lanes} pixel(s) per clock, {config.options.describe()}); cached in "
-                 f"{target}")
-    from amaranth.back import verilog
 
     def write_sources(folder):
+        from amaranth.back import verilog
         top, ports = _harness_top(config, trace)
         (folder / f"{TOP}.v").write_text(verilog.convert(top, name=TOP, ports=ports,
                                                          emit_src=False))
@@ -253,15 +245,19 @@ def build(config, *, trace=False, progress=None):
     if config.keypoints:
         extra += ["-CFLAGS", "-DCORNERPIPE_KEYPOINTS"]
     return cached_build(target, "harness", description, write_sources, top=TOP,
-                        make_flags=" ".join(optimisation()), extra=extra, compiler=compiler)
+                        make_flags=" ".join(optimisation()), extra=extra, progress=progress,
+                        announce=f"building the Verilator simulation (max_width "
+                                 f"{config.max_width}, {config.lanes} pixel(s) per clock, "
+                                 f"{config.options.describe()}); cached in {target}")
 
 
 def cached_build(target, name, description, write_sources, *, top, make_flags="", extra=(),
-                 compiler=None):
+                 compiler=None, progress=None, announce=None):
     """Build the Verilator executable ``name`` (top module ``top``) into the cache folder
     ``target``, unless it is there, and return its path. ``write_sources(folder)`` writes the
     Verilog and the C++ harness into a fresh folder and returns their names; ``description``
-    (what decides the build) goes beside the executable as ``build.json``. Of two processes
+    (what decides the build) goes beside the executable as ``build.json``. A build that is
+    not cached is announced: ``progress(announce)``, when both are given. Of two processes
     building the same ``target`` at once, the second waits for the first's; a failed build
     leaves nothing behind and raises :class:`~cornerpipe.tools.ToolError` with the
     compiler's first errors."""
@@ -269,6 +265,8 @@ def cached_build(target, name, description, write_sources, *, top, make_flags=""
     if executable.exists():
         return executable
     compiler = compiler or _check_host_tools()
+    if progress and announce:
+        progress(announce)
     target.parent.mkdir(parents=True, exist_ok=True)
     # One build of a target at a time: a second process waits for the first and uses its
     # build rather than compile the same again. The lock is beside the cache's folders of

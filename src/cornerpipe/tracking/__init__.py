@@ -4,6 +4,7 @@ descriptors (OpenCV's ``BFMatcher``), and the camera's motion estimated from the
 (OpenCV's RANSAC ``findHomography``, or with a camera matrix ``findEssentialMat`` and
 ``recoverPose``): :func:`track` yields one record per frame."""
 
+import functools
 import time
 from dataclasses import dataclass
 
@@ -56,25 +57,32 @@ def cpu_extractor(threshold=20, edge=31, max_features=DEFAULT_MAX_FEATURES,
             return _from_corners(features(pixels, threshold, edge=edge,
                                           nfeatures=max_features, backend=backend))
         return extract
-    from .. import spec
     from ..cpu import cpu_describe
     from ..detect import detect
-    from ..orb import check_edge, check_nfeatures, inside_edge
-    params = spec.resolve_params(threshold, "opencv")
-    check_edge(edge)
-    check_nfeatures(max_features)
-    masks = {}
+    from ..orb import inside_edge
+    params = _described_on_the_host(threshold, edge, max_features)
+
+    @functools.cache
+    def inside(height, width):
+        ys, xs = np.mgrid[:height, :width]
+        return inside_edge(xs.ravel(), ys.ravel(), width, height, edge).reshape(height, width)
 
     def extract(pixels):
-        height, width = pixels.shape
-        if pixels.shape not in masks:
-            ys, xs = np.mgrid[:height, :width]
-            masks[pixels.shape] = inside_edge(xs.ravel(), ys.ravel(), width, height,
-                                              edge).reshape(height, width)
-        corners = detect(pixels, params, backend=backend, grid=grid, mask=masks[pixels.shape],
+        corners = detect(pixels, params, backend=backend, grid=grid, mask=inside(*pixels.shape),
                          max_corners=max_features, rank=grid.rank)
         return _from_corners(cpu_describe(pixels, corners.in_raster_order(), edge))
     return extract
+
+
+def _described_on_the_host(threshold, edge, max_features):
+    """The opencv preset's DetectorParams at ``threshold``, once ``edge`` and
+    ``max_features`` are checked: what every extractor that describes its corners on the
+    host (cornerpipe.cpu.cpu_describe) starts from."""
+    from .. import spec
+    from ..orb import check_edge, check_nfeatures
+    check_edge(edge)
+    check_nfeatures(max_features)
+    return spec.resolve_params(threshold, "opencv")
 
 
 def ip_extractor(threshold=20, edge=31, max_features=DEFAULT_MAX_FEATURES, *, lanes=1,
@@ -85,25 +93,22 @@ def ip_extractor(threshold=20, edge=31, max_features=DEFAULT_MAX_FEATURES, *, la
     each frame size met, at ``lanes`` pixels per clock; their orientations and descriptors
     are computed on the host, as :func:`cpu_extractor` computes them, so that the records
     equal the CPU path's. ``progress`` hears about a build."""
-    from .. import spec
     from ..cpu import cpu_describe
     from ..extras import need
-    from ..orb import check_edge, check_nfeatures
     from ..results import Corners
     need("hdl", "sim")
     from ..gateware import ProcessorConfig
     from ..sim.ip_core import run_ip
-    params = spec.resolve_params(threshold, "opencv")
-    check_edge(edge)
-    check_nfeatures(max_features)
-    configs = {}
+    params = _described_on_the_host(threshold, edge, max_features)
+
+    @functools.cache
+    def built_for(height, width):
+        return ProcessorConfig.create(max_width=width, max_height=height,
+                                      options=params.options, lanes=lanes)
 
     def extract(pixels):
         height, width = pixels.shape
-        if pixels.shape not in configs:
-            configs[pixels.shape] = ProcessorConfig.create(
-                max_width=width, max_height=height, options=params.options, lanes=lanes)
-        [frame] = run_ip(configs[pixels.shape], [(pixels, params.threshold)],
+        [frame] = run_ip(built_for(height, width), [(pixels, params.threshold)],
                          progress=progress)
         x, y, score = frame.keypoints.T
         corners = Corners(x=x, y=y, score=score, width=width, height=height, params=params)
@@ -116,13 +121,9 @@ def board_extractor(port, threshold=20, edge=31, max_features=DEFAULT_MAX_FEATUR
     on ``port``, a serial port or ``socket://HOST:PORT`` for ``board simulate``), built with the
     opencv preset: its corners are the CPU path's, and their orientations and descriptors
     are computed here, on the host, as :func:`cpu_extractor` computes them."""
-    from .. import spec
     from ..boards.host import Board, BoardError, open_port
     from ..cpu import cpu_describe
-    from ..orb import check_edge, check_nfeatures
-    params = spec.resolve_params(threshold, "opencv")
-    check_edge(edge)
-    check_nfeatures(max_features)
+    params = _described_on_the_host(threshold, edge, max_features)
     link = open_port(port)
     board = Board(link)
     built = board.info().options
