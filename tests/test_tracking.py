@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+import cornerpipe
 from cornerpipe.grid import resolve_grid
 from cornerpipe.tracking import cpu_extractor, orb_reference, track
 from cornerpipe.tracking.synthetic import corner_error, moving_camera
@@ -112,6 +113,24 @@ def test_a_grid_spreads_the_corners_before_they_are_described(camera_path):
     assert all(record["inliers"] > 50 for record in records[1:])
 
 
+def test_a_prefilter_finds_the_corners_and_the_picture_as_it_is_describes_them(camera_path):
+    frame = camera_path[0][0]
+    plain = cpu_extractor(max_features=None)(frame)
+    smoothed = cpu_extractor(max_features=300, prefilter="gauss3")(frame)
+    corners = cornerpipe.detect(frame, 20, preset="opencv", prefilter="gauss3")
+    found = set(zip(corners.x.tolist(), corners.y.tolist()))
+    points = [tuple(point) for point in smoothed.points.astype(int).tolist()]
+    assert len(points) == 300 and set(points) <= found
+    # Where the plain picture has a keypoint at the same place, the descriptor is the same:
+    # orientation and samples come from the unfiltered picture.
+    described = {tuple(point): row for point, row in zip(plain.points.astype(int).tolist(),
+                                                          plain.descriptors)}
+    shared = [(described[point], row) for point, row in zip(points, smoothed.descriptors)
+              if point in described]
+    assert len(shared) > 50 and len(shared) < len(points)
+    assert all((theirs == ours).all() for theirs, ours in shared)
+
+
 @pytest.mark.verilator
 def test_the_ip_core_in_verilator_gives_the_cpu_path_s_records(capsys, tmp_path):
     """The first frames of the built-in path through the IP core (its registers, its video
@@ -135,6 +154,8 @@ def test_the_ip_core_in_verilator_gives_the_cpu_path_s_records(capsys, tmp_path)
     (["--grid", "32x32", "--backend", "ip"],
      "--grid spreads the CPU path's corners: it does not go with --backend ip"),
     (["--per-cell", "2"], "--per-cell needs a --grid"),
+    (["--prefilter", "gauss3", "--port", "socket://127.0.0.1:1"],
+     "--prefilter does not go with --port: the boards are built without one"),
     (["--ratio", "1.5"], "argument --ratio: expected a number between 0 and 1, not '1.5'"),
     (["--camera", "1,2,3"], "argument --camera: expected fx,fy,cx,cy"),
     (["--threshold", "300"], "--threshold must be"),

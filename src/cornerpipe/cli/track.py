@@ -37,6 +37,7 @@ def _ratio(text):
 
 
 def _arguments(parser):
+    from ..spec import PREFILTERS
     from ..tracking import DEFAULT_KEYFRAME_INLIERS, DEFAULT_MAX_FEATURES, MATCHERS
     parser.add_argument("inputs", nargs="*", metavar="INPUT",
                         help="a video, a folder of frames or a glob pattern (quoted), in order "
@@ -56,6 +57,10 @@ def _arguments(parser):
                             "descriptors of its corners are computed on the host")
     group.add_argument("--threshold", "-t", type=int, default=20, metavar="T",
                        help="the FAST threshold (default %(default)s, ORB's)")
+    group.add_argument("--prefilter", metavar="F",
+                       help="the corners of the picture smoothed first: "
+                            f"{' or '.join(PREFILTERS)}, as `detect --prefilter` (default: "
+                            "none); their features are described on the picture as it is")
     group.add_argument("--edge", type=int, default=31, metavar="E",
                        help="no features within E pixels of the edge (default %(default)s, "
                             "ORB's edgeThreshold)")
@@ -137,12 +142,14 @@ def _extractor(args):
         return board_extractor(args.port, threshold=args.threshold, edge=args.edge,
                                max_features=args.max_features)
     if args.backend == "ip":
-        return ip_extractor(args.threshold, args.edge, args.max_features, progress=progress)
+        return ip_extractor(args.threshold, args.edge, args.max_features,
+                            prefilter=args.prefilter, progress=progress)
     return cpu_extractor(args.threshold, args.edge, args.max_features, backend=args.backend,
-                         grid=args.spread)
+                         grid=args.spread, prefilter=args.prefilter)
 
 
 def run(args):
+    from .. import spec
     from ..files import JsonLinesWriter, json_line
     from ..orb import check_edge
     from ..spec import check_integer
@@ -159,6 +166,11 @@ def run(args):
                                fallback_threshold=args.fallback_threshold,
                                fallback_min=args.fallback_min,
                                rank="harris" if args.grid is not None else None)
+    if args.prefilter is not None:
+        spec.resolve_options(prefilter=args.prefilter)   # one line for an unknown one
+        if args.port is not None:
+            raise UsageError("--prefilter does not go with --port: the boards are built "
+                             "without one")
     if args.spread is not None and (args.port is not None or args.backend == "ip"):
         raise UsageError("--grid spreads the CPU path's corners: it does not go with "
                          + ("--port" if args.port is not None else "--backend ip"))

@@ -41,18 +41,20 @@ def _from_corners(corners):
 
 
 def cpu_extractor(threshold=20, edge=31, max_features=DEFAULT_MAX_FEATURES,
-                  backend="cpu", grid=None):
+                  backend="cpu", grid=None, prefilter=None):
     """cornerpipe's ORB features of a frame (:func:`cornerpipe.features`), the
     ``max_features`` ORB keeps (``nfeatures``: those of highest Harris response).
 
-    With ``grid`` (a :class:`~cornerpipe.grid.GridParams`, :func:`cornerpipe.grid.resolve_grid`)
-    the corners are spread as ORB-SLAM spreads them before it describes them: the opencv
-    preset's corners at least ``edge`` pixels from every edge, the best of each cell by the
-    grid's rank (its fallback threshold where a cell found too few), then at most
-    ``max_features`` of them, every cell's best first (:func:`cornerpipe.detect` with that
-    grid, a mask of the edge and ``max_corners``); each described as ORB describes it."""
+    With ``prefilter`` (one of ``spec.PREFILTERS``) the corners are those of the opencv
+    preset on the smoothed picture (:func:`cornerpipe.detect` with that prefilter), cut and
+    described as ORB cuts and describes its own, on the picture as it is. With ``grid`` (a
+    :class:`~cornerpipe.grid.GridParams`, :func:`cornerpipe.grid.resolve_grid`) the corners
+    are spread as ORB-SLAM spreads them before it describes them: the corners at least
+    ``edge`` pixels from every edge, the best of each cell by the grid's rank (its fallback
+    threshold where a cell found too few), then at most ``max_features`` of them, every
+    cell's best first (``detect`` with that grid, a mask of the edge and ``max_corners``)."""
     from ..detect import features
-    if grid is None:
+    if grid is None and prefilter is None:
         def extract(pixels):
             return _from_corners(features(pixels, threshold, edge=edge,
                                           nfeatures=max_features, backend=backend))
@@ -60,7 +62,7 @@ def cpu_extractor(threshold=20, edge=31, max_features=DEFAULT_MAX_FEATURES,
     from ..cpu import cpu_describe
     from ..detect import detect
     from ..orb import inside_edge
-    params = _described_on_the_host(threshold, edge, max_features)
+    params = _described_on_the_host(threshold, edge, max_features, prefilter)
 
     @functools.cache
     def inside(height, width):
@@ -68,29 +70,33 @@ def cpu_extractor(threshold=20, edge=31, max_features=DEFAULT_MAX_FEATURES,
         return inside_edge(xs.ravel(), ys.ravel(), width, height, edge).reshape(height, width)
 
     def extract(pixels):
+        if grid is None:
+            return _from_corners(cpu_describe(pixels, detect(pixels, params, backend=backend),
+                                              edge, max_features))
         corners = detect(pixels, params, backend=backend, grid=grid, mask=inside(*pixels.shape),
                          max_corners=max_features, rank=grid.rank)
         return _from_corners(cpu_describe(pixels, corners.in_raster_order(), edge))
     return extract
 
 
-def _described_on_the_host(threshold, edge, max_features):
-    """The opencv preset's DetectorParams at ``threshold``, once ``edge`` and
-    ``max_features`` are checked: what every extractor that describes its corners on the
-    host (cornerpipe.cpu.cpu_describe) starts from."""
+def _described_on_the_host(threshold, edge, max_features, prefilter=None):
+    """The opencv preset's DetectorParams at ``threshold`` (with ``prefilter``), once
+    ``edge`` and ``max_features`` are checked: what every extractor that describes its
+    corners on the host (cornerpipe.cpu.cpu_describe) starts from."""
     from .. import spec
     from ..orb import check_edge, check_nfeatures
     check_edge(edge)
     check_nfeatures(max_features)
-    return spec.resolve_params(threshold, "opencv")
+    return spec.resolve_params(threshold, "opencv", prefilter=prefilter)
 
 
 def ip_extractor(threshold=20, edge=31, max_features=DEFAULT_MAX_FEATURES, *, lanes=1,
-                 progress=None):
+                 prefilter=None, progress=None):
     """The ORB features of the corners the IP core finds, simulated in Verilator
     (:func:`cornerpipe.sim.ip_core.run_ip`: the generated core driven through its AXI4-Lite
-    registers and video stream, its keypoint stream read), built with the opencv preset for
-    each frame size met, at ``lanes`` pixels per clock; their orientations and descriptors
+    registers and video stream, its keypoint stream read), built with the opencv preset (and
+    ``prefilter``) for each frame size met, at ``lanes`` pixels per clock; their orientations
+    and descriptors
     are computed on the host, as :func:`cpu_extractor` computes them, so that the records
     equal the CPU path's. ``progress`` hears about a build."""
     from ..cpu import cpu_describe
@@ -99,7 +105,7 @@ def ip_extractor(threshold=20, edge=31, max_features=DEFAULT_MAX_FEATURES, *, la
     need("hdl", "sim")
     from ..gateware import ProcessorConfig
     from ..sim.ip_core import run_ip
-    params = _described_on_the_host(threshold, edge, max_features)
+    params = _described_on_the_host(threshold, edge, max_features, prefilter)
 
     @functools.cache
     def built_for(height, width):
