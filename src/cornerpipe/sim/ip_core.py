@@ -31,6 +31,8 @@ IP_HARNESS = "ip_harness.cpp"
 TOP = "top"
 #: The cycles aresetn is held low before the first access.
 RESET_CYCLES = 4
+#: The registers read after each frame, in this order.
+READ_BACK = ("IRQ_STATUS", "LAST_COUNT", "KEYPOINTS_DROPPED", "ERRORS", "FRAMES")
 
 
 def build_ip(config, *, progress=None):
@@ -87,7 +89,7 @@ def video_beats(image, lanes):
 class IpFrame:
     """One frame through the core: its keypoint beats' (x, y, score) rows and, with
     ``harris``, their sums (a, b, c); the count its end beat gave; and the registers read
-    after it (LAST_COUNT, KEYPOINTS_DROPPED, ERRORS, FRAMES)."""
+    after it (:data:`READ_BACK`), by name."""
     keypoints: np.ndarray
     harris_sums: np.ndarray | None
     end_count: int
@@ -113,8 +115,7 @@ def _script(registers, frames, beats_per_frame):
                             ("IRQ_ENABLE", frame_done), ("CONTROL", enable)):
             lines.append(f"write {registers[name].offset} {value}")
         lines += [f"frame {start} {count}", "irq"]
-        lines += [f"read {registers[name].offset}" for name in
-                  ("IRQ_STATUS", "LAST_COUNT", "KEYPOINTS_DROPPED", "ERRORS", "FRAMES")]
+        lines += [f"read {registers[name].offset}" for name in READ_BACK]
         lines.append(f"write {registers['IRQ_STATUS'].offset} {events}")
         start += count
     return "\n".join(lines) + "\n"
@@ -126,7 +127,12 @@ def run_ip(config, frames, *, stalls=0.0, seed=0, progress=None):
     other; a list of :class:`IpFrame`. ``stalls``: the chance per cycle of a gap on the video
     stream and of a stall on each output. Raises ToolError when the core answers an access
     with an error, its ID is not the core's, or a frame does not finish."""
-    from ..gateware.axi.core import HARRIS_FIELD_BITS, KEYPOINT_FIELD_BITS, keypoint_bits
+    from ..gateware.axi.core import (
+        HARRIS_FIELD_BITS,
+        KEYPOINT_BITS,
+        KEYPOINT_FIELD_BITS,
+        keypoint_bits,
+    )
     from ..gateware.axi.lite import OKAY
     from ..gateware.axi.registers import MAGIC, register_map
     frames = [(image, threshold, *rest) if rest else (image, threshold, 0)
@@ -163,26 +169,30 @@ def run_ip(config, frames, *, stalls=0.0, seed=0, progress=None):
         raise ToolError(f"the IP core's ID reads {accesses[0]['data']:#010x}, not the magic "
                         f"{MAGIC:#06x}")
     reads = [access for access in accesses[1:] if "read" in access]
-    words = [[int(word) for word in row[:keypoint_words]] for row in beats]
-    values = [sum(word << (32 * k) for k, word in enumerate(row)) for row in words]
+    values = [sum(int(word) << (32 * k) for k, word in enumerate(row[:keypoint_words]))
+              for row in beats]
     ends = [index for index, row in enumerate(beats) if row[keypoint_words]]
     results, start = [], 0
     for number, end in enumerate(ends):
         listed = values[start:end]
-        field = (1 << KEYPOINT_FIELD_BITS) - 1
-        keypoints = np.array([(value & field, (value >> 16) & field, (value >> 32) & field)
-                              for value in listed], dtype=np.int32).reshape(-1, 3)
+        keypoints = np.array([[_field_of(value, KEYPOINT_FIELD_BITS * k, KEYPOINT_FIELD_BITS)
+                               for k in range(3)] for value in listed],
+                             dtype=np.int32).reshape(-1, 3)
         sums = None
         if config.harris:
-            def signed(value, lsb):
-                word = (value >> lsb) & ((1 << HARRIS_FIELD_BITS) - 1)
-                return word - (1 << HARRIS_FIELD_BITS) if word >> (HARRIS_FIELD_BITS - 1) \
-                    else word
-            sums = np.array([[signed(value, 48 + HARRIS_FIELD_BITS * k) for k in range(3)]
+            sums = np.array([[_field_of(value, KEYPOINT_BITS + HARRIS_FIELD_BITS * k,
+                                        HARRIS_FIELD_BITS, signed=True) for k in range(3)]
                              for value in listed], dtype=np.int64).reshape(-1, 3)
-        read_back = {names[read["read"]]: read["data"] for read in reads[5 * number:5 * number + 5]}
+        after = reads[len(READ_BACK) * number:len(READ_BACK) * (number + 1)]
+        read_back = {names[read["read"]]: read["data"] for read in after}
         results.append(IpFrame(keypoints, sums, values[end] & 0xFFFFFFFF, read_back))
         start = end + 1
     if len(results) != len(frames):
         raise ToolError(f"the IP core sent {len(results)} end beats for {len(frames)} frames")
     return results
+
+
+def _field_of(value, lsb, width, signed=False):
+    """Bits lsb .. lsb + width - 1 of ``value``, two's complement with ``signed``."""
+    field = (value >> lsb) & ((1 << width) - 1)
+    return field - (1 << width) if signed and field >> (width - 1) else field

@@ -96,9 +96,8 @@ def ip_extractor(threshold=20, edge=31, max_features=DEFAULT_MAX_FEATURES, *, la
     (:func:`cornerpipe.sim.ip_core.run_ip`: the generated core driven through its AXI4-Lite
     registers and video stream, its keypoint stream read), built with the opencv preset (and
     ``prefilter``) for each frame size met, at ``lanes`` pixels per clock; their orientations
-    and descriptors
-    are computed on the host, as :func:`cpu_extractor` computes them, so that the records
-    equal the CPU path's. ``progress`` hears about a build."""
+    and descriptors are computed on the host, as :func:`cpu_extractor` computes them, so that
+    the records equal the CPU path's. ``progress`` hears about a build."""
     from ..cpu import cpu_describe
     from ..extras import need
     from ..results import Corners
