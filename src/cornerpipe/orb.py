@@ -66,8 +66,8 @@ MAX_MOMENT = 255 * sum((2 if v else 1) * d * (d + 1) // 2 for v, d in enumerate(
 
 #: Orientation bins: 128, so that the bin edges fall on the octants' (see angle_bin), 16 to an
 #: octant. Finer bins turn the pattern closer to OpenCV's own angle: on the tracker's
-#: synthetic path the matches' inlier ratio is OpenCV ORB's or better from 128 bins on, and
-#: below it at 32 and 64 (docs/spec.md, "Orientation").
+#: synthetic path the matches' inlier ratio is within a thousandth of OpenCV ORB's from 128
+#: bins on, and short of it at 32 and 64 (docs/spec.md, "Orientation bin").
 BINS = 128
 #: The bins of an octant: its bin edges are multiples of 45 / OCTANT_BINS degrees.
 OCTANT_BINS = BINS // 8
