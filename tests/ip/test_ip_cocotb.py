@@ -68,7 +68,11 @@ def _build(settings, monkeypatch):
     Verilator's runtime objects from the first of these builds."""
     files = ip_files(ProcessorConfig.create(**settings))
     verilog = files[f"{IP_NAME}.v"]
+    # The executable loads cocotb's VPI library from the cocotb it was built with: another
+    # venv's build (the cache is per user, not per venv) is not this one's.
+    import cocotb
     key = hashlib.sha256(json.dumps([verilog, metadata.version("cocotb"),
+                                     str(Path(cocotb.__file__).resolve().parent),
                                      metadata.version("verilator"), QUICK_BUILD, BUILD_ARGS,
                                      PUBLIC]).encode()).hexdigest()[:20]
     build_dir = cache_dir() / "cocotb" / key
