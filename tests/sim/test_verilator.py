@@ -236,6 +236,23 @@ def test_failed_build_is_reported_and_never_reused(tmp_path, monkeypatch):
     assert runtime_compiles() == 2
 
 
+def test_every_setting_of_the_processor_keys_its_build():
+    """A build made for one configuration is never taken for another: a change to any of
+    its settings (the grid's maximum per cell, which the key once left out, among them)
+    gives another key."""
+    from dataclasses import replace
+
+    from cornerpipe.sim.verilator import _build_key
+    base = ProcessorConfig.create(max_width=32, max_height=16)
+    changed = [replace(base, max_width=48), replace(base, max_height=24), replace(base, lanes=2),
+               replace(base, registered_rams=True), replace(base, keypoints=False),
+               replace(base, grid_max_per_cell=2), replace(base, harris=True),
+               ProcessorConfig.create(max_width=32, max_height=16, preset="opencv")]
+    keys = {_build_key(config, False)[0] for config in [base, *changed]}
+    assert len(keys) == len(changed) + 1
+    assert _build_key(base, True)[0] not in keys
+
+
 def test_a_build_made_at_once_twice_is_compiled_once(tmp_path, monkeypatch):
     """Two builders of one target at the same time (two test workers, say): the second waits
     for the first's build and uses it, rather than compile the same again."""

@@ -12,7 +12,13 @@ import json
 import subprocess
 from pathlib import Path
 
-from ..sim.verilator import build_key, cached_build, source_digest, toolchain_description
+from ..sim.verilator import (
+    build_key,
+    cached_build,
+    config_description,
+    source_digest,
+    toolchain_description,
+)
 from ..tools import ToolError, cache_dir
 from .core import BoardCore
 
@@ -34,8 +40,7 @@ def _core(board, config, fifo_depth):
 def _description(board, config, fifo_depth):
     here = Path(__file__).parent
     return {"board": board.name, "clock_hz": board.clock_hz, "baud": board.baud,
-            "max_width": config.max_width, "max_height": config.max_height,
-            "options": config.options.to_dict(), "fifo_depth": fifo_depth or board.fifo_depth,
+            **config_description(config), "fifo_depth": fifo_depth or board.fifo_depth,
             "timeout": SIMULATED_TIMEOUT,
             "sources": source_digest(here / HARNESS, *here.glob("*.py")),
             **toolchain_description()}

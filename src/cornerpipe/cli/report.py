@@ -58,27 +58,26 @@ def _arguments(parser):
     add_scheduler_option(group, "them", "the cornerpipe cache, where finished runs are kept")
 
 
+def _known(text, known, kind):
+    """The comma-separated names of ``text``, each one of ``known`` (a ``kind``)."""
+    names = tuple(text.split(","))
+    for name in names:
+        if name not in known:
+            raise argparse.ArgumentTypeError(f"unknown {kind} {name!r} (choose from "
+                                             f"{', '.join(known)})")
+    return names
+
+
 def target_list(text):
     """target,target,... or 'none' (a report of its lane runs only)."""
     from ..synth import TARGETS
-    if text == "none":
-        return ()
-    names = tuple(text.split(","))
-    for name in names:
-        if name not in TARGETS:
-            raise argparse.ArgumentTypeError(f"unknown target {name!r} (choose from "
-                                             f"{', '.join(TARGETS)})")
-    return names
+    return () if text == "none" else _known(text, TARGETS, "target")
 
 
 def preset_list(text):
     """preset,preset,...: distinct presets, in the tables' order."""
     from ..synth.report import PRESETS
-    names = text.split(",")
-    for name in names:
-        if name not in PRESETS:
-            raise argparse.ArgumentTypeError(f"unknown preset {name!r} (choose from "
-                                             f"{', '.join(PRESETS)})")
+    names = _known(text, PRESETS, "preset")
     if len(set(names)) != len(names):
         raise argparse.ArgumentTypeError(f"expected distinct presets, not {text!r}")
     return tuple(preset for preset in PRESETS if preset in names)

@@ -152,10 +152,9 @@ def run(args):
     from .. import spec
     from ..files import JsonLinesWriter, json_line
     from ..orb import check_edge
-    from ..spec import check_integer
     from ..tracking import orb_reference, track
     from ..tracking.outputs import OverlayVideo, plot_records
-    check_integer("threshold", args.threshold, least=0, most=255)
+    spec.check_integer("threshold", args.threshold, least=0, most=255)
     check_edge(args.edge)
     if args.port is not None and args.backend != "cpu":
         raise UsageError(f"--port takes the corners from the board: it does not go with "

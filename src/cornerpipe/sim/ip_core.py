@@ -19,6 +19,7 @@ from .verilator import (
     PORTS_HEADER,
     build_key,
     cached_build,
+    config_description,
     optimisation,
     source_digest,
     toolchain_description,
@@ -42,10 +43,7 @@ def build_ip(config, *, progress=None):
     from ..gateware.axi.core import AxiTop
     here = Path(__file__).parent
     description = {
-        "top": "ip", "max_width": config.max_width, "max_height": config.max_height,
-        "lanes": config.lanes, "registered_rams": config.registered_rams,
-        "options": config.options.to_dict(), "harris": config.harris,
-        "grid_max_per_cell": config.grid_max_per_cell,
+        "top": "ip", **config_description(config),
         "sources": source_digest(here / IP_HARNESS, here / PORTS_HEADER),
         "optimisation": list(optimisation()), **toolchain_description(),
     }

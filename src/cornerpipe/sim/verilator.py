@@ -8,6 +8,7 @@ build is made in a scratch directory and moved into place only when it succeeded
 or interrupted build is never reused.
 """
 
+import dataclasses
 import functools
 import hashlib
 import json
@@ -29,7 +30,8 @@ from . import StreamRun
 
 __all__ = ["run_verilator", "build", "cached_build", "build_key", "RuntimeObjects",
            "source_digest", "toolchain_description", "verilator_environment", "PCH_INCLUDE",
-           "PORTS_HEADER", "optimisation", "verilator_options"]
+           "PORTS_HEADER", "optimisation", "verilator_options",
+           "config_description"]
 
 HARNESS = "harness.cpp"
 #: The port and file helpers the harnesses include (harness.cpp, ip_harness.cpp).
@@ -131,16 +133,18 @@ def build_key(description):
     return hashlib.sha256(json.dumps(description, sort_keys=True).encode()).hexdigest()[:20]
 
 
+def config_description(config):
+    """Every setting of ``config`` (a :class:`~cornerpipe.gateware.ProcessorConfig`) as JSON
+    values: what of the processor decides a build of it, whichever settings it gains."""
+    return {field.name: getattr(config, field.name) for field in dataclasses.fields(config)
+            } | {"options": config.options.to_dict()}
+
+
 def _build_key(config, trace):
     here = Path(__file__).parent
     description = {
-        "max_width": config.max_width, "max_height": config.max_height,
-        "lanes": config.lanes, "registered_rams": config.registered_rams,
-        "keypoints": config.keypoints, "ecp5_block_rams": config.ecp5_block_rams,
-        "options": config.options.to_dict(),
+        **config_description(config),
         "trace": {"timescale": TRACE_TIMESCALE, "reset": True} if trace else False,
-        # Only when on, so that the builds made before the option keep their keys.
-        **({"harris": True} if config.harris else {}),
         "sources": source_digest(here / HARNESS, here / PORTS_HEADER, here / DP16KD_MODEL),
         "optimisation": list(optimisation()),
         **toolchain_description(),
