@@ -1,6 +1,8 @@
 """The pin-limited wrapper: a design for a package with fewer pins than its ports, and the
 Verilog of the processor or the IP core, inside the wrapper when the target needs it."""
 
+import functools
+
 from amaranth.back import verilog
 from amaranth.hdl import Cat, Module, Shape, Signal, Value
 from amaranth.lib import wiring
@@ -66,9 +68,18 @@ def _port_bits(component):
                for _, _, value in component.signature.flatten(component)) + 2
 
 
+#: Designs whose Verilog a process keeps: the runs of one design (a seed each, and the
+#: synthesis that the first of them makes) generate it once, not once a run.
+KEPT_DESIGNS = 8
+
+
+@functools.lru_cache(maxsize=KEPT_DESIGNS)
 def verilog_for(config, target, top="processor"):
     """(the Verilog of the processor or of the IP core (``top``), inside PinLimitedTop when the
-    package has too few pins for its ports; whether it is in PinLimitedTop)."""
+    package has too few pins for its ports; whether it is in PinLimitedTop).
+
+    The same arguments give the same text, so a process generates it once
+    (:data:`KEPT_DESIGNS` at a time)."""
     design = FastProcessor(config) if top == "processor" else FastIP(config)
     pin_limited = target.io_pins is not None and _port_bits(design) > target.io_pins
     if pin_limited and top == "ip":
