@@ -231,6 +231,13 @@ def add_max_height_option(parser, what="the tallest frame", default=4096, defaul
                         help=f"{what} {_default(default_text)}")
 
 
+def add_grid_option(parser):
+    """``--grid-max-per-cell``: the grid on the keypoint list, generated into the processor."""
+    parser.add_argument("--grid-max-per-cell", type=int, default=0, metavar="M",
+                        help="the grid on the keypoint list: at most M keypoints per cell, "
+                             "cell size and per-cell count set at runtime (default 0, no grid)")
+
+
 def add_lanes_option(parser):
     from ..gateware.layouts import LANES
     parser.add_argument("--lanes", type=int, choices=LANES, default=1, metavar="N",

@@ -2,6 +2,7 @@
 docs/results.md, its JSON and its plot."""
 
 import argparse
+import re
 
 from .. import spec
 from . import ExitStatus
@@ -37,12 +38,15 @@ def _arguments(parser):
                              f"{','.join(PRESETS)})")
     add_max_width_option(parser, "line buffer depth and frame size W x W")
     parser.add_argument("--lane-runs", type=lane_runs,
-                        default=LANE_RUNS, metavar="T:N:W[:TOP[:PRESET[:ROUTER[:PREFILTER]]]],...",
+                        default=LANE_RUNS,
+                        metavar="T:N:W[:TOP[:PRESET[:ROUTER[:PREFILTER[:gridK]]]]],...",
                         help="the runs with the keypoint list, target:lanes:max_width of the "
                              "processor, with :ip the IP core around it, with a preset "
                              "after the top (processor or ip) opencv instead of kraft2008, "
                              "after that nextpnr's router (router1, the default, or "
-                             "router2), and after that a prefilter (gauss3 or gauss5); or "
+                             "router2), after that a prefilter (gauss3 or gauss5), and "
+                             "after that gridK, the grid on the keypoint list with at most K "
+                             "per cell; or "
                              "'none' (default "
                              + ",".join(run.argument for run in LANE_RUNS) + ")")
     parser.add_argument("--output", default="docs/results.md", metavar="FILE.md",
@@ -84,8 +88,8 @@ def preset_list(text):
 
 
 def lane_runs(text):
-    """target:lanes:max_width[:top[:preset[:router[:prefilter]]]],... (or 'none'): the syntax
-    here, the values in run."""
+    """target:lanes:max_width[:top[:preset[:router[:prefilter[:gridK]]]]],... (or 'none'): the
+    syntax here, the values in run."""
     from ..synth import ROUTERS, TARGETS, TOPS
     from ..synth.report import PRESETS, LaneRun
     if text == "none":
@@ -96,15 +100,17 @@ def lane_runs(text):
         try:
             target, lanes, width, *rest = fields
             lanes, width = int(lanes), int(width)
-            if len(rest) > 4:
+            if len(rest) > 5:
                 raise ValueError
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"expected target:lanes:max_width[:top[:preset[:router[:prefilter]]]] such as "
-                f"ecp5-85k:8:1024, ice40-hx8k:1:512:ip or "
+                f"expected target:lanes:max_width[:top[:preset[:router[:prefilter[:gridK]]]]] "
+                f"such as ecp5-85k:8:1024, ice40-hx8k:1:512:ip or "
                 f"ecp5-85k:8:1024:processor:opencv:router2, not {part!r}") from None
-        top, preset, router, prefilter = (
-            *rest, *("processor", spec.DEFAULT_PRESET, "", "")[len(rest):])
+        top, preset, router, prefilter, grid = (
+            *rest, *("", "", "", "", "")[len(rest):])
+        # An empty field is its default, so that a later one can be given alone.
+        top, preset = top or "processor", preset or spec.DEFAULT_PRESET
         if target not in TARGETS:
             raise argparse.ArgumentTypeError(f"unknown target {target!r} (choose from "
                                              f"{', '.join(TARGETS)})")
@@ -120,8 +126,12 @@ def lane_runs(text):
         if prefilter not in ("", *spec.PREFILTERS):
             raise argparse.ArgumentTypeError(f"{part}: unknown prefilter {prefilter!r} "
                                              f"(choose from {', '.join(spec.PREFILTERS)})")
+        found = re.fullmatch(r"grid([1-9][0-9]*)", grid)
+        if grid and not found:
+            raise argparse.ArgumentTypeError(f"{part}: expected gridK with K a positive "
+                                             f"integer after the prefilter, not {grid!r}")
         runs.append(LaneRun(preset, target, lanes, width, top, router or None,
-                            prefilter or None))
+                            prefilter or None, int(found[1]) if found else 0))
     return tuple(runs)
 
 
@@ -139,6 +149,7 @@ def run(args):
     for lane_run in args.lane_runs:
         processor_config(spec.resolve_options(lane_run.preset), max_width=lane_run.max_width,
                          max_height=lane_run.max_width, lanes=lane_run.lanes,
+                         grid_max_per_cell=lane_run.grid_max_per_cell,
                          argument=f"--lane-runs: {lane_run.argument}")
     if args.output == "-":
         raise UsageError("--output needs a file: the report is a Markdown file with its JSON "

@@ -9,6 +9,7 @@ from .options import (
     UsageError,
     add_command,
     add_detection_options,
+    add_grid_option,
     add_json_option,
     add_keypoints_option,
     add_lanes_option,
@@ -41,6 +42,7 @@ def _arguments(parser):
     add_detection_options(parser, threshold=False)
     add_lanes_option(parser)
     add_keypoints_option(parser)
+    add_grid_option(parser)
     parser.add_argument("--registered-rams", action=argparse.BooleanOptionalAction,
                         help="a register behind the window's block RAM reads too, the NMS's "
                              "always have one (default: on for the ECP5 targets, where it is "
@@ -64,18 +66,23 @@ def run(args):
         raise UsageError(f"--speed applies to the ECP5 targets only, not {args.target}")
     if args.top == "ip" and not args.keypoints:
         raise UsageError("--top ip always has the keypoint stream: drop --no-keypoints")
+    if args.grid_max_per_cell and not args.keypoints:
+        raise UsageError("--grid-max-per-cell selects from the keypoint list: drop "
+                         "--no-keypoints")
     if args.freq is not None and not TARGETS[args.target].placed:
         raise UsageError(f"--freq applies to the placed targets only (iCE40, ECP5), not "
                          f"{args.target}")
     max_height = args.max_width if args.max_height is None else args.max_height
     processor_config(options, max_width=args.max_width, max_height=max_height,
-                     lanes=args.lanes)
+                     lanes=args.lanes, keypoints=args.keypoints,
+                     grid_max_per_cell=args.grid_max_per_cell)
     check_outputs([], {"--json": [args.json] if args.json else []})
     result = synthesize(args.target, max_width=args.max_width, max_height=max_height,
                         options=options, lanes=args.lanes,
                         registered_rams=args.registered_rams, keypoints=args.keypoints,
                         seeds=args.seeds, speed=args.speed, goal_mhz=args.freq,
                         work_dir=args.work_dir, top=args.top,
+                        grid_max_per_cell=args.grid_max_per_cell,
                         progress=progress)
     for line in format_result(result):
         say(line, to_stderr=args.json == "-")

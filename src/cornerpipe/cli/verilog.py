@@ -7,6 +7,7 @@ from . import ExitStatus
 from .options import (
     add_command,
     add_detection_options,
+    add_grid_option,
     add_keypoints_option,
     add_lanes_option,
     add_max_height_option,
@@ -30,9 +31,7 @@ def add_design_options(parser, name):
     add_max_width_option(parser)
     add_max_height_option(parser)
     add_lanes_option(parser)
-    parser.add_argument("--grid-max-per-cell", type=int, default=0, metavar="M",
-                        help="the grid on the keypoint list: at most M keypoints per cell, "
-                             "cell size and per-cell count set at runtime (default 0, no grid)")
+    add_grid_option(parser)
     parser.add_argument("--harris", action="store_true",
                         help="the Harris sums a, b, c of each keypoint on the keypoint list "
                              "(needs it, and an NMS)")

@@ -20,6 +20,7 @@ from .. import spec
 from ..files import write_json, write_text
 from ..tools import cache_dir
 from . import Design, SynthResult, TimedOut, sweep
+from .results import SIMULATOR_NAMES
 from .runs import tool_versions
 from .targets import ECP5_SPEEDS, FAMILIES, LABELS, TARGETS
 
@@ -53,7 +54,8 @@ class LaneRun(NamedTuple):
     """A run with the keypoint list: the processor (``top`` "processor") or the IP core around
     it (``top`` "ip", see :func:`~cornerpipe.synth.synthesize`), routed by nextpnr's
     ``router`` (None: :meth:`~cornerpipe.synth.Design.nextpnr_router`'s choice), with a
-    ``prefilter`` before the segment test or none."""
+    ``prefilter`` before the segment test or none, and with the grid on the keypoint list
+    (at most ``grid_max_per_cell`` keypoints per cell) or without (0)."""
     preset: str
     target: str
     lanes: int
@@ -61,14 +63,16 @@ class LaneRun(NamedTuple):
     top: str = "processor"
     router: str | None = None
     prefilter: str | None = None
+    grid_max_per_cell: int = 0
 
     @property
     def argument(self):
         """The run as ``--lane-runs`` spells it:
-        target:lanes:max_width[:top[:preset[:router[:prefilter]]]]."""
+        target:lanes:max_width[:top[:preset[:router[:prefilter[:gridK]]]]]."""
         fields = [self.target, str(self.lanes), str(self.max_width), self.top, self.preset,
-                  self.router or "", self.prefilter or ""]
-        defaults = ["", "", "", "processor", spec.DEFAULT_PRESET, "", ""]
+                  self.router or "", self.prefilter or "",
+                  f"grid{self.grid_max_per_cell}" if self.grid_max_per_cell else ""]
+        defaults = ["", "", "", "processor", spec.DEFAULT_PRESET, "", "", ""]
         while len(fields) > 3 and fields[-1] == defaults[len(fields) - 1]:
             fields.pop()
         return ":".join(fields)
@@ -76,13 +80,17 @@ class LaneRun(NamedTuple):
     def design(self):
         return Design(self.target, max_width=self.max_width, preset=self.preset,
                       lanes=self.lanes, top=self.top, router=self.router,
-                      prefilter=self.prefilter)
+                      prefilter=self.prefilter, grid_max_per_cell=self.grid_max_per_cell)
 
+
+#: The grid's most keypoints per cell in the default runs: ORB-SLAM keeps a few per cell, and
+#: cornerpipe track's default per-cell count is within it.
+GRID_MAX_PER_CELL = 4
 
 #: The default runs: 1, 2 and 4 lanes on the iCE40 HX8K (the largest that fits is its
 #: answer), 1 to 16 lanes on the big ECP5 and the opencv preset beside kraft2008 at 8, the
-#: IP core at 1 lane on both, as wide as the processor run beside it, and the prefilters at
-#: 1 lane. Not checked here:
+#: IP core at 1 lane on both, as wide as the processor run beside it, the prefilters at
+#: 1 lane, and the grid at 1 lane on both and at 4 on the ECP5. Not checked here:
 #: ``cornerpipe report`` checks each run's lanes against the processor's when it starts.
 LANE_RUNS = (
     *(LaneRun("kraft2008", "ice40-hx8k", lanes, 512) for lanes in (1, 2, 4)),
@@ -95,6 +103,10 @@ LANE_RUNS = (
     LaneRun("kraft2008", "ice40-hx8k", 1, 512, prefilter="gauss3"),
     LaneRun("kraft2008", "ice40-hx8k", 1, 512, prefilter="gauss5"),
     LaneRun("kraft2008", "ecp5-85k", 1, 1024, prefilter="gauss5"),
+    # The grid's cost, beside the processors above without it.
+    *(LaneRun("kraft2008", target, lanes, width, grid_max_per_cell=GRID_MAX_PER_CELL)
+      for target, lanes, width in (("ice40-hx8k", 1, 512), ("ecp5-85k", 1, 1024),
+                                   ("ecp5-85k", 4, 1024))),
 )
 
 
@@ -187,7 +199,8 @@ def _lane_section(lane_outcomes, plot):
         "|---|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|",
     ]
     for run, result in lane_outcomes.items():
-        design = _DESIGNS[run.top] + (f", {run.prefilter} prefilter" if run.prefilter else "")
+        design = _DESIGNS[run.top] + (f", {run.prefilter} prefilter" if run.prefilter else "") \
+            + (f", grid of {run.grid_max_per_cell} per cell" if run.grid_max_per_cell else "")
         if not isinstance(result, SynthResult):
             lines.append(f"| {design} | {run.preset} | {run.design().device_name()} | "
                          f"{run.lanes} | {run.max_width} | {_unfinished(result)} | | | | | | | |")
@@ -199,7 +212,8 @@ def _lane_section(lane_outcomes, plot):
             f"{run.max_width} | {r.luts} | {r.luts / run.lanes:.0f} | {r.flip_flops} | "
             f"{r.block_rams} | {_per_seed(result)} | {_fmt(result.median_fmax_mhz, 1)} | "
             f"{_fmt(result.mpixels_per_second, 1)} | {_fmt(result.frames_per_second)} |")
-    return lines + [""] + _ip_section(lane_outcomes) + _prefilter_section(lane_outcomes)
+    return lines + [""] + _ip_section(lane_outcomes) + _prefilter_section(lane_outcomes) \
+        + _grid_section(lane_outcomes)
 
 
 #: How the lane section names each top.
@@ -217,22 +231,23 @@ def _beside(lane_outcomes, different, plain):
     return pairs
 
 
-def _cost_rows(pairs, names):
-    """The table of what each pair's second design adds to its first (named ``names``)."""
-    lines = [f"| target | {'prefilter | ' * (names[1] != 'IP')}pixels per clock | max_width | "
+def _cost_rows(pairs, names, column=None):
+    """The table of what each pair's second design adds to its first (named ``names``), with a
+    ``column`` (its heading, and a function of the run giving its value) after the target."""
+    lines = [f"| target | {f'{column[0]} | ' if column else ''}pixels per clock | max_width | "
              f"LUTs ({names[0]}, {names[1]}) | LUTs added | flip-flops ({names[0]}, "
              f"{names[1]}) | block RAMs ({names[0]}, {names[1]}) | median Fmax, MHz "
              f"({names[0]}, {names[1]}) | Fmax change |",
-             "|---|" + "---|" * (names[1] != "IP") + "---:|---:|---|---:|---|---|---|---:|"]
+             "|---|" + "---|" * bool(column) + "---:|---:|---|---:|---|---|---|---:|"]
     for run, bare, other in pairs:
         luts = (bare.resources.luts, other.resources.luts)
         fmax = (bare.median_fmax_mhz, other.median_fmax_mhz)
         change = "-" if None in fmax else f"{100 * (fmax[1] / fmax[0] - 1):+.1f} %"
         limited = " (the IP in the pin-limited wrapper)" if other.pin_limited and \
             not bare.pin_limited else ""
-        prefilter = f"{run.prefilter} | " if names[1] != "IP" else ""
+        value = f"{column[1](run)} | " if column else ""
         lines.append(
-            f"| {other.device}{limited} | {prefilter}{run.lanes} | {run.max_width} | "
+            f"| {other.device}{limited} | {value}{run.lanes} | {run.max_width} | "
             f"{luts[0]}, {luts[1]} | {100 * (luts[1] / luts[0] - 1):+.1f} % | "
             f"{bare.resources.flip_flops}, {other.resources.flip_flops} | "
             f"{bare.resources.block_rams}, {other.resources.block_rams} | "
@@ -272,7 +287,28 @@ def _prefilter_section(lane_outcomes):
         "the segment test (docs/spec.md), with its own line buffers (2 lines for gauss3, 4 for "
         "gauss5), beside the same processor without it.",
         "",
-        *_cost_rows(pairs, ("without", "with")),
+        *_cost_rows(pairs, ("without", "with"), ("prefilter", lambda run: run.prefilter)),
+    ]
+
+
+def _grid_section(lane_outcomes):
+    """What the grid costs: each run with one beside the same run without."""
+    pairs = _beside(lane_outcomes, lambda run: run.grid_max_per_cell > 0,
+                    lambda run: run._replace(grid_max_per_cell=0))
+    if not pairs:
+        return []
+    return [
+        "### The grid beside the processor without it",
+        "",
+        "`cornerpipe synth --grid-max-per-cell K`: the grid on the keypoint list (docs/spec.md), "
+        "the best keypoints of each cell of the current row of cells kept in block RAM and "
+        "sent when the row ends, at most K per cell (the cell size and the count per cell "
+        "set at runtime), beside the same processor without it. The grid's goal: at most "
+        "20 % more LUTs and at most 5 % less Fmax (medians over the seeds); it adds no stall "
+        "(the frames' cycles are those of the processor without it).",
+        "",
+        *_cost_rows(pairs, ("without", "with"),
+                    ("most per cell", lambda run: run.grid_max_per_cell)),
     ]
 
 
@@ -396,8 +432,10 @@ def render_markdown(outcomes, *, command, seeds, versions, date, timeout, plot,
         "(without it an ECP5 block RAM delivers its data over 4 ns after the clock). The other "
         "rows are without.",
         f"- frames/s: median Fmax over the cycles one {size} frame (scikit-image's `camera`, "
-        f"t = {spec.DEFAULT_THRESHOLD}) takes in the Verilator simulation of the row's own "
-        "processor (its options, `registered_rams` and keypoint list or none): "
+        f"t = {spec.DEFAULT_THRESHOLD}) takes in the simulation of the row's own "
+        "processor (its options, `registered_rams` and keypoint list or none), in "
+        + " and ".join(sorted({SIMULATOR_NAMES[result.cycles_simulator]
+                               for result in results}) or ["Verilator"]) + ": "
         + ", ".join(f"{preset}{' with `registered_rams`' if registered else ''} {count} cycles"
                     for preset, registered, count in cycles) + ".",
         "- pin-limited wrapper: the package has fewer pins than the processor's ports, so "
@@ -486,16 +524,18 @@ def write_plot(path, lane_outcomes):
     series = {}
     for run, result in lane_outcomes.items():
         if isinstance(result, SynthResult) and result.mpixels_per_second is not None:
-            series.setdefault((run.target, run.preset, run.top, run.max_width, run.prefilter),
+            series.setdefault((run.target, run.preset, run.top, run.max_width, run.prefilter,
+                               run.grid_max_per_cell),
                               []).append((run.lanes, result.mpixels_per_second,
                                           result.resources.luts))
     figure = Figure(figsize=(11, 5), layout="constrained")
     FigureCanvasAgg(figure)
     throughput, area = figure.subplots(1, 2)
-    for (target, preset, top, max_width, prefilter), points in series.items():
+    for (target, preset, top, max_width, prefilter, grid), points in series.items():
         lanes, mpixels, luts = zip(*sorted(points))
         label = (f"{target}, {preset}{', IP core' if top == 'ip' else ''}"
-                 f"{f', {prefilter}' if prefilter else ''}, {max_width} wide")
+                 f"{f', {prefilter}' if prefilter else ''}"
+                 f"{f', grid of {grid}' if grid else ''}, {max_width} wide")
         throughput.plot(lanes, mpixels, marker="o", label=label)
         area.plot(lanes, luts, marker="o", label=label)
     for (label, lanes, mpixels, luts), marker in zip(_REFERENCES, ("D", "*")):

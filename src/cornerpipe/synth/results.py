@@ -15,6 +15,10 @@ if TYPE_CHECKING:   # the sweep makes these results, so it imports this module, 
 __all__ = ["CriticalPath", "SynthResult", "TimedOut", "format_result"]
 
 
+#: The simulators that count a result's cycles per frame, by the names a report gives them.
+SIMULATOR_NAMES = {"amaranth": "Amaranth's simulator", "verilator": "Verilator"}
+
+
 @dataclass(frozen=True)
 class CriticalPath:
     """The register-to-register path that sets a placement's Fmax, as nextpnr's report gives
@@ -50,6 +54,8 @@ class SynthResult:
     timeout: float | None = None  # the time limit, when some seeds ran past it
     router: str | None = None     # nextpnr's router (None: no place and route)
     critical_path: CriticalPath | None = None   # the slowest seed's (None: no place and route)
+    cycles_simulator: str = "verilator"   # what counted cycles_per_frame (sweeps.cycle_simulator)
+    grid_max_per_cell: int = 0    # the grid on the keypoint list: most keypoints per cell
 
     @property
     def median_fmax_mhz(self):
@@ -112,8 +118,10 @@ def format_result(result):
              + ("the IP core, " if result.top == "ip" else "")
              + f"{spec.DetectorOptions(**options).describe()}, "
              f"max_width {result.max_width}, max_height "
-             f"{result.max_height}" + (", in a pin-limited wrapper" if result.pin_limited
-                                       else "")]
+             f"{result.max_height}"
+             + (f", a grid of at most {result.grid_max_per_cell} keypoints per cell"
+                if result.grid_max_per_cell else "")
+             + (", in a pin-limited wrapper" if result.pin_limited else "")]
     resources = result.resources
     for name, label in LABELS.items():
         value = getattr(resources, name)
@@ -131,7 +139,7 @@ def format_result(result):
             f"per clock",
             f"  {'frames/s':<22}{result.frames_per_second:>10.0f}   "
             f"{result.frame[0]} x {result.frame[1]}, {result.cycles_per_frame} cycles per "
-            f"frame (Verilator)",
+            f"frame ({SIMULATOR_NAMES[result.cycles_simulator]})",
         ]
     else:
         lines.append(f"  {'Fmax':<22}{'-':>10}   no place and route for this target; "

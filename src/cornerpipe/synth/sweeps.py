@@ -6,7 +6,7 @@ time limit is killed and reported as timed out."""
 
 import functools
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -16,7 +16,7 @@ from .. import spec
 from ..batch import ordered_map
 from ..gateware import ProcessorConfig
 from ..tools import ToolError, ToolTimeout, cache_dir
-from .results import CriticalPath, SynthResult, TimedOut
+from .results import SIMULATOR_NAMES, CriticalPath, SynthResult, TimedOut
 from .runs import (
     TOP,
     achieved_mhz,
@@ -74,12 +74,16 @@ class Design(NamedTuple):
     goal_mhz: float | None = None
     router: str | None = None
     prefilter: str | None = None
+    grid_max_per_cell: int = 0
 
     def label(self):
         """The design in a few words: for progress messages of several designs at once, and
         for the rows of those that timed out."""
         return (f"{self.preset} on {self.target}, {self.lanes} lane(s), max_width "
-                f"{self.max_width}, {'the IP core' if self.top == 'ip' else 'the processor'}")
+                f"{self.max_width}, {'the IP core' if self.top == 'ip' else 'the processor'}"
+                + (f", a {self.prefilter} prefilter" if self.prefilter else "")
+                + (f", a grid of at most {self.grid_max_per_cell} per cell"
+                   if self.grid_max_per_cell else ""))
 
     def resolved(self):
         """(the target, the ProcessorConfig, the speed grade, nextpnr's goal), the defaults
@@ -115,7 +119,8 @@ class Design(NamedTuple):
             nms_ties=self.nms_ties, prefilter=self.prefilter, lanes=self.lanes,
             registered_rams=registered_rams,
             keypoints=self.keypoints,
-            ecp5_block_rams=registered_rams and target.family == "ecp5")
+            ecp5_block_rams=registered_rams and target.family == "ecp5",
+            grid_max_per_cell=self.grid_max_per_cell)
         return target, config, speed, goal_mhz
 
     def nextpnr_router(self):
@@ -197,13 +202,15 @@ class Placement(NamedTuple):
 
 
 class CycleCount(NamedTuple):
-    """A job: the cycles one ``config.max_width`` x ``config.max_height`` frame takes in the
-    Verilator simulation. One per processor, however many targets and seeds it is placed for;
-    its Verilator build is cached, and concurrent builds of the same one do not clash."""
+    """A job: the cycles one ``config.max_width`` x ``config.max_height`` frame takes in
+    simulation (:func:`cycle_simulator`). One per processor, however many targets and seeds it
+    is placed for; a Verilator build is cached, and concurrent builds of the same one do not
+    clash."""
     config: ProcessorConfig
 
     def label(self):
-        return (f"Verilator, {self.config.options.preset}, {self.config.lanes} lane(s), "
+        return (f"{SIMULATOR_NAMES[cycle_simulator(self.config)]}, "
+                f"{self.config.options.preset}, {self.config.lanes} lane(s), "
                 f"max_width {self.config.max_width}")
 
     def summary(self, result):
@@ -214,7 +221,8 @@ class CycleCount(NamedTuple):
     def run(self, progress):
         """{"cycles"} or {"error": the failing tool's message}."""
         try:
-            return {"cycles": _cycles_per_frame(self.config, progress)}
+            return {"cycles": _cycles_per_frame(self.config, progress),
+                    "simulator": cycle_simulator(self.config)}
         except ToolError as problem:
             progress(str(problem))
             return {"error": str(problem)}
@@ -258,7 +266,8 @@ def sweep(designs, seeds=(1,), *, timeout=None, jobs=None, scheduler=None, work_
                             None if work_dir is None else str(work_dir), cache)
                   for seed in seeds for design in dict.fromkeys(designs)
                   if seed == seeds[0] or TARGETS[design.target].placed]
-    counts = [CycleCount(config) for config in dict.fromkeys(configs.values())]
+    counted = {design: counted_config(config) for design, config in configs.items()}
+    counts = [CycleCount(config) for config in dict.fromkeys(counted.values())]
     say = serialised(progress)
     everything = placements + counts
     function = run_job if scheduler is not None else functools.partial(
@@ -272,7 +281,15 @@ def sweep(designs, seeds=(1,), *, timeout=None, jobs=None, scheduler=None, work_
             say(f"[{job.label()}] {job.summary(result)}")
     return [_outcome(design, seeds, timeout,
                      [done[job] for job in placements if job.design == design],
-                     done[CycleCount(configs[design])]) for design in designs]
+                     done[CycleCount(counted[design])]) for design in designs]
+
+
+def counted_config(config):
+    """The processor whose simulation counts ``config``'s cycles per frame: ``config`` without
+    its grid, which selects from the keypoint list and never holds back the dense stream the
+    frame's cycles are counted on (tests/gateware/test_grid_selector.py), so a processor with
+    a grid and one without share a count."""
+    return replace(config, grid_max_per_cell=0)
 
 
 def _outcome(design, seeds, timeout, placements, count):
@@ -295,6 +312,7 @@ def _outcome(design, seeds, timeout, placements, count):
         fmax_mhz=tuple(result["fmax_mhz"] for result in finished if target.placed),
         goal_mhz=goal_mhz if target.placed else None,
         frame=(config.max_width, config.max_height), cycles_per_frame=count["cycles"],
+        cycles_simulator=count["simulator"], grid_max_per_cell=config.grid_max_per_cell,
         tools=first["tools"], work_dir=first["work_dir"], top=design.top,
         timed_out_seeds=timed_out, timeout=timeout if timed_out else None,
         router=design.nextpnr_router(), critical_path=_slowest_path(finished))
@@ -332,17 +350,34 @@ def _generate_verilog(config, target, top, progress):
     return text, pin_limited
 
 
+#: Frames of at most this many pixels have their cycles counted in Amaranth's simulator,
+#: which starts at once and takes about as long for a 64 x 64 frame as Verilator takes to
+#: build a processor: below that the build would cost more than the whole simulation.
+SMALL_FRAME_PIXELS = 32 * 32
+
+
+def cycle_simulator(config):
+    """The simulator that counts a processor's cycles per max_width x max_height frame:
+    Verilator, or for frames of at most :data:`SMALL_FRAME_PIXELS` Amaranth's simulator,
+    unless the line buffers are ECP5 block RAMs (DP16KD instances, whose model only the
+    Verilator build has). Both count the same cycles for the same design."""
+    small = config.max_width * config.max_height <= SMALL_FRAME_PIXELS
+    return "amaranth" if small and not config.ecp5_block_rams else "verilator"
+
+
 def _cycles_per_frame(config, progress):
-    """The cycles one max_width x max_height frame takes in the Verilator simulation."""
+    """The cycles one max_width x max_height frame takes in :func:`cycle_simulator`'s
+    simulation."""
     from ..sim import run_stream
     from ..sim.codec import frame_beats
 
     start = time.perf_counter()
     width, height = config.max_width, config.max_height
-    progress(f"verilator: cycles per {width} x {height} frame ...")
-    cycles = run_stream("verilator", config,
+    simulator = cycle_simulator(config)
+    progress(f"{simulator}: cycles per {width} x {height} frame ...")
+    cycles = run_stream(simulator, config,
                         frame_beats(frame_image(width, height), config.lanes),
                         {0: (THRESHOLD, width, height)},
                         expected=width * height // config.lanes, progress=progress).cycles
-    progress(f"verilator: {cycles} cycles per frame ({time.perf_counter() - start:.1f} s)")
+    progress(f"{simulator}: {cycles} cycles per frame ({time.perf_counter() - start:.1f} s)")
     return cycles
