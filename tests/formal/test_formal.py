@@ -72,7 +72,7 @@ def _keypoint_list():
 
 def _grid_selector():
     return GridSelector(bench_layout(columns=2, rows=2), rank="score", max_per_cell=2,
-                        max_width=2)
+                        max_columns=2)
 
 
 def _slave(config):

@@ -9,6 +9,7 @@ import pytest
 import cornerpipe
 from cornerpipe import grid
 from cornerpipe.gateware import FastProcessor, ProcessorConfig
+from cornerpipe.gateware.geometry import GRID_MIN_CELL_WIDTH
 from cornerpipe.gateware.layouts import keypoint_layout
 from cornerpipe.gateware.stages.grid import CellIndex, GridSelector, cell_layout
 from cornerpipe.sim.amaranth import StreamSink, StreamSource, pauses, run_bench, stall_rule
@@ -33,14 +34,15 @@ STALLS = 0.3
 def frames(lanes):
     """(picture, threshold, (cell width, cell height, K)) on crops of two photos, 32 x 24 and
     48 x 20: cells that divide neither side with the maximum K, cells that divide the frame with
-    K = 1, and cells as high as the frame (at 1 lane) or dividing one side (at 4)."""
+    K = 1, and cells as high as the frame and as narrow as the grid takes, its memory's every
+    word used (at 1 lane), or dividing one side (at 4)."""
     first = np.ascontiguousarray(photo_crop("gravel")[0:24, 0:32])
     second = np.ascontiguousarray(photo_crop("coffee-bottom-left")[40:60, 0:48])
     if lanes == 4:
         return [(second, 10, (20, 9, MAX_PER_CELL)), (first, 10, (16, 12, 1)),
                 (first, 10, (10, 10, 2))]
     return [(second, 10, (13, 7, MAX_PER_CELL)), (first, 10, (16, 10, 1)),
-            (second, 10, (5, 20, 2))]
+            (second, 10, (GRID_MIN_CELL_WIDTH, 20, 2))]
 
 
 def run_grid(lanes, seed, stalls=STALLS, grid_max_per_cell=MAX_PER_CELL, frames_of=None,
@@ -117,8 +119,8 @@ def test_small_frames_behind_a_slow_reader():
     # Frames without corners pass the keypoint list while the grid still sends the first one.
     flat = np.zeros((7, 16), dtype=np.uint8)
     noise = pattern("noise", 16, 7, rng)
-    small = [(frames(1)[0][0], 10, (5, 3, 2)), (flat, 20, (16, 7, 1)), (flat, 20, (1, 1, 1)),
-             (noise, 5, (16, 7, 1)), (noise, 5, (2, 7, 2)), (noise, 5, (4, 7, 1))]
+    small = [(frames(1)[0][0], 10, (8, 3, 2)), (flat, 20, (16, 7, 1)), (flat, 20, (8, 1, 1)),
+             (noise, 5, (16, 7, 1)), (noise, 5, (12, 7, 2)), (noise, 5, (9, 7, 1))]
     config, run = run_grid(1, seed=3, stalls=0.0, frames_of=small, reader_stalls=0.97)
     listed = split_keypoint_frames(run.keypoints, config)
     assert len(listed) == len(small)
@@ -154,7 +156,7 @@ def test_selector_rank_is_a_field():
     layout = cell_layout(keypoint_layout("sad", max_width=32, max_height=16), max_width=32,
                          max_height=16)
     kind, message = construction_error(GridSelector, layout=layout, rank="harris",
-                                       max_per_cell=2, max_width=32)
+                                       max_per_cell=2, max_columns=4)
     assert kind is ValueError and message.startswith(
         "rank must be a field of the keypoint beat (x, y, score, count, end, column, row), "
         "not 'harris'")

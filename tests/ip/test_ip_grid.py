@@ -16,6 +16,7 @@ from cornerpipe.gateware import ProcessorConfig
 from cornerpipe.gateware.axi import FastIP
 from cornerpipe.gateware.axi.lite import AXI_LITE_MEMBERS, OKAY, SLVERR
 from cornerpipe.gateware.axi.registers import register_map
+from cornerpipe.gateware.geometry import GRID_MIN_CELL_WIDTH
 from cornerpipe.sim.amaranth import pauses
 from real_images import photo_crop
 
@@ -40,7 +41,9 @@ def test_keypoints_through_the_registers():
     async def registers(ctx):
         answers["config"], _ = await read(ctx, slave, OFFSETS["CONFIG"])
         answers["too_many"] = await write(ctx, slave, OFFSETS["GRID_PER_CELL"], 3)
-        answers["no_width"] = await write(ctx, slave, OFFSETS["GRID_CELL_WIDTH"], 0)
+        # Narrower than the grid's memory has words for.
+        answers["too_narrow"] = await write(ctx, slave, OFFSETS["GRID_CELL_WIDTH"],
+                                            GRID_MIN_CELL_WIDTH - 1)
         for name, value in (("THRESHOLD", THRESHOLD), ("WIDTH", width), ("HEIGHT", height),
                             ("GRID_CELL_WIDTH", CELLS[0]), ("GRID_CELL_HEIGHT", CELLS[1]),
                             ("GRID_PER_CELL", CELLS[2]), ("CONTROL", 1)):
@@ -84,7 +87,7 @@ def test_keypoints_through_the_registers():
     simulator.run()
 
     assert (answers["config"] >> 18) & 0x1F == 2
-    assert answers["too_many"] == SLVERR and answers["no_width"] == SLVERR
+    assert answers["too_many"] == SLVERR and answers["too_narrow"] == SLVERR
     main = cornerpipe.corner_maps(image, THRESHOLD, backend="reference").corners()
     chosen = main[grid.select(main, None, grid.resolve_grid(
         CELLS[:2], threshold=THRESHOLD, per_cell=CELLS[2]))]

@@ -4,7 +4,8 @@ processor, the IP core and the board engine read the frame's geometry from here.
 
 from ..spec import RADIUS
 
-__all__ = ["MIN_SIZE", "beats_behind", "height_fits", "min_width", "pixel_age", "width_fits"]
+__all__ = ["MIN_SIZE", "GRID_MIN_CELL_WIDTH", "beats_behind", "height_fits", "min_width",
+           "pixel_age", "width_fits"]
 
 MIN_SIZE = 2 * RADIUS + 1
 
@@ -37,3 +38,8 @@ def pixel_age(lanes, lag_beats, lane, dx):
     """How many pixels the pixel ``dx`` right of lane ``lane``'s centre is behind the newest
     pixel of the beat (its last lane), when the centres are ``lag_beats`` beats behind."""
     return lag_beats * lanes + (lanes - 1 - lane) - dx
+
+
+#: The narrowest cells the grid on the keypoint list takes, in pixels: its memory keeps a word
+#: per cell column of the widest frame (ORB-SLAM's cells are about 30 pixels).
+GRID_MIN_CELL_WIDTH = 8

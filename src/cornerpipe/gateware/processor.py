@@ -8,7 +8,7 @@ from amaranth.lib.fifo import SyncFIFOBuffered
 from amaranth.lib.wiring import In, Out
 
 from .. import spec
-from .geometry import MIN_SIZE, beats_behind, min_width
+from .geometry import GRID_MIN_CELL_WIDTH, MIN_SIZE, beats_behind, min_width
 from .layouts import (
     LANES,
     THRESHOLD_BITS,
@@ -264,9 +264,9 @@ class FastProcessor(wiring.Component):
     ``threshold``, ``width`` (a multiple of ``lanes``) and ``height`` are runtime inputs: a
     frame takes them as they were in the cycle before its SOF is taken, whatever they are in
     any other cycle (docs/spec.md, "Runtime inputs"). ``errors`` counts malformed frames.
-    With ``grid_max_per_cell``, ``cell_width``, ``cell_height`` and ``per_cell`` are taken the
-    same way, and ``keypoints`` gives the best ``per_cell`` keypoints of each cell
-    (:mod:`.stages.grid`).
+    With ``grid_max_per_cell``, ``cell_width`` (at least :data:`.geometry.GRID_MIN_CELL_WIDTH`),
+    ``cell_height`` and ``per_cell`` are taken the same way, and ``keypoints`` gives the best
+    ``per_cell`` keypoints of each cell (:mod:`.stages.grid`).
     """
 
     def __init__(self, config=None, **parameters):
@@ -399,7 +399,8 @@ class FastProcessor(wiring.Component):
         config = self.config
         m.submodules.grid = grid = KeypointGrid(
             listed.payload.shape(), rank="score", max_per_cell=config.grid_max_per_cell,
-            max_width=self.max_width, max_height=self.max_height)
+            max_width=self.max_width, max_height=self.max_height,
+            min_cell_width=GRID_MIN_CELL_WIDTH)
         settings = Cat(self.cell_width, self.cell_height, self.per_cell)
         m.submodules.grid_settings = queue = SyncFIFOBuffered(width=len(settings),
                                                                depth=GRID_FRAMES)

@@ -40,7 +40,7 @@ class GridSelectorBench(Elaboratable):
         self.columns, self.rows, self.max_per_cell = columns, rows, max_per_cell
         self.dut = dut if dut is not None else GridSelector(
             bench_layout(columns=columns, rows=rows), rank="score", max_per_cell=max_per_cell,
-            max_width=columns)
+            max_columns=columns)
 
     def elaborate(self, platform):
         m = Module()

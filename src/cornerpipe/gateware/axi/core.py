@@ -17,7 +17,7 @@ from amaranth.lib import wiring
 from amaranth.lib.fifo import SyncFIFOBuffered
 from amaranth.lib.wiring import In, Out
 
-from ..geometry import height_fits, width_fits
+from ..geometry import GRID_MIN_CELL_WIDTH, height_fits, width_fits
 from ..layouts import PIXEL_BITS
 from ..processor import FastProcessor
 from .cap import KeypointCap
@@ -62,7 +62,8 @@ def register_checks(config):
     }
     if config.grid_max_per_cell:
         checks.update({
-            "GRID_CELL_WIDTH": lambda value: (value >= 1) & (value <= config.max_width),
+            "GRID_CELL_WIDTH": lambda value: ((value >= GRID_MIN_CELL_WIDTH)
+                                              & (value <= config.max_width)),
             "GRID_CELL_HEIGHT": lambda value: (value >= 1) & (value <= config.max_height),
             "GRID_PER_CELL": lambda value: (value >= 1) & (value <= config.grid_max_per_cell),
         })

@@ -11,6 +11,7 @@ configuration, so the map is made per build by :func:`register_map`.
 from dataclasses import dataclass
 
 from ... import spec
+from ..geometry import GRID_MIN_CELL_WIDTH
 
 __all__ = ["MAGIC", "VERSION", "DEFAULT_THRESHOLD", "ACCESS", "Field", "Register",
            "most_keypoints", "register_map", "grid_registers", "config_word", "c_header",
@@ -160,7 +161,8 @@ def grid_registers(config):
     return (
         Register("GRID_CELL_WIDTH", 0x40, "rw",
                  _value("pixels per cell column", config.max_width.bit_length()),
-                 config.max_width, "sampled at each SOF; 1..MAX_WIDTH (else SLVERR), the "
+                 config.max_width, f"sampled at each SOF; {GRID_MIN_CELL_WIDTH}..MAX_WIDTH "
+                                   "(else SLVERR), the "
                                    "frame's last column of cells narrower where it does not "
                                    "divide WIDTH"),
         Register("GRID_CELL_HEIGHT", 0x44, "rw",

@@ -96,24 +96,25 @@ class GridSelector(wiring.Component):
     gives them in the layout without the cell. ``per_cell`` must hold while any of a frame's
     beats is inside.
 
-    Two banks of memory, one word per cell column holding ``max_per_cell`` slots sorted best
-    first: one collects the current row of cells while the other sends the previous one (and
-    is cleared as it goes). A keypoint goes into its cell's word by a read, then a write a
-    cycle later (the read is transparent to that write, so keypoints of one cell may come on
-    consecutive cycles): one keypoint per cycle. When a keypoint of another row of cells (or
-    the frame's end beat) comes, the banks swap in a cycle of their own, once the previous row
-    is sent; sending a row takes a cycle per cell up to the rightmost that holds a keypoint,
-    and one per keypoint sent. The input thus waits one cycle per row of cells, and longer
-    only where a row of cells ends before the previous one is sent.
+    Two banks of memory, one word per cell column (``max_columns`` of them, more than any
+    ``column`` of a beat) holding ``max_per_cell`` slots sorted best first: one collects the
+    current row of cells while the other sends the previous one (and is cleared as it goes). A
+    keypoint goes into its cell's word by a read, then a write a cycle later (the read is
+    transparent to that write, so keypoints of one cell may come on consecutive cycles): one
+    keypoint per cycle. When a keypoint of another row of cells (or the frame's end beat)
+    comes, the banks swap in a cycle of their own, once the previous row is sent; sending a
+    row takes a cycle per cell up to the rightmost that holds a keypoint, and one per keypoint
+    sent. The input thus waits one cycle per row of cells, and longer only where a row of
+    cells ends before the previous one is sent.
 
     Latency: from a row's end (or the end beat) to its first keypoint, 2 cycles.
     """
 
-    def __init__(self, layout, *, rank, max_per_cell, max_width):
+    def __init__(self, layout, *, rank, max_per_cell, max_columns):
         if rank not in layout.members:
             raise ValueError(f"rank must be a field of the keypoint beat "
                              f"({', '.join(layout.members)}), not {rank!r}")
-        self.rank, self.max_per_cell, self.max_width = rank, max_per_cell, max_width
+        self.rank, self.max_per_cell, self.max_columns = rank, max_per_cell, max_columns
         self.stored = stored_layout(layout)
         members = {name: shape for name, shape in layout.members.items()
                    if name not in ("column", "row")}
@@ -128,7 +129,7 @@ class GridSelector(wiring.Component):
         slots = data.ArrayLayout(self.stored, self.max_per_cell)
         banks = []
         for index in range(2):
-            m.submodules[f"bank{index}"] = memory = Memory(shape=slots, depth=self.max_width,
+            m.submodules[f"bank{index}"] = memory = Memory(shape=slots, depth=self.max_columns,
                                                            init=[])
             write = memory.write_port()
             banks.append((memory.read_port(transparent_for=(write,)), write))
@@ -233,20 +234,26 @@ class KeypointGrid(wiring.Component):
     """The grid on the keypoint list: :class:`CellIndex`, then :class:`GridSelector`, from
     keypoint beats to keypoint beats of the same ``layout``.
 
-    ``cell_width``, ``cell_height`` (at least 1) and ``per_cell`` (1 to ``max_per_cell``) must
-    be the frame's own from its first keypoint at ``i`` until ``frame_done``, 1 in the cycle its
-    end beat leaves ``o``: a frame's beats are let in only once the previous frame's end beat
-    has left, so that no keypoint of the next frame is divided by this one's cell size.
+    ``cell_width`` (at least ``min_cell_width``), ``cell_height`` (at least 1) and
+    ``per_cell`` (1 to ``max_per_cell``) must be the frame's own from its first keypoint at
+    ``i`` until ``frame_done``, 1 in the cycle its end beat leaves ``o``: a frame's beats are
+    let in only once the previous frame's end beat has left, so that no keypoint of the next
+    frame is divided by this one's cell size.
 
     Throughput: a keypoint per cycle, as the keypoint list gives at most; the input waits a
     cycle per row of cells (:class:`GridSelector`), the division's latency once per frame,
     and longer only where a row of cells ends before the previous one is sent.
+
+    The selector keeps a word per cell column of the widest frame with the narrowest cells,
+    ``ceil(max_width / min_cell_width)``: cells of a few pixels would make its memory as deep
+    as a line for no tracker's use.
     """
 
-    def __init__(self, layout, *, rank, max_per_cell, max_width, max_height):
+    def __init__(self, layout, *, rank, max_per_cell, max_width, max_height, min_cell_width):
         self._cells = CellIndex(layout, max_width=max_width, max_height=max_height)
         self._selector = GridSelector(self._cells.o.payload.shape(), rank=rank,
-                                      max_per_cell=max_per_cell, max_width=max_width)
+                                      max_per_cell=max_per_cell,
+                                      max_columns=-(-max_width // min_cell_width))
         super().__init__({
             "i": In(stream.Signature(layout)),
             "o": Out(stream.Signature(layout)),
