@@ -98,16 +98,20 @@ class GridSelector(wiring.Component):
 
     Two banks of memory, one word per cell column (``max_columns`` of them, more than any
     ``column`` of a beat) holding ``max_per_cell`` slots sorted best first: one collects the
-    current row of cells while the other sends the previous one (and is cleared as it goes). A
-    keypoint goes into its cell's word by a read, then a write a cycle later (the read is
-    transparent to that write, so keypoints of one cell may come on consecutive cycles): one
-    keypoint per cycle. When a keypoint of another row of cells (or the frame's end beat)
-    comes, the banks swap in a cycle of their own, once the previous row is sent; sending a
-    row takes a cycle per cell up to the rightmost that holds a keypoint, and one per keypoint
-    sent. The input thus waits one cycle per row of cells, and longer only where a row of
-    cells ends before the previous one is sent.
+    current row of cells while the other sends the previous one (and is cleared as it goes).
+    What a bank reads goes into a register before any logic sees it: a block RAM's data
+    arrive late in the cycle (4 ns after the clock from an ECP5 DP16KD), and the insertion's
+    comparisons or the output's valid behind them were the design's critical path. A keypoint
+    goes into its cell's word by a read, and a write two cycles later; the read is transparent
+    to a write in its own cycle, and a keypoint of the same cell one cycle behind takes the
+    word being written instead of the one it read: one keypoint per cycle. When a keypoint of
+    another row of cells (or the frame's end beat) comes, the banks swap in a cycle of their
+    own, once the keypoints being put in are written and the previous row is sent; sending a
+    row takes two cycles per cell up to the rightmost that holds a keypoint, and one per
+    keypoint sent. The input thus waits three cycles per row of cells, and longer only where a
+    row of cells ends before the previous one is sent.
 
-    Latency: from a row's end (or the end beat) to its first keypoint, 2 cycles.
+    Latency: from a row's end (or the end beat) to its first keypoint, 3 cycles.
     """
 
     def __init__(self, layout, *, rank, max_per_cell, max_columns):
@@ -132,20 +136,30 @@ class GridSelector(wiring.Component):
             m.submodules[f"bank{index}"] = memory = Memory(shape=slots, depth=self.max_columns,
                                                            init=[])
             write = memory.write_port()
-            banks.append((memory.read_port(transparent_for=(write,)), write))
+            read = memory.read_port(transparent_for=(write,))
+            held = Signal(slots, name=f"held{index}")   # what the bank read, a cycle later
+            m.d.sync += held.eq(read.data)
+            banks.append((read, write, held))
         beat, out = self.i.payload, self.o.payload
 
         collecting = Signal()                 # the bank of the current row of cells
         row = Signal.like(beat.row)
         filled = Signal()                     # the collecting bank holds a keypoint
         rightmost = Signal.like(beat.column)  # the rightmost of its cells that holds one
-        # The keypoint read from its cell's word last cycle, put in and written back now.
-        inserting = Signal()
-        column = Signal.like(beat.column)
-        keypoint = Signal(self.stored)
-        # The bank being sent: the cell whose word is read (``fetched``: its read is done,
-        # after the swap's first cycle), the next slot of it to send, the rightmost cell.
+        # A keypoint taken is read from its cell's word (``reading``: the read is in the
+        # bank), then put in and written back (``inserting``: its word is held).
+        reading, inserting = Signal(), Signal()
+        reading_column, column = Signal.like(beat.column), Signal.like(beat.column)
+        reading_keypoint, keypoint = Signal(self.stored), Signal(self.stored)
+        # The word written last cycle, which the keypoint being put in takes instead of the
+        # word it read when it is of the same cell (``forward``).
+        forward = Signal()
+        written = Signal(slots)
+        # The bank being sent: the cell whose word is held (``fetched``; ``requested``: its
+        # read is in the bank), the next slot of it to send, the rightmost cell.
         sending = Signal()
+        started = Signal()                    # the row's first read is made
+        requested = Signal()
         fetched = Signal()
         cell = Signal.like(beat.column)
         slot = Signal(range(self.max_per_cell + 1))
@@ -159,14 +173,18 @@ class GridSelector(wiring.Component):
         m.d.comb += [
             take.eq(self.i.valid & ~end_pending & ~beat.end & (beat.row == row)),
             swap.eq(self.i.valid & (beat.end | (beat.row != row)) & ~sending & ~end_pending
-                    & ~inserting),
+                    & ~reading & ~inserting),
             # Ready while no beat is offered, so that a pipeline's bubbles move on into it.
             self.i.ready.eq(~self.i.valid | take | (swap & beat.end)),
         ]
-        m.d.sync += [inserting.eq(take), column.eq(beat.column), keypoint.valid.eq(1)]
+        m.d.sync += [
+            reading.eq(take), reading_column.eq(beat.column), reading_keypoint.valid.eq(1),
+            inserting.eq(reading), column.eq(reading_column), keypoint.eq(reading_keypoint),
+            forward.eq(inserting & (column == reading_column)),
+        ]
         for name in self.stored.members:
             if name != "valid":
-                m.d.sync += getattr(keypoint, name).eq(getattr(beat, name))
+                m.d.sync += getattr(reading_keypoint, name).eq(getattr(beat, name))
         with m.If(take):
             m.d.sync += filled.eq(1)
             with m.If(~filled | (beat.column > rightmost)):
@@ -175,6 +193,7 @@ class GridSelector(wiring.Component):
         current = Signal(self.stored)
         has = fetched & (slot < self.per_cell) & current.valid
         next_cell = sending & fetched & ~has
+        first_read = sending & ~started
         m.d.comb += [
             self.o.valid.eq((sending & has) | (end_pending & ~sending)),
             out.count.eq(count),
@@ -184,19 +203,26 @@ class GridSelector(wiring.Component):
             if name != "valid":
                 m.d.comb += getattr(out, name).eq(Mux(sending, getattr(current, name),
                                                       getattr(end, name)))
-        for index, (read, write) in enumerate(banks):
+        for index, (read, write, held) in enumerate(banks):
             with m.If(collecting == index):
+                word = Signal(slots, name=f"word{index}")
+                m.d.comb += word.eq(Mux(forward, written, held))
+                inserted = self._inserted(word, keypoint)
                 m.d.comb += [read.addr.eq(beat.column), read.en.eq(take),
                              write.addr.eq(column), write.en.eq(inserting),
-                             write.data.eq(self._inserted(read.data, keypoint))]
+                             write.data.eq(inserted)]
+                m.d.sync += written.eq(inserted)
             with m.Else():
-                m.d.comb += [read.addr.eq(Mux(fetched, cell + 1, cell)),
-                             read.en.eq(sending & (~fetched | next_cell)),
+                m.d.comb += [read.addr.eq(Mux(next_cell, cell + 1, cell)),
+                             read.en.eq(first_read | next_cell),
                              write.addr.eq(cell), write.en.eq(next_cell), write.data.eq(0),
-                             current.eq(read.data[slot])]
+                             current.eq(held[slot])]
 
         sent = self.o.valid & self.o.ready
-        m.d.sync += fetched.eq(sending)
+        m.d.sync += [requested.eq(first_read | next_cell),
+                     fetched.eq(requested | (fetched & ~next_cell))]
+        with m.If(first_read):
+            m.d.sync += started.eq(1)
         with m.If(sent & sending):
             m.d.sync += [slot.eq(slot + 1), count.eq(count + 1)]
         with m.If(sent & ~sending):
@@ -208,7 +234,7 @@ class GridSelector(wiring.Component):
         with m.If(swap):
             m.d.sync += [collecting.eq(~collecting), row.eq(beat.row), filled.eq(0),
                          rightmost.eq(0), sending.eq(filled), last.eq(rightmost), cell.eq(0),
-                         slot.eq(0), fetched.eq(0)]
+                         slot.eq(0), started.eq(0), requested.eq(0), fetched.eq(0)]
             with m.If(beat.end):
                 m.d.sync += end_pending.eq(1)
                 for name in self.stored.members:
