@@ -266,7 +266,7 @@ def sweep(designs, seeds=(1,), *, timeout=None, jobs=None, scheduler=None, work_
                             None if work_dir is None else str(work_dir), cache)
                   for seed in seeds for design in dict.fromkeys(designs)
                   if seed == seeds[0] or TARGETS[design.target].placed]
-    counted = {design: counted_config(config) for design, config in configs.items()}
+    counted = {design: _counted_config(config) for design, config in configs.items()}
     counts = [CycleCount(config) for config in dict.fromkeys(counted.values())]
     say = serialised(progress)
     everything = placements + counts
@@ -284,7 +284,7 @@ def sweep(designs, seeds=(1,), *, timeout=None, jobs=None, scheduler=None, work_
                      done[CycleCount(counted[design])]) for design in designs]
 
 
-def counted_config(config):
+def _counted_config(config):
     """The processor whose simulation counts ``config``'s cycles per frame: ``config`` without
     its grid, which selects from the keypoint list and never holds back the dense stream the
     frame's cycles are counted on (tests/gateware/test_grid_selector.py), so a processor with
