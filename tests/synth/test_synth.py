@@ -500,12 +500,22 @@ def test_each_preset_has_its_table():
                   for r in document["results"]) == [("kraft2008", 1200), ("opencv", 2100)]
 
 
-@pytest.mark.parametrize(("spelt", "field", "value", "design", "heading", "cell"), [
-    ("::gauss5", "prefilter", "gauss5", "processor, gauss5 prefilter",
+def _prefilter(config):
+    """A lane run's processor's prefilter (None: none)."""
+    return config.options.prefilter
+
+
+def _grid(config):
+    """A lane run's processor's grid: the most keypoints per cell (0: none)."""
+    return config.grid_max_per_cell
+
+
+@pytest.mark.parametrize(("spelt", "built", "value", "design", "heading", "cell"), [
+    ("::gauss5", _prefilter, "gauss5", "processor, gauss5 prefilter",
      "### The prefilter beside the processor without it", "gauss5"),
-    (":::grid4", "grid_max_per_cell", 4, "processor, grid of 4 per cell",
+    (":::grid4", _grid, 4, "processor, grid of 4 per cell",
      "### The grid beside the processor without it", "4")])
-def test_the_rows_of_a_prefilter_or_a_grid_name_it_and_what_it_adds(spelt, field, value,
+def test_the_rows_of_a_prefilter_or_a_grid_name_it_and_what_it_adds(spelt, built, value,
                                                                     design, heading, cell):
     """A lane run with a prefilter, or with the grid, is spelt with it, builds it, and sits
     beside the same run without it in a table of what it costs."""
@@ -515,9 +525,8 @@ def test_the_rows_of_a_prefilter_or_a_grid_name_it_and_what_it_adds(spelt, field
     text = f"ice40-hx8k:1:512,ice40-hx8k:1:512:processor:kraft2008{spelt}"
     plain, filtered = lane_runs(text)
     assert ",".join(run.argument for run in (plain, filtered)) == text
-    built = [getattr(run.design().resolved()[1], field) if field == "grid_max_per_cell"
-             else run.design().prefilter for run in (plain, filtered)]
-    assert built == [0 if field == "grid_max_per_cell" else None, value]
+    assert not built(plain.design().resolved()[1])
+    assert built(filtered.design().resolved()[1]) == value
     result = SynthResult(
         target="ice40-hx8k", device="iCE40 HX8K", options=spec.resolve_options().to_dict(),
         max_width=512, max_height=512, lanes=1, registered_rams=False, keypoints=True,

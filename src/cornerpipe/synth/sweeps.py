@@ -221,8 +221,9 @@ class CycleCount(NamedTuple):
     def run(self, progress):
         """{"cycles"} or {"error": the failing tool's message}."""
         try:
-            return {"cycles": _cycles_per_frame(self.config, progress),
-                    "simulator": cycle_simulator(self.config)}
+            simulator = cycle_simulator(self.config)
+            return {"cycles": _cycles_per_frame(self.config, simulator, progress),
+                    "simulator": simulator}
         except ToolError as problem:
             progress(str(problem))
             return {"error": str(problem)}
@@ -365,15 +366,14 @@ def cycle_simulator(config):
     return "amaranth" if small and not config.ecp5_block_rams else "verilator"
 
 
-def _cycles_per_frame(config, progress):
-    """The cycles one max_width x max_height frame takes in :func:`cycle_simulator`'s
-    simulation."""
+def _cycles_per_frame(config, simulator, progress):
+    """The cycles one max_width x max_height frame takes in ``simulator`` (see
+    :func:`cycle_simulator`)."""
     from ..sim import run_stream
     from ..sim.codec import frame_beats
 
     start = time.perf_counter()
     width, height = config.max_width, config.max_height
-    simulator = cycle_simulator(config)
     progress(f"{simulator}: cycles per {width} x {height} frame ...")
     cycles = run_stream(simulator, config,
                         frame_beats(frame_image(width, height), config.lanes),
