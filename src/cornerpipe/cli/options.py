@@ -144,9 +144,14 @@ def add_detection_options(parser, threshold=True, orb_defaults=False):
     group.add_argument("--score", metavar="S", help=" or ".join(spec.SCORES))
     group.add_argument("--nms", type=int, metavar="K", help="NMS window: 0 (off), 3 or 5")
     group.add_argument("--nms-ties", metavar="T", help=" or ".join(spec.NMS_TIES))
+    add_prefilter_option(group)
+
+
+def add_prefilter_option(group, after=""):
+    """``--prefilter``, the Gaussian before the segment test; ``after`` ends its help."""
     group.add_argument("--prefilter", metavar="F",
                        help=f"smooth the picture first: {' or '.join(spec.PREFILTERS)}, as "
-                            "OpenCV's GaussianBlur with k = 3 or 5 (default: none)")
+                            f"OpenCV's GaussianBlur with k = 3 or 5 (default: none){after}")
 
 
 def cell_size(text):

@@ -4,7 +4,14 @@ from the CPU path or a board, with OpenCV's ORB beside them on request."""
 import numpy as np
 
 from . import ExitStatus
-from .options import UsageError, add_command, add_grid_options, frames, positive_int
+from .options import (
+    UsageError,
+    add_command,
+    add_grid_options,
+    add_prefilter_option,
+    frames,
+    positive_int,
+)
 from .runner import Feedback, check_outputs, progress
 
 
@@ -37,7 +44,6 @@ def _ratio(text):
 
 
 def _arguments(parser):
-    from ..spec import PREFILTERS
     from ..tracking import DEFAULT_KEYFRAME_INLIERS, DEFAULT_MAX_FEATURES, MATCHERS
     parser.add_argument("inputs", nargs="*", metavar="INPUT",
                         help="a video, a folder of frames or a glob pattern (quoted), in order "
@@ -57,10 +63,8 @@ def _arguments(parser):
                             "descriptors of its corners are computed on the host")
     group.add_argument("--threshold", "-t", type=int, default=20, metavar="T",
                        help="the FAST threshold (default %(default)s, ORB's)")
-    group.add_argument("--prefilter", metavar="F",
-                       help="the corners of the picture smoothed first: "
-                            f"{' or '.join(PREFILTERS)}, as `detect --prefilter` (default: "
-                            "none); their features are described on the picture as it is")
+    add_prefilter_option(group, after="; the features are described on the picture as it "
+                                      "is")
     group.add_argument("--edge", type=int, default=31, metavar="E",
                        help="no features within E pixels of the edge (default %(default)s, "
                             "ORB's edgeThreshold)")
