@@ -9,7 +9,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 __all__ = ["add", "adds", "claim", "fma", "on_stack", "subs", "trailing_zeros", "umax", "umin",
-           "uncounted", "widen", "xor"]
+           "umin_or_umax", "uncounted", "widen", "xor"]
 
 
 def _same_type_operation(llvm_name):
@@ -38,6 +38,28 @@ umin = _same_type_operation("llvm.umin")
 umax = _same_type_operation("llvm.umax")
 adds = _same_type_operation("llvm.uadd.sat")  # saturates at the type's maximum
 subs = _same_type_operation("llvm.usub.sat")  # saturates at 0
+
+
+@intrinsic
+def umin_or_umax(typingctx, a, b, larger):
+    """The smaller of a and b, or with ``larger`` the larger: one LLVM select, which LLVM folds
+    where ``larger`` is a constant. An intrinsic rather than a function inlined by numba, whose
+    inliner copies the caller's IR at every call (numba issues #8989, #9245): the kernel's arcs
+    of 9 take it at a hundred and more call sites."""
+    if not (isinstance(a, types.Integer) and a == b and isinstance(larger, types.Boolean)):
+        return None
+
+    def codegen(context, builder, signature, args):
+        x, y, choose_larger = args
+        kind = x.type
+        pair = ir.FunctionType(kind, [kind, kind])
+        smaller = builder.call(cgutils.get_or_insert_function(
+            builder.module, pair, f"llvm.umin.i{kind.width}"), [x, y])
+        larger_value = builder.call(cgutils.get_or_insert_function(
+            builder.module, pair, f"llvm.umax.i{kind.width}"), [x, y])
+        return builder.select(choose_larger, larger_value, smaller)
+
+    return a(a, b, larger), codegen
 
 
 @intrinsic

@@ -36,6 +36,7 @@ from .intrinsics import (
     trailing_zeros,
     umax,
     umin,
+    umin_or_umax,
     uncounted,
     widen,
     xor,
@@ -239,39 +240,41 @@ def _best_margin(v, w, p, flag):
 
 
 @njit(cache=True, inline="always")
-def _inner(a, b, darkest):
-    """What an arc's pixels a and b give it: the smaller, or for the ``darkest`` the larger."""
-    return umax(a, b) if darkest else umin(a, b)
-
-
-@njit(cache=True, inline="always")
 def _halves(a, b, darkest):
     """For a and b, the two halves of the circle (8 values each) in circular order, and the
     arcs of 9 starting in a (a from index i on, b up to index i): the largest of their minima,
     or for the ``darkest`` the smallest of their maxima. The running minima (maxima) of a
     from each index to its end and of b from its start to each index give them."""
     s7 = a[7]
-    s6 = _inner(a[6], s7, darkest)
-    s5 = _inner(a[5], s6, darkest)
-    s4 = _inner(a[4], s5, darkest)
-    s3 = _inner(a[3], s4, darkest)
-    s2 = _inner(a[2], s3, darkest)
-    s1 = _inner(a[1], s2, darkest)
-    s0 = _inner(a[0], s1, darkest)
+    s6 = umin_or_umax(a[6], s7, darkest)
+    s5 = umin_or_umax(a[5], s6, darkest)
+    s4 = umin_or_umax(a[4], s5, darkest)
+    s3 = umin_or_umax(a[3], s4, darkest)
+    s2 = umin_or_umax(a[2], s3, darkest)
+    s1 = umin_or_umax(a[1], s2, darkest)
+    s0 = umin_or_umax(a[0], s1, darkest)
     p0 = b[0]
-    p1 = _inner(p0, b[1], darkest)
-    p2 = _inner(p1, b[2], darkest)
-    p3 = _inner(p2, b[3], darkest)
-    p4 = _inner(p3, b[4], darkest)
-    p5 = _inner(p4, b[5], darkest)
-    p6 = _inner(p5, b[6], darkest)
-    p7 = _inner(p6, b[7], darkest)
+    p1 = umin_or_umax(p0, b[1], darkest)
+    p2 = umin_or_umax(p1, b[2], darkest)
+    p3 = umin_or_umax(p2, b[3], darkest)
+    p4 = umin_or_umax(p3, b[4], darkest)
+    p5 = umin_or_umax(p4, b[5], darkest)
+    p6 = umin_or_umax(p5, b[6], darkest)
+    p7 = umin_or_umax(p6, b[7], darkest)
+    # The arc starting at index i of a: a from i on and b up to i.
+    arc0 = umin_or_umax(s0, p0, darkest)
+    arc1 = umin_or_umax(s1, p1, darkest)
+    arc2 = umin_or_umax(s2, p2, darkest)
+    arc3 = umin_or_umax(s3, p3, darkest)
+    arc4 = umin_or_umax(s4, p4, darkest)
+    arc5 = umin_or_umax(s5, p5, darkest)
+    arc6 = umin_or_umax(s6, p6, darkest)
+    arc7 = umin_or_umax(s7, p7, darkest)
     outer = not darkest
-    return _inner(_inner(_inner(_inner(s0, p0, darkest), _inner(s1, p1, darkest), outer),
-                         _inner(_inner(s2, p2, darkest), _inner(s3, p3, darkest), outer), outer),
-                  _inner(_inner(_inner(s4, p4, darkest), _inner(s5, p5, darkest), outer),
-                         _inner(_inner(s6, p6, darkest), _inner(s7, p7, darkest), outer), outer),
-                  outer)
+    return umin_or_umax(
+        umin_or_umax(umin_or_umax(arc0, arc1, outer), umin_or_umax(arc2, arc3, outer), outer),
+        umin_or_umax(umin_or_umax(arc4, arc5, outer), umin_or_umax(arc6, arc7, outer), outer),
+        outer)
 
 
 @njit(cache=True, inline="always")
@@ -280,7 +283,7 @@ def _extreme_arc_9(v, darkest):
     ``darkest`` the largest value of the darkest. An arc of 9 is the end of one half of the
     circle (0..7 or 8..15) and the start of the other, so the running minima of the halves
     give all 16 (59 operations, where doubling windows takes 79 and keeps more values live)."""
-    return _inner(_halves(v[:8], v[8:], darkest), _halves(v[8:], v[:8], darkest), not darkest)
+    return umin_or_umax(_halves(v[:8], v[8:], darkest), _halves(v[8:], v[:8], darkest), not darkest)
 
 
 @njit(cache=True, inline="always")
