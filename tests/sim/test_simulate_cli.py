@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import cornerpipe
-from cornerpipe.gateware import FastProcessor
+from cornerpipe.gateware import FastProcessor, ProcessorConfig
 from pictures import picture
 from support import ERROR, run, run_process, save
 from unused_elaboratables import attributes, never_elaborated
@@ -163,7 +163,11 @@ def test_verilog_lanes_and_no_keypoints(capsys, tmp_path):
 def test_verilog_ecp5_block_rams(capsys, tmp_path, max_width, blocks):
     """--ecp5-block-rams instantiates the line buffers as DP16KD blocks, 18 bits wide, with
     port B's output register: 48 bits of window lines and 52 of NMS lines, 3 blocks each.
-    Lines short enough for LUT RAM stay inferred memories."""
+    Lines short enough for LUT RAM stay inferred memories, as the configuration's
+    ``dp16kd_blocks`` says (which picks the simulator that counts a design's cycles)."""
+    config = ProcessorConfig.create(max_width=max_width, keypoints=False, registered_rams=True,
+                                    ecp5_block_rams=True)
+    assert config.dp16kd_blocks == (blocks > 0)
     target = tmp_path / "fast.v"
     status, out, err = run(capsys, "verilog", "--max-width", str(max_width), "--no-keypoints",
                            "--ecp5-block-rams", "-o", target)

@@ -23,7 +23,7 @@ from .stages.frame_sync import FrameSync
 from .stages.grid import KeypointGrid
 from .stages.harris import HarrisSums
 from .stages.keypoints import KeypointList
-from .stages.line_memory import DP16KD_MAX_DEPTH
+from .stages.line_memory import DP16KD_MAX_DEPTH, ECP5_LUT_RAM_DEPTH
 from .stages.nms import NonMaxSuppression
 from .stages.prefilter import Prefilter
 from .stages.thresholder import Thresholder
@@ -155,6 +155,13 @@ class ProcessorConfig:
     @property
     def prefilter_radius(self):
         return spec.prefilter_radius(self.options.prefilter)
+
+    @property
+    def dp16kd_blocks(self):
+        """Whether the line buffers are DP16KD instances, which only a simulator with a model of
+        the primitive runs: with ``ecp5_block_rams``, lines deeper than the ECP5's LUT RAM takes
+        (LineBuffers keeps shorter ones in LUT RAM)."""
+        return self.ecp5_block_rams and self.max_width // self.lanes > ECP5_LUT_RAM_DEPTH
 
     @property
     def lag(self):

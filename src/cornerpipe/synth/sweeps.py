@@ -360,10 +360,10 @@ SMALL_FRAME_PIXELS = 32 * 32
 def cycle_simulator(config):
     """The simulator that counts a processor's cycles per max_width x max_height frame:
     Verilator, or for frames of at most :data:`SMALL_FRAME_PIXELS` Amaranth's simulator,
-    unless the line buffers are ECP5 block RAMs (DP16KD instances, whose model only the
-    Verilator build has). Both count the same cycles for the same design."""
+    unless the line buffers are DP16KD instances (``config.dp16kd_blocks``: their model only
+    the Verilator build has). Both count the same cycles for the same design."""
     small = config.max_width * config.max_height <= SMALL_FRAME_PIXELS
-    return "amaranth" if small and not config.ecp5_block_rams else "verilator"
+    return "amaranth" if small and not config.dp16kd_blocks else "verilator"
 
 
 def _cycles_per_frame(config, simulator, progress):
