@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from ..gateware import ProcessorConfig
 from ..gateware.layouts import CIRCLE_SIZE
 from ..gateware.stages.score import ARC_MINIMA_LATENCY, MaxThresholdScore
-from .driver import ENGINE, ENGINE_NOT_UNROLLED, run_sby
+from .driver import ENGINE, ENGINE_NOT_UNROLLED, ENGINE_SYNTHESISED, run_sby
 from .properties.axi_lite import AxiLiteBench
 from .properties.conservation import (
     FrameSyncBench,
@@ -62,7 +62,7 @@ class Check:
     depth: int
     timeout: int = 300
     cone: bool = False     # cut to what the properties read (driver.CONE)
-    engine: str = ENGINE   # or ENGINE_NOT_UNROLLED (driver.py says where it is faster)
+    engine: str = ENGINE   # or ENGINE_NOT_UNROLLED, ENGINE_SYNTHESISED (where each is faster)
 
 
 CHECKS = (
@@ -93,7 +93,7 @@ CHECKS = (
     # to them (32.6 s of CPU cut, 69.7 s uncut).
     Check("conservation_framesync", "2 conservation", "FrameSync, lanes 4, lag 3 (nms 0), "
           "12 x 7 frames, max_width 12", lambda: FrameSyncBench(**FRAME_SYNC), "bmc", 34,
-          cone=True),
+          cone=True, engine=ENGINE_SYNTHESISED),
     Check("conservation_keypoints", "2 conservation", "KeypointList, lanes 1, sad, "
           "max_width 8, max_height 8", lambda: KeypointListBench(
               score="sad", lanes=1, max_width=8, max_height=8), "bmc", 20),

@@ -29,6 +29,10 @@ ENGINE = "smtbmc yices"
 #: the deep bounded checks of the whole processor cut to its cone it takes less time, for the
 #: others as much or more (docs/verification.md).
 ENGINE_NOT_UNROLLED = "smtbmc --nounroll yices"
+#: The same engine on the design synthesised to gates first (smtbmc's ``--syn``: Yosys's
+#: ``synth`` with ABC before the SMT-LIB model is written): for a bench of counters and flags
+#: the solver then gets a smaller model; for wide comparisons a slower one (docs/verification.md).
+ENGINE_SYNTHESISED = "smtbmc --syn yices"
 SOLVER = "yices-smt2"
 #: What cuts a flattened design down to the logic its properties read: memories as registers,
 #: multi-bit cells split by the bits read (``-keepdc``: no undefined value made a constant),
@@ -67,9 +71,9 @@ def sby_text(mode, depth, timeout, top="top", cone=False, engine=ENGINE, vcd=Tru
     """The ``.sby`` of one task on ``top.il``: ``prove`` is k-induction with ``depth`` steps
     (unbounded), ``bmc`` a bounded check of ``depth`` steps; sby stops the solver after
     ``timeout`` seconds (status TIMEOUT). With ``cone`` the design is flattened and cut to
-    what its properties read (:data:`CONE`). ``engine``: :data:`ENGINE` or
-    :data:`ENGINE_NOT_UNROLLED`. A counterexample is written as a VCD waveform, and as a
-    Yosys witness (``.yw``), its inputs only; without ``vcd`` as the witness alone, which
+    what its properties read (:data:`CONE`). ``engine``: :data:`ENGINE`,
+    :data:`ENGINE_NOT_UNROLLED` or :data:`ENGINE_SYNTHESISED`. A counterexample is written as
+    a VCD waveform, and as a Yosys witness (``.yw``), its inputs only; without ``vcd`` as the witness alone, which
     takes far less time for a large design."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {', '.join(MODES)}, not {mode!r}")
