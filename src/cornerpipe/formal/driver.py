@@ -73,8 +73,8 @@ def sby_text(mode, depth, timeout, top="top", cone=False, engine=ENGINE, vcd=Tru
     ``timeout`` seconds (status TIMEOUT). With ``cone`` the design is flattened and cut to
     what its properties read (:data:`CONE`). ``engine``: :data:`ENGINE`,
     :data:`ENGINE_NOT_UNROLLED` or :data:`ENGINE_SYNTHESISED`. A counterexample is written as
-    a VCD waveform, and as a Yosys witness (``.yw``), its inputs only; without ``vcd`` as the witness alone, which
-    takes far less time for a large design."""
+    a VCD waveform, and as a Yosys witness (``.yw``), its inputs only; without ``vcd`` as the
+    witness alone, which takes far less time for a large design."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {', '.join(MODES)}, not {mode!r}")
     if isinstance(depth, bool) or not isinstance(depth, int) or depth < 1:
