@@ -12,6 +12,14 @@ __all__ = ["add", "adds", "claim", "fma", "on_stack", "subs", "trailing_zeros", 
            "umin_or_umax", "uncounted", "widen", "xor"]
 
 
+def _call_intrinsic(builder, llvm_name, a, b):
+    """LLVM's ``llvm_name`` intrinsic of two integers of one type, at that type's width."""
+    kind = a.type
+    function = cgutils.get_or_insert_function(
+        builder.module, ir.FunctionType(kind, [kind, kind]), f"{llvm_name}.i{kind.width}")
+    return builder.call(function, [a, b])
+
+
 def _same_type_operation(llvm_name):
     @intrinsic
     def operation(typingctx, a, b):
@@ -21,11 +29,7 @@ def _same_type_operation(llvm_name):
         def codegen(context, builder, signature, args):
             if llvm_name in ("add", "xor"):
                 return getattr(builder, llvm_name)(*args)
-            kind = args[0].type
-            function = cgutils.get_or_insert_function(
-                builder.module, ir.FunctionType(kind, [kind, kind]),
-                f"{llvm_name}.i{kind.width}")
-            return builder.call(function, args)
+            return _call_intrinsic(builder, llvm_name, *args)
 
         return a(a, b), codegen
 
@@ -51,13 +55,8 @@ def umin_or_umax(typingctx, a, b, larger):
 
     def codegen(context, builder, signature, args):
         x, y, choose_larger = args
-        kind = x.type
-        pair = ir.FunctionType(kind, [kind, kind])
-        smaller = builder.call(cgutils.get_or_insert_function(
-            builder.module, pair, f"llvm.umin.i{kind.width}"), [x, y])
-        larger_value = builder.call(cgutils.get_or_insert_function(
-            builder.module, pair, f"llvm.umax.i{kind.width}"), [x, y])
-        return builder.select(choose_larger, larger_value, smaller)
+        return builder.select(choose_larger, _call_intrinsic(builder, "llvm.umax", x, y),
+                              _call_intrinsic(builder, "llvm.umin", x, y))
 
     return a(a, b, larger), codegen
 

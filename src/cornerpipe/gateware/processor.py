@@ -23,7 +23,7 @@ from .stages.frame_sync import FrameSync
 from .stages.grid import KeypointGrid
 from .stages.harris import HarrisSums
 from .stages.keypoints import KeypointList
-from .stages.line_memory import DP16KD_MAX_DEPTH, ECP5_LUT_RAM_DEPTH
+from .stages.line_memory import DP16KD_MAX_DEPTH, in_dp16kd_blocks
 from .stages.nms import NonMaxSuppression
 from .stages.prefilter import Prefilter
 from .stages.thresholder import Thresholder
@@ -159,9 +159,8 @@ class ProcessorConfig:
     @property
     def dp16kd_blocks(self):
         """Whether the line buffers are DP16KD instances, which only a simulator with a model of
-        the primitive runs: with ``ecp5_block_rams``, lines deeper than the ECP5's LUT RAM takes
-        (LineBuffers keeps shorter ones in LUT RAM)."""
-        return self.ecp5_block_rams and self.max_width // self.lanes > ECP5_LUT_RAM_DEPTH
+        the primitive runs (every line buffer holds max_width / lanes words)."""
+        return in_dp16kd_blocks(self.max_width // self.lanes, self.ecp5_block_rams)
 
     @property
     def lag(self):

@@ -7,7 +7,7 @@ from amaranth.lib.wiring import In, Out
 from ...spec import check_integer
 from ..layouts import columns_layout, line_buffers_layout
 from ..pipeline import DATA, Stage, delayed
-from .line_memory import ECP5_LUT_RAM_DEPTH, DP16KDLineMemory, LineMemory
+from .line_memory import DP16KDLineMemory, LineMemory, in_dp16kd_blocks
 
 __all__ = ["LineBuffers"]
 
@@ -93,7 +93,7 @@ class LineBuffers(Stage):
 
     def logic(self, m):
         stored, lanes = self._lanes()
-        if self.ecp5 and self.depth > ECP5_LUT_RAM_DEPTH:
+        if in_dp16kd_blocks(self.depth, self.ecp5):
             memory = DP16KDLineMemory(stored.size, self.depth)
         else:
             memory = LineMemory(stored.size, self.depth, registered=self.registered)

@@ -15,12 +15,18 @@ from amaranth.lib import wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
-__all__ = ["LineMemory", "DP16KDLineMemory", "dp16kd_data_width", "ECP5_LUT_RAM_DEPTH",
-           "DP16KD_MAX_DEPTH"]
+__all__ = ["LineMemory", "DP16KDLineMemory", "dp16kd_data_width", "in_dp16kd_blocks",
+           "ECP5_LUT_RAM_DEPTH", "DP16KD_MAX_DEPTH"]
 
 #: The words of an ECP5 LUT RAM (TRELLIS_DPR16X4). Yosys puts a memory no deeper in LUT RAM,
 #: which reads fast, rather than in an 18 kbit block; it stays inferred.
 ECP5_LUT_RAM_DEPTH = 16
+
+
+def in_dp16kd_blocks(depth, ecp5_block_rams):
+    """Whether a line of ``depth`` words is instantiated in DP16KD blocks: with
+    ``ecp5_block_rams``, a line deeper than a LUT RAM (a shorter one stays inferred)."""
+    return ecp5_block_rams and depth > ECP5_LUT_RAM_DEPTH
 
 
 def _signature(width, depth):
