@@ -48,8 +48,8 @@ subs = _same_type_operation("llvm.usub.sat")  # saturates at 0
 def umin_or_umax(typingctx, a, b, larger):
     """The smaller of a and b, or with ``larger`` the larger: one LLVM select, which LLVM folds
     where ``larger`` is a constant. An intrinsic rather than a function inlined by numba, whose
-    inliner copies the caller's IR at every call (numba issues #8989, #9245): the kernel's arcs
-    of 9 take it at a hundred and more call sites."""
+    inliner copies IR at every call site it inlines (numba issues #8989, #9245): the kernel's
+    arcs of 9 take it at a hundred and more call sites, which made most of the first compile."""
     if not (isinstance(a, types.Integer) and a == b and isinstance(larger, types.Boolean)):
         return None
 
