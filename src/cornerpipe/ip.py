@@ -13,12 +13,12 @@ from pathlib import Path
 from amaranth.lib import wiring
 
 from .files import write_text
-from .gateware.axi.core import IP_NAME, AxiTop
-from .gateware.axi.registers import c_header, markdown_table, python_module
+from .gateware.axi.core import IP_NAME, AxiTop, check_ip_config
+from .gateware.axi.registers import c_header, markdown_table, python_module, register_map
 from .spec import ParameterError
 
 __all__ = ["IP_NAME", "DEFAULT_CLOCK_MHZ", "LINT_WAIVERS", "RESERVED_WORDS",
-           "check_module_name", "ip_files", "write_ip"]
+           "check_module_name", "ip_files", "register_files", "write_ip"]
 
 #: aclk's frequency in the constraint files and the bench unless one is given: a goal the core
 #: meets on the iCE40 HX8K and the ECP5 (docs/results.md).
@@ -297,6 +297,20 @@ endmodule
 """
 
 
+def register_files(config, name=IP_NAME):
+    """{file name: text} of the register map's files that :func:`ip_files` ships for the core
+    of ``config`` called ``name``: the C header, the Python module and the Markdown table,
+    which need no netlist."""
+    check_module_name(name)
+    check_ip_config(config)
+    registers = register_map(config)
+    return {
+        f"{name}_regs.h": c_header(registers, prefix=name.upper()),
+        f"{name}_regs.py": python_module(registers),
+        f"{name}_regs.md": markdown_table(registers),
+    }
+
+
 def ip_files(config, name=IP_NAME, clock_mhz=DEFAULT_CLOCK_MHZ):
     """{file name: text} of the IP core for ``config`` (a ProcessorConfig with keypoints),
     its module called ``name`` (see :func:`check_module_name`), its clock constrained to
@@ -306,15 +320,11 @@ def ip_files(config, name=IP_NAME, clock_mhz=DEFAULT_CLOCK_MHZ):
             or not 0 < clock_mhz < math.inf:
         raise ParameterError("clock_mhz", f"must be a positive number, not {clock_mhz!r}")
     verilog_text, top = _verilog(config, name)
-    registers = top.ip.registers
-    prefix = name.upper()
     return {
         f"{name}.v": verilog_text,
         f"{name}.vlt": _waivers(name),
         f"{name}.core": _core(config, name),
-        f"{name}_regs.h": c_header(registers, prefix=prefix),
-        f"{name}_regs.py": python_module(registers),
-        f"{name}_regs.md": markdown_table(registers),
+        **register_files(config, name),
         f"{name}_instance.v": _instance(top, name),
         f"{name}.sdc": _constraints(name, clock_mhz, "SDC"),
         f"{name}.xdc": _constraints(name, clock_mhz, "Vivado (XDC)"),

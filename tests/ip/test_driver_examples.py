@@ -20,7 +20,7 @@ from cornerpipe.gateware.axi import IP_NAME
 from cornerpipe.gateware.axi.core import register_checks
 from cornerpipe.gateware.axi.lite import OKAY
 from cornerpipe.gateware.axi.registers import most_keypoints, register_map
-from cornerpipe.ip import ip_files
+from cornerpipe.ip import register_files
 
 DOCS = Path(cornerpipe.__file__).parents[2] / "docs" / "ip.md"
 #: What fast_start and start write, in the order they write it.
@@ -120,7 +120,7 @@ def _check_driver(config, started):
 def test_the_c_fast_start_refuses_what_the_core_refuses(lanes, tmp_path):
     config = _config(lanes)
     header = f"{IP_NAME}_regs.h"
-    (tmp_path / header).write_text(ip_files(config)[header])
+    (tmp_path / header).write_text(register_files(config)[header])
     offsets = ", ".join(f"CORNERPIPE_FAST_IP_{name}" for name in WRITTEN)
     source = tmp_path / "driver.c"
     source.write_text(_block("c", "## Driver sequences")
@@ -145,7 +145,7 @@ def test_the_c_fast_start_refuses_what_the_core_refuses(lanes, tmp_path):
 @pytest.mark.parametrize("lanes", [1, 4])
 def test_the_python_start_refuses_what_the_core_refuses(lanes, tmp_path, monkeypatch):
     config = _config(lanes)
-    files = ip_files(config)
+    files = register_files(config)
     module = tmp_path / f"{IP_NAME}_regs.py"
     module.write_text(files[module.name])
     spec = importlib.util.spec_from_file_location(module.stem, module)

@@ -14,7 +14,7 @@ from cornerpipe.cli import main
 from cornerpipe.gateware import ProcessorConfig
 from cornerpipe.gateware.axi import IP_NAME
 from cornerpipe.gateware.axi.registers import c_header, markdown_table, register_map
-from cornerpipe.ip import ip_files
+from cornerpipe.ip import ip_files, register_files
 from cornerpipe.sim.verilator import verilator_environment
 from cornerpipe.spec import ParameterError
 from cornerpipe.tools import executable
@@ -41,6 +41,13 @@ def test_the_file_set_is_written(ip_dir):
     assert (ip_dir / f"{IP_NAME}_regs.h").read_text() == c_header(registers,
                                                                 prefix=IP_NAME.upper())
     assert (ip_dir / f"{IP_NAME}_regs.md").read_text() == markdown_table(registers)
+    # What the driver tests read without a netlist is what the core ships.
+    shipped = register_files(CONFIG)
+    assert set(shipped) == {f"{IP_NAME}_regs.{kind}" for kind in ("h", "py", "md")}
+    for name, text in shipped.items():
+        assert (ip_dir / name).read_text() == text, name
+    with pytest.raises(ValueError, match="keypoints=True"):
+        register_files(ProcessorConfig.create(max_width=32, max_height=16, keypoints=False))
 
 
 def test_the_ports_carry_the_axi_names(ip_dir):

@@ -25,8 +25,8 @@ from .frame_end import FrameEnd
 from .lite import AXI_LITE_MEMBERS, AxiLiteRegisters
 from .registers import most_keypoints, register_map
 
-__all__ = ["FastIP", "AxiTop", "register_checks", "DENSE_WORD_BITS", "KEYPOINT_BITS",
-           "HARRIS_FIELD_BITS", "keypoint_bits", "SCORE_LSB", "IP_NAME"]
+__all__ = ["FastIP", "AxiTop", "check_ip_config", "register_checks", "DENSE_WORD_BITS",
+           "KEYPOINT_BITS", "HARRIS_FIELD_BITS", "keypoint_bits", "SCORE_LSB", "IP_NAME"]
 
 #: The Verilog module name of the generated core.
 IP_NAME = "cornerpipe_fast_ip"
@@ -50,6 +50,13 @@ FRAMES_IN_FLIGHT = 2
 def keypoint_bits(config):
     """The width of a keypoint beat's ``tdata`` for ``config``."""
     return KEYPOINT_BITS + (3 * HARRIS_FIELD_BITS if config.harris else 0)
+
+
+def check_ip_config(config):
+    """Refuse a ProcessorConfig the core cannot be built for (ValueError)."""
+    if not config.keypoints:
+        raise ValueError("FastIP needs a ProcessorConfig with keypoints=True: the IP "
+                         "always has its keypoint stream")
 
 
 def register_checks(config):
@@ -90,9 +97,7 @@ class FastIP(wiring.Component):
     """
 
     def __init__(self, config):
-        if not config.keypoints:
-            raise ValueError("FastIP needs a ProcessorConfig with keypoints=True: the IP "
-                             "always has its keypoint stream")
+        check_ip_config(config)
         self.config = config
         self.registers = register_map(config)
         lanes = config.lanes
