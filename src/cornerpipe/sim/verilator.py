@@ -36,7 +36,8 @@ __all__ = ["run_verilator", "build", "cached_build", "build_key", "RuntimeObject
 HARNESS = "harness.cpp"
 #: The port and file helpers the harnesses include (harness.cpp, ip_harness.cpp).
 PORTS_HEADER = "ports.h"
-#: A model of the ECP5 block RAM, for processors built with ecp5_block_rams.
+#: A model of the ECP5 block RAM, for processors whose line buffers are DP16KD instances
+#: (ProcessorConfig.dp16kd_blocks).
 DP16KD_MODEL = "dp16kd_model.v"
 
 
@@ -237,7 +238,7 @@ def build(config, *, trace=False, progress=None):
         (folder / f"{TOP}.v").write_text(verilog.convert(top, name=TOP, ports=ports,
                                                          emit_src=False))
         sources = [f"{TOP}.v", HARNESS]
-        if config.ecp5_block_rams:
+        if config.dp16kd_blocks:
             sources.insert(1, DP16KD_MODEL)
         for name in [*sources[1:], PORTS_HEADER]:
             (folder / name).write_bytes((Path(__file__).parent / name).read_bytes())
