@@ -12,7 +12,7 @@ from PIL import Image
 from cornerpipe import corner_maps, simulate
 from cornerpipe.gateware import ProcessorConfig
 from cornerpipe.sim.codec import decode_frame, decode_keypoints, frame_beats, split_keypoint_frames
-from cornerpipe.sim.verilator import build, run_verilator
+from cornerpipe.sim.verilator import SharedHeader, build, run_verilator
 from cornerpipe.tools import ToolError
 from oracles import opencv_keypoints, points
 from real_images import GRAY_IMAGES, gray_image
@@ -203,13 +203,13 @@ def test_failed_build_is_reported_and_never_reused(tmp_path, monkeypatch):
     processor = ProcessorConfig.create(max_width=16, max_height=4096)
     with pytest.raises(ToolError, match=r"the Verilator build failed \(exit \d+\)"):
         build(processor)
-    builds = tmp_path / "cache" / "verilator"
-    assert list(builds.iterdir()) == []
+    builds, headers = tmp_path / "cache" / "verilator", tmp_path / "cache" / "verilator-pch"
+    assert list(builds.iterdir()) == [] and list(headers.iterdir()) == []
 
-    # The compiler, through a script that notes what it compiles.
-    compiled = tmp_path / "compiled.txt"
+    # The compiler, through a script that notes what it compiles and what it warns of.
+    compiled, warnings = tmp_path / "compiled.txt", tmp_path / "warnings.txt"
     compiler = tmp_path / "c++"
-    compiler.write_text(f'#!/bin/sh\necho "$@" >> {compiled}\nexec g++ "$@"\n')
+    compiler.write_text(f'#!/bin/sh\necho "$@" >> {compiled}\nexec g++ "$@" 2>> {warnings}\n')
     compiler.chmod(0o755)
     monkeypatch.setenv("CXX", str(compiler))
     executable = build(processor)
@@ -221,19 +221,34 @@ def test_failed_build_is_reported_and_never_reused(tmp_path, monkeypatch):
 
     def runtime_compiles():
         return sum("include/verilated.cpp" in line for line in compiled.read_text().splitlines())
-    assert runtime_compiles() == 1
-    # Another design with the same flags takes Verilator's runtime as the first compiled it.
+
+    def header_compiles():
+        return sum("c++-header" in line for line in compiled.read_text().splitlines())
+
+    def check_every_file_reads_its_header():
+        """Every C++ file of the builds so far is compiled with the precompiled header of
+        its flags, and gcc used it (-Winvalid-pch says where it cannot)."""
+        files = [line for line in compiled.read_text().splitlines() if line.endswith(".cpp")]
+        assert files and all(any(f"-include {header}" in line
+                                 for header in headers.glob(f"*/{SharedHeader.NAME}"))
+                             for line in files)
+        assert "Winvalid-pch" not in warnings.read_text()
+    assert runtime_compiles() == 1 and header_compiles() == 1
+    check_every_file_reads_its_header()
+    # Another design with the same flags takes Verilator's runtime and headers as the first
+    # compiled them.
     wider = ProcessorConfig.create(max_width=32, max_height=4096)
     build(wider)
-    assert runtime_compiles() == 1
+    assert runtime_compiles() == 1 and header_compiles() == 1
     assert simulate(image, 10, max_width=32).maps.equals(result.maps)
 
     # A waveform needs tracing compiled in: a cache entry of its own, next to the fast one,
-    # and a runtime of its own.
+    # and a runtime and headers of its own.
     traced = build(processor, trace=True)
     assert traced.parent != executable.parent and executable.exists()
     assert len(list(builds.iterdir())) == 3 and traced.parent in builds.iterdir()
-    assert runtime_compiles() == 2
+    assert runtime_compiles() == 2 and header_compiles() == 2
+    check_every_file_reads_its_header()
 
 
 def test_every_setting_of_the_processor_keys_its_build():
@@ -262,6 +277,9 @@ def test_a_build_made_at_once_twice_is_compiled_once(tmp_path, monkeypatch):
     from cornerpipe.sim import verilator
     monkeypatch.setenv("CORNERPIPE_CACHE_DIR", str(tmp_path / "cache"))
     compiled = []
+    # The key of the runtime objects asks the compiler its version, once a process: here,
+    # before the compiler is replaced.
+    verilator.toolchain_description()
 
     def compile_slowly(command, cwd, **options):
         compiled.append(cwd)

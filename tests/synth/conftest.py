@@ -21,8 +21,9 @@ PRESETS = ("kraft2008",)
 LANE_RUNS = (f"ice40-hx8k:1:{WIDTH}", f"ice40-hx8k:1:{WIDTH}:ip")
 #: What the report's cache takes from the session's: the Verilator builds that count its
 #: cycles per frame (the synth tests' own runs count them on the same processors), Verilator's
-#: runtime objects, and the locks that keep two builders of one build apart.
-SHARED = ("verilator", "verilator-runtime", "locks")
+#: runtime objects and precompiled headers, and the locks that keep two builders of one build
+#: apart.
+SHARED = ("verilator", "verilator-runtime", "verilator-pch", "locks")
 
 
 class Report(NamedTuple):

@@ -14,6 +14,7 @@ import hashlib
 import json
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import sys
@@ -29,8 +30,8 @@ from ..tools import ToolError, cache_dir, locked
 from . import StreamRun
 
 __all__ = ["run_verilator", "build", "cached_build", "build_key", "RuntimeObjects",
-           "source_digest", "toolchain_description", "verilator_environment", "PCH_INCLUDE",
-           "PORTS_HEADER", "optimisation", "verilator_options",
+           "SharedHeader", "source_digest", "toolchain_description", "verilator_environment",
+           "PCH_INCLUDE", "PORTS_HEADER", "optimisation", "verilator_options",
            "config_description"]
 
 HARNESS = "harness.cpp"
@@ -286,8 +287,12 @@ def cached_build(target, name, description, write_sources, *, top, make_flags=""
             sources = write_sources(scratch)
             make = f"CXX={compiler} LINK={compiler} {make_flags} {PCH_INCLUDE}"
             runtime = RuntimeObjects(make, *extra)
+            header = SharedHeader(make, *extra).ensure(progress) \
+                if SharedHeader.applies(extra) else None
             if runtime.seed(scratch / "obj"):
                 make += f" {RuntimeObjects.MAKE_OPTION}"
+            if header is not None:
+                make += " " + shlex.quote(f"USER_CPPFLAGS=-Winvalid-pch -include {header}")
             command = [
                 sys.executable, "-m", "verilator", "--cc", "--exe", "--build", *sources,
                 "--top-module", top, "--prefix", "Vtop", "-o", name, "--Mdir", "obj",
@@ -299,10 +304,7 @@ def cached_build(target, name, description, write_sources, *, top, make_flags=""
                                     env=dict(os.environ, CXX=compiler, **verilator_environment()))
             built = scratch / "obj" / name
             if result.returncode != 0 or not built.exists():
-                lines = [line for line in (result.stderr + result.stdout).splitlines()
-                         if "rror" in line] or (result.stderr + result.stdout).splitlines()[-3:]
-                raise ToolError(f"the Verilator build failed (exit {result.returncode}): "
-                                f"{' | '.join(line.strip() for line in lines[:3])}")
+                raise _build_failure(result)
             write_json(scratch / "build.json", description)
             runtime.keep(scratch / "obj")
             shutil.move(str(built), scratch / name)
@@ -358,6 +360,89 @@ class RuntimeObjects:
             scratch.rename(self.folder)
         except OSError:         # another build kept them first
             shutil.rmtree(scratch, ignore_errors=True)
+
+
+class SharedHeader:
+    """Verilator's runtime headers (verilated.h and verilated_vcd_c.h, which every file of a
+    build includes) precompiled once for the builds with ``flags`` (make's arguments and
+    Verilator's options): parsing them is most of an unoptimised file's compile time. For
+    unsplit builds only (:func:`applies`), whose files take no precompiled header of
+    Verilator's own (a file takes one). make compiles it, with the flags a build's files
+    compile with, from the makefile Verilator writes for an empty design with the same
+    options; a file whose flags differ all the same reads the header's text, with a warning
+    (``-Winvalid-pch``)."""
+
+    NAME = "cornerpipe_pch.h"
+    TEXT = '#include "verilated.h"\n#include "verilated_vcd_c.h"\n'
+    #: The empty design: Verilator writes the makefile of a build with the same options.
+    DESIGN = "module cornerpipe_pch(input wire clk);\nendmodule\n"
+
+    def __init__(self, make, *options):
+        self.make, self.options = make, options
+        key = build_key({"flags": [make, *options], **toolchain_description()})
+        self.folder = cache_dir() / "verilator-pch" / key
+
+    @staticmethod
+    def applies(options):
+        """Whether builds with Verilator's ``options`` take the shared header: the unsplit
+        ones (:data:`QUICK_BUILD_OPTIONS`)."""
+        return "--output-split" in options
+
+    def ensure(self, progress=None):
+        """The header's path, precompiled first unless it is in the cache. Raises
+        :class:`~cornerpipe.tools.ToolError` where the compiler fails, leaving nothing."""
+        header = self.folder / self.NAME
+        if header.with_name(self.NAME + ".gch").exists():
+            return header
+        self.folder.parent.mkdir(parents=True, exist_ok=True)
+        locks = cache_dir() / "locks"
+        locks.mkdir(exist_ok=True)
+        with locked(locks / f"verilator-pch-{self.folder.name}.lock"):
+            if header.with_name(self.NAME + ".gch").exists():
+                return header
+            if progress:
+                progress(f"precompiling Verilator's headers for builds like this one; cached "
+                         f"in {self.folder}")
+            scratch = Path(tempfile.mkdtemp(prefix=f"{self.folder.name}.",
+                                            dir=self.folder.parent))
+            try:
+                self._compile(scratch)
+                scratch.rename(self.folder)
+            except OSError:     # another process finished it first
+                if not header.with_name(self.NAME + ".gch").exists():
+                    raise
+            finally:
+                if scratch.exists():
+                    shutil.rmtree(scratch, ignore_errors=True)
+        return header
+
+    def _compile(self, scratch):
+        (scratch / self.NAME).write_text(self.TEXT)
+        (scratch / "empty.v").write_text(self.DESIGN)
+        environment = dict(os.environ, **verilator_environment())
+        target = scratch / f"{self.NAME}.fast.gch"   # verilated.mk's rule for OPT_FAST files
+        for command in (
+                [sys.executable, "-m", "verilator", "--cc", "empty.v", "--top-module",
+                 "cornerpipe_pch", "--prefix", "Vtop", "--Mdir", "obj", "-Wno-fatal",
+                 "-CFLAGS", "-std=c++17", *self.options],
+                ["make", "-C", "obj", "-f", "Vtop.mk", *shlex.split(self.make), str(target)]):
+            result = subprocess.run(command, cwd=scratch, capture_output=True, text=True,
+                                    env=environment)
+            if result.returncode != 0:
+                raise _build_failure(result)
+        target.rename(scratch / f"{self.NAME}.gch")
+        shutil.rmtree(scratch / "obj")
+        for path in (scratch / "empty.v", *scratch.glob("*.d")):
+            path.unlink()
+
+
+def _build_failure(result):
+    """The :class:`~cornerpipe.tools.ToolError` of a failed build step (``result``): its exit
+    status and its first lines of errors."""
+    output = (result.stderr + result.stdout).splitlines()
+    lines = [line for line in output if "rror" in line] or output[-3:]
+    return ToolError(f"the Verilator build failed (exit {result.returncode}): "
+                     f"{' | '.join(line.strip() for line in lines[:3])}")
 
 
 def _words(values, count):
