@@ -16,8 +16,10 @@ from ..sim.verilator import (
     build_key,
     cached_build,
     config_description,
+    optimisation,
     source_digest,
     toolchain_description,
+    verilator_options,
 )
 from ..tools import ToolError, cache_dir
 from .core import BoardCore
@@ -66,7 +68,8 @@ def build_simulation(board, config, *, fifo_depth=None, progress=None):
         return [f"{TOP}.v", HARNESS]
 
     return cached_build(target, "board_harness", description, write_sources, top=TOP,
-                        make_flags="OPT_FAST=-O2", progress=progress,
+                        make_flags=" ".join(optimisation()), extra=verilator_options(),
+                        progress=progress,
                         announce=f"building the Verilator simulation of the {board.name} design "
                                  f"(max_width {config.max_width}, {config.options.describe()}); "
                                  f"cached in {target}")
