@@ -39,6 +39,7 @@ from PIL import Image
 
 from cornerpipe.batch import default_jobs
 from cornerpipe.cli import main
+from cornerpipe.cli.options import positive_int
 from cornerpipe.cpu import warm_up
 
 THRESHOLD = 20
@@ -94,9 +95,9 @@ def corner_sets(output):
 
 def main_(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--images", type=int, default=500)
-    parser.add_argument("--rounds", type=int, default=3)
-    parser.add_argument("--jobs", type=int, default=default_jobs())
+    parser.add_argument("--images", type=positive_int, default=500)
+    parser.add_argument("--rounds", type=positive_int, default=3)
+    parser.add_argument("--jobs", type=positive_int, default=default_jobs())
     args = parser.parse_args(argv)
     warm_up()
     with tempfile.TemporaryDirectory() as work:

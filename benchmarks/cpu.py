@@ -34,6 +34,7 @@ from PIL import Image
 
 import cornerpipe
 from cornerpipe import cpu
+from cornerpipe.cli.options import positive_int
 from cornerpipe.cpu import driver
 
 IMAGES = ("camera", "astronaut", "grass")
@@ -115,7 +116,7 @@ def first_calls():
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rounds", type=int, default=300,
+    parser.add_argument("--rounds", type=positive_int, default=300,
                         help="rounds per 512 x 512 row (the 1080p rows get a quarter)")
     args = parser.parse_args()
 

@@ -26,6 +26,7 @@ import numpy as np
 
 import cornerpipe
 from cornerpipe import cpu
+from cornerpipe.cli.options import positive_int
 from cpu import gray, medians, mosaic, one_thread
 
 IMAGES = ("camera", "astronaut", "grass")
@@ -63,7 +64,7 @@ def contenders(image, threshold):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--rounds", type=int, default=100,
+    parser.add_argument("--rounds", type=positive_int, default=100,
                         help="rounds per 640 x 480 row (the 1080p row gets a quarter)")
     args = parser.parse_args()
 

@@ -21,6 +21,7 @@ import time
 
 import skimage.data
 
+from cornerpipe.cli.options import positive_int
 from cornerpipe.gateware import FastProcessor, ProcessorConfig
 from cornerpipe.sim.amaranth import run_amaranth
 from cornerpipe.sim.codec import frame_beats
@@ -31,8 +32,8 @@ STALLS = (0.0, 0.3)
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--amaranth-lines", type=int, default=6)
+    parser.add_argument("--repeats", type=positive_int, default=5)
+    parser.add_argument("--amaranth-lines", type=positive_int, default=6)
     args = parser.parse_args()
 
     image = skimage.data.camera()
@@ -40,6 +41,10 @@ def main():
     beats = frame_beats(image)
     settings = {0: (35, width, height)}
     config = ProcessorConfig.create(max_width=512, max_height=512)
+    if args.amaranth_lines <= config.lag:
+        # Fewer lines come out as no output at all, and no span of cycles to time.
+        parser.error(f"--amaranth-lines must be more than {config.lag} (the lines the processor "
+                     f"holds back before its first output), not {args.amaranth_lines}")
 
     from amaranth.back import verilog
     verilog.convert(FastProcessor(config))  # warm the WASM toolchain before timing a build

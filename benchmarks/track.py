@@ -26,6 +26,7 @@ import numpy as np
 import skimage.data
 from PIL import Image
 
+from cornerpipe.cli.options import positive_int
 from cornerpipe.tracking import cpu_extractor, orb_reference, track
 from cornerpipe.tracking.synthetic import corner_error, moving_camera
 
@@ -99,8 +100,8 @@ def save_overlay(frames, picture):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=100)
-    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--frames", type=positive_int, default=100)
+    parser.add_argument("--rounds", type=positive_int, default=3)
     parser.add_argument("--video", help="a real video, whose first --frames frames are run too")
     parser.add_argument("--overlay", metavar="FILE.png",
                         help="save a frame of the synthetic path's overlay video here")
