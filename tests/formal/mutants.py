@@ -11,6 +11,7 @@ from amaranth.lib.wiring import In
 from cornerpipe.formal.properties.window import FreeArcMinima
 from cornerpipe.gateware.axi.lite import SLVERR
 from cornerpipe.gateware.stages.candidate import Candidate
+from cornerpipe.gateware.stages.grid import GridSelector
 from cornerpipe.gateware.stages.score import arc_minima
 from cornerpipe.gateware.stages.segment_test import SegmentTest
 from unused_elaboratables import never_elaborated
@@ -163,3 +164,11 @@ def per_cell_off(dut, by):
     def mutate(m, outer, inner):
         m.d.comb += inner.per_cell.eq(outer.per_cell + by)
     return Shim(dut, mutate)
+
+
+class NotClearedAfterReset(GridSelector):
+    """The grid's selector keeping the words of an interrupted frame through a reset, as it
+    did: the next frame's cells start with them."""
+
+    def _clear_after_reset(self, m, banks, clearing):
+        m.d.comb += clearing.eq(0)

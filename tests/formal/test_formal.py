@@ -70,9 +70,9 @@ def _keypoint_list():
     return KeypointList(score="sad", lanes=1, max_width=8, max_height=8)
 
 
-def _grid_selector():
-    return GridSelector(bench_layout(columns=2, rows=2), rank="score", max_per_cell=2,
-                        max_columns=2)
+def _grid_selector(selector=GridSelector):
+    return selector(bench_layout(columns=2, rows=2), rank="score", max_per_cell=2,
+                    max_columns=2)
 
 
 def _slave(config):
@@ -139,6 +139,9 @@ MUTANTS = {
         dut=mutants.per_cell_off(_grid_selector(), 1)), "grid_selector"),
     "per_cell_one_fewer": (lambda: GridSelectorBench(
         dut=mutants.per_cell_off(_grid_selector(), -1)), "grid_selector"),
+    # set 6: the selector's memory not cleared after a reset mid-frame
+    "grid_not_cleared_after_reset": (lambda: GridSelectorBench(
+        dut=_grid_selector(mutants.NotClearedAfterReset)), "grid_selector"),
 }
 
 

@@ -30,7 +30,7 @@ from cocotbext.axi import (
 )
 
 import cornerpipe
-from cornerpipe import harris, spec
+from cornerpipe import grid, harris, spec
 from cornerpipe.gateware import ProcessorConfig
 from cornerpipe.gateware.axi.core import (
     DENSE_WORD_BITS,
@@ -40,6 +40,7 @@ from cornerpipe.gateware.axi.core import (
     keypoint_bits,
 )
 from cornerpipe.gateware.axi.registers import MAGIC, VERSION, config_word, register_map
+from cornerpipe.gateware.geometry import GRID_MIN_CELL_WIDTH
 from pictures import picture
 from real_images import gray_image
 
@@ -47,6 +48,10 @@ SETTINGS = json.loads(os.environ["CORNERPIPE_IP_CONFIG"])
 CONFIG = ProcessorConfig.create(**SETTINGS)
 REGISTERS = {register.name: register for register in register_map(CONFIG)}
 LANES = CONFIG.lanes
+#: The grid's most keypoints per cell (0: a build without the grid), and the cells its
+#: registers give out of reset: one of the largest frame, that keeps its best GRID_MOST.
+GRID_MOST = CONFIG.grid_max_per_cell
+RESET_CELLS = (CONFIG.max_width, CONFIG.max_height, GRID_MOST)
 #: The chance per cycle of an idle input cycle and of a stalled output.
 IDLE = 0.4
 STALL = 0.4
@@ -261,6 +266,11 @@ class Bench:
         for name, value in (("THRESHOLD", threshold), ("WIDTH", width), ("HEIGHT", height)):
             await self.write(name, value)
 
+    async def configure_grid(self, cell_width, cell_height, per_cell):
+        for name, value in (("GRID_CELL_WIDTH", cell_width), ("GRID_CELL_HEIGHT", cell_height),
+                            ("GRID_PER_CELL", per_cell)):
+            await self.write(name, value)
+
     def send(self, lines):
         """Queue a frame of ``lines`` (rows of pixels): one AXI4-Stream packet per line, TLAST
         at its end, TUSER on the frame's first beat."""
@@ -288,9 +298,10 @@ class Bench:
         return np.array(words, dtype=np.int64), beats
 
 
-def check(words, beats, image, threshold, cap=0):
-    """A frame's dense words and keypoint beats against the golden model; returns the
-    model's number of corners."""
+def check(words, beats, image, threshold, cap=0, cells=RESET_CELLS):
+    """A frame's dense words and keypoint beats against the golden model, the keypoints those
+    the grid keeps in a build with one (``cells``: the frame's GRID_CELL_WIDTH,
+    GRID_CELL_HEIGHT and GRID_PER_CELL); returns the number of keypoints before the cap."""
     model = cornerpipe.corner_maps(image, spec.resolve_params(threshold, CONFIG.options),
                                    backend="reference")
     np.testing.assert_array_equal(words & 1, model.corner, "corner")
@@ -298,6 +309,11 @@ def check(words, beats, image, threshold, cap=0):
     np.testing.assert_array_equal(words >> SCORE_LSB, model.score, "score")
     assert words.max() < 1 << DENSE_WORD_BITS
     corners = model.corners()
+    if GRID_MOST:
+        cell_width, cell_height, per_cell = cells
+        chosen = grid.select(corners, None, grid.resolve_grid(
+            (cell_width, cell_height), threshold=threshold, per_cell=per_cell))
+        corners = grid.gather(corners, None, chosen)
     kept = len(corners) if cap == 0 else min(cap, len(corners))
     *listed, end = beats
     assert end == kept, f"end beat counts {end}, expected {kept}"
@@ -365,7 +381,8 @@ async def test_identity_and_bad_accesses(dut):
         before = await bench.read(name)
         await bench.write(name, 0x1234, expect=AxiResp.SLVERR)
         assert await bench.read(name) == before
-    for address in (0x40, 0x80, 0xFC):
+    mapped = {register.offset for register in REGISTERS.values()}
+    for address in sorted({0x40, 0x4C, 0x80, 0xFC} - mapped):
         await bench.write(address, 1, expect=AxiResp.SLVERR)
         assert await bench.read(address, expect=AxiResp.SLVERR) == 0
     bad_widths = [CONFIG.max_width + LANES, 6, 0] + ([CONFIG.max_width - 1] if LANES > 1
@@ -439,11 +456,15 @@ async def test_keypoint_cap_and_malformed_frame(dut):
     image = picture(width, height, seed=11, kind="squares")
     threshold = 20
     await bench.configure(threshold, width, height)
+    # The cap counts what the grid keeps: the smallest cells, that keep more than it passes.
+    cells = (GRID_MIN_CELL_WIDTH, 1, GRID_MOST) if GRID_MOST else RESET_CELLS
+    if GRID_MOST:
+        await bench.configure_grid(*cells)
     await bench.write("MAX_KEYPOINTS", 3)
     await bench.write("CONTROL", 1)
     bench.send(image)
     words, beats = await bench.receive(width, height)
-    corners = check(words, beats, image, threshold, cap=3)
+    corners = check(words, beats, image, threshold, cap=3, cells=cells)
     assert corners > 3, "the picture must have more corners than the cap"
     await ClockCycles(dut.aclk, 4)
     assert await bench.read("KEYPOINTS_DROPPED") == corners - 3
@@ -473,7 +494,7 @@ async def test_keypoint_cap_and_malformed_frame(dut):
 
     bench.send(image)
     words, beats = await bench.receive(width, height)
-    check(words, beats, image, threshold)
+    check(words, beats, image, threshold, cells=cells)
     assert await bench.read("KEYPOINTS_DROPPED") == corners - 3
 
     # A soft reset clears the counters and keeps the configuration; the core works on.
@@ -484,7 +505,7 @@ async def test_keypoint_cap_and_malformed_frame(dut):
     assert await bench.read("CONTROL") == 1
     bench.send(image)
     words, beats = await bench.receive(width, height)
-    check(words, beats, image, threshold)
+    check(words, beats, image, threshold, cells=cells)
     await ClockCycles(dut.aclk, 4)
     assert await bench.read("FRAMES") == 1
 
@@ -626,3 +647,48 @@ async def test_register_rules(dut):
     await bench.source.wait()
     await ClockCycles(dut.aclk, 8)
     assert await bench.read("ERRORS") == 1
+
+
+@cocotb.test()
+async def test_grid_through_the_registers(dut):
+    """The grid as a driver sets it up: CONFIG names it; GRID_CELL_WIDTH, GRID_CELL_HEIGHT and
+    GRID_PER_CELL refuse values out of range and keep theirs; frames back to back, each with
+    cells of its own set during the frame before (cells that divide neither side, one per
+    cell and the build's most), give the golden selection beat for beat. A build without the
+    grid has none of its registers."""
+    bench = await Bench.start(dut, seed=13)
+    assert (await bench.read("CONFIG")) >> 18 & 0x1F == GRID_MOST
+    if not GRID_MOST:
+        for address in (0x40, 0x44, 0x48):
+            await bench.write(address, 8, expect=AxiResp.SLVERR)
+        return
+    for name, value in (("GRID_CELL_WIDTH", GRID_MIN_CELL_WIDTH - 1),
+                        ("GRID_CELL_WIDTH", CONFIG.max_width + 1), ("GRID_CELL_HEIGHT", 0),
+                        ("GRID_CELL_HEIGHT", CONFIG.max_height + 1), ("GRID_PER_CELL", 0),
+                        ("GRID_PER_CELL", GRID_MOST + 1)):
+        await bench.write(name, value, expect=AxiResp.SLVERR)
+    assert [await bench.read(name) for name in ("GRID_CELL_WIDTH", "GRID_CELL_HEIGHT",
+                                                "GRID_PER_CELL")] == list(RESET_CELLS)
+    # Frames of many corners (and ties: the grid pattern's), each with cells that thin them.
+    todo = [(picture(32, 16, 1, kind="grid"), 8), (picture(28, 13, 1, kind="grid"), 8),
+            (picture(32, 16, 1, kind="noise"), 8), (picture(24, 11, 3, kind="noise"), 8)]
+    cells = [(11, 5, GRID_MOST), (GRID_MIN_CELL_WIDTH, 3, 1), (13, 7, GRID_MOST), RESET_CELLS]
+    image, threshold = todo[0]
+    await bench.configure(threshold, image.shape[1], image.shape[0])
+    await bench.configure_grid(*cells[0])
+    await bench.write("CONTROL", 1)
+    for image, _ in todo:
+        bench.send(image)
+    for index, (image, threshold) in enumerate(todo):
+        height, width = image.shape
+        # The next frame's cells are set once this one's SOF is taken: they wait for its SOF.
+        await bench.sof_taken(index + 1)
+        if index + 1 < len(todo):
+            following, next_threshold = todo[index + 1]
+            await bench.configure(next_threshold, following.shape[1], following.shape[0])
+            await bench.configure_grid(*cells[index + 1])
+        words, beats = await bench.receive(width, height)
+        kept = check(words, beats, image, threshold, cells=cells[index])
+        everything = cornerpipe.corner_maps(image, spec.resolve_params(threshold, CONFIG.options),
+                                            backend="reference").corners()
+        assert 0 < kept < len(everything), (index, kept, len(everything))

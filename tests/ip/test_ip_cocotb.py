@@ -28,9 +28,11 @@ pytestmark = pytest.mark.cocotb
 
 TESTS = Path(__file__).parent
 #: The builds: both lane counts with both presets, small enough for seconds of simulation;
-#: those of the opencv preset with the Harris sums on the keypoint stream.
+#: those of the opencv preset with the Harris sums on the keypoint stream, the 4-lane one of
+#: the kraft2008 preset with the grid (at most 2 keypoints per cell).
 BUILDS = [dict(max_width=32, max_height=16, lanes=lanes, preset=preset,
-               **({"harris": True} if preset == "opencv" else {}))
+               **({"harris": True} if preset == "opencv" else {}),
+               **({"grid_max_per_cell": 2} if (lanes, preset) == (4, "kraft2008") else {}))
           for lanes in (1, 4) for preset in ("kraft2008", "opencv")]
 
 
@@ -97,7 +99,9 @@ def _build(settings, monkeypatch):
 
 
 @pytest.mark.parametrize("settings", BUILDS, ids=lambda s: f"{s['lanes']}lane-{s['preset']}"
-                                                           + ("-harris" if s.get("harris") else ""))
+                                                           + ("-harris" if s.get("harris") else "")
+                                                           + ("-grid" if s.get("grid_max_per_cell")
+                                                              else ""))
 def test_cocotb_suite(settings, tmp_path, monkeypatch):
     runner, build_dir = _build(settings, monkeypatch)
     results = tmp_path / "tally.json"
@@ -113,7 +117,7 @@ def test_cocotb_suite(settings, tmp_path, monkeypatch):
     seconds = time.perf_counter() - start
     from cocotb_tools.check_results import get_results
     total, failed = get_results(Path(xml))
-    assert (total, failed) == (6, 0)
+    assert (total, failed) == (7, 0)
     tally = json.loads(results.read_text())
     assert tally["frames"] >= 10 and tally["keypoints"] > 0
     for name, (paused, drawn) in tally["pauses"].items():

@@ -13,7 +13,7 @@ than ``per_cell`` keypoints of a cell, and never drops a keypoint ranked within 
   ``count`` is the keypoints sent before it in its frame.
 """
 
-from amaranth.hdl import Assert, Assume, Elaboratable, Module, Mux, ResetSignal, Signal
+from amaranth.hdl import Assert, Assume, Elaboratable, Module, Mux, Signal
 from amaranth.lib import data
 
 from ...gateware.stages.grid import GridSelector
@@ -46,7 +46,6 @@ class GridSelectorBench(Elaboratable):
         m = Module()
         m.submodules.dut = dut = self.dut
         beat, out = dut.i.payload, dut.o.payload
-        m.d.comb += Assume(~ResetSignal())
         per_cell = free(m, range(self.max_per_cell + 1), "per_cell", constant=True)
         m.d.comb += [
             Assume((per_cell >= 1) & (per_cell <= self.max_per_cell)),

@@ -111,6 +111,9 @@ class GridSelector(wiring.Component):
     keypoint sent. The input thus waits three cycles per row of cells, and longer only where a
     row of cells ends before the previous one is sent.
 
+    Out of reset the selector clears both banks, ``max_columns`` cycles in which it takes no
+    keypoint (a frame's first keypoint comes lines after its first pixel).
+
     Latency: from a row's end (or the end beat) to its first keypoint, 3 cycles.
     """
 
@@ -168,12 +171,13 @@ class GridSelector(wiring.Component):
         end = Signal.like(out)                # the end beat, sent after the last row
         end_pending = Signal()
 
+        clearing = Signal(init=1)             # the banks are being cleared out of reset
         take = Signal()
         swap = Signal()
         m.d.comb += [
-            take.eq(self.i.valid & ~end_pending & ~beat.end & (beat.row == row)),
-            swap.eq(self.i.valid & (beat.end | (beat.row != row)) & ~sending & ~end_pending
-                    & ~reading & ~inserting),
+            take.eq(self.i.valid & ~clearing & ~end_pending & ~beat.end & (beat.row == row)),
+            swap.eq(self.i.valid & ~clearing & (beat.end | (beat.row != row)) & ~sending
+                    & ~end_pending & ~reading & ~inserting),
             # Ready while no beat is offered, so that a pipeline's bubbles move on into it.
             self.i.ready.eq(~self.i.valid | take | (swap & beat.end)),
         ]
@@ -218,6 +222,8 @@ class GridSelector(wiring.Component):
                              write.addr.eq(cell), write.en.eq(next_cell), write.data.eq(0),
                              current.eq(held[slot])]
 
+        self._clear_after_reset(m, banks, clearing)
+
         sent = self.o.valid & self.o.ready
         m.d.sync += [requested.eq(first_read | next_cell),
                      fetched.eq(requested | (fetched & ~next_cell))]
@@ -241,6 +247,19 @@ class GridSelector(wiring.Component):
                     if name != "valid":
                         m.d.sync += getattr(end, name).eq(getattr(beat, name))
         return m
+
+    def _clear_after_reset(self, m, banks, clearing):
+        """Both banks cleared out of reset, a word a cycle, while ``clearing``, before a keypoint
+        goes in: a reset mid-frame leaves words of the interrupted rows in them, which the next
+        frame would send as its own (a memory keeps its contents through a reset). The writes
+        come after the banks' others, and win."""
+        cleared = Signal(range(self.max_columns))
+        with m.If(clearing):
+            m.d.sync += cleared.eq(cleared + 1)
+            with m.If(cleared == self.max_columns - 1):
+                m.d.sync += clearing.eq(0)
+            for _, write, _ in banks:
+                m.d.comb += [write.addr.eq(cleared), write.en.eq(1), write.data.eq(0)]
 
     def _inserted(self, word, keypoint):
         """``word``'s slots with ``keypoint`` put in after every slot that ranks at least as
