@@ -35,7 +35,7 @@ NOT_RUN = {
     "pip install 'cornerpipe[all]'": "installs every extra from PyPI",
     "make demo": "creates .venv and installs every extra into it (minutes); the demo's figures "
                  "are checked below, without the Verilator build",
-    "make test": "the whole suite (about eleven minutes on two cores)",
+    "make test": "the whole suite (about ten minutes on two cores)",
     "cornerpipe board build --board icebreaker": "place and route of a board design (minutes)",
     "cornerpipe board build --board ulx3s-85f --preset opencv --max-width 640 -o build/ulx3s":
         "place and route of a board design (minutes)",

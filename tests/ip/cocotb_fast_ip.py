@@ -342,6 +342,33 @@ def _harris_sums(beat):
     return a, b, c - (c >> (HARRIS_FIELD_BITS - 1) << HARRIS_FIELD_BITS)
 
 
+async def back_to_back(bench, todo, cells=None):
+    """Send the frames of ``todo`` ((image, threshold) pairs) back to back, each with its
+    threshold and size, and its grid's cells (``cells``: one (GRID_CELL_WIDTH,
+    GRID_CELL_HEIGHT, GRID_PER_CELL) per frame; None: those out of reset) set during the frame
+    before, once its SOF is taken: the new values must wait for the next SOF. Checks every
+    frame (:func:`check`); returns each one's number of keypoints."""
+    cells = cells or [RESET_CELLS] * len(todo)
+
+    async def set_up(index):
+        image, threshold = todo[index]
+        await bench.configure(threshold, image.shape[1], image.shape[0])
+        if GRID_MOST:
+            await bench.configure_grid(*cells[index])
+    await set_up(0)
+    await bench.write("CONTROL", 1)
+    for image, _ in todo:
+        bench.send(image)
+    kept = []
+    for index, (image, threshold) in enumerate(todo):
+        await bench.sof_taken(index + 1)
+        if index + 1 < len(todo):
+            await set_up(index + 1)
+        words, beats = await bench.receive(*image.shape[::-1])
+        kept.append(check(words, beats, image, threshold, cells=cells[index]))
+    return kept
+
+
 def frames(seed):
     """Back-to-back frames for the build: real crops and made-up pictures of several sizes
     (multiples of the lanes, within the build's maximum), each at its own threshold."""
@@ -416,21 +443,7 @@ async def test_back_to_back_frames(dut):
     frame_done = REGISTERS["IRQ_STATUS"].field("frame_done").mask
     await bench.write("IRQ_ENABLE", frame_done)
     todo = frames(seed=LANES)
-    image, threshold = todo[0]
-    await bench.configure(threshold, image.shape[1], image.shape[0])
-    await bench.write("CONTROL", 1)
-    for image, _ in todo:
-        bench.send(image)
-    for index, (image, threshold) in enumerate(todo):
-        height, width = image.shape
-        # Wait for this frame's SOF to be taken, then set up the next frame: the new values
-        # must wait for the next SOF.
-        await bench.sof_taken(index + 1)
-        if index + 1 < len(todo):
-            following, next_threshold = todo[index + 1]
-            await bench.configure(next_threshold, following.shape[1], following.shape[0])
-        words, beats = await bench.receive(width, height)
-        check(words, beats, image, threshold)
+    await back_to_back(bench, todo)
     await ClockCycles(dut.aclk, 4)
     assert await bench.read("FRAMES") == len(todo)
     assert await bench.read("ERRORS") == 0
@@ -673,22 +686,8 @@ async def test_grid_through_the_registers(dut):
     todo = [(picture(32, 16, 1, kind="grid"), 8), (picture(28, 13, 1, kind="grid"), 8),
             (picture(32, 16, 1, kind="noise"), 8), (picture(24, 11, 3, kind="noise"), 8)]
     cells = [(11, 5, GRID_MOST), (GRID_MIN_CELL_WIDTH, 3, 1), (13, 7, GRID_MOST), RESET_CELLS]
-    image, threshold = todo[0]
-    await bench.configure(threshold, image.shape[1], image.shape[0])
-    await bench.configure_grid(*cells[0])
-    await bench.write("CONTROL", 1)
-    for image, _ in todo:
-        bench.send(image)
-    for index, (image, threshold) in enumerate(todo):
-        height, width = image.shape
-        # The next frame's cells are set once this one's SOF is taken: they wait for its SOF.
-        await bench.sof_taken(index + 1)
-        if index + 1 < len(todo):
-            following, next_threshold = todo[index + 1]
-            await bench.configure(next_threshold, following.shape[1], following.shape[0])
-            await bench.configure_grid(*cells[index + 1])
-        words, beats = await bench.receive(width, height)
-        kept = check(words, beats, image, threshold, cells=cells[index])
+    for index, ((image, threshold), kept) in enumerate(zip(todo, await back_to_back(
+            bench, todo, cells))):
         everything = cornerpipe.corner_maps(image, spec.resolve_params(threshold, CONFIG.options),
                                             backend="reference").corners()
         assert 0 < kept < len(everything), (index, kept, len(everything))
