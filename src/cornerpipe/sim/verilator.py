@@ -400,6 +400,8 @@ class SharedHeader:
         with locked(locks / f"verilator-pch-{self.folder.name}.lock"):
             if header.with_name(self.NAME + ".gch").exists():
                 return header
+            if self.folder.exists():    # what is left of one whose header was removed
+                shutil.rmtree(self.folder)
             if progress:
                 progress(f"precompiling Verilator's headers for builds like this one; cached "
                          f"in {self.folder}")
