@@ -252,14 +252,18 @@ class GridSelector(wiring.Component):
         """Both banks cleared out of reset, a word a cycle, while ``clearing``, before a keypoint
         goes in: a reset mid-frame leaves words of the interrupted rows in them, which the next
         frame would send as its own (a memory keeps its contents through a reset). The writes
-        come after the banks' others, and win."""
+        come after the banks' others, and win. Only the slots' ``valid`` bits are cleared:
+        nothing reads a slot's other fields unless it is valid, and gating every bit of the
+        written word cost a LUT per bit."""
         cleared = Signal(range(self.max_columns))
         with m.If(clearing):
             m.d.sync += cleared.eq(cleared + 1)
             with m.If(cleared == self.max_columns - 1):
                 m.d.sync += clearing.eq(0)
             for _, write, _ in banks:
-                m.d.comb += [write.addr.eq(cleared), write.en.eq(1), write.data.eq(0)]
+                m.d.comb += [write.addr.eq(cleared), write.en.eq(1),
+                             *(write.data[slot].valid.eq(0)
+                               for slot in range(self.max_per_cell))]
 
     def _inserted(self, word, keypoint):
         """``word``'s slots with ``keypoint`` put in after every slot that ranks at least as
