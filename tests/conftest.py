@@ -65,12 +65,17 @@ def pytest_configure(config):
         config.warm_up = folder, subprocess.Popen(
             [sys.executable, Path(__file__).with_name("warm_up.py"), folder],
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        # The tools' warm-up is waited for: the workers' first tests run the tools.
-        tools = [subprocess.Popen([sys.executable, "-c", command], stdout=subprocess.DEVNULL,
-                                  stderr=subprocess.DEVNULL)
+        # The tools' warm-up is waited for: the workers' first tests run the tools. A tool
+        # that fails or hangs here is left to those tests to report.
+        tools = [subprocess.Popen([sys.executable, "-c", command], stdin=subprocess.DEVNULL,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
                  for command in warm_up.TOOL_COMMANDS]
         for tool in tools:
-            tool.wait()
+            try:
+                tool.wait(timeout=warm_up.TOOL_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                tool.kill()
+                tool.wait()
 
 
 def pytest_unconfigure(config):
