@@ -360,6 +360,63 @@ def test_warm_up_and_the_disk_cache():
     assert seconds < 5
 
 
+def _compiled_functions():
+    """Every numba function of cornerpipe.cpu, with cache=True."""
+    from numba.core.registry import CPUDispatcher
+    return [value for module in (kernel, driver, cpu.features, cpu.grid, cpu.harris,
+                                 cpu.prefilter)
+            for value in vars(module).values()
+            if isinstance(value, CPUDispatcher) and value.__module__ == module.__name__]
+
+
+def test_the_disk_cache_is_keyed_on_every_source_of_the_kernels(monkeypatch):
+    """numba keys a cached function on its own file; an edit of cpu/intrinsics.py or spec.py
+    alone must not load the machine code compiled from the old ones (cpu/cache.py)."""
+    import ast
+
+    from cornerpipe.cpu import cache
+    assert cache.KEYED
+    functions = _compiled_functions()
+    assert kernel.detect_bands in functions and len(functions) >= 8
+    for function in functions:
+        locator = function._cache._impl._locator
+        assert type(locator).__name__.startswith("SourcesKeyed"), function
+        assert locator.get_source_stamp()[1] == cache.sources_digest()
+    # Another digest (another source) is another key.
+    locator = kernel.detect_bands._cache._impl._locator
+    stamp = locator.get_source_stamp()
+    monkeypatch.setattr(cache, "sources_digest", lambda: "0" * 64)
+    assert locator.get_source_stamp() != stamp
+    # The sources: every module of cornerpipe that a module with kernels imports.
+    package = cache.SOURCES[0].parent
+    for path in package.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        if "njit" not in path.read_text():
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level:
+                base = package if node.level == 1 else package.parent
+                names = [node.module] if node.module else [a.name for a in node.names]
+                for name in names:
+                    assert (base / f"{name.split('.')[0]}.py") in cache.SOURCES, (path, name)
+
+
+def test_the_sources_digest_follows_their_contents(tmp_path, monkeypatch):
+    from cornerpipe.cpu import cache
+    copies = []
+    for path in cache.SOURCES:
+        copy = tmp_path / path.parent.name / path.name
+        copy.parent.mkdir(exist_ok=True)
+        copy.write_bytes(path.read_bytes())
+        copies.append(copy)
+    monkeypatch.setattr(cache, "SOURCES", tuple(copies))
+    digest = cache.sources_digest.__wrapped__
+    assert digest() == cache.sources_digest()
+    intrinsics = next(copy for copy in copies if copy.name == "intrinsics.py")
+    intrinsics.write_text(intrinsics.read_text() + "# an edit\n")
+    assert digest() != cache.sources_digest()
+
+
 def test_cli_detect_backend(capsys):
     outputs = {}
     for backend in (None, "cpu", "reference"):

@@ -11,6 +11,7 @@ in :mod:`cornerpipe.cpu.driver`, which reads them at every call: set them there.
 re-exported here, where setting one would change nothing.
 """
 
+from . import cache  # noqa: F401  (first: keys numba's cache before the kernels are defined)
 from .driver import cache_state, compiled_before, cpu_corners, cpu_maps, warm_up
 from .features import cpu_describe, cpu_features, warm_up_features
 from .grid import cpu_select

@@ -149,9 +149,10 @@ def warm_up():
     """Compile the kernels, or load them from numba's disk cache; returns the seconds taken.
 
     The first detection in a process pays this anyway; calling it first keeps it out of a
-    measurement. Compiling happens once per machine (and again when the kernel's file
-    changes): numba keeps the result in the ``__pycache__`` beside it, or under the user's
-    cache directory when that is not writable (``NUMBA_CACHE_DIR`` chooses another place).
+    measurement. Compiling happens once per machine (and again when any source of the kernels
+    changes, :mod:`cornerpipe.cpu.cache`): numba keeps the result in the ``__pycache__``
+    beside them, or under the user's cache directory when that is not writable
+    (``NUMBA_CACHE_DIR`` chooses another place).
     """
     begin = time.perf_counter()
     cpu_corners(np.zeros((WINDOW, WINDOW), dtype=np.uint8), spec.resolve_params(0))
