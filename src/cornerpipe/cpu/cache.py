@@ -28,10 +28,15 @@ SOURCES = (*sorted(_PACKAGE.glob("*.py")),
 
 @functools.cache
 def sources_digest():
-    """The SHA-256 of :data:`SOURCES`' contents, once per process."""
+    """The SHA-256 of :data:`SOURCES`' contents, once per process (a file that cannot be read,
+    as in a frozen application, counts as empty: numba's own key still covers the kernel)."""
     digest = hashlib.sha256()
     for path in SOURCES:
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+        try:
+            contents = path.read_bytes()
+        except OSError:
+            contents = b""
+        digest.update(path.name.encode() + b"\0" + contents)
     return digest.hexdigest()
 
 
