@@ -208,19 +208,20 @@ class GridSelector(wiring.Component):
                 m.d.comb += getattr(out, name).eq(Mux(sending, getattr(current, name),
                                                       getattr(end, name)))
         for index, (read, write, held) in enumerate(banks):
+            # A bank writes its insertion's word whether it collects or not: the bank being
+            # sent clears a cell's word by its valid bits alone, the rest is never read.
+            word = Signal(slots, name=f"word{index}")
+            inserted = self._inserted(word, keypoint)
+            m.d.comb += [word.eq(Mux(forward, written, held)), write.data.eq(inserted)]
             with m.If(collecting == index):
-                word = Signal(slots, name=f"word{index}")
-                m.d.comb += word.eq(Mux(forward, written, held))
-                inserted = self._inserted(word, keypoint)
                 m.d.comb += [read.addr.eq(beat.column), read.en.eq(take),
-                             write.addr.eq(column), write.en.eq(inserting),
-                             write.data.eq(inserted)]
+                             write.addr.eq(column), write.en.eq(inserting)]
                 m.d.sync += written.eq(inserted)
             with m.Else():
                 m.d.comb += [read.addr.eq(Mux(next_cell, cell + 1, cell)),
                              read.en.eq(first_read | next_cell),
-                             write.addr.eq(cell), write.en.eq(next_cell), write.data.eq(0),
-                             current.eq(held[slot])]
+                             write.addr.eq(cell), write.en.eq(next_cell),
+                             *self._invalidated(write), current.eq(held[slot])]
 
         self._clear_after_reset(m, banks, clearing)
 
@@ -252,18 +253,20 @@ class GridSelector(wiring.Component):
         """Both banks cleared out of reset, a word a cycle, while ``clearing``, before a keypoint
         goes in: a reset mid-frame leaves words of the interrupted rows in them, which the next
         frame would send as its own (a memory keeps its contents through a reset). The writes
-        come after the banks' others, and win. Only the slots' ``valid`` bits are cleared:
-        nothing reads a slot's other fields unless it is valid, and gating every bit of the
-        written word cost a LUT per bit."""
+        come after the banks' others, and win."""
         cleared = Signal(range(self.max_columns))
         with m.If(clearing):
             m.d.sync += cleared.eq(cleared + 1)
             with m.If(cleared == self.max_columns - 1):
                 m.d.sync += clearing.eq(0)
             for _, write, _ in banks:
-                m.d.comb += [write.addr.eq(cleared), write.en.eq(1),
-                             *(write.data[slot].valid.eq(0)
-                               for slot in range(self.max_per_cell))]
+                m.d.comb += [write.addr.eq(cleared), write.en.eq(1), *self._invalidated(write)]
+
+    def _invalidated(self, write):
+        """The statements that make ``write``'s word an empty cell: its slots' ``valid`` bits
+        cleared. Nothing reads a slot's other fields unless it is valid, and gating every bit
+        of the written word cost a LUT per bit."""
+        return [write.data[slot].valid.eq(0) for slot in range(self.max_per_cell)]
 
     def _inserted(self, word, keypoint):
         """``word``'s slots with ``keypoint`` put in after every slot that ranks at least as
