@@ -39,7 +39,13 @@ from cornerpipe.gateware.axi.core import (
     SCORE_LSB,
     keypoint_bits,
 )
-from cornerpipe.gateware.axi.registers import MAGIC, VERSION, config_word, register_map
+from cornerpipe.gateware.axi.registers import (
+    MAGIC,
+    VERSION,
+    config_word,
+    grid_registers,
+    register_map,
+)
 from cornerpipe.gateware.geometry import GRID_MIN_CELL_WIDTH
 from pictures import picture
 from real_images import gray_image
@@ -670,10 +676,13 @@ async def test_grid_through_the_registers(dut):
     cell and the build's most), give the golden selection beat for beat. A build without the
     grid has none of its registers."""
     bench = await Bench.start(dut, seed=13)
-    assert (await bench.read("CONFIG")) >> 18 & 0x1F == GRID_MOST
+    most = REGISTERS["CONFIG"].field("grid_max_per_cell")
+    assert (await bench.read("CONFIG")) & most.mask == GRID_MOST << most.lsb
     if not GRID_MOST:
-        for address in (0x40, 0x44, 0x48):
-            await bench.write(address, 8, expect=AxiResp.SLVERR)
+        # Where a build with the grid has its registers.
+        with_grid = ProcessorConfig.create(**{**SETTINGS, "grid_max_per_cell": 1})
+        for register in grid_registers(with_grid):
+            await bench.write(register.offset, 8, expect=AxiResp.SLVERR)
         return
     for name, value in (("GRID_CELL_WIDTH", GRID_MIN_CELL_WIDTH - 1),
                         ("GRID_CELL_WIDTH", CONFIG.max_width + 1), ("GRID_CELL_HEIGHT", 0),
