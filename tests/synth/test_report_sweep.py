@@ -141,6 +141,72 @@ def test_a_clone_elsewhere_reuses_the_finished_runs(first, tmp_path, monkeypatch
     assert without_run_details(again) == without_run_details(first[1])
 
 
+def without_reuse(document):
+    """The document without its run details and without what says which runs were taken from
+    another report (its command line, each result's ``reused_seeds`` and ``recorded_on``)."""
+    lanes = [{**lane, "result": {key: value for key, value in lane["result"].items()
+                                 if key not in ("reused_seeds", "recorded_on")}}
+             for lane in document["lanes"]]
+    return {**without_run_details(document), "lanes": lanes}
+
+
+def test_a_report_takes_the_runs_an_earlier_one_recorded(first, tmp_path, tool_calls,
+                                                        monkeypatch):
+    """--reuse: on an empty cache, every run the first report's JSON records is taken from it
+    (no tool runs, no cycle count), with the same figures and a note that says so; a run it
+    does not record, and one recorded with other tool versions, are made again."""
+    output, document = first
+    recorded = output.with_suffix(".json")
+    with monkeypatch.context() as empty:
+        empty.setenv("CORNERPIPE_CACHE_DIR", str(tmp_path / "empty"))
+        err, again = report(tmp_path / "results.md", "--reuse", str(recorded))
+    assert tool_calls == [] and not (tmp_path / "empty" / "synth").exists()
+    assert f"seed 2: recorded on {document['date']}, taken from --reuse" in err
+    result = again["lanes"][0]["result"]
+    assert result["reused_seeds"] == [1, 2] and result["recorded_on"] == document["date"]
+    assert without_reuse(again) == without_reuse(document)
+    assert f"--reuse {recorded} " in again["generated_by"]
+    text = (tmp_path / "results.md").read_text()
+    assert "the runs of 1 of the report's 1 designs with results" in text
+    assert "Made for this report: none." in text
+    # Seed 3 is not recorded: it runs (and, past a second's limit, is killed).
+    err, again = report(tmp_path / "more.md", "--reuse", str(recorded), "--timeout", "1",
+                        seeds="1,3")
+    assert tool_calls == [NEXTPNR]
+    assert "seed 1: recorded on" in err and "seed 3: killed after 1 s" in err
+    result = again["lanes"][0]["result"]
+    assert result["reused_seeds"] == [1] and result["timed_out_seeds"] == [3]
+    assert f"Made for this report: `{LANE_RUN}`." in (tmp_path / "more.md").read_text()
+    # Recorded with another nextpnr: it runs again (and finds its placement in the cache).
+    changed = json.loads(recorded.read_text())
+    changed["lanes"][0]["result"]["tools"][NEXTPNR] = "0.0"
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps(changed))
+    err, again = report(tmp_path / "other.md", "--reuse", str(other), seeds="1")
+    assert "seed 1: reusing" in err and "recorded on" not in err
+    result = again["lanes"][0]["result"]
+    assert result["reused_seeds"] == [] and result["recorded_on"] is None
+    assert "taken from an earlier report" not in (tmp_path / "other.md").read_text()
+
+
+NOT_A_REPORT = "{path} is not the JSON of a cornerpipe report (docs/results.json)"
+
+
+@pytest.mark.parametrize("content, problem", [
+    (None, "cannot read {path}: No such file or directory"),
+    ('{"lanes": [{"result": {}}]}', NOT_A_REPORT), ("[1, 2]", NOT_A_REPORT)])
+def test_a_reuse_that_is_no_report_is_one_line(tmp_path, capsys, content, problem):
+    path = tmp_path / "results.json"
+    if content is not None:
+        path.write_text(content)
+    status = main(["report", "--targets", "none", "--lane-runs", LANE_RUN, "--reuse", str(path),
+                   "--output", str(tmp_path / "out" / "results.md")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1
+    assert err[0].endswith(f"argument --reuse: {problem.format(path=path)}")
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_dask_cluster_gives_the_same_report(first, tmp_path):
     """Worker processes of their own, which import cornerpipe and run the jobs on the cache
     the first report filled."""

@@ -3,6 +3,7 @@ docs/results.md, its JSON and its plot."""
 
 import argparse
 import re
+from pathlib import Path
 
 from .. import spec
 from . import ExitStatus
@@ -52,6 +53,11 @@ def _arguments(parser):
     parser.add_argument("--output", default="docs/results.md", metavar="FILE.md",
                         help="the Markdown report; the JSON and the PNG plot go beside it "
                              "(default %(default)s)")
+    parser.add_argument("--reuse", metavar="FILE.json",
+                        help="an earlier report's JSON (e.g. docs/results.json): take the "
+                             "runs it records whose netlist, target, settings and tool "
+                             "versions are unchanged instead of running them again (the "
+                             "report says which rows were made for it)")
     group = parser.add_argument_group("runs")
     group.add_argument("--timeout", type=positive_float, default=DEFAULT_TIMEOUT_SECONDS,
                        metavar="SECONDS",
@@ -155,17 +161,20 @@ def run(args):
         raise UsageError("--output needs a file: the report is a Markdown file with its JSON "
                          "and its plot beside it, not one stream")
     check_outputs([], {"--output": report_files(args.output)})
+    reuse = None if args.reuse is None else _recorded(args.reuse)
     runs = ",".join(lane_run.argument for lane_run in args.lane_runs)
     # --jobs and --scheduler say where the runs go, not what they give: not in the command.
     command = (f"cornerpipe report --seeds {','.join(map(str, args.seeds))} --targets "
                f"{','.join(args.targets) or 'none'} --presets {','.join(args.presets)} "
                f"--max-width {args.max_width} --lane-runs {runs or 'none'} "
-               f"--timeout {args.timeout:g} --output {args.output}")
+               f"--timeout {args.timeout:g}"
+               + ("" if args.reuse is None else f" --reuse {args.reuse}")
+               + f" --output {args.output}")
     outcomes, lane_outcomes = run_report(args.targets, args.seeds, args.max_width,
                                          args.lane_runs, presets=args.presets,
                                          timeout=args.timeout,
                                          jobs=args.jobs, scheduler=args.scheduler,
-                                         progress=progress)
+                                         reuse=reuse, progress=progress)
     _, document, plot = write_report(args.output, outcomes, command=command, seeds=args.seeds,
                                      timeout=args.timeout, lane_outcomes=lane_outcomes)
     for (preset, target), result in outcomes.items():
@@ -189,6 +198,23 @@ def run(args):
     # a base row without results (failed, or timed out on every seed) is.
     return ExitStatus.FAILURE if any(not isinstance(result, SynthResult)
                                      for result in outcomes.values()) else ExitStatus.SUCCESS
+
+
+def _recorded(path):
+    """The runs the report JSON at ``path`` records (--reuse), or a UsageError that says
+    why it cannot be read as one."""
+    import json
+
+    from ..synth.recorded import recorded_runs
+    try:
+        document = json.loads(Path(path).read_text())
+        return recorded_runs(document)
+    except OSError as problem:
+        raise UsageError(f"argument --reuse: cannot read {path}: "
+                         f"{problem.strerror or problem}") from None
+    except (ValueError, KeyError, TypeError, AttributeError):
+        raise UsageError(f"argument --reuse: {path} is not the JSON of a cornerpipe "
+                         "report (docs/results.json)") from None
 
 
 def _note(text):

@@ -112,7 +112,7 @@ LANE_RUNS = (
 
 def run_report(targets=tuple(TARGETS), seeds=(1, 2, 3), max_width=512, lane_runs=LANE_RUNS,
                *, presets=PRESETS, timeout=DEFAULT_TIMEOUT_SECONDS, jobs=None, scheduler=None,
-               progress=None):
+               reuse=None, progress=None):
     """(outcomes, lane_outcomes): {(preset, target): outcome} for every one of ``presets`` (of
     PRESETS) and every target, the processor with the paper's interface (the dense output
     stream only, no keypoint list), and {LaneRun: outcome} for each of ``lane_runs``
@@ -122,7 +122,9 @@ def run_report(targets=tuple(TARGETS), seeds=(1, 2, 3), max_width=512, lane_runs
     :class:`~cornerpipe.synth.TimedOut` when none of its placement runs finished within
     ``timeout`` seconds, or the failing tool's message (a design that does not fit a device,
     say). All the runs are one :func:`~cornerpipe.synth.sweep`: ``jobs`` threads here (default:
-    every core), or the Dask cluster of ``scheduler``.
+    every core), or the Dask cluster of ``scheduler``; the runs ``reuse`` holds (an earlier
+    report's, :func:`~cornerpipe.synth.recorded.recorded_runs`) with unchanged inputs are
+    taken from it.
     """
     base = {(preset, target): Design(target, max_width=max_width, preset=preset,
                                      keypoints=False)
@@ -130,7 +132,7 @@ def run_report(targets=tuple(TARGETS), seeds=(1, 2, 3), max_width=512, lane_runs
     lanes = {run: run.design() for run in map(LaneRun._make, lane_runs)}
     designs = [*base.values(), *lanes.values()]
     outcomes = dict(zip(designs, sweep(designs, seeds, timeout=timeout, jobs=jobs,
-                                       scheduler=scheduler, progress=progress)))
+                                       scheduler=scheduler, reuse=reuse, progress=progress)))
     return ({key: outcomes[design] for key, design in base.items()},
             {run: outcomes[design] for run, design in lanes.items()})
 
@@ -401,6 +403,11 @@ def render_markdown(outcomes, *, command, seeds, versions, date, timeout, plot,
     lines += [
         "## Where the numbers come from",
         "",
+        *_reused_lines([*results, *_finished(lane_outcomes or {})], [
+            *(f"{preset} on {target}" for (preset, target), outcome in outcomes.items()
+              if _made_here(outcome)),
+            *(f"`{run.argument}`" for run, outcome in (lane_outcomes or {}).items()
+              if _made_here(outcome))]),
         "- LUTs, flip-flops, carry cells, LUT RAMs: the cells of yosys's `stat -json` after "
         "synthesis, except where nextpnr's `--report` utilisation (after place and route) "
         "has them:",
@@ -451,6 +458,31 @@ def render_markdown(outcomes, *, command, seeds, versions, date, timeout, plot,
         "",
     ]
     return "\n".join(lines)
+
+
+def _made_here(outcome):
+    """Whether some run of ``outcome`` was made for this report (a failure or a design that
+    timed out on every seed is never taken from an earlier one)."""
+    return not isinstance(outcome, SynthResult) or \
+        len(outcome.reused_seeds) < len(outcome.seeds) + len(outcome.timed_out_seeds)
+
+
+def _reused_lines(results, made_here):
+    """The note on the runs taken from an earlier report (none without them): how many, from
+    when, and the rows made for this one (``made_here``)."""
+    reused = [result for result in results if result.reused_seeds]
+    if not reused:
+        return []
+    dates = sorted({result.recorded_on for result in reused})
+    return [
+        f"- taken from an earlier report (`--reuse`): the runs of {len(reused)} of the "
+        f"report's {len(results)} designs with results, made on {', '.join(dates)} on the same "
+        "netlists (the digest of the Verilog without source locations, of the synthesis "
+        "script and of yosys's version), targets, speed grades, nextpnr goals, routers, seeds "
+        "and tool versions, so the tools would run on the same inputs; each result's "
+        "`reused_seeds` and `recorded_on` in the JSON. Made for this report: "
+        + (", ".join(made_here) or "none") + ".",
+    ]
 
 
 def render_json(outcomes, *, command, seeds, versions, date, timeout, plot,

@@ -56,6 +56,8 @@ class SynthResult:
     critical_path: CriticalPath | None = None   # the slowest seed's (None: no place and route)
     cycles_simulator: str = "verilator"   # what counted cycles_per_frame (sweeps.cycle_simulator)
     grid_max_per_cell: int = 0    # the grid on the keypoint list: most keypoints per cell
+    reused_seeds: tuple = ()      # the seeds whose runs were taken from an earlier report
+    recorded_on: str | None = None    # the date the earliest of those runs was made
 
     @property
     def median_fmax_mhz(self):
