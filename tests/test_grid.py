@@ -121,6 +121,7 @@ def test_the_numba_selection_equals_the_golden_one(seed):
 
 @pytest.mark.parametrize("count", [1, 9, 20, 1000])
 def test_max_corners_keeps_every_cells_best_first(count):
+    """Every cell's best, then the strongest of the rest, whatever their rank in their cell."""
     image = picture(64, 48, 2)
     options = dict(grid=(13, 7), per_cell=3, fallback_threshold=10)
     spread_out = naive_grid(image, 40, (13, 7), 3, 10)
@@ -130,7 +131,7 @@ def test_max_corners_keeps_every_cells_best_first(count):
         cell = (y // 7, x // 13)
         rank = rank + 1 if cell == previous_cell else 0
         previous_cell = cell
-        ranked.append((rank, -score, position))
+        ranked.append((rank > 0, -score, position))
     kept = [position for _, _, position in sorted(ranked)[:count]]
     for backend in ("reference", "cpu"):
         capped = cornerpipe.detect(image, 40, backend=backend, max_corners=count, **options)

@@ -105,7 +105,7 @@ def test_a_grid_spreads_the_corners_before_they_are_described(camera_path):
     capped = extract(frames[0])
     assert len(every) > 300 and len(capped) == 300 and capped.descriptors.shape == (300, 32)
     assert max(cells(every).values()) == 4 and len(cells(every)) >= 100
-    # The cap takes every cell's best before any cell's second.
+    # The cap takes every cell's best before the others.
     assert set(cells(capped)) == set(cells(every))
     points = every.points.astype(int)
     assert ((points >= 31) & (points < np.array(SIZE) - 31)).all()

@@ -88,8 +88,8 @@ def detect(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESE
         Keep only this many corners, those ranked highest, and give them strongest first
         (of equal ones, the first in raster order comes first), as
         :meth:`Corners.strongest`; default all, in raster order. With a grid, of the grid's
-        corners: every cell's best before any cell's second, and so on (of equal ranks, the
-        highest response first), and in that order.
+        corners: every cell's best before the others, each part strongest first, and in that
+        order.
     mask : (H, W) bool or uint8 ndarray, optional
         Corners only where it is non-zero, as OpenCV's ``detect(image, mask)``: applied after
         NMS (a corner outside the mask still suppresses its neighbours inside it), before

@@ -184,11 +184,13 @@ def gather(main, fallback, order):
 def strongest(corners, grid, count):
     """The per-frame cap after the grid: the ``count`` best of the grid's ``corners`` (as
     :func:`gather` gives them), best first, as :meth:`Corners.strongest` gives a detection's:
-    by their rank in their cell first, so that every cell's best comes before any cell's
-    second; of equal ranks, the highest response, then the first in the grid's order."""
+    every cell's best before the others, and within each part the highest response first,
+    then the first in the grid's order. (The others by response rather than by their rank in
+    their cell: a cell's second is not worth more than another cell's stronger third, and the
+    strongest corners are the ones found again in the next picture, docs/quality.md.)"""
     check_integer("max_corners", count, least=1, expected="a positive integer or None")
     cell = cell_index(corners, grid)
     position = np.arange(len(cell))
     first = np.maximum.accumulate(np.where(np.r_[True, cell[1:] != cell[:-1]], position, 0))
     response = getattr(corners, grid.rank).astype(np.float64)
-    return corners[np.lexsort((position, -response, position - first))[:count]]
+    return corners[np.lexsort((position, -response, position > first))[:count]]

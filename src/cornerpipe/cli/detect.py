@@ -44,7 +44,8 @@ def _arguments(parser):
                         help="keep the N corners ranked highest per image (by --rank), "
                              "written strongest first (of equal ones, the first in raster "
                              "order first); without it, every corner in raster order; with "
-                             "--grid, of the grid's corners, every cell's best first")
+                             "--grid, of the grid's corners, every cell's best first, then "
+                             "the strongest of the rest")
     parser.add_argument("--rank", choices=RANKS, default="score",
                         help="what --max-corners and --grid rank by: the score (the default) "
                              "or the Harris response of OpenCV's ORB (implies --harris)")

@@ -21,9 +21,10 @@ PREFILTERS = tuple(spec.PREFILTERS)
 #: The responses a configuration may rank by besides the corner score (``opencv+harris``).
 RANKS = ("harris",)
 #: The grid a configuration may spread its keypoints over (``opencv+grid``): cells of 32 x 32
-#: pixels, at most PER_CELL each, capped every cell's best first; ``+fallback`` adds ORB-SLAM's
+#: pixels, at most PER_CELL each (the gateware's most), capped every cell's best first, then the
+#: strongest of the rest (:func:`cornerpipe.grid.strongest`); ``+fallback`` adds ORB-SLAM's
 #: second threshold (its 7 against 20: about a third of the main one) where a cell found none.
-GRID, PER_CELL = (32, 32), 4
+GRID, PER_CELL = (32, 32), 16
 
 #: cornerpipe's configurations in the default report.
 DEFAULT_CONFIGURATIONS = ("kraft2008", "opencv", "opencv+harris", "opencv+gauss3",

@@ -283,7 +283,8 @@ _LEGEND = {
     "harris": "`+harris` ranks the corners by their Harris response (docs/spec.md), which "
               "the processor computes with the keypoints",
     "gauss3": "`+gauss3` and `+gauss5` put the prefilter before the segment test",
-    "grid": "`+grid` keeps the best 4 of each 32 x 32 cell and caps every cell's best first, "
+    "grid": "`+grid` keeps the best 16 of each 32 x 32 cell and caps every cell's best "
+            "first, then the strongest of the rest, "
             "`+fallback` adds ORB-SLAM's lower threshold where a cell found none",
     "orb": "`opencv+orb` is the ORB features (`cornerpipe.features`): the corners ranked as "
            "ORB ranks them, the 2N of highest score, then the N of highest Harris response (a cut "
