@@ -155,14 +155,12 @@ class Placement(NamedTuple):
     def label(self):
         return self.design.label()
 
-    def work(self, synth_digest=None):
-        """The work directory of the design's netlist (of ``synth_digest``, worked out if not
-        given): ``work_dir``, or one per netlist in the cache, which targets with the same
-        synthesis script (ice40-hx8k and -up5k, both ECP5s) share."""
+    def work(self, synth_digest):
+        """The work directory of the design's netlist, of ``synth_digest``: ``work_dir``, or
+        one per netlist in the cache, which targets with the same synthesis script
+        (ice40-hx8k and -up5k, both ECP5s) share."""
         if self.work_dir is not None:
             return Path(self.work_dir)
-        if synth_digest is None:
-            synth_digest = _netlist(self.design, lambda message: None)[2]
         cache = Path(self.cache_dir) if self.cache_dir is not None else cache_dir()
         family = TARGETS[self.design.target].family
         return cache / "synth" / f"{family}-{synth_digest[:KEY_DIGITS]}"
@@ -176,11 +174,11 @@ class Placement(NamedTuple):
                       self.seed)
 
     def summary(self, result):
-        """What ``result`` (of :meth:`run`) says, in one line."""
-        if "recorded_on" in result:
-            return f"{'yosys' if self.seed is None else f'seed {self.seed}'}: " \
-                   f"recorded on {result['recorded_on']}, taken from --reuse"
+        """What ``result`` (of :meth:`run`, or taken from an earlier report) says, in one
+        line."""
         what = "yosys" if self.seed is None else f"seed {self.seed}"
+        if "recorded_on" in result:
+            return f"{what}: recorded on {result['recorded_on']}, taken from --reuse"
         if "error" in result:
             return f"{what}: failed: {result['error']}"
         if "timed_out" in result:
