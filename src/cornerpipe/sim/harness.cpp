@@ -28,6 +28,7 @@
 
 // Verilator escapes the "__" of Amaranth's port names (i__valid) as "___05F".
 #include "Vtop.h"
+#include "Vtop___024root.h"
 #include "ports.h"
 #include "verilated.h"
 #ifdef CORNERPIPE_TRACE
@@ -35,6 +36,21 @@
 #endif
 
 struct Setting { uint64_t beat; uint32_t threshold, width, height; };
+
+// The falling edge of the clock, at which nothing in the model changes: no logic is sensitive
+// to it, and the inputs are registers. Its eval() would only note the clock's new value for
+// the next rising edge's trigger, at the cost of a whole eval() (the runtime's locks among
+// it); where the model keeps that value under the name Verilator 5 gives it, it is set here
+// instead. A model without that member is evaluated as before. A traced build evaluates the
+// edge, for its waveform.
+template <typename Root, typename = void> struct FallingEdge {
+    static void apply(Vtop& top) { top.clk = 0; top.eval(); }
+};
+template <typename Root>
+struct FallingEdge<Root, std::void_t<decltype(Root::__Vtrigprevexpr___TOP__clk__0)>> {
+    static void apply(Vtop& top) { top.clk = 0; top.rootp->__Vtrigprevexpr___TOP__clk__0 = 0; }
+};
+static void falling_edge(Vtop& top) { FallingEdge<Vtop___024root>::apply(top); }
 
 int main(int argc, char** argv) {
     if (argc < 10) {
@@ -99,7 +115,11 @@ int main(int argc, char** argv) {
     uint64_t edges = 0;
     auto clock = [&]() {
         half_cycle(1);
+#ifdef CORNERPIPE_TRACE
         half_cycle(0);
+#else
+        falling_edge(*top);
+#endif
         ++edges;
     };
     std::vector<uint32_t> output((expected ? expected : beat_count) * out_words);
