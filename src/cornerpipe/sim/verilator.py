@@ -165,7 +165,8 @@ def _harness_top(config, trace=False):
     per clock cycle, and nearly all of the processor's next-state logic depends on ``i.valid``
     or ``o.ready``. Behind registers it depends on state only and is evaluated once per cycle,
     after the clock edge: the simulation runs more than twice as fast. The harness therefore
-    sets a cycle's inputs before the edge that starts that cycle (see harness.cpp).
+    sets a cycle's inputs before the edge that starts that cycle (see harness.cpp), and, since
+    nothing then happens at the falling edge, an untraced build skips that edge's ``eval()``.
     The ports keep the processor's names (``i__valid``, ...), plus ``clk``.
 
     The clock domain has no reset: the model starts from the registers' initial values, as
