@@ -8,7 +8,7 @@ import shutil
 import sys
 from pathlib import Path
 
-__all__ = ["ToolError", "ToolTimeout", "cache_dir", "executable", "locked"]
+__all__ = ["ToolError", "ToolTimeout", "cache_dir", "executable", "locked", "error_line"]
 
 
 class ToolError(Exception):
@@ -19,6 +19,14 @@ class ToolTimeout(ToolError):
     """An external tool ran past its time limit and was killed. A ToolError, so that whoever
     handles a failing tool handles this too; a sweep tells it apart, since a larger limit may
     let the same run finish."""
+
+
+def error_line(text):
+    """The line of a failing tool's output that says why: its last ``ERROR`` line (yosys's and
+    nextpnr's), else its last line."""
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    errors = [line for line in lines if line.startswith("ERROR")]
+    return (errors or lines or ["(no output)"])[-1]
 
 
 def cache_dir():

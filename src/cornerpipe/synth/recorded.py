@@ -43,31 +43,29 @@ def recorded_runs(document):
     for result in results:
         key = RunKey(result["work_dir"].rsplit("-", 1)[-1], result["target"], result["device"],
                      result["goal_mhz"], result["router"], None)
-        common = {"resources": result["resources"], "pin_limited": result["pin_limited"],
-                  "tools": result["tools"],
-                  "cycles": (result["cycles_per_frame"], result["cycles_simulator"])}
         if not result["fmax_mhz"]:      # synthesis only: one run, whatever the seeds
-            runs[key] = {"seed": None, "fmax_mhz": None, "critical_path": None, **common,
-                         "recorded_on": _made_on(result, None, document)}
+            runs[key] = _run(result, document, None, fmax_mhz=None, critical_path=None)
             continue
         slowest = min(result["fmax_mhz"])
         for seed, fmax in zip(result["seeds"], result["fmax_mhz"]):
             # The JSON keeps the slowest seed's critical path, the one a result reports.
-            path = result["critical_path"] if fmax == slowest else None
-            runs[key._replace(seed=seed)] = {"seed": seed, "fmax_mhz": fmax,
-                                             "critical_path": path, **common,
-                                             "recorded_on": _made_on(result, seed, document)}
+            runs[key._replace(seed=seed)] = _run(
+                result, document, seed, fmax_mhz=fmax,
+                critical_path=result["critical_path"] if fmax == slowest else None)
         for seed in result["timed_out_seeds"]:
-            runs[key._replace(seed=seed)] = {"seed": seed, "timed_out": result["timeout"],
-                                             **common,
-                                             "recorded_on": _made_on(result, seed, document)}
+            runs[key._replace(seed=seed)] = _run(result, document, seed,
+                                                 timed_out=result["timeout"])
     return runs
 
 
-def _made_on(result, seed, document):
-    """When the run of ``seed`` (None: the one run without place and route) of a recorded
-    ``result`` was made: the ``document``'s date, or, for a run it took from an earlier
-    report in turn, that run's."""
+def _run(result, document, seed, **outcome):
+    """The run of ``seed`` (None: the one run without place and route) of a recorded
+    ``result``, with its ``outcome`` (its Fmax and critical path, or the limit it timed out
+    at) and when it was made: the ``document``'s date, or, for a run that report took from an
+    earlier one in turn, that run's."""
     reused = result.get("reused_seeds", ())
     earlier = seed in reused if seed is not None else bool(reused)
-    return result["recorded_on"] if earlier else document["date"]
+    return {"seed": seed, **outcome, "resources": result["resources"],
+            "pin_limited": result["pin_limited"], "tools": result["tools"],
+            "cycles": (result["cycles_per_frame"], result["cycles_simulator"]),
+            "recorded_on": result["recorded_on"] if earlier else document["date"]}

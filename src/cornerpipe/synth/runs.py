@@ -17,7 +17,7 @@ import time
 from importlib import metadata
 
 from ..gateware import TOP_NAME as TOP
-from ..tools import ToolError, ToolTimeout, executable, locked
+from ..tools import ToolError, ToolTimeout, error_line, executable, locked
 from .results import CriticalPath
 
 __all__ = ["TOOLS", "TOP", "tool_versions", "digest", "netlist_identity", "yosys_script",
@@ -62,12 +62,6 @@ def _mark_done(work, step, step_digest):
     (work / f"{step}.done").write_text(step_digest)
 
 
-def _error_line(text):
-    lines = [line.strip() for line in text.splitlines() if line.strip()]
-    errors = [line for line in lines if line.startswith("ERROR")]
-    return (errors or lines or ["(no output)"])[-1]
-
-
 def _run(tool, arguments, work, log_name, what, progress, timeout=None):
     """Run a YoWASP tool, quiet and logging to ``log_name``, with ``work`` as its directory:
     its WASM sandbox sees relative paths there, but not absolute ones under /tmp.
@@ -107,7 +101,7 @@ def _run(tool, arguments, work, log_name, what, progress, timeout=None):
         text = (log.read_text(errors="replace") if log.exists() else "") + "\n" \
             + stdout + "\n" + stderr
         raise ToolError(f"{tool} failed (exit {process.returncode}) in {what}: "
-                        f"{_error_line(text)} (log: {log})")
+                        f"{error_line(text)} (log: {log})")
     return time.perf_counter() - start
 
 
