@@ -86,20 +86,22 @@ def test_keypoints_with_nms_off(lanes):
 #: test_cycles_per_frame's figures, worked out by hand: the cycles of a 32 x 12 frame, B = 32 /
 #: lanes beats a line, B x 12 + lag x B + lag_beats + latency (docs/architecture.md, "Cycles
 #: per frame"), with lag 5, lag_beats 5, 3, 2, 2 at 1, 2, 4, 8 lanes and latency 21 (22 with
-#: registered_rams).
-FLAT_FRAME_CYCLES = {(2, False): 296, (4, False): 159, (8, False): 91, (1, True): 571,
-                     (8, True): 92}
+#: registered_rams; at one lane 19 without it, where the route registers are off).
+FLAT_FRAME_CYCLES = {(1, False): 568, (2, False): 296, (4, False): 159, (8, False): 91,
+                     (1, True): 571, (8, True): 92}
 
 
 @pytest.mark.parametrize("lanes, registered_rams", list(FLAT_FRAME_CYCLES))
 def test_cycles_per_frame(lanes, registered_rams):
     """Without stalls, and with no corners to list (see test_processor for those), a frame takes
     config.cycles_per_frame cycles: W/lanes beats per line (and a cycle more of latency with
-    registered block RAM outputs, in the window; the NMS's are registered always)."""
+    registered block RAM outputs, in the window; the NMS's are registered always; at one lane
+    registered_rams also turns the route registers on, a cycle more in the thresholder and
+    one in the NMS)."""
     config = ProcessorConfig.create(max_width=32, max_height=16, lanes=lanes,
                                     registered_rams=registered_rams)
     plain = ProcessorConfig.create(max_width=32, max_height=16, lanes=lanes)
-    assert config.latency == plain.latency + registered_rams
+    assert config.latency - plain.latency == registered_rams * (3 if lanes == 1 else 1)
     image = np.full((12, 32), 100, dtype=np.uint8)
     _, _, cycles, _ = run_lanes(config, [(image, 20)], 0.0, seed=0)
     assert cycles == FLAT_FRAME_CYCLES[lanes, registered_rams] == config.cycles_per_frame(32, 12)

@@ -75,12 +75,18 @@ def run_stage(dut, beats, traffic, seed=0, paired=None, **options):
     return run
 
 
-def window_beat(centre, circle, threshold, tags):
+def window_beat(centre, circle, threshold, tags, route_registers=True):
     """A window payload: the pixels, the threshold, the tags, and the bounds I_p + t and
-    I_p - t (``upper``, ``lower``), formed once per beat for the thresholder's 32 comparisons."""
+    I_p - t (``upper``, ``lower``), formed once per beat for the thresholder's 32 comparisons;
+    without ``route_registers``, with their low bytes complemented (top bit kept, ``lower``
+    read back as a signed 9-bit field)."""
+    upper, lower = centre + threshold, centre - threshold
+    if not route_registers:
+        upper = (upper & 0x1FF) ^ 0xFF
+        lower = (lower & 0x1FF) ^ 0xFF
+        lower -= 0x200 if lower & 0x100 else 0
     return {"centre": centre, "circle": circle, "threshold": threshold, "tags": tags,
-            "upper": [centre + threshold] * BOUND_COPIES,
-            "lower": [centre - threshold] * BOUND_COPIES}
+            "upper": [upper] * BOUND_COPIES, "lower": [lower] * BOUND_COPIES}
 
 
 def random_tags(rng, count, **fixed):
@@ -274,15 +280,17 @@ def test_line_buffers_any_line_length(registered, lengths, seed):
 
 # -- Window ---------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("max_width, width", [(16, 16), (24, 11)])
-def test_window_circle_and_centre(max_width, width, traffic):
+@pytest.mark.parametrize("max_width, width, route_registers",
+                         [(16, 16, True), (24, 11, True), (24, 11, False)])
+def test_window_circle_and_centre(max_width, width, route_registers, traffic):
     """The 16 circle pixels (spec.CIRCLE order) and the centre of the 7 x 7 window whose newest
-    pixel is the beat's, wherever that window lies inside the image; threshold and tags travel
-    with their beat."""
+    pixel is the beat's, wherever that window lies inside the image, and its bounds (without
+    route registers complemented, as the thresholder of one cycle takes them); threshold and
+    tags travel with their beat."""
     rng = np.random.default_rng(width)
     height = 10
     image = rng.integers(0, 256, (height, width))
-    dut = Window(max_width=max_width)
+    dut = Window(max_width=max_width, route_registers=route_registers)
     count = width * height
     thresholds = rng.integers(0, 256, count)
     tags = random_tags(rng, count, line_end=[k % width == width - 1 for k in range(count)])
@@ -299,7 +307,8 @@ def test_window_circle_and_centre(max_width, width, traffic):
             cy, cx = y - spec.RADIUS, x - spec.RADIUS
             assert beat["centre"] == image[cy, cx], (x, y)
             assert beat["circle"] == [image[cy + dy, cx + dx] for dx, dy in spec.CIRCLE], (x, y)
-            bounds = window_beat(image[cy, cx], None, thresholds[k], None)
+            bounds = window_beat(int(image[cy, cx]), None, int(thresholds[k]), None,
+                                 route_registers)
             assert (beat["upper"], beat["lower"]) == (bounds["upper"], bounds["lower"]), (x, y)
             checked += 1
     assert checked == (width - 6) * (height - 6)
@@ -331,27 +340,29 @@ def window_cases(rng, count):
     return cases
 
 
-def test_thresholder_terms(traffic):
+@pytest.mark.parametrize("route_registers", [True, False], ids=["two_cycles", "one_cycle"])
+def test_thresholder_terms(route_registers, traffic):
     rng = np.random.default_rng(3)
     cases = window_cases(rng, 300)
     on_threshold = sum(abs(x - c) == t for c, circle, t in cases for x in circle)
     assert on_threshold > 500  # the |d| == t boundary really is exercised
-    run_thresholder(cases, traffic, seed=3)
+    run_thresholder(cases, traffic, seed=3, route_registers=route_registers)
 
 
+@pytest.mark.parametrize("route_registers", [True, False], ids=["two_cycles", "one_cycle"])
 @given(cases=st.lists(st.tuples(st.integers(0, 255), st.lists(st.integers(0, 255), min_size=16,
                                                              max_size=16),
                                 st.integers(0, 255)), min_size=1, max_size=40))
 @settings(max_examples=10, deadline=None)
-def test_thresholder_terms_hypothesis(cases):
-    run_thresholder(cases, "stalls", seed=len(cases))
+def test_thresholder_terms_hypothesis(route_registers, cases):
+    run_thresholder(cases, "stalls", seed=len(cases), route_registers=route_registers)
 
 
-def run_thresholder(cases, traffic, seed):
+def run_thresholder(cases, traffic, seed, route_registers):
     rng = np.random.default_rng(seed)
-    dut = Thresholder()
+    dut = Thresholder(route_registers=route_registers)
     tags = random_tags(rng, len(cases))
-    beats = [encode(window_layout, window_beat(c, circle, t, tag))
+    beats = [encode(window_layout, window_beat(c, circle, t, tag, route_registers))
              for (c, circle, t), tag in zip(cases, tags)]
     run = run_stage(dut, beats, traffic, seed=seed)
     assert len(run.outputs) == len(cases)

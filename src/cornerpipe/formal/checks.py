@@ -74,8 +74,12 @@ CHECKS = (
           lambda: IpStreamBench(small_config(1)), "bmc", 12),
     Check("streams_frame_end", "1 stream rules", "FrameEnd (the IP's frame_done order), 2 "
           "frames in flight", FrameEndBench, "bmc", 20),
-    Check("window_thresholder", "4 per-window logic", "Thresholder (one lane)",
+    Check("window_thresholder", "4 per-window logic", "Thresholder (one lane), two cycles",
           ThresholderBench, "prove", 2, engine=ENGINE_SYNTHESISED),
+    Check("window_thresholder_one_cycle", "4 per-window logic", "Thresholder (one lane), one "
+          "cycle on complemented bounds (no route registers)",
+          lambda: ThresholderBench(route_registers=False), "prove", 2,
+          engine=ENGINE_SYNTHESISED),
     Check("window_sad_n9", "4 per-window logic", "Candidate: SegmentTest n = 9, SadScore",
           lambda: CandidateBench(score="sad", arc_length=9), "prove", 7),
     # max-threshold in two halves (properties/window.py): the arc minima one arc a step,

@@ -7,12 +7,12 @@ it ``corner`` in every one of them, as in :class:`cornerpipe.CornerMaps`; the th
 flags are ``bright`` and ``dark``.
 """
 
-from amaranth.hdl import signed
+from amaranth.hdl import Cat, signed
 from amaranth.lib import data
 
 from ..spec import CIRCLE, SCORE_BITS
 
-__all__ = ["PIXEL_BITS", "LANES", "BOUND_COPIES", "input_layout", "Tags", "beat_layout",
+__all__ = ["PIXEL_BITS", "LANES", "BOUND_COPIES", "complemented", "input_layout", "Tags", "beat_layout",
            "beat_rest_layout", "line_buffers_layout", "columns_layout", "window_layout",
            "terms_layout", "term", "flags_layout", "segment_layout",
            "score_layout", "candidate_layout", "nms_input_layout", "output_layout",
@@ -70,9 +70,18 @@ def columns_layout(value_shape, count, rest_shape):
 #: How many copies of the bounds the window presents, each for its share of the circle.
 BOUND_COPIES = 2
 
+
+def complemented(bound):
+    """A bound as the window presents it to the thresholder of one cycle (``route_registers``
+    off): its low byte complemented, its top bit as it is. ``pixel + ~b`` and ``pixel + ~b + 1``
+    are then additions of two registers, where ``b - pixel`` or ``pixel - b`` first invert
+    one operand in logic of its own (on iCE40 a LUT per bit, in front of every subtractor)."""
+    return Cat(~bound[:PIXEL_BITS], bound[PIXEL_BITS])
+
 #: ``upper`` = I_p + t (0..510) and ``lower`` = I_p - t (-255..255), the bounds the circle
 #: pixels are compared with,
-#: in BOUND_COPIES copies: copy k serves circle pixels 16k/BOUND_COPIES on.
+#: in BOUND_COPIES copies: copy k serves circle pixels 16k/BOUND_COPIES on. Without the route
+#: registers (Window, Thresholder) they are :func:`complemented`.
 window_layout = data.StructLayout({
     "centre": PIXEL_BITS,
     "upper": data.ArrayLayout(PIXEL_BITS + 1, BOUND_COPIES),

@@ -163,6 +163,17 @@ class ProcessorConfig:
         return in_dp16kd_blocks(self.max_width // self.lanes, self.ecp5_block_rams)
 
     @property
+    def route_registers(self):
+        """Whether the pipeline has the registers that give a route a cycle of its own: the
+        thresholder's subtractions (and a copy of the bounds for each half of the circle),
+        and the NMS's register in the fabric behind its block RAMs. They were the critical
+        paths of the processors of several lanes, and of one lane on the ECP5 (whose
+        ``registered_rams`` is on); a processor of one lane without ``registered_rams`` (the
+        iCE40's) gains nothing from them and pays their flip-flops, and its thresholder then
+        takes the bounds complemented (docs/architecture.md, "Stages", has the figures)."""
+        return self.lanes > 1 or self.registered_rams
+
+    @property
     def lag(self):
         """Lines between an input beat and the output beat that leaves with it."""
         return spec.RADIUS + self.prefilter_radius + self.options.nms_radius
@@ -187,6 +198,7 @@ class ProcessorConfig:
         """The pipeline in order: {name: (stage class, its parameters)}, from which
         FastProcessor builds it and its latency is summed."""
         options, lanes = self.options, self.lanes
+        route = dict(route_registers=self.route_registers)
         rams = dict(registered_rams=self.registered_rams, ecp5_block_rams=self.ecp5_block_rams)
         # Without a prefilter, the stages and their parameters are those from before there
         # were prefilters: the same Verilog.
@@ -198,13 +210,14 @@ class ProcessorConfig:
                                                   max_width=self.max_width, lanes=lanes, **rams))
         return {
             **front,
-            "window": (Window, dict(max_width=self.max_width, lanes=lanes, **rams)),
-            "thresholder": (PerLane, dict(stage=Thresholder, lanes=lanes)),
+            "window": (Window, dict(max_width=self.max_width, lanes=lanes, **rams, **route)),
+            "thresholder": (PerLane, dict(stage=Thresholder, lanes=lanes, **route)),
             "candidate": (PerLane, dict(stage=Candidate, lanes=lanes, score=options.score,
                                         arc_length=options.arc_length)),
             "nms": (NonMaxSuppression, dict(size=options.nms, ties=options.nms_ties,
                                             score=options.score, max_width=self.max_width,
-                                            lanes=lanes, ecp5_block_rams=self.ecp5_block_rams)),
+                                            lanes=lanes, ecp5_block_rams=self.ecp5_block_rams,
+                                            **route)),
         }
 
     def harris_sums(self):

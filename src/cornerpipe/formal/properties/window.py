@@ -15,7 +15,14 @@ margins' common offset), where the solver does not find that shift through the m
 
 from amaranth.hdl import Assert, Assume, C, Cat, Elaboratable, Module, Mux, ResetSignal, Signal
 
-from ...gateware.layouts import BOUND_COPIES, CIRCLE_SIZE, PIXEL_BITS, term, terms_layout
+from ...gateware.layouts import (
+    BOUND_COPIES,
+    CIRCLE_SIZE,
+    PIXEL_BITS,
+    complemented,
+    term,
+    terms_layout,
+)
 from ...gateware.pipeline import delayed
 from ...gateware.stages.candidate import Candidate
 from ...gateware.stages.score import ARC_MINIMA_LATENCY, MaxThresholdScore, arc_minima
@@ -92,23 +99,28 @@ class SpecWindow:
         return {"sad": self.sad, "max-threshold": self.max_threshold}[name]
 
 
-def _bounds(m, window, centre, threshold):
-    """What the window presents beside the pixels: I_p + t and I_p - t, in each copy."""
+def _bounds(m, window, centre, threshold, route_registers=True):
+    """What the window presents beside the pixels: I_p + t and I_p - t, in each copy, and
+    without ``route_registers`` :func:`~cornerpipe.gateware.layouts.complemented`."""
+    upper, lower = centre + threshold, _integer(centre) - _integer(threshold)
+    if not route_registers:
+        upper, lower = complemented(upper), complemented(lower)
     m.d.comb += [
-        *(window.upper[k].eq(centre + threshold) for k in range(BOUND_COPIES)),
-        *(window.lower[k].eq(_integer(centre) - _integer(threshold))
-          for k in range(BOUND_COPIES)),
+        *(window.upper[k].eq(upper) for k in range(BOUND_COPIES)),
+        *(window.lower[k].eq(lower) for k in range(BOUND_COPIES)),
     ]
 
 
 class ThresholderBench(Elaboratable):
     """The thresholder against :class:`SpecWindow`: for free pixels and threshold on every
     cycle, its flags and terms (margins masked by the flags) are the spec's, the stage's
-    latency later. ``thresholder`` replaces the stage under test (a test passes a broken one
-    here)."""
+    latency later. ``route_registers`` is the stage's (its form of two cycles or of one, with
+    the bounds as the window presents them to it); ``thresholder`` replaces the stage under
+    test (a test passes a broken one here)."""
 
-    def __init__(self, *, thresholder=None):
-        self.thresholder = thresholder or Thresholder()
+    def __init__(self, *, route_registers=True, thresholder=None):
+        self.thresholder = thresholder or Thresholder(route_registers=route_registers)
+        self.route_registers = self.thresholder.route_registers
 
     def elaborate(self, platform):
         m = Module()
@@ -126,7 +138,7 @@ class ThresholderBench(Elaboratable):
             window.threshold.eq(threshold),
             *(window.circle[k].eq(pixel) for k, pixel in enumerate(circle)),
         ]
-        _bounds(m, window, centre, threshold)
+        _bounds(m, window, centre, threshold, self.route_registers)
         # The arc length plays no part here.
         spec = SpecWindow(centre, circle, threshold, arc_length=9)
         latency = thresholder.latency

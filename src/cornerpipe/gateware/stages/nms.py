@@ -35,25 +35,31 @@ class NonMaxSuppression(Stage):
 
     The line buffers' reads always have a register behind them: the column maxima start with
     comparisons, which would otherwise wait for the block RAM (``ecp5_block_rams``: in ECP5
-    DP16KD blocks, see :class:`LineBuffers`). A second one, in the fabric, takes the route
-    from the block RAMs out of the comparisons' cycle: with 8 lanes on the ECP5-85k that
-    route (2.5 ns) and the first comparison were the critical path (185.0 MHz, seed 2).
+    DP16KD blocks, see :class:`LineBuffers`). With ``route_registers``
+    (:meth:`ProcessorConfig.route_registers
+    <cornerpipe.gateware.ProcessorConfig.route_registers>`) a second one, in the fabric,
+    takes the route from the block RAMs out of the comparisons' cycle: with 8 lanes on the
+    ECP5-85k that route (2.5 ns) and the first comparison were the critical path (185.0 MHz,
+    seed 2).
 
-    Latency: 1 cycle for size 0; 8 cycles for 3 x 3 and 9 cycles for 5 x 5 (line buffers 2,
-    the fabric's register, column maxima 2 or 3, shift register, the comparisons with the
-    centre, the outcome).
+    Latency: 1 cycle for size 0; 7 cycles for 3 x 3 and 8 cycles for 5 x 5 (line buffers 2,
+    column maxima 2 or 3, shift register, the comparisons with the centre, the outcome), a
+    cycle more with ``fabric_register``.
     Stall rule: the :class:`~..pipeline.Stage`'s.
     """
 
     @staticmethod
-    def latency_for(*, size, ties, score, max_width, lanes=1, ecp5_block_rams=False):
+    def latency_for(*, size, ties, score, max_width, lanes=1, ecp5_block_rams=False,
+                    route_registers=True):
         if size == 0:
             return 1
-        return {3: 6, 5: 7}[size] + LineBuffers.latency_for(**_line_buffers(
+        return {3: 5, 5: 6}[size] + route_registers + LineBuffers.latency_for(**_line_buffers(
             size=size, max_width=max_width, lanes=lanes, ecp5_block_rams=ecp5_block_rams))
 
-    def __init__(self, *, size, ties, score, max_width, lanes=1, ecp5_block_rams=False):
+    def __init__(self, *, size, ties, score, max_width, lanes=1, ecp5_block_rams=False,
+                 route_registers=True):
         self.size = size
+        self.route_registers = route_registers
         self.ties = ties
         self.max_width = max_width
         self.lanes = lanes
@@ -63,7 +69,7 @@ class NonMaxSuppression(Stage):
             "i": In(stream.Signature(data.ArrayLayout(nms_input_layout(score), lanes))),
             "o": Out(stream.Signature(data.ArrayLayout(nms_output_layout(score), lanes))),
         }, size=size, ties=ties, score=score, max_width=max_width, lanes=lanes,
-            ecp5_block_rams=ecp5_block_rams)
+            ecp5_block_rams=ecp5_block_rams, route_registers=route_registers)
 
     def logic(self, m):
         if self.size == 0:
@@ -106,9 +112,10 @@ class NonMaxSuppression(Stage):
                 lines.i.payload.rest[lane].eq(self.i.payload[lane].tags),
             ]
         # The fabric's register behind the block RAMs' (see the class's docstring).
-        column = delayed(m, lines.o.payload.column, 1, "column_read", **DATA)
-        read_valid = delayed(m, lines.o.valid, 1, "read_valid")
-        read_tags = delayed(m, lines.o.payload.rest, 1, "read_tags", shape=lane_tags)
+        fabric = int(self.route_registers)
+        column = delayed(m, lines.o.payload.column, fabric, "column_read", **DATA)
+        read_valid = delayed(m, lines.o.valid, fabric, "read_valid")
+        read_tags = delayed(m, lines.o.payload.rest, fabric, "read_tags", shape=lane_tags)
 
         # Column maxima, per lane. With ties kept, p survives when V_p >= the maximum of the
         # whole window, p included, so one maximum per column is all that travels. With ties

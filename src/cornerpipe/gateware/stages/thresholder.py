@@ -18,24 +18,77 @@ class Thresholder(Stage):
     ``sad`` score, and what the ``max-threshold`` score's minima are taken over; the flags
     feed the contiguity test. ``I_p + t`` and ``I_p - t`` come ready-made from the window.
 
-    Latency: 2 cycles. Stall rule: the :class:`~..pipeline.Stage`'s.
+    ``route_registers`` (:meth:`ProcessorConfig.route_registers
+    <cornerpipe.gateware.ProcessorConfig.route_registers>`): the subtractions take a cycle of
+    their own, on the bounds as they are. Without, the stage is one cycle, on the bounds
+    :func:`~.layouts.complemented`, as the window presents them then.
+
+    Latency: 2 cycles with ``route_registers``, else 1. Stall rule: the
+    :class:`~..pipeline.Stage`'s.
     """
 
-    def __init__(self):
+    def __init__(self, *, route_registers=True):
+        self.route_registers = route_registers
         super().__init__({"i": In(stream.Signature(window_layout)),
-                          "o": Out(stream.Signature(terms_layout))})
+                          "o": Out(stream.Signature(terms_layout))},
+                         route_registers=route_registers)
 
     @staticmethod
-    def latency_for():
-        return 2
+    def latency_for(*, route_registers=True):
+        return 2 if route_registers else 1
 
     def logic(self, m):
         beat = self.i.payload
+        differences = self._subtractions(m) if self.route_registers else None
+        before = self.latency - 1     # the cycles before those of the flags and margins
+        m.d.sync += [
+            self.o.valid.eq(delayed(m, self.i.valid, before, "valid")),
+            self.o.payload.threshold.eq(delayed(m, beat.threshold, before, "threshold", **DATA)),
+            self.o.payload.tags.eq(delayed(m, beat.tags, before, "tags")),
+        ]
+        # The margins and flags, registers without a reset (pipeline.DATA) behind the port.
+        margin = Signal.like(self.o.payload.margin, **DATA)
+        bright = Signal.like(self.o.payload.bright, **DATA)
+        dark = Signal.like(self.o.payload.dark, **DATA)
+        m.d.comb += [self.o.payload.margin.eq(margin), self.o.payload.bright.eq(bright),
+                     self.o.payload.dark.eq(dark)]
+        if self.route_registers:
+            self._from_differences(m, differences, margin, bright, dark)
+        else:
+            self._in_one_cycle(m, margin, bright, dark)
+
+    def _in_one_cycle(self, m, margin, bright, dark):
+        """The flags and margins from additions on the complemented bounds: a pixel x with
+        the low bytes U and L of the bounds is bright where x + ~U + 1 = x - U + 256 is above
+        256, dark where x + ~L = x - L + 255 is below 255, and the margins are x - U and
+        L - x, the first sum's low byte and the second's complemented."""
+        beat = self.i.payload
         share = CIRCLE_SIZE // BOUND_COPIES   # circle pixels per copy of the bounds
-        # Two cycles: the subtractions, then the flags and margins from their results. In one,
-        # the subtractor and the tests behind it were five levels of logic fed by the window's
-        # taps, each of which reaches several lanes' circles: the critical path at 8 lanes on
-        # the ECP5 (5.3 ns, 187.7 MHz).
+        for index in range(CIRCLE_SIZE):
+            pixel = beat.circle[index]
+            upper, lower = beat.upper[index // share], beat.lower[index // share]
+            # The top bits are the bounds' own: set where no pixel is of that polarity.
+            no_bright, no_dark = upper[PIXEL_BITS], lower[PIXEL_BITS]
+            above = Signal(PIXEL_BITS + 1, name=f"above_{index}")    # x - U + 256
+            below = Signal(PIXEL_BITS + 1, name=f"below_{index}")    # x - L + 255
+            m.d.comb += [above.eq(pixel + upper[:PIXEL_BITS] + 1),
+                         below.eq(pixel + lower[:PIXEL_BITS])]
+            at_least_upper = above[PIXEL_BITS]
+            m.d.sync += [
+                margin[index].eq(Mux(~at_least_upper | no_bright, ~below[:PIXEL_BITS],
+                                     above[:PIXEL_BITS])),
+                bright[index].eq(~no_bright & at_least_upper & above[:PIXEL_BITS].any()),
+                dark[index].eq(~no_dark & ~below[PIXEL_BITS] & ~below[:PIXEL_BITS].all()),
+            ]
+
+    def _subtractions(self, m):
+        """The first of two cycles: the subtractions, and the bounds' top bits, registered
+        (``differences``, ``no_bright``, ``no_dark``). In one cycle, the subtractor and the
+        tests behind it were five levels of logic fed by the window's taps, each of which
+        reaches several lanes' circles: the critical path at 8 lanes on the ECP5 (5.3 ns,
+        187.7 MHz)."""
+        beat = self.i.payload
+        share = CIRCLE_SIZE // BOUND_COPIES   # circle pixels per copy of the bounds
         differences = Signal(data.ArrayLayout(data.StructLayout({
             "above": signed(PIXEL_BITS + 1), "below": signed(PIXEL_BITS + 1)}), CIRCLE_SIZE),
             **DATA)
@@ -54,17 +107,13 @@ class Thresholder(Stage):
                 differences[index].above.eq(pixel - beat.upper[index // share][:PIXEL_BITS]),
                 differences[index].below.eq(beat.lower[index // share][:PIXEL_BITS] - pixel),
             ]
-        m.d.sync += [
-            self.o.valid.eq(delayed(m, self.i.valid, 1, "valid")),
-            self.o.payload.threshold.eq(delayed(m, beat.threshold, 1, "threshold", **DATA)),
-            self.o.payload.tags.eq(delayed(m, beat.tags, 1, "tags")),
-        ]
-        # The margins and flags, registers without a reset (pipeline.DATA) behind the port.
-        margin = Signal.like(self.o.payload.margin, **DATA)
-        bright = Signal.like(self.o.payload.bright, **DATA)
-        dark = Signal.like(self.o.payload.dark, **DATA)
-        m.d.comb += [self.o.payload.margin.eq(margin), self.o.payload.bright.eq(bright),
-                     self.o.payload.dark.eq(dark)]
+        return differences, no_bright, no_dark
+
+    @staticmethod
+    def _from_differences(m, subtracted, margin, bright, dark):
+        """The second of two cycles: the flags and margins from the differences."""
+        differences, no_bright, no_dark = subtracted
+        share = CIRCLE_SIZE // BOUND_COPIES
         for index in range(CIRCLE_SIZE):
             above, below = differences[index].above, differences[index].below
             no_bright_here, no_dark_here = no_bright[index // share], no_dark[index // share]

@@ -6,7 +6,14 @@ from amaranth.lib.wiring import In, Out
 
 from ...spec import CIRCLE, RADIUS
 from ..geometry import beats_behind, pixel_age
-from ..layouts import BOUND_COPIES, PIXEL_BITS, beat_layout, beat_rest_layout, window_layout
+from ..layouts import (
+    BOUND_COPIES,
+    PIXEL_BITS,
+    beat_layout,
+    beat_rest_layout,
+    complemented,
+    window_layout,
+)
 from ..pipeline import Stage
 from .line_buffers import LineBuffers
 
@@ -29,20 +36,27 @@ class Window(Stage):
     Each line of the window is a shift register of pixels that moves ``lanes`` pixels per
     beat; only the positions the circles and the centres need (and those that feed them) are
     registers: for one lane, 43 of the 49. The window also presents ``upper`` = I_p + t and
-    ``lower`` = I_p - t for the thresholder.
+    ``lower`` = I_p - t for the thresholder: with ``route_registers``
+    (:meth:`ProcessorConfig.route_registers
+    <cornerpipe.gateware.ProcessorConfig.route_registers>`) as they are, in a copy for
+    each half of the circle; without, :func:`~..layouts.complemented`, in one copy, as the
+    thresholder of one cycle takes them.
 
     Latency: 2 cycles (line buffers, shift registers); 3 with ``registered_rams`` (see
     :class:`LineBuffers`). Stall rule: the :class:`~..pipeline.Stage`'s.
     """
 
     @staticmethod
-    def latency_for(*, max_width, lanes=1, registered_rams=False, ecp5_block_rams=False):
+    def latency_for(*, max_width, lanes=1, registered_rams=False, ecp5_block_rams=False,
+                    route_registers=True):
         return LineBuffers.latency_for(**_line_buffers(
             max_width=max_width, lanes=lanes, registered_rams=registered_rams,
             ecp5_block_rams=ecp5_block_rams)) + 1
 
-    def __init__(self, *, max_width, lanes=1, registered_rams=False, ecp5_block_rams=False):
+    def __init__(self, *, max_width, lanes=1, registered_rams=False, ecp5_block_rams=False,
+                 route_registers=True):
         self.max_width = max_width
+        self.route_registers = route_registers
         self.lanes = lanes
         self.registered_rams = registered_rams
         self.ecp5_block_rams = ecp5_block_rams
@@ -50,7 +64,7 @@ class Window(Stage):
             "i": In(stream.Signature(beat_layout(lanes))),
             "o": Out(stream.Signature(data.ArrayLayout(window_layout, lanes))),
         }, max_width=max_width, lanes=lanes, registered_rams=registered_rams,
-            ecp5_block_rams=ecp5_block_rams)
+            ecp5_block_rams=ecp5_block_rams, route_registers=route_registers)
 
     def logic(self, m):
         lanes = self.lanes
@@ -89,25 +103,33 @@ class Window(Stage):
             # I_p + t and I_p - t are formed from the pixel that moves into the centre with
             # this shift, in the same cycle: the thresholder then starts from registers
             # instead of waiting for an adder whose output fans out to 32 comparisons.
-            # They go to 32 subtractors each, too many for one register on iCE40's routing,
-            # so each has two copies. Yosys merges registers that load the same value under
-            # the same enable, so the second loads on every advance, valid beat or bubble:
-            # on a bubble it takes a value nothing uses (the bubble's own window), and the
-            # next valid beat loads it again.
+            # With the route registers they go to 32 subtractors each, too many for one
+            # register on iCE40's routing at several lanes, so each has two copies. Yosys
+            # merges registers that load the same value under the same enable, so the second
+            # loads on every advance, valid beat or bubble: on a bubble it takes a value
+            # nothing uses (the bubble's own window), and the next valid beat loads it again.
             next_centre = source(RADIUS, centre_age)
             assert BOUND_COPIES == 2
-            for copy in range(BOUND_COPIES):
+            copies = BOUND_COPIES if self.route_registers else 1
+            for copy in range(copies):
                 upper = Signal.like(window.upper[copy], name=f"upper_{lane}_{copy}",
                                     reset_less=True)
                 lower = Signal.like(window.lower[copy], name=f"lower_{lane}_{copy}",
                                     reset_less=True)
-                bounds = [upper.eq(next_centre + threshold), lower.eq(next_centre - threshold)]
+                if self.route_registers:
+                    bounds = [upper.eq(next_centre + threshold),
+                              lower.eq(next_centre - threshold)]
+                else:
+                    bounds = [upper.eq(complemented(next_centre + threshold)),
+                              lower.eq(complemented(next_centre - threshold))]
                 if copy == 0:
                     with m.If(lines.o.valid):
                         m.d.sync += bounds
                 else:
                     m.d.sync += bounds
-                m.d.comb += [window.upper[copy].eq(upper), window.lower[copy].eq(lower)]
+                for served in range(copy, BOUND_COPIES, copies):
+                    m.d.comb += [window.upper[served].eq(upper),
+                                 window.lower[served].eq(lower)]
             m.d.sync += [
                 window.threshold.eq(threshold),
                 window.tags.eq(lines.o.payload.rest.tags[lane]),
