@@ -165,11 +165,11 @@ def test_simulate(preset, stalls):
 
 #: test_cycles_per_frame's figures, worked out by hand: the cycles from the first pixel in to
 #: the last beat out of its 24 x 14 frame and then its 17 x 11 one, W x H + lag x W + lag +
-#: latency at 1 lane (docs/architecture.md, "Cycles per frame"), with lag 5 and latency 21 for
-#: 5 x 5 NMS, 4 and 20 for 3 x 3, 3 and 13 without NMS; the max-threshold score takes 3 cycles
-#: more than sad.
-FRAME_CYCLES = {"kraft2008": (482, 298), "opencv": (459, 282), "sad-nms0": (424, 254),
-                "n12-sad-nms3-keep": (456, 279), "max-threshold-nms5-keep": (485, 301)}
+#: latency at 1 lane (docs/architecture.md, "Cycles per frame"), with lag 5 and latency 19 for
+#: 5 x 5 NMS, 4 and 18 for 3 x 3, 3 and 12 without NMS (at one lane without registered_rams:
+#: no route registers); the max-threshold score takes 3 cycles more than sad.
+FRAME_CYCLES = {"kraft2008": (480, 296), "opencv": (457, 280), "sad-nms0": (423, 253),
+                "n12-sad-nms3-keep": (454, 277), "max-threshold-nms5-keep": (483, 299)}
 
 
 @pytest.mark.parametrize("name", list(FRAME_CYCLES))
