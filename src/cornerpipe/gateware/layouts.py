@@ -12,9 +12,9 @@ from amaranth.lib import data
 
 from ..spec import CIRCLE, SCORE_BITS
 
-__all__ = ["PIXEL_BITS", "LANES", "BOUND_COPIES", "complemented", "input_layout", "Tags", "beat_layout",
-           "beat_rest_layout", "line_buffers_layout", "columns_layout", "window_layout",
-           "terms_layout", "term", "flags_layout", "segment_layout",
+__all__ = ["PIXEL_BITS", "LANES", "BOUND_COPIES", "complemented", "input_layout", "Tags",
+           "beat_layout", "beat_rest_layout", "line_buffers_layout", "columns_layout",
+           "window_layout", "terms_layout", "term", "flags_layout", "segment_layout",
            "score_layout", "candidate_layout", "nms_input_layout", "output_layout",
            "nms_output_layout", "dense_layout", "queued_layout", "keypoint_layout",
            "HARRIS_SUM_BITS", "harris_layout"]
