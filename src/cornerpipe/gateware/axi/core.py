@@ -136,10 +136,15 @@ class FastIP(wiring.Component):
         # stream side is held from the reset's first cycle to the edge that resets it: no
         # valid out and no ready in while aresetn is low, the first cycle included (AMBA:
         # a master's valid is low while ARESETn is low), and no beat of the interrupted frame
-        # in the cycle after. Only the handshakes wait on the gate, not the thousand resets.
-        # A soft reset holds the stream side from the cycle after its pulse (the register's
-        # cycle): the pulse in the gate too was the IP's critical path on iCE40, into
-        # FrameSync's enables and the keypoint handshake (108.3 and 110.1 MHz, two seeds).
+        # in the cycle after. Only the ports wait on the gate (their tvalid and the input's
+        # tready), not the thousand resets, and not the handshakes inside: a beat that moves
+        # inside the stream side while it is held is undone by its reset, at the end of that
+        # cycle (or, in aresetn's first cycle, of the next), before any port shows it. In
+        # the processor's input valid and the outputs' readies, the gate was the IP's
+        # critical path on iCE40, into FrameSync's enables and the output queue's (98.8 to
+        # 115.8 MHz; docs/ip.md). A soft reset holds the stream side from the cycle after its
+        # pulse (the register's cycle): the pulse in the gate too was the critical path
+        # before (108.3 and 110.1 MHz, two seeds).
         datapath = Module()
         soft_reset = regs.control.soft_reset
         datapath_reset = Signal(init=1)
@@ -171,7 +176,7 @@ class FastIP(wiring.Component):
         level_after = limits.level + limits.w_en - limits.r_en
         datapath.d.sync += taking.eq(enable & (level_after < FRAMES_IN_FLIGHT))
         datapath.d.comb += [
-            video.valid.eq(self.s_axis_video_tvalid & taking & ~held),
+            video.valid.eq(self.s_axis_video_tvalid & taking),
             self.s_axis_video_tready.eq(video.ready & taking & ~held),
             video.payload.pixels.as_value().eq(self.s_axis_video_tdata),
             video.payload.sof.eq(self.s_axis_video_tuser),
@@ -190,7 +195,7 @@ class FastIP(wiring.Component):
         dense = processor.o
         datapath.d.comb += [
             self.m_axis_dense_tvalid.eq(dense.valid & ~held),
-            dense.ready.eq(self.m_axis_dense_tready & ~held),
+            dense.ready.eq(self.m_axis_dense_tready),
             self.m_axis_dense_tdata.eq(Cat(
                 _padded(Cat(pixel.corner, pixel.candidate, C(0, SCORE_LSB - 2), pixel.score),
                         DENSE_WORD_BITS)
@@ -204,7 +209,7 @@ class FastIP(wiring.Component):
         # frame_done (the end beat, IRQ_STATUS, irq) means the whole frame is out: the end
         # beat waits until the frame's last dense beat has been taken.
         datapath.submodules.frame_end = frame_end = FrameEnd(FRAMES_IN_FLIGHT)
-        passes = ~held & (~keypoint.end | frame_end.done)
+        passes = ~keypoint.end | frame_end.done
         end_sent = cap.o.valid & cap.o.ready & keypoint.end
         datapath.d.comb += [
             frame_end.dense_valid.eq(dense.valid),
@@ -215,7 +220,7 @@ class FastIP(wiring.Component):
         datapath.d.comb += [
             Cat(cap.limit, cap.capped).eq(limits.r_data),
             limits.r_en.eq(end_sent),
-            self.m_axis_keypoints_tvalid.eq(cap.o.valid & passes),
+            self.m_axis_keypoints_tvalid.eq(cap.o.valid & passes & ~held),
             cap.o.ready.eq(self.m_axis_keypoints_tready & passes),
             self.m_axis_keypoints_tlast.eq(keypoint.end),
             self.m_axis_keypoints_tdata.eq(_keypoint_data(keypoint, config.harris)),
@@ -243,7 +248,9 @@ class FastIP(wiring.Component):
             regs.status.busy.eq(limits.r_rdy),
             regs.status.waiting_for_sof.eq(enable & ~limits.r_rdy),
             # (No event while held: the stream side's state is the interrupted frame's.)
-            regs.irq_status_set.frame_done.eq(end_sent),
+            # The events reach the register slave, which the stream side's reset leaves as
+            # it is: none while held.
+            regs.irq_status_set.frame_done.eq(end_sent & ~held),
             regs.irq_status_set.malformed.eq((processor.errors[0] != errors_parity) & ~held),
             regs.irq_status_set.dropped.eq(cap.dropped & ~held),
             self.irq.eq((regs.irq_status.as_value() & regs.irq_enable.as_value()).any()),
