@@ -10,6 +10,7 @@ from amaranth.lib.wiring import In
 
 from cornerpipe.formal.properties.window import FreeArcMinima
 from cornerpipe.gateware.axi.lite import SLVERR
+from cornerpipe.gateware.layouts import BOUND_COPIES, complemented
 from cornerpipe.gateware.stages.candidate import Candidate
 from cornerpipe.gateware.stages.grid import GridSelector
 from cornerpipe.gateware.stages.score import arc_minima
@@ -148,6 +149,20 @@ def held_into_reset(dut, output):
         m.d.comb += getattr(outer, output).eq(getattr(inner, output)
                                               | ResetSignal() & was_high)
     return Shim(dut, mutate)
+
+
+def bounds_not_complemented(dut):
+    """The thresholder of one cycle given the bounds as they are, not complemented (what a
+    window and a thresholder that disagree on their form would do)."""
+    def mutate(m, outer, inner):
+        for copy in range(BOUND_COPIES):
+            m.d.comb += [
+                inner.i.payload.upper[copy].eq(complemented(outer.i.payload.upper[copy])),
+                inner.i.payload.lower[copy].eq(complemented(outer.i.payload.lower[copy])),
+            ]
+    shim = Shim(dut, mutate)
+    shim.latency = dut.latency      # what the bench waits for
+    return shim
 
 
 def end_not_waiting(dut):

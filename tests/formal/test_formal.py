@@ -30,7 +30,12 @@ from cornerpipe.formal.properties.streams import (
     IpStreamBench,
     ProcessorStreamBench,
 )
-from cornerpipe.formal.properties.window import ArcMinimaBench, BestArcBench, CandidateBench
+from cornerpipe.formal.properties.window import (
+    ArcMinimaBench,
+    BestArcBench,
+    CandidateBench,
+    ThresholderBench,
+)
 from cornerpipe.gateware import FastProcessor
 from cornerpipe.gateware.axi.core import FastIP, register_checks
 from cornerpipe.gateware.axi.frame_end import FrameEnd
@@ -39,6 +44,7 @@ from cornerpipe.gateware.axi.registers import register_map
 from cornerpipe.gateware.stages.frame_sync import FrameSync
 from cornerpipe.gateware.stages.grid import GridSelector
 from cornerpipe.gateware.stages.keypoints import KeypointList
+from cornerpipe.gateware.stages.thresholder import Thresholder
 
 pytestmark = pytest.mark.formal
 
@@ -120,6 +126,11 @@ MUTANTS = {
         FRAME_PROCESSOR, width=12, height=7, garbage=PROCESSOR_GARBAGE,
         dut=mutants.hangs_after_garbage(FastProcessor(FRAME_PROCESSOR))),
         "recovery_processor"),
+    # set 4: the one-cycle thresholder on bounds that are not complemented
+    "bounds_not_complemented": (lambda: ThresholderBench(
+        route_registers=False,
+        thresholder=mutants.bounds_not_complemented(Thresholder(route_registers=False))),
+        "window_thresholder_one_cycle"),
     # set 4: an arc off by one
     "arc_off_by_one": (lambda: CandidateBench(
         score="sad", arc_length=9,

@@ -116,11 +116,11 @@ class ThresholderBench(Elaboratable):
     cycle, its flags and terms (margins masked by the flags) are the spec's, the stage's
     latency later. ``route_registers`` is the stage's (its form of two cycles or of one, with
     the bounds as the window presents them to it); ``thresholder`` replaces the stage under
-    test (a test passes a broken one here)."""
+    test (a test passes a broken one here, of the form ``route_registers`` names)."""
 
     def __init__(self, *, route_registers=True, thresholder=None):
         self.thresholder = thresholder or Thresholder(route_registers=route_registers)
-        self.route_registers = self.thresholder.route_registers
+        self.route_registers = route_registers
 
     def elaborate(self, platform):
         m = Module()
