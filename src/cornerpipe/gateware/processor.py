@@ -170,7 +170,8 @@ class ProcessorConfig:
         paths of the processors of several lanes, and of one lane on the ECP5 (whose
         ``registered_rams`` is on); a processor of one lane without ``registered_rams`` (the
         iCE40's) gains nothing from them and pays their flip-flops, and its thresholder then
-        takes the bounds complemented (docs/architecture.md, "Stages", has the figures)."""
+        takes the bounds complemented (docs/architecture.md, "The route registers", has the
+        figures)."""
         return self.lanes > 1 or self.registered_rams
 
     @property

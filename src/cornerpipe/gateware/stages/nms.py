@@ -44,7 +44,7 @@ class NonMaxSuppression(Stage):
 
     Latency: 1 cycle for size 0; 7 cycles for 3 x 3 and 8 cycles for 5 x 5 (line buffers 2,
     column maxima 2 or 3, shift register, the comparisons with the centre, the outcome), a
-    cycle more with ``fabric_register``.
+    cycle more with ``route_registers``.
     Stall rule: the :class:`~..pipeline.Stage`'s.
     """
 
