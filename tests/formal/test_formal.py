@@ -162,12 +162,20 @@ MUTANTS = {
 WAVEFORM = "count_off_by_one"
 
 
+#: Mutants of a prove check that are run as a bounded check of its depth: on this one the
+#: induction fails at once, and when it finishes before the base case, yosys-smtbmc cannot
+#: write its trace of the synthesised model (a solver error: ERROR, not FAIL; one clean clone's
+#: run of two); the base case alone finds the counterexample every time.
+BOUNDED_MUTANTS = {"bounds_not_complemented"}
+
+
 @pytest.mark.parametrize("name", MUTANTS)
 def test_mutant_fails_with_a_trace(name, root):
     bench, check_name = MUTANTS[name]
     check = next(check for check in CHECKS if check.name == check_name)
-    result = run_check(replace(check, name=f"mutant_{name}", bench=bench), root=root,
-                       vcd=name == WAVEFORM)
+    mode = "bmc" if name in BOUNDED_MUTANTS else check.mode
+    result = run_check(replace(check, name=f"mutant_{name}", bench=bench, mode=mode),
+                       root=root, vcd=name == WAVEFORM)
     assert result.status == "FAIL"
     assert result.failed
     assert result.trace is not None and result.trace.exists()
