@@ -12,8 +12,8 @@ from amaranth.lib import data
 
 from ..spec import CIRCLE, SCORE_BITS
 
-__all__ = ["PIXEL_BITS", "LANES", "BOUND_COPIES", "complemented", "input_layout", "Tags",
-           "beat_layout", "beat_rest_layout", "line_buffers_layout", "columns_layout",
+__all__ = ["PIXEL_BITS", "LANES", "BOUND_COPIES", "bound_copy", "complemented", "input_layout",
+           "Tags", "beat_layout", "beat_rest_layout", "line_buffers_layout", "columns_layout",
            "window_layout", "terms_layout", "term", "flags_layout", "segment_layout",
            "score_layout", "candidate_layout", "nms_input_layout", "output_layout",
            "nms_output_layout", "dense_layout", "queued_layout", "keypoint_layout",
@@ -69,6 +69,11 @@ def columns_layout(value_shape, count, rest_shape):
 
 #: How many copies of the bounds the window presents, each for its share of the circle.
 BOUND_COPIES = 2
+
+
+def bound_copy(index):
+    """The copy of the bounds that circle pixel ``index`` is compared with."""
+    return index // (CIRCLE_SIZE // BOUND_COPIES)
 
 
 def complemented(bound):

@@ -4,7 +4,14 @@ from amaranth.hdl import Cat, Mux, Signal, signed
 from amaranth.lib import data, stream
 from amaranth.lib.wiring import In, Out
 
-from ..layouts import BOUND_COPIES, CIRCLE_SIZE, PIXEL_BITS, terms_layout, window_layout
+from ..layouts import (
+    BOUND_COPIES,
+    CIRCLE_SIZE,
+    PIXEL_BITS,
+    bound_copy,
+    terms_layout,
+    window_layout,
+)
 from ..pipeline import DATA, Stage, delayed
 
 __all__ = ["Thresholder"]
@@ -63,10 +70,9 @@ class Thresholder(Stage):
         256, dark where x + ~L = x - L + 255 is below 255, and the margins are x - U and
         L - x, the first sum's low byte and the second's complemented."""
         beat = self.i.payload
-        share = CIRCLE_SIZE // BOUND_COPIES   # circle pixels per copy of the bounds
         for index in range(CIRCLE_SIZE):
             pixel = beat.circle[index]
-            upper, lower = beat.upper[index // share], beat.lower[index // share]
+            upper, lower = beat.upper[bound_copy(index)], beat.lower[bound_copy(index)]
             # The top bits are the bounds' own: set where no pixel is of that polarity.
             no_bright, no_dark = upper[PIXEL_BITS], lower[PIXEL_BITS]
             above = Signal(PIXEL_BITS + 1, name=f"above_{index}")    # x - U + 256
@@ -88,7 +94,6 @@ class Thresholder(Stage):
         reaches several lanes' circles: the critical path at 8 lanes on the ECP5 (5.3 ns,
         187.7 MHz)."""
         beat = self.i.payload
-        share = CIRCLE_SIZE // BOUND_COPIES   # circle pixels per copy of the bounds
         differences = Signal(data.ArrayLayout(data.StructLayout({
             "above": signed(PIXEL_BITS + 1), "below": signed(PIXEL_BITS + 1)}), CIRCLE_SIZE),
             **DATA)
@@ -104,8 +109,8 @@ class Thresholder(Stage):
         for index in range(CIRCLE_SIZE):
             pixel = beat.circle[index]
             m.d.sync += [
-                differences[index].above.eq(pixel - beat.upper[index // share][:PIXEL_BITS]),
-                differences[index].below.eq(beat.lower[index // share][:PIXEL_BITS] - pixel),
+                differences[index].above.eq(pixel - beat.upper[bound_copy(index)][:PIXEL_BITS]),
+                differences[index].below.eq(beat.lower[bound_copy(index)][:PIXEL_BITS] - pixel),
             ]
         return differences, no_bright, no_dark
 
@@ -113,10 +118,9 @@ class Thresholder(Stage):
     def _from_differences(m, subtracted, margin, bright, dark):
         """The second of two cycles: the flags and margins from the differences."""
         differences, no_bright, no_dark = subtracted
-        share = CIRCLE_SIZE // BOUND_COPIES
         for index in range(CIRCLE_SIZE):
             above, below = differences[index].above, differences[index].below
-            no_bright_here, no_dark_here = no_bright[index // share], no_dark[index // share]
+            no_bright_here, no_dark_here = no_bright[bound_copy(index)], no_dark[bound_copy(index)]
             # A pixel is bright where its difference above the upper bound is positive (not
             # negative, and not 0: the 8 bits of an equal pixel's difference are 0), dark
             # where the one below the lower bound is; the margin is whichever is not negative.
