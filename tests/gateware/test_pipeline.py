@@ -4,9 +4,11 @@ signature."""
 import inspect
 
 import pytest
+from amaranth.lib import stream
+from amaranth.lib.wiring import In, Out
 from amaranth.sim import Simulator
 
-from cornerpipe.gateware.pipeline import PerLane
+from cornerpipe.gateware.pipeline import PerLane, Stage
 from cornerpipe.gateware.processor import ProcessorConfig
 from cornerpipe.gateware.stages import line_buffers
 from cornerpipe.gateware.stages.candidate import Candidate
@@ -91,3 +93,55 @@ def test_a_misspelt_keyword_is_a_type_error(options):
                         for other, value in parameters.items()}
             with pytest.raises(TypeError):
                 stage.latency_for(**misspelt)
+
+
+class _Register(Stage):
+    """A stage of one register: the beat a cycle later."""
+
+    def __init__(self):
+        super().__init__({"i": In(stream.Signature(8)), "o": Out(stream.Signature(8))})
+
+    @staticmethod
+    def latency_for():
+        return 1
+
+    def logic(self, m):
+        m.d.sync += [self.o.valid.eq(self.i.valid), self.o.payload.eq(self.i.payload)]
+
+
+def test_lanes_with_enables_of_their_own_stall_apart():
+    """PerLane's ``enable_per_lane``: each lane's registers load on its own bit of
+    ``enables`` (copies of one enable in the processor), not on ``o.ready`` or the others'."""
+    dut = PerLane(stage=_Register, lanes=2, enable_per_lane=True)
+    sim = Simulator(dut)
+    sim.add_clock(1e-6)
+
+    async def bench(ctx):
+        ctx.set(dut.i.valid, 1)
+        ctx.set(dut.i.payload, [0x11, 0x22])
+        ctx.set(dut.enables, 0b11)
+        await ctx.tick()
+        assert ctx.get(dut.o.payload) == [0x11, 0x22]
+        ctx.set(dut.i.payload, [0x33, 0x44])
+        ctx.set(dut.o.ready, 1)
+        ctx.set(dut.enables, 0b01)   # lane 1 stalled, whatever o.ready says
+        await ctx.tick()
+        assert ctx.get(dut.o.payload) == [0x33, 0x22]
+        ctx.set(dut.o.ready, 0)
+        ctx.set(dut.enables, 0b10)
+        await ctx.tick()
+        assert ctx.get(dut.o.payload) == [0x33, 0x44]
+
+    sim.add_testbench(bench)
+    sim.run()
+
+
+def test_only_the_max_threshold_score_at_several_lanes_has_enables_per_lane():
+    """The candidate stage's enables (ProcessorConfig.candidate_enables) where they were
+    measured to gain; every other processor's stages are as they were, so its Verilog is."""
+    def enables(**options):
+        config = ProcessorConfig.create(max_width=32, max_height=16, **options)
+        return config.stages()["candidate"][1].get("enable_per_lane", False)
+
+    assert enables(preset="opencv", lanes=2) and enables(score="max-threshold", lanes=8)
+    assert not enables(preset="opencv") and not enables(preset="kraft2008", lanes=8)

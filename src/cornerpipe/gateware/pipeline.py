@@ -71,7 +71,8 @@ class Stage(wiring.Component):
         """Add the stage's logic to the module ``m``."""
         raise NotImplementedError
 
-    #: Set by :meth:`enclose` for a stage inside another, whose enable then covers it.
+    #: Whether some other enable covers this stage's registers, so that it adds none: set by
+    #: :meth:`enclose` for a stage inside another, by :class:`PerLane` for its lanes' own.
     enclosed = False
 
     def enclose(self, stage):
@@ -96,29 +97,41 @@ class PerLane(Stage):
     from the lanes of the beat. All copies follow the stall rule on the one ``o.ready``, so
     they stay in step and the first copy's ``valid`` stands for all of them.
 
+    With ``enable_per_lane``, each copy stalls on a register enable of its own, the input
+    ``enables`` (one bit a lane, all equal to ``o.ready`` in every cycle: the processor drives
+    them from copies of one register), so that the enable of a stage of many registers a
+    lane fans out to one lane's registers rather than to all of them across the chip.
+
     Latency: the stage's. Stall rule: the :class:`Stage`'s.
     """
 
-    def __init__(self, *, stage, lanes, **parameters):
+    def __init__(self, *, stage, lanes, enable_per_lane=False, **parameters):
         self.stages = [stage(**parameters) for _ in range(lanes)]
+        self.enable_per_lane = enable_per_lane
+        # The copies then gate their own registers, and this stage has none.
+        self.enclosed = enable_per_lane
         first = self.stages[0]
+        enables = {"enables": In(lanes)} if enable_per_lane else {}
         super().__init__({
             "i": In(stream.Signature(data.ArrayLayout(first.i.payload.shape(), lanes))),
             "o": Out(stream.Signature(data.ArrayLayout(first.o.payload.shape(), lanes))),
-        }, stage=stage, lanes=lanes, **parameters)
+            **enables,
+        }, stage=stage, lanes=lanes, enable_per_lane=enable_per_lane, **parameters)
 
     @staticmethod
-    def latency_for(*, stage, lanes, **parameters):
+    def latency_for(*, stage, lanes, enable_per_lane=False, **parameters):
         # The stage's own keywords are checked by its latency_for.
         return stage.latency_for(**parameters)
 
     def logic(self, m):
         for lane, stage in enumerate(self.stages):
-            m.submodules[f"lane{lane}"] = self.enclose(stage)
+            # With enable_per_lane, not enclosed: the copy's own Stage.elaborate gates its
+            # registers by its own o.ready.
+            m.submodules[f"lane{lane}"] = stage if self.enable_per_lane else self.enclose(stage)
             m.d.comb += [
                 stage.i.valid.eq(self.i.valid),
                 stage.i.payload.eq(self.i.payload[lane]),
-                stage.o.ready.eq(self.o.ready),
+                stage.o.ready.eq(self.enables[lane] if self.enable_per_lane else self.o.ready),
                 self.o.payload[lane].eq(stage.o.payload),
             ]
         m.d.comb += self.o.valid.eq(self.stages[0].o.valid)

@@ -175,6 +175,16 @@ class ProcessorConfig:
         return self.lanes > 1 or self.registered_rams
 
     @property
+    def candidate_enables(self):
+        """The candidate stage's enables: one a lane with the max-threshold score at several
+        lanes, whose arc minima hold more than twice the flip-flops a lane of the SAD score's
+        (docs/architecture.md, "Output queue and the stall rule", has the figures); else none
+        of its own (the keyword left out, so that the other processors' Verilog is as it
+        was)."""
+        return {"enable_per_lane": True} \
+            if self.lanes > 1 and self.options.score == "max-threshold" else {}
+
+    @property
     def lag(self):
         """Lines between an input beat and the output beat that leaves with it."""
         return spec.RADIUS + self.prefilter_radius + self.options.nms_radius
@@ -214,7 +224,8 @@ class ProcessorConfig:
             "window": (Window, dict(max_width=self.max_width, lanes=lanes, **rams, **route)),
             "thresholder": (PerLane, dict(stage=Thresholder, lanes=lanes, **route)),
             "candidate": (PerLane, dict(stage=Candidate, lanes=lanes, score=options.score,
-                                        arc_length=options.arc_length)),
+                                        arc_length=options.arc_length,
+                                        **self.candidate_enables)),
             "nms": (NonMaxSuppression, dict(size=options.nms, ties=options.nms_ties,
                                             score=options.score, max_width=self.max_width,
                                             lanes=lanes, ecp5_block_rams=self.ecp5_block_rams,
@@ -365,11 +376,18 @@ class FastProcessor(wiring.Component):
                 width=queued_layout(score, lanes, self.config.harris).size,
                 depth=OUTPUT_QUEUE_DEPTH)
             queues.append(keypoint_queue)
-        advance = _enable_copies(m, [each.w_level for each in queues], len(stages))
         # Each stage stalls on its own copy of the enable (they are equal on every cycle), so
-        # the ready between two stages is not a wire any more; valid and payload are.
-        for stage, enable in zip(stages, advance):
+        # the ready between two stages is not a wire any more; valid and payload are. A
+        # stage whose lanes stall apart (PerLane's enable_per_lane) takes a copy a lane.
+        lane_enables = [len(stage.enables) if hasattr(stage, "enables") else 0
+                        for stage in stages]
+        advance = _enable_copies(m, [each.w_level for each in queues],
+                                 len(stages) + sum(lane_enables))
+        copies = iter(advance[len(stages):])
+        for stage, enable, count in zip(stages, advance, lane_enables):
             m.d.comb += stage.o.ready.eq(enable)
+            if count:
+                m.d.comb += stage.enables.eq(Cat(next(copies) for _ in range(count)))
         chain = stages[:-1] if self.config.harris else stages
         for upstream, downstream in zip(chain, chain[1:]):
             m.d.comb += [downstream.i.valid.eq(upstream.o.valid),
