@@ -21,14 +21,19 @@ class FrameEnd(wiring.Component):
     beats only after frame_done, for ever.)
 
     ``done`` is a register, worked out in the cycle before from that cycle's inputs and
-    ``started`` as it will be, and cautious: after a cycle in which a dense beat was taken it
-    is 0 (what the dense stream offers next is not known yet), so an end beat may wait a
-    cycle more than it must. Combinational, the dense queue's output (a block RAM's on
-    iCE40) ran through it into the keypoint handshake and the keypoint list's enables: the
-    IP's critical path on all three iCE40 seeds, 85.4 MHz against 136.2. The register needs
-    the frame's tail to show on the dense stream a cycle before the end beat is offered: the
-    keypoint list reads the frame's last beat from a queue like the dense stream's, written
-    in the same cycle, and sends the end beat a cycle after it reads it.
+    ``started`` as it will be, and cautious: with one frame started and not ended, it is 0
+    after a cycle in which the dense stream offered a beat of that frame, taken or not (what
+    it offers next is not known yet), so an end beat may wait a cycle more than it must.
+    Combinational, the dense queue's output (a block RAM's on iCE40) ran through it into the
+    keypoint handshake and the keypoint list's enables: the IP's critical path on all three
+    iCE40 seeds, 85.4 MHz against 136.2. The register needs the frame's tail to show on the
+    dense stream a cycle before the end beat is offered: the keypoint list reads the frame's
+    last beat from a queue like the dense stream's, written in the same cycle, and sends the
+    end beat a cycle after it reads it. It reads neither the dense stream's ready nor the
+    count with the SOF taken now: an SOF taken makes one more frame started, but only with
+    the one frame started already, which an SOF offered is enough to show. Worked out from
+    ``started`` after the SOF taken, the block RAM's SOF went through the count and its
+    comparisons: the IP's critical path on the iCE40 (124.6 MHz, seed 1).
 
     Ports: ``dense_valid`` and ``dense_sof``, the dense stream's valid and the SOF of the beat
     it offers; ``dense_taken``, a dense beat is taken; ``end_taken``, an end beat is taken
@@ -44,11 +49,11 @@ class FrameEnd(wiring.Component):
     def elaborate(self, platform):
         m = Module()
         started = Signal(range(self.frames + 1))
-        after = Signal.like(started)        # started in the next cycle
-        m.d.comb += after.eq(started + (self.dense_taken & self.dense_sof) - self.end_taken)
+        ending = Signal.like(started)       # started in the next cycle, but for an SOF taken
+        m.d.comb += ending.eq(started - self.end_taken)
         m.d.sync += [
-            started.eq(after),
-            self.done.eq((after > 1) | (after == 1) & ~self.dense_taken
-                         & (~self.dense_valid | self.dense_sof)),
+            started.eq(ending + (self.dense_taken & self.dense_sof)),
+            # (A beat taken is a beat offered: with ending 1 and no SOF, done is 0 either way.)
+            self.done.eq((ending > 1) | (ending == 1) & (self.dense_sof | ~self.dense_valid)),
         ]
         return m
