@@ -137,11 +137,14 @@ def test_lanes_with_enables_of_their_own_stall_apart():
 
 
 def test_only_the_max_threshold_score_at_several_lanes_has_enables_per_lane():
-    """The candidate stage's enables (ProcessorConfig.candidate_enables) where they were
-    measured to gain; every other processor's stages are as they were, so its Verilog is."""
+    """The per-lane stages' enables (ProcessorConfig.lane_enables) where they were measured
+    to gain; every other processor's stages are as they were, so its Verilog is."""
     def enables(**options):
-        config = ProcessorConfig.create(max_width=32, max_height=16, **options)
-        return config.stages()["candidate"][1].get("enable_per_lane", False)
+        stages = ProcessorConfig.create(max_width=32, max_height=16, **options).stages()
+        both = {stages[name][1].get("enable_per_lane", False)
+                for name in ("thresholder", "candidate")}
+        assert len(both) == 1
+        return both.pop()
 
     assert enables(preset="opencv", lanes=2) and enables(score="max-threshold", lanes=8)
     assert not enables(preset="opencv") and not enables(preset="kraft2008", lanes=8)

@@ -175,11 +175,12 @@ class ProcessorConfig:
         return self.lanes > 1 or self.registered_rams
 
     @property
-    def candidate_enables(self):
-        """The candidate stage's enables: one a lane with the max-threshold score at several
-        lanes, whose arc minima hold more than twice the flip-flops a lane of the SAD score's
-        (docs/architecture.md, "Output queue and the stall rule", has the figures); else none
-        of its own (the keyword left out, so that the other processors' Verilog is as it
+    def lane_enables(self):
+        """The per-lane stages' enables (the thresholder's and the candidate stage's): one a
+        lane with the max-threshold score at several lanes, whose pipeline placement spreads
+        wider (its arc minima hold more than twice the flip-flops a lane of the SAD score's;
+        docs/architecture.md, "Output queue and the stall rule", has the figures); else one
+        a stage (the keyword left out, so that the other processors' Verilog is as it
         was)."""
         return {"enable_per_lane": True} \
             if self.lanes > 1 and self.options.score == "max-threshold" else {}
@@ -222,10 +223,11 @@ class ProcessorConfig:
         return {
             **front,
             "window": (Window, dict(max_width=self.max_width, lanes=lanes, **rams, **route)),
-            "thresholder": (PerLane, dict(stage=Thresholder, lanes=lanes, **route)),
+            "thresholder": (PerLane, dict(stage=Thresholder, lanes=lanes, **route,
+                                          **self.lane_enables)),
             "candidate": (PerLane, dict(stage=Candidate, lanes=lanes, score=options.score,
                                         arc_length=options.arc_length,
-                                        **self.candidate_enables)),
+                                        **self.lane_enables)),
             "nms": (NonMaxSuppression, dict(size=options.nms, ties=options.nms_ties,
                                             score=options.score, max_width=self.max_width,
                                             lanes=lanes, ecp5_block_rams=self.ecp5_block_rams,
