@@ -383,13 +383,15 @@ class FastProcessor(wiring.Component):
         # stage whose lanes stall apart (PerLane's enable_per_lane) takes a copy a lane.
         lane_enables = [len(stage.enables) if hasattr(stage, "enables") else 0
                         for stage in stages]
-        advance = _enable_copies(m, [each.w_level for each in queues],
-                                 len(stages) + sum(lane_enables))
-        copies = iter(advance[len(stages):])
+        copies = _enable_copies(m, [each.w_level for each in queues],
+                                len(stages) + sum(lane_enables))
+        # The stages' copies first, so that a processor without lanes of their own has the
+        # names it had; then the lanes'.
+        advance, lane_copies = copies[:len(stages)], iter(copies[len(stages):])
         for stage, enable, count in zip(stages, advance, lane_enables):
             m.d.comb += stage.o.ready.eq(enable)
             if count:
-                m.d.comb += stage.enables.eq(Cat(next(copies) for _ in range(count)))
+                m.d.comb += stage.enables.eq(Cat(next(lane_copies) for _ in range(count)))
         chain = stages[:-1] if self.config.harris else stages
         for upstream, downstream in zip(chain, chain[1:]):
             m.d.comb += [downstream.i.valid.eq(upstream.o.valid),
