@@ -95,8 +95,7 @@ GRID_MAX_PER_CELL = 4
 LANE_RUNS = (
     *(LaneRun("kraft2008", "ice40-hx8k", lanes, 512) for lanes in (1, 2, 4)),
     *(LaneRun("kraft2008", "ecp5-85k", lanes, 1024) for lanes in (1, 2, 4, 8, 16)),
-    # router1 is slow to route it (docs/architecture.md, "nextpnr's router").
-    LaneRun("opencv", "ecp5-85k", 8, 1024, "processor", "router2"),
+    LaneRun("opencv", "ecp5-85k", 8, 1024),
     LaneRun("kraft2008", "ice40-hx8k", 1, 512, "ip"),
     LaneRun("kraft2008", "ecp5-85k", 1, 1024, "ip"),
     # The prefilter's cost, beside the 1-lane processors above.
