@@ -131,6 +131,7 @@ def test_width_not_a_multiple_of_lanes_is_counted():
     (dict(lanes=4, max_width=30), "max_width must be a multiple of lanes (4), not 30"),
     (dict(registered_rams=1), "registered_rams must be True or False, not 1"),
     (dict(keypoints="yes"), "keypoints must be True or False, not 'yes'"),
+    (dict(sizes_checked=0), "sizes_checked must be True or False, not 0"),
 ])
 def test_lanes_parameters(options, message):
     assert construction_error(ProcessorConfig.create, **options) == (ValueError, message)

@@ -80,7 +80,8 @@ def test_latency_for_takes_the_constructors_keywords(stage):
     assert _keywords(stage.latency_for) == _keywords(stage.__init__)
 
 
-@pytest.mark.parametrize("options", [dict(), dict(preset="opencv", lanes=2), dict(nms=0)],
+@pytest.mark.parametrize("options", [dict(), dict(preset="opencv", lanes=2), dict(nms=0),
+                                     dict(sizes_checked=True)],
                          ids=lambda options: str(options) or "{}")
 def test_a_misspelt_keyword_is_a_type_error(options):
     """No latency_for swallows a keyword it does not know: a misspelt one would otherwise

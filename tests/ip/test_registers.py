@@ -138,3 +138,12 @@ def test_the_map_checks_itself(build, message):
     with pytest.raises(ValueError) as error:
         build()
     assert str(error.value) == message
+
+
+@pytest.mark.parametrize("config", CONFIGS, ids=("1 lane", "4 lanes"))
+def test_the_sizes_out_of_reset_are_ones_the_processor_takes(config):
+    """The IP's processor leaves out its own size check (ProcessorConfig.sizes_checked): the
+    slave refuses a WIDTH or HEIGHT that does not fit, and what the registers hold out of reset
+    must fit too."""
+    resets = {register.name: register.reset for register in register_map(config)}
+    config.check_frame(resets["WIDTH"], resets["HEIGHT"])

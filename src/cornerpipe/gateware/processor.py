@@ -94,12 +94,16 @@ class ProcessorConfig:
     #: The Harris sums of each keypoint on the keypoint list (stages.harris.HarrisSums, beside
     #: the window, with line buffers of its own): needs the keypoint list and an NMS.
     harris: bool = False
+    #: The runtime ``width`` and ``height`` always fit, checked by whoever drives them (the IP
+    #: core's register slave refuses a WIDTH or HEIGHT that does not): FrameSync leaves its
+    #: size check out, and never counts a frame for its size.
+    sizes_checked: bool = False
 
     @classmethod
     def create(cls, *, max_width=512, max_height=4096, options=None,
                preset=spec.DEFAULT_PRESET, arc_length=None, score=None, nms=None, nms_ties=None,
                prefilter=None, lanes=1, registered_rams=False, keypoints=True,
-               ecp5_block_rams=False, grid_max_per_cell=0, harris=False):
+               ecp5_block_rams=False, grid_max_per_cell=0, harris=False, sizes_checked=False):
         """The checked configuration. ``options`` (a :class:`~cornerpipe.spec.DetectorOptions`,
         checked when it was made) gives the detector options at once, instead of ``preset``
         and its overrides."""
@@ -115,7 +119,8 @@ class ProcessorConfig:
                                        arc_length=arc_length, score=score, nms=nms,
                                        nms_ties=nms_ties, prefilter=prefilter)
         for name, value in (("registered_rams", registered_rams), ("keypoints", keypoints),
-                            ("ecp5_block_rams", ecp5_block_rams), ("harris", harris)):
+                            ("ecp5_block_rams", ecp5_block_rams), ("harris", harris),
+                            ("sizes_checked", sizes_checked)):
             if not isinstance(value, bool):
                 raise ValueError(f"{name} must be True or False, not {value!r}")
         if ecp5_block_rams and not registered_rams:
@@ -131,7 +136,7 @@ class ProcessorConfig:
                                                 "(the 9 x 9 neighbourhood must have arrived by "
                                                 "the time a pixel leaves the NMS)")
         return cls(max_width, max_height, options, lanes, registered_rams, keypoints,
-                   ecp5_block_rams, grid_max_per_cell, harris)
+                   ecp5_block_rams, grid_max_per_cell, harris, sizes_checked)
 
     def check_frame(self, width, height):
         """Reject a frame size this processor does not take (it would count the frame as
@@ -216,6 +221,8 @@ class ProcessorConfig:
         # were prefilters: the same Verilog.
         front = {"framesync": (FrameSync, dict(
             max_width=self.max_width, max_height=self.max_height, lag=self.lag, lanes=lanes))}
+        if self.sizes_checked:
+            front["framesync"][1]["sizes_checked"] = True
         if options.prefilter is not None:
             front["framesync"][1]["prefilter_radius"] = self.prefilter_radius
             front["prefilter"] = (Prefilter, dict(name=options.prefilter,

@@ -2,6 +2,8 @@
 out, AXI4-Lite registers and an interrupt, with the port names that vendor tools infer
 interfaces from."""
 
+from dataclasses import replace
+
 from amaranth.hdl import (
     C,
     Cat,
@@ -155,7 +157,10 @@ class FastIP(wiring.Component):
         m.d.comb += [datapath_domain.clk.eq(ClockSignal("sync")),
                      datapath_domain.rst.eq(datapath_reset)]
         m.submodules.datapath = DomainRenamer("datapath")(datapath)
-        datapath.submodules.processor = processor = FastProcessor(config)
+        # WIDTH and HEIGHT always fit (register_checks refuses the others, and their resets
+        # are MAX_WIDTH and MAX_HEIGHT), so the processor leaves out its own check of them.
+        datapath.submodules.processor = processor = FastProcessor(
+            replace(config, sizes_checked=True))
         datapath.submodules.cap = cap = KeypointCap(processor.keypoints.payload.shape())
         # MAX_KEYPOINTS, and whether it is nonzero (0 is no cap), are queued at each SOF and
         # leave with the frame's end beat: a frame's first keypoints may leave after the next

@@ -34,7 +34,9 @@ class FrameSync(wiring.Component):
     size so that the output stays a well-formed frame, and then input is dropped until the
     next SOF. So is an SOF that arrives while
     ``width``/``height`` are out of range (or ``width`` is not a multiple of ``lanes``), and a
-    run of beats outside any frame.
+    run of beats outside any frame; with ``sizes_checked``, whoever drives ``width`` and
+    ``height`` has checked them (the IP core's register slave refuses a size that does not
+    fit), and the stage leaves its check of them out.
 
     A frame takes ``threshold``, ``width`` and ``height`` as they were in the cycle before its
     SOF is taken, whatever they are in any other cycle (docs/spec.md, "Runtime inputs"; they
@@ -48,11 +50,14 @@ class FrameSync(wiring.Component):
     """
 
     @staticmethod
-    def latency_for(*, max_width, max_height, lag, lanes=1, prefilter_radius=0):
+    def latency_for(*, max_width, max_height, lag, lanes=1, prefilter_radius=0,
+                    sizes_checked=False):
         return 1
 
-    def __init__(self, *, max_width, max_height, lag, lanes=1, prefilter_radius=0):
+    def __init__(self, *, max_width, max_height, lag, lanes=1, prefilter_radius=0,
+                 sizes_checked=False):
         self.max_width = max_width
+        self.sizes_checked = sizes_checked
         self.max_height = max_height
         self.lanes = lanes
         self.lag = lag
@@ -201,15 +206,16 @@ class FrameSync(wiring.Component):
         settings_threshold = Signal.like(self.threshold, reset_less=True)
         width = Signal.like(self.width, reset_less=True)
         height = Signal.like(self.height, reset_less=True)
+        m.d.sync += [settings_threshold.eq(self.threshold), width.eq(self.width),
+                     height.eq(self.height)]
+        if self.sizes_checked:
+            return settings_threshold, width, height, C(1)
         geometry_ok = Signal(reset_less=True)
         # The height's two tests are height_fits()'s, written into one chain of ANDs with the
         # width's (yosys maps another grouping of the same gates differently).
-        m.d.sync += [
-            settings_threshold.eq(self.threshold), width.eq(self.width),
-            height.eq(self.height),
-            geometry_ok.eq(width_fits(self.width, lanes=self.lanes, max_width=self.max_width)
-                           & (self.height >= MIN_SIZE) & (self.height <= self.max_height)),
-        ]
+        m.d.sync += geometry_ok.eq(
+            width_fits(self.width, lanes=self.lanes, max_width=self.max_width)
+            & (self.height >= MIN_SIZE) & (self.height <= self.max_height))
         return settings_threshold, width, height, geometry_ok
 
     def _tag(self, m, tags, newest, centre, out, frame_ends):
