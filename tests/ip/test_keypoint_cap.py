@@ -26,8 +26,9 @@ def frame(corners):
 
 def run_cap(frames, limit, stalls=0.3, seed=1, waits_for_valid=False):
     """(what left the cap, the number of cycles ``dropped`` was high). ``limit``: one for
-    every frame, or a list of one per frame, each set in the cycle its frame's first beat is
-    offered, as the IP's queue of caps may change at the end beat of the frame before.
+    every frame, or a list of one per frame, each set (with ``last`` and ``capped``, as the
+    IP queues them) in the cycle its frame's first beat is offered, as the IP's queue of caps
+    may change at the end beat of the frame before.
     ``waits_for_valid``: the reader raises its ready only in the cycle after it saw
     ``o.valid``, as an AXI4-Stream slave may."""
     dut = KeypointCap(LAYOUT)
@@ -42,6 +43,7 @@ def run_cap(frames, limit, stalls=0.3, seed=1, waits_for_valid=False):
         for beat, frame_limit in beats:
             if frame_limit is not None:
                 ctx.set(dut.limit, frame_limit)
+                ctx.set(dut.last, (frame_limit - 1) % (1 << len(dut.last)))
                 ctx.set(dut.capped, frame_limit != 0)
             while rng.random() < stalls:
                 ctx.set(dut.i.valid, 0)

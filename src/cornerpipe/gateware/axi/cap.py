@@ -1,6 +1,6 @@
 """The per-frame cap on the keypoint list."""
 
-from amaranth.hdl import Module, Mux, Shape, Signal
+from amaranth.hdl import Module, Shape, Signal
 from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -12,8 +12,9 @@ class KeypointCap(wiring.Component):
     from ``i`` to ``o`` and drops the rest, then the frame's end beat, its ``count`` replaced
     by the number of keypoints sent; with ``capped`` 0 it passes them all.
 
-    ``limit`` and ``capped`` must be the frame's own while any of the frame's beats is at the
-    input (the IP queues MAX_KEYPOINTS and whether it is nonzero at each SOF, until the
+    ``limit``, ``last`` (``limit - 1``, the count of the last keypoint that passes) and
+    ``capped`` must be the frame's own while any of the frame's beats is at the input (the IP
+    queues MAX_KEYPOINTS, MAX_KEYPOINTS - 1 and whether it is nonzero at each SOF, until the
     frame's end beat has left). ``dropped`` is 1 in each cycle a keypoint is dropped. A
     dropped beat is taken whatever ``o.ready`` says, so the cap never holds the processor
     back, and a reader that waits for ``o.valid`` before it raises ``o.ready`` (as AXI4-Stream
@@ -25,17 +26,19 @@ class KeypointCap(wiring.Component):
     beat's count is the frame's keypoints, of which ``limit`` were sent if any was dropped.
     Whether the beat at the input has reached the limit is a flag worked out a cycle ahead:
     when a keypoint is taken, the next one's count is ``count + 1``, so the flag is raised
-    where ``count`` equals ``limit - 1`` (a register too, as ``limit`` holds for the frame),
-    and it stays up for the rest of the frame; for a frame's first keypoint the test is
-    ``limit`` == 1, so a limit set just before its frame counts from its first keypoint. An
-    end beat lowers the flag: the next frame's first count is 0, which reaches no limit that
-    caps (``capped`` 1 needs ``limit`` >= 1; the IP's ``capped`` is MAX_KEYPOINTS != 0).
+    where ``count`` equals ``last``, and it stays up for the rest of the frame. An end beat
+    lowers the flag: the next frame's first count is 0, which reaches no limit that caps
+    (``capped`` 1 needs ``limit`` >= 1; the IP's ``capped`` is MAX_KEYPOINTS != 0).
 
     In the handshake, the count and the limit through their equality into the keypoint
     list's enables were the IP's critical path on the ECP5 (192.2 MHz, against the bare
     processor's 252.7); ``count + 1`` compared with ``limit`` into the flag was still 5.2 ns
-    of carry chain and equality. ``limit - 1`` costs a carry chain, paid for by the registers
-    the cap no longer has (a count of the keypoints sent and a second flag).
+    of carry chain and equality. With ``last`` worked out in the cap, a cycle late, a frame's
+    first keypoint needed a test of its own (``limit`` == 1) and a register saying which test
+    applies, and the limit's queue register through that test into the flag was the IP's
+    critical path on the ECP5 (4.3 and 4.1 ns, seeds 1 and 2). ``last`` from the queue is a
+    register the flag's equality reads directly, for 16 LUTs fewer on the iCE40; the flag's
+    path, now the keypoint list's count through the equality, stays as long on the ECP5.
 
     Latency: none, ``o`` is ``i`` gated; ``i.ready`` depends on ``o.ready``.
     """
@@ -45,6 +48,7 @@ class KeypointCap(wiring.Component):
             "i": In(stream.Signature(layout)),
             "o": Out(stream.Signature(layout)),
             "limit": In(Shape.cast(layout["count"].shape).width),
+            "last": In(Shape.cast(layout["count"].shape).width),
             "capped": In(1),
             "dropped": Out(1),
         })
@@ -53,11 +57,6 @@ class KeypointCap(wiring.Component):
         m = Module()
         end = self.i.payload.end
         count = self.i.payload.count
-        limit_before = Signal.like(self.limit)   # limit - 1, a cycle late
-        m.d.sync += limit_before.eq(self.limit - 1)
-        # A keypoint of this frame has been taken: for a keypoint beat that is count != 0,
-        # kept as a register so that no zero test of the count joins the flag's path.
-        listing = Signal()
         over = Signal()       # the beat at the input has count >= limit
         dropping = self.capped & over
         passes = end | ~dropping
@@ -70,11 +69,5 @@ class KeypointCap(wiring.Component):
         with m.If(end & dropping):
             m.d.comb += self.o.payload.count.eq(self.limit)
         with m.If(self.i.valid & self.i.ready):
-            with m.If(end):
-                m.d.sync += [listing.eq(0), over.eq(0)]
-            with m.Else():
-                m.d.sync += [
-                    listing.eq(1),
-                    over.eq(over | Mux(listing, count == limit_before, self.limit == 1)),
-                ]
+            m.d.sync += over.eq(~end & (over | (count == self.last)))
         return m

@@ -162,15 +162,16 @@ class FastIP(wiring.Component):
         datapath.submodules.processor = processor = FastProcessor(
             replace(config, sizes_checked=True))
         datapath.submodules.cap = cap = KeypointCap(processor.keypoints.payload.shape())
-        # MAX_KEYPOINTS, and whether it is nonzero (0 is no cap), are queued at each SOF and
-        # leave with the frame's end beat: a frame's first keypoints may leave after the next
-        # frame's SOF has been taken. The queue's head is a register (the buffered FIFO's),
-        # not a LUT RAM's read, so that the cap's test is an equality of two registers (the
-        # RAM's output through the cap's test was the IP's critical path on ECP5). A frame's
-        # first keypoint comes lines after its SOF, so the cycle the register adds to an empty
-        # queue is never waited for.
-        datapath.submodules.limits = limits = SyncFIFOBuffered(width=len(cap.limit) + 1,
+        # MAX_KEYPOINTS, MAX_KEYPOINTS - 1 and whether it is nonzero (0 is no cap) are queued
+        # at each SOF and leave with the frame's end beat: a frame's first keypoints may leave
+        # after the next frame's SOF has been taken. The queue's head is a register (the
+        # buffered FIFO's), not a LUT RAM's read, so that the cap's test is an equality of two
+        # registers (the RAM's output through the cap's test was the IP's critical path on
+        # ECP5). A frame's first keypoint comes lines after its SOF, so the cycle the register
+        # adds to an empty queue is never waited for.
+        datapath.submodules.limits = limits = SyncFIFOBuffered(width=2 * len(cap.limit) + 1,
                                                                depth=FRAMES_IN_FLIGHT)
+        limit, last = Signal.like(cap.limit), Signal.like(cap.last)
         enable = regs.control.enable
         # The input is taken while enabled and the limits' queue has room, decided a cycle
         # ahead from the queue's level after this cycle's SOF and end beat, so that the
@@ -187,7 +188,9 @@ class FastIP(wiring.Component):
             video.payload.sof.eq(self.s_axis_video_tuser),
             video.payload.eol.eq(self.s_axis_video_tlast),
             limits.w_en.eq(video.valid & video.ready & video.payload.sof),
-            limits.w_data.eq(Cat(regs.max_keypoints.value, regs.max_keypoints.value != 0)),
+            limit.eq(regs.max_keypoints.value),
+            last.eq(regs.max_keypoints.value - 1),
+            limits.w_data.eq(Cat(limit, last, regs.max_keypoints.value != 0)),
             processor.threshold.eq(regs.threshold.value),
             processor.width.eq(regs.width.value),
             processor.height.eq(regs.height.value),
@@ -223,7 +226,7 @@ class FastIP(wiring.Component):
             frame_end.end_taken.eq(end_sent),
         ]
         datapath.d.comb += [
-            Cat(cap.limit, cap.capped).eq(limits.r_data),
+            Cat(cap.limit, cap.last, cap.capped).eq(limits.r_data),
             limits.r_en.eq(end_sent),
             self.m_axis_keypoints_tvalid.eq(cap.o.valid & passes & ~held),
             cap.o.ready.eq(self.m_axis_keypoints_tready & passes),
