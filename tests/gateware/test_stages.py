@@ -11,6 +11,7 @@ import random
 
 import numpy as np
 import pytest
+from amaranth.hdl import Module
 from amaranth.lib import data
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -57,8 +58,20 @@ def run_traffic(dut, beats, gaps, stalls, seed, before=None, ready_follows=True,
     unless told otherwise."""
     source = StreamSource(dut.i, beats, pause=pauses(gaps, seed), seed=seed, before=before)
     sink = StreamSink(dut.o, pause=pauses(stalls, seed + 1), after=source)
-    return run_bench(dut, source, sink, errors=errors,
+    return run_bench(dut, source, sink, errors=errors, top=_with_lane_enables(dut),
                      checks=[stall_rule(dut)] if ready_follows else ())
+
+
+def _with_lane_enables(dut):
+    """None for most stages; for one whose lanes stall on enables of their own (PerLane's
+    ``enable_per_lane``), ``dut`` with every one of them driven by ``o.ready``, as the
+    processor's copies of its enable are."""
+    if not hasattr(dut, "enables"):
+        return None
+    m = Module()
+    m.submodules.dut = dut
+    m.d.comb += dut.enables.eq(dut.o.ready.replicate(len(dut.enables)))
+    return m
 
 
 def run_stage(dut, beats, traffic, seed=0, paired=None, **options):
