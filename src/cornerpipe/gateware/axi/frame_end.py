@@ -29,11 +29,11 @@ class FrameEnd(wiring.Component):
     iCE40 seeds, 85.4 MHz against 136.2. The register needs the frame's tail to show on the
     dense stream a cycle before the end beat is offered: the keypoint list reads the frame's
     last beat from a queue like the dense stream's, written in the same cycle, and sends the
-    end beat a cycle after it reads it. It reads neither the dense stream's ready nor the
-    count with the SOF taken now: an SOF taken makes one more frame started, but only with
-    the one frame started already, which an SOF offered is enough to show. Worked out from
-    ``started`` after the SOF taken, the block RAM's SOF went through the count and its
-    comparisons: the IP's critical path on the iCE40 (124.6 MHz, seed 1).
+    end beat a cycle after it reads it. ``done`` reads neither the dense stream's ready nor
+    the count with this cycle's SOF in it: with one frame started, an SOF offered, taken or
+    not, already shows that the frame's dense beats are out. Worked out from the count with
+    the SOF in it, the block RAM's SOF went through that sum and its comparisons: the IP's
+    critical path on the iCE40 (124.6 MHz, seed 1).
 
     Ports: ``dense_valid`` and ``dense_sof``, the dense stream's valid and the SOF of the beat
     it offers; ``dense_taken``, a dense beat is taken; ``end_taken``, an end beat is taken

@@ -57,10 +57,10 @@ class FrameSync(wiring.Component):
     def __init__(self, *, max_width, max_height, lag, lanes=1, prefilter_radius=0,
                  sizes_checked=False):
         self.max_width = max_width
-        self.sizes_checked = sizes_checked
         self.max_height = max_height
         self.lanes = lanes
         self.lag = lag
+        self.sizes_checked = sizes_checked
         # A prefilter before the window puts the window's newest pixels prefilter_radius
         # lines and beats_behind(prefilter_radius) beats behind this stage's, and its centres
         # with them; the border grows by that radius (docs/spec.md, "Prefilter").
