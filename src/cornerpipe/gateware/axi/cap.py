@@ -1,6 +1,6 @@
 """The per-frame cap on the keypoint list."""
 
-from amaranth.hdl import Module, Shape, Signal
+from amaranth.hdl import Module, Mux, Shape, Signal
 from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -68,6 +68,11 @@ class KeypointCap(wiring.Component):
         ]
         with m.If(end & dropping):
             m.d.comb += self.o.payload.count.eq(self.limit)
-        with m.If(self.i.valid & self.i.ready):
-            m.d.sync += over.eq(~end & (over | (count == self.last)))
+        # The flag's next value with the equality one gate from the register: while the flag
+        # is up only an end beat taken lowers it, and while it is down every beat passes, so
+        # a beat is taken when the reader takes it, and the flag rises on a keypoint whose
+        # count is ``last``. (As ``If(i.valid & i.ready)``, the handshake's terms came after
+        # the equality, the IP's critical path on the ECP5.)
+        moves = self.i.valid & self.o.ready
+        m.d.sync += over.eq(Mux(over, ~(end & moves), moves & ~end & (count == self.last)))
         return m
