@@ -167,30 +167,48 @@ class FastIP(wiring.Component):
         # after the next frame's SOF has been taken. The queue's head is a register (the
         # buffered FIFO's), not a LUT RAM's read, so that the cap's test is an equality of two
         # registers (the RAM's output through the cap's test was the IP's critical path on
-        # ECP5). A frame's first keypoint comes lines after its SOF, so the cycle the register
-        # adds to an empty queue is never waited for.
+        # ECP5). A frame's first keypoint, and its end beat, come lines after its SOF, so the
+        # cycles that register and the write's (below) add are never waited for.
         datapath.submodules.limits = limits = SyncFIFOBuffered(width=2 * len(cap.limit) + 1,
                                                                depth=FRAMES_IN_FLIGHT)
         limit, last = Signal.like(cap.limit), Signal.like(cap.last)
         enable = regs.control.enable
-        # The input is taken while enabled and the limits' queue has room, decided a cycle
-        # ahead from the queue's level after this cycle's SOF and end beat, so that the
-        # processor's input valid, which enables much of its front end, is one gate of a
-        # register and the port.
+        # A frame's limits go into the queue a cycle after its SOF is taken, from registers
+        # that hold them as they were in the SOF's cycle, so that the SOF's handshake (the
+        # processor's ready among it) runs into two registers and not into the queue's
+        # pointers, level and enables.
+        sof_taken = Signal()
+        queued = Signal()
+        queued_limits = Signal.like(limits.w_data, reset_less=True)
+        datapath.d.sync += [queued.eq(sof_taken),
+                            queued_limits.eq(Cat(limit, last, regs.max_keypoints.value != 0))]
+        # The input is taken while enabled and the limits' queue has room for one more
+        # frame, decided a cycle ahead, so that the processor's input valid, which enables
+        # much of its front end, is one gate of a register and the port. The frames held are
+        # a sum of registers; this cycle's SOF and end beat, handshakes that come late in the
+        # cycle, meet it in one gate and in no carry chain (the end beat's through one was the
+        # IP's critical path on the ECP5).
         taking = Signal()
         video = processor.i
-        level_after = limits.level + limits.w_en - limits.r_en
-        datapath.d.sync += taking.eq(enable & (level_after < FRAMES_IN_FLIGHT))
+        held_frames = Signal(range(FRAMES_IN_FLIGHT + 2))
+        datapath.d.comb += held_frames.eq(limits.level + queued)
+        room = Signal()
+        ending = limits.r_en
+        datapath.d.comb += room.eq((held_frames < FRAMES_IN_FLIGHT - 1)
+                                   | (held_frames == FRAMES_IN_FLIGHT - 1) & (~sof_taken | ending)
+                                   | (held_frames == FRAMES_IN_FLIGHT) & ~sof_taken & ending)
+        datapath.d.sync += taking.eq(enable & room)
         datapath.d.comb += [
             video.valid.eq(self.s_axis_video_tvalid & taking),
             self.s_axis_video_tready.eq(video.ready & taking & ~held),
             video.payload.pixels.as_value().eq(self.s_axis_video_tdata),
             video.payload.sof.eq(self.s_axis_video_tuser),
             video.payload.eol.eq(self.s_axis_video_tlast),
-            limits.w_en.eq(video.valid & video.ready & video.payload.sof),
+            sof_taken.eq(video.valid & video.ready & video.payload.sof),
+            limits.w_en.eq(queued),
+            limits.w_data.eq(queued_limits),
             limit.eq(regs.max_keypoints.value),
             last.eq(regs.max_keypoints.value - 1),
-            limits.w_data.eq(Cat(limit, last, regs.max_keypoints.value != 0)),
             processor.threshold.eq(regs.threshold.value),
             processor.width.eq(regs.width.value),
             processor.height.eq(regs.height.value),
@@ -255,14 +273,19 @@ class FastIP(wiring.Component):
             regs.errors.value.eq(processor.errors),
             regs.status.busy.eq(limits.r_rdy),
             regs.status.waiting_for_sof.eq(enable & ~limits.r_rdy),
-            # (No event while held: the stream side's state is the interrupted frame's.)
-            # The events reach the register slave, which the stream side's reset leaves as
-            # it is: none while held.
-            regs.irq_status_set.frame_done.eq(end_sent & ~held),
-            regs.irq_status_set.malformed.eq((processor.errors[0] != errors_parity) & ~held),
-            regs.irq_status_set.dropped.eq(cap.dropped & ~held),
             self.irq.eq((regs.irq_status.as_value() & regs.irq_enable.as_value()).any()),
         ]
+        # The events reach the register slave, which the stream side's reset leaves as it is:
+        # none while held (the stream side's state is then the interrupted frame's). They
+        # set IRQ_STATUS a cycle after they happen, from a register, so that the keypoint
+        # handshake's end beat (and FrameEnd's done in it) is not a path into IRQ_STATUS.
+        events = Signal.like(regs.irq_status_set)
+        m.d.sync += [
+            events.frame_done.eq(end_sent & ~held),
+            events.malformed.eq((processor.errors[0] != errors_parity) & ~held),
+            events.dropped.eq(cap.dropped & ~held),
+        ]
+        m.d.comb += regs.irq_status_set.eq(events)
         return m
 
 

@@ -98,7 +98,6 @@ class AxiLiteRegisters(wiring.Component):
         # in; the write is then checked, made and answered from those registers. Neither is
         # taken again before the answer has gone.
         aw_held, w_held = Signal(), Signal()
-        address = Signal(ADDRESS_BITS)
         wdata = Signal(DATA_BITS)
         whole = Signal()               # all four byte strobes were set
         # The answers are registers, gated by the reset: a register alone would still be
@@ -108,29 +107,33 @@ class AxiLiteRegisters(wiring.Component):
                      self.rvalid.eq(rvalid & ~ResetSignal()),
                      self.awready.eq(~aw_held & ~bvalid),
                      self.wready.eq(~w_held & ~bvalid)]
+        # Which register the address names, and whether the data fits each register, are
+        # worked out as they are taken, so that the write itself waits for neither.
+        writable = [register for register in self.registers if register.access != "ro"]
+        aligned = Signal()
+        named = {register.name: Signal(name=f"{_port(register)}_named")
+                 for register in writable}
+        fits = {register.name: Signal(name=f"{_port(register)}_fits") for register in writable}
         with m.If(self.awvalid & self.awready):
-            m.d.sync += [aw_held.eq(1), address.eq(self.awaddr)]
-        # Whether the data fits each register is worked out as they are taken, so that the
-        # write itself waits for no check.
-        fits = {register.name: Signal(name=f"{_port(register)}_fits")
-                for register in self.registers if register.access != "ro"}
+            m.d.sync += [aw_held.eq(1), aligned.eq(self.awaddr[:2] == 0)]
+            for register in writable:
+                m.d.sync += named[register.name].eq(self.awaddr[2:] == register.offset >> 2)
         with m.If(self.wvalid & self.wready):
             m.d.sync += [w_held.eq(1), wdata.eq(self.wdata), whole.eq(self.wstrb.all())]
-            for register in self.registers:
-                if register.name in fits:
-                    m.d.sync += fits[register.name].eq(self._fits(register, self.wdata))
+            for register in writable:
+                m.d.sync += fits[register.name].eq(self._fits(register, self.wdata))
         with m.If(self.bvalid & self.bready):
             m.d.sync += bvalid.eq(0)
-        write = aw_held & w_held & whole & (address[:2] == 0)
+        write = aw_held & w_held & whole & aligned
         with m.If(aw_held & w_held):
             m.d.sync += [aw_held.eq(0), w_held.eq(0), bvalid.eq(1),
                          self.bresp.eq(SLVERR)]
 
         # A register holds only its fields' bits: the others are never written, so they stay
         # 0 and synthesis keeps no flip-flop (and no logic reading one) for them.
-        for register in self.registers:
+        for register in writable:
             port = getattr(self, _port(register)).as_value()
-            selected = write & (address[2:] == register.offset >> 2)
+            selected = write & named[register.name]
             if register.pulse_mask:
                 m.d.sync += port.eq(port & ~register.pulse_mask)
             if register.access == "rw":
