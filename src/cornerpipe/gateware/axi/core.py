@@ -185,9 +185,9 @@ class FastIP(wiring.Component):
         # The input is taken while enabled and the limits' queue has room for one more
         # frame, decided a cycle ahead, so that the processor's input valid, which enables
         # much of its front end, is one gate of a register and the port. The frames held are
-        # a sum of registers; this cycle's SOF and end beat, handshakes that come late in the
-        # cycle, meet it in one gate and in no carry chain (the end beat's through one was the
-        # IP's critical path on the ECP5).
+        # a sum of registers; this cycle's SOF, a handshake that comes late in the cycle, meets
+        # it in one gate and in no carry chain (the end beat's handshake through one was the
+        # IP's critical path on the ECP5; the queue is read from a register now, below).
         taking = Signal()
         video = processor.i
         held_frames = Signal(range(FRAMES_IN_FLIGHT + 2))
@@ -230,13 +230,21 @@ class FastIP(wiring.Component):
             self.m_axis_dense_tlast.eq(dense.payload[lanes - 1].eol),
         ]
 
-        wiring.connect(datapath, processor.keypoints, cap.i)
+        # A frame's limits leave the queue the cycle after its end beat, from a register (the
+        # end beat's handshake into the queue's read was the IP's critical path on the iCE40);
+        # in that cycle the queue's head is still that frame's, so no keypoint moves.
+        popped = Signal()
+        keypoints = processor.keypoints
+        datapath.d.comb += [cap.i.valid.eq(keypoints.valid & ~popped),
+                            cap.i.payload.eq(keypoints.payload),
+                            keypoints.ready.eq(cap.i.ready & ~popped)]
         keypoint = cap.o.payload
         # frame_done (the end beat, IRQ_STATUS, irq) means the whole frame is out: the end
         # beat waits until the frame's last dense beat has been taken.
         datapath.submodules.frame_end = frame_end = FrameEnd(FRAMES_IN_FLIGHT)
         passes = ~keypoint.end | frame_end.done
         end_sent = cap.o.valid & cap.o.ready & keypoint.end
+        datapath.d.sync += popped.eq(end_sent)
         datapath.d.comb += [
             frame_end.dense_valid.eq(dense.valid),
             frame_end.dense_sof.eq(dense.payload[0].sof),
@@ -245,7 +253,7 @@ class FastIP(wiring.Component):
         ]
         datapath.d.comb += [
             Cat(cap.limit, cap.last, cap.capped).eq(limits.r_data),
-            limits.r_en.eq(end_sent),
+            limits.r_en.eq(popped),
             self.m_axis_keypoints_tvalid.eq(cap.o.valid & passes & ~held),
             cap.o.ready.eq(self.m_axis_keypoints_tready & passes),
             self.m_axis_keypoints_tlast.eq(keypoint.end),
