@@ -30,15 +30,10 @@ class KeypointCap(wiring.Component):
     lowers the flag: the next frame's first count is 0, which reaches no limit that caps
     (``capped`` 1 needs ``limit`` >= 1; the IP's ``capped`` is MAX_KEYPOINTS != 0).
 
-    In the handshake, the count and the limit through their equality into the keypoint
-    list's enables were the IP's critical path on the ECP5 (192.2 MHz, against the bare
-    processor's 252.7); ``count + 1`` compared with ``limit`` into the flag was still 5.2 ns
-    of carry chain and equality. With ``last`` worked out in the cap, a cycle late, a frame's
-    first keypoint needed a test of its own (``limit`` == 1) and a register saying which test
-    applies, and the limit's queue register through that test into the flag was the IP's
-    critical path on the ECP5 (4.3 and 4.1 ns, seeds 1 and 2). ``last`` from the queue is a
-    register the flag's equality reads directly, for 16 LUTs fewer on the iCE40; the flag's
-    path, now the keypoint list's count through the equality, stays as long on the ECP5.
+    The flag keeps the comparison of the count with the limit out of the handshake, and
+    ``last`` comes from the queue as a register, so that the flag's equality reads two
+    registers (docs/ip.md, "Resources and Fmax" and "Where the code argued against the plan",
+    has the placements that chose this).
 
     Latency: none, ``o`` is ``i`` gated; ``i.ready`` depends on ``o.ready``.
     """
@@ -72,7 +67,7 @@ class KeypointCap(wiring.Component):
         # is up only an end beat taken lowers it, and while it is down every beat passes, so
         # a beat is taken when the reader takes it, and the flag rises on a keypoint whose
         # count is ``last``. (As ``If(i.valid & i.ready)``, the handshake's terms came after
-        # the equality, the IP's critical path on the ECP5.)
+        # the equality.)
         moves = self.i.valid & self.o.ready
         m.d.sync += over.eq(Mux(over, ~(end & moves), moves & ~end & (count == self.last)))
         return m

@@ -25,15 +25,15 @@ class FrameEnd(wiring.Component):
     after a cycle in which the dense stream offered a beat of that frame, taken or not (what
     it offers next is not known yet), so an end beat may wait a cycle more than it must.
     Combinational, the dense queue's output (a block RAM's on iCE40) ran through it into the
-    keypoint handshake and the keypoint list's enables: the IP's critical path on all three
-    iCE40 seeds, 85.4 MHz against 136.2. The register needs the frame's tail to show on the
+    keypoint handshake and the keypoint list's enables, the IP's critical path on the iCE40
+    (docs/ip.md). The register needs the frame's tail to show on the
     dense stream a cycle before the end beat is offered: the keypoint list reads the frame's
     last beat from a queue like the dense stream's, written in the same cycle, and sends the
     end beat a cycle after it reads it. ``done`` reads neither the dense stream's ready nor
     the count with this cycle's SOF in it: with one frame started, an SOF offered, taken or
     not, already shows that the frame's dense beats are out. Worked out from the count with
-    the SOF in it, the block RAM's SOF went through that sum and its comparisons: the IP's
-    critical path on the iCE40 (124.6 MHz, seed 1).
+    the SOF in it, the block RAM's SOF went through that sum and its comparisons, again the
+    IP's critical path on the iCE40.
 
     Ports: ``dense_valid`` and ``dense_sof``, the dense stream's valid and the SOF of the beat
     it offers; ``dense_taken``, a dense beat is taken; ``end_taken``, an end beat is taken
