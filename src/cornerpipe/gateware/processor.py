@@ -15,6 +15,7 @@ from .layouts import (
     dense_layout,
     input_layout,
     keypoint_layout,
+    orb_keypoint_layout,
     queued_layout,
 )
 from .pipeline import KEEP, PerLane
@@ -25,6 +26,7 @@ from .stages.harris import HarrisSums
 from .stages.keypoints import KeypointList
 from .stages.line_memory import DP16KD_MAX_DEPTH, in_dp16kd_blocks
 from .stages.nms import NonMaxSuppression
+from .stages.orb_features import OrbFeatures
 from .stages.prefilter import Prefilter
 from .stages.thresholder import Thresholder
 from .stages.window import Window
@@ -54,6 +56,8 @@ GRID_MAX_PER_CELL_LIMIT = 16
 #: Frames whose grid settings are kept: the one in the grid and the next; a third frame's SOF
 #: waits until the first frame's end beat has left the grid.
 GRID_FRAMES = 2
+#: Frames whose settings the ORB unit keeps (an SOF waits for room), as the grid.
+ORB_FRAMES = 2
 
 
 def _check_size(name, value, least, most, why=""):
@@ -98,12 +102,16 @@ class ProcessorConfig:
     #: core's register slave refuses a WIDTH or HEIGHT that does not): FrameSync leaves its
     #: size check out, and never counts a frame for its size.
     sizes_checked: bool = False
+    #: ORB features on the keypoint list (stages.orb_features.OrbFeatures: each keypoint
+    #: inside the runtime ``edge`` with its orientation bin and descriptor): needs ``harris``.
+    orb: bool = False
 
     @classmethod
     def create(cls, *, max_width=512, max_height=4096, options=None,
                preset=spec.DEFAULT_PRESET, arc_length=None, score=None, nms=None, nms_ties=None,
                prefilter=None, lanes=1, registered_rams=False, keypoints=True,
-               ecp5_block_rams=False, grid_max_per_cell=0, harris=False, sizes_checked=False):
+               ecp5_block_rams=False, grid_max_per_cell=0, harris=False, sizes_checked=False,
+               orb=False):
         """The checked configuration. ``options`` (a :class:`~cornerpipe.spec.DetectorOptions`,
         checked when it was made) gives the detector options at once, instead of ``preset``
         and its overrides."""
@@ -120,7 +128,7 @@ class ProcessorConfig:
                                        nms_ties=nms_ties, prefilter=prefilter)
         for name, value in (("registered_rams", registered_rams), ("keypoints", keypoints),
                             ("ecp5_block_rams", ecp5_block_rams), ("harris", harris),
-                            ("sizes_checked", sizes_checked)):
+                            ("sizes_checked", sizes_checked), ("orb", orb)):
             if not isinstance(value, bool):
                 raise ValueError(f"{name} must be True or False, not {value!r}")
         if ecp5_block_rams and not registered_rams:
@@ -135,8 +143,13 @@ class ProcessorConfig:
             raise spec.ParameterError("harris", "needs the keypoint list and an NMS of 3 or 5 "
                                                 "(the 9 x 9 neighbourhood must have arrived by "
                                                 "the time a pixel leaves the NMS)")
+        if orb and not harris:
+            raise spec.ParameterError("orb", "needs harris=True (a feature's response is its "
+                                             "Harris response)")
+        if orb and grid_max_per_cell:
+            raise spec.ParameterError("orb", "cannot be combined with a grid yet")
         return cls(max_width, max_height, options, lanes, registered_rams, keypoints,
-                   ecp5_block_rams, grid_max_per_cell, harris, sizes_checked)
+                   ecp5_block_rams, grid_max_per_cell, harris, sizes_checked, orb)
 
     def check_frame(self, width, height):
         """Reject a frame size this processor does not take (it would count the frame as
@@ -252,6 +265,21 @@ class ProcessorConfig:
             max_height=self.max_height, lanes=self.lanes,
             registered_rams=self.registered_rams, ecp5_block_rams=self.ecp5_block_rams)
 
+    def keypoint_layout(self):
+        """The payload of the ``keypoints`` output: the keypoint list's beat, or with
+        ``orb`` that beat with its features (:func:`.layouts.orb_keypoint_layout`)."""
+        listed = keypoint_layout(self.options.score, max_width=self.max_width,
+                                 max_height=self.max_height, harris=self.harris)
+        return orb_keypoint_layout(listed) if self.orb else listed
+
+    def orb_features(self):
+        """The ORB unit on the keypoint list (``orb``): (its class, its parameters)."""
+        listed = keypoint_layout(self.options.score, max_width=self.max_width,
+                                 max_height=self.max_height, harris=self.harris)
+        return OrbFeatures, dict(keypoint_shape=listed, lag=self.lag, lag_beats=self.lag_beats,
+                                 max_width=self.max_width, max_height=self.max_height,
+                                 lanes=self.lanes, frames=ORB_FRAMES)
+
     @property
     def latency(self):
         """Clock cycles from a pixel entering to its beat leaving with no stalls, on top of
@@ -322,10 +350,10 @@ class FastProcessor(wiring.Component):
         self.lag = config.lag
         self.latency = config.latency
         score = self.options.score
-        listing = {"keypoints": Out(stream.Signature(keypoint_layout(
-            score, max_width=self.max_width, max_height=self.max_height,
-            harris=config.harris)))} \
+        listing = {"keypoints": Out(stream.Signature(config.keypoint_layout()))} \
             if config.keypoints else {}
+        features = {"edge": In(range(max(self.max_width, self.max_height) + 1)),
+                    "features_dropped": Out(16)} if config.orb else {}
         grid = {"cell_width": In(range(self.max_width + 1)),
                 "cell_height": In(range(self.max_height + 1)),
                 "per_cell": In(range(config.grid_max_per_cell + 1))} \
@@ -339,6 +367,7 @@ class FastProcessor(wiring.Component):
             "height": In(range(self.max_height + 1)),
             "errors": Out(16),
             **grid,
+            **features,
         })
 
     def elaborate(self, platform):
@@ -391,7 +420,10 @@ class FastProcessor(wiring.Component):
         lane_enables = [len(stage.enables) if hasattr(stage, "enables") else 0
                         for stage in stages]
         copies = _enable_copies(m, [each.w_level for each in queues],
-                                len(stages) + sum(lane_enables))
+                                len(stages) + sum(lane_enables) + self.config.orb)
+        if self.config.orb:
+            # The ORB unit's rings take the front end's beats as the pipeline moves on.
+            features_advance = copies.pop()
         # The stages' copies first, so that a processor without lanes of their own has the
         # names it had; then the lanes'.
         advance, lane_copies = copies[:len(stages)], iter(copies[len(stages):])
@@ -435,11 +467,34 @@ class FastProcessor(wiring.Component):
             keypoints.i.payload.eq(keypoint_queue.r_data),
             keypoint_queue.r_en.eq(keypoints.i.ready),
         ]
+        if self.config.orb:
+            self._orb(m, keypoints.o, front, features_advance)
+            return m
         if not self.config.grid_max_per_cell:
             wiring.connect(m, keypoints.o, wiring.flipped(self.keypoints))
             return m
         self._grid(m, keypoints.o, front.i)
         return m
+
+    def _orb(self, m, listed, front, advance):
+        """The ORB unit between the keypoint list and the ``keypoints`` output, on the front
+        end's beats, with each frame's size and ``edge`` as they were in the cycle before its
+        SOF is taken, queued until the frame's end beat has left the unit. An SOF waits while
+        that queue is full."""
+        stage, parameters = self.config.orb_features()
+        m.submodules.orb = features = stage(**parameters)
+        waits = self.i.payload.sof & ~features.room
+        m.d.comb += [
+            features.beats.eq(front.o.payload), features.beats_valid.eq(front.o.valid),
+            features.advance.eq(advance),
+            front.i.valid.eq(self.i.valid & ~waits),
+            self.i.ready.eq(front.i.ready & ~waits),
+            features.start.eq(front.i.valid & front.i.ready & self.i.payload.sof),
+            features.width.eq(self.width), features.height.eq(self.height),
+            features.edge.eq(self.edge), self.features_dropped.eq(features.dropped),
+        ]
+        wiring.connect(m, listed, features.i)
+        wiring.connect(m, features.o, wiring.flipped(self.keypoints))
 
     def _grid(self, m, listed, front):
         """The grid between the keypoint list and the ``keypoints`` output, and its settings:

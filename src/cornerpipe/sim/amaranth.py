@@ -18,7 +18,11 @@ import random
 from amaranth.hdl import Value
 from amaranth.sim import Simulator
 
+from ..gateware.layouts import end_bit
 from . import StreamRun
+
+#: The runtime inputs a frame's settings give, in order (``edge`` only with ORB features).
+RUNTIME_INPUTS = ("threshold", "width", "height", "edge")
 
 __all__ = ["CLOCK_PERIOD", "RESET", "StreamSource", "StreamSink", "pauses", "stall_rule",
            "run_bench", "settings_hook", "run_amaranth"]
@@ -200,13 +204,12 @@ def run_bench(dut, source, sink, *, keypoints=None, errors=None, checks=(), top=
 def settings_hook(processor, settings):
     """A ``before`` hook for :class:`StreamSource`: ``settings`` maps a beat index to the
     (threshold, width, height) driven on the processor's runtime inputs from a cycle before
-    that beat on."""
+    that beat on, and for a processor with ORB features its ``edge`` too, if given."""
     def before(ctx, index):
         if index not in settings:
             return False
-        for signal, value in zip((processor.threshold, processor.width, processor.height),
-                                 settings[index]):
-            ctx.set(signal, value)
+        for name, value in zip(RUNTIME_INPUTS, settings[index]):
+            ctx.set(getattr(processor, name), value)
         return True
     return before
 
@@ -241,6 +244,6 @@ def run_amaranth(processor, beats, settings, *, stalls=0.0, seed=0, expected=Non
     if hasattr(processor, "keypoints"):
         listing = StreamSink(processor.keypoints, pause=pauses(stalls, seed + 2), after=source,
                              count=None if expected is None else 1, idle=idle_limit,
-                             last=processor.keypoints.payload.shape()["end"].offset)
+                             last=end_bit(processor.keypoints.payload.shape()))
     return run_bench(processor, source, sink, keypoints=listing, errors=processor.errors,
                      max_cycles=max_cycles, vcd=vcd)

@@ -9,8 +9,8 @@ import numpy as np
 from amaranth.hdl import Shape
 from amaranth.lib import data
 
-from .. import harris
-from ..gateware.layouts import PIXEL_BITS, input_layout, keypoint_layout, output_layout
+from .. import harris, orb
+from ..gateware.layouts import PIXEL_BITS, end_bit, input_layout, output_layout
 from ..results import CornerMaps, Corners
 from . import HardwareError
 
@@ -114,18 +114,13 @@ def decode_frame(outputs, shape, params, lanes=1):
                       params=params)
 
 
-def _keypoint_layout(config):
-    return keypoint_layout(config.options.score, max_width=config.max_width,
-                           max_height=config.max_height, harris=config.harris)
-
-
 def split_keypoint_frames(keypoints, config):
     """The keypoint-list beats of several frames, cut after each end beat."""
-    end_bit = _keypoint_layout(config)["end"].offset
+    end = end_bit(config.keypoint_layout())
     frames, current = [], []
     for word in keypoints:
         current.append(word)
-        if (word >> end_bit) & 1:
+        if (word >> end) & 1:
             frames.append(current)
             current = []
     if current:
@@ -140,8 +135,10 @@ def decode_keypoints(keypoints, shape, config, params):
     is its index. A processor generated with ``harris`` lists each keypoint's Harris sums:
     the corners then carry the responses computed from them (:mod:`cornerpipe.harris`)."""
     height, width = shape
-    layout = _keypoint_layout(config)
-    beats = [decode(layout, int(word)) for word in keypoints]
+    beats = [decode(config.keypoint_layout(), int(word)) for word in keypoints]
+    if config.orb:
+        features = [(beat["angle"], beat["descriptor"]) for beat in beats]
+        beats = [beat["keypoint"] for beat in beats]
     if not beats or not beats[-1]["end"] or any(beat["end"] for beat in beats[:-1]):
         raise HardwareError("the keypoint list does not end with exactly one end-of-frame beat")
     *listed, end = beats
@@ -155,6 +152,12 @@ def decode_keypoints(keypoints, shape, config, params):
                    for name in "abc")
         responses = dict(harris=harris.response(a, b, c),
                          harris_exact=harris.exact_response(a, b, c))
+    if config.orb:
+        bins, descriptors = zip(*features[:-1]) if len(features) > 1 else ((), ())
+        responses["angle"] = orb.bin_angle(np.array(bins, dtype=np.int64))
+        responses["descriptors"] = np.array(
+            [list(descriptor.to_bytes(orb.DESCRIPTOR_BYTES, "little"))
+             for descriptor in descriptors], dtype=np.uint8).reshape(-1, orb.DESCRIPTOR_BYTES)
     return Corners(x=np.array([beat["x"] for beat in listed], dtype=np.int32),
                    y=np.array([beat["y"] for beat in listed], dtype=np.int32),
                    score=np.array([beat["score"] for beat in listed], dtype=np.int32),

@@ -1,0 +1,498 @@
+"""ORB features on the keypoint list: each keypoint's orientation bin and steered BRIEF
+descriptor (:mod:`cornerpipe.orb`), from rings of the picture's rows kept beside the
+pipeline."""
+
+import numpy as np
+from amaranth.hdl import Array, Cat, Const, Module, Mux, Signal, signed
+from amaranth.lib import data, stream, wiring
+from amaranth.lib.fifo import SyncFIFOBuffered
+from amaranth.lib.memory import Memory
+from amaranth.lib.wiring import In, Out
+
+from ... import orb
+from ..geometry import beats_behind
+from ..layouts import PIXEL_BITS, beat_layout, orb_keypoint_layout
+from ..pipeline import DATA, delayed, pipelined_tree
+from .orb_blur import OrbBlur
+
+__all__ = ["OrbFeatures", "min_edge", "PAIR_CYCLES"]
+
+_RADIUS = orb.PATCH_RADIUS
+_REACH = orb.REACH
+_SMOOTH_LINES = orb.BLUR_RADIUS
+#: The bins of a quarter turn: bin k + BINS / 4 is bin k's pattern turned by 90 degrees,
+#: exactly ((x, y) to (-y, x); checked where the pattern memory is made).
+_QUARTER = orb.BINS // 4
+_COORD = signed(6)
+_PAIR = data.StructLayout({"xa": _COORD, "ya": _COORD, "xb": _COORD, "yb": _COORD})
+#: Most cycles a keypoint's pairs take: one each, two where both points are in one row and
+#: in different memory words.
+PAIR_CYCLES = 2 * len(orb.PATTERN)
+
+
+def min_edge(lag):
+    """The least edge the unit describes keypoints within (a smaller one is taken as this):
+    the samples' reach and the blur's inside the picture, and the rows the rings keep from
+    the output's SOF on (``lag`` lines behind the newest)."""
+    return max(_REACH + orb.BLUR_RADIUS, _RADIUS + lag, _REACH - _SMOOTH_LINES + lag)
+
+
+def _quarter_pattern():
+    """The pattern memory's words: the pairs of the first quarter turn's bins, bin by bin."""
+    pattern = orb.ROTATED_PATTERN
+    turned = np.stack([-pattern[:-_QUARTER, ..., 1], pattern[:-_QUARTER, ..., 0]], axis=-1)
+    assert (pattern[_QUARTER:] == turned).all()
+    return [_PAIR.const({"xa": int(a[0]), "ya": int(a[1]), "xb": int(b[0]),
+                         "yb": int(b[1])}).as_value().value
+            for k in range(_QUARTER) for a, b in pattern[k]]
+
+
+def _word_and_lane(x, lanes):
+    """The memory word of column ``x`` (words of ``lanes`` pixels) and its lane there."""
+    shift = lanes.bit_length() - 1
+    return x >> shift, (x[:shift] if shift else Const(0))
+
+
+def _turn(x, y, quarter):
+    """(x, y) turned by ``quarter`` quarter turns: (x, y) -> (-y, x) each."""
+    return (Array([x, -y, -x, y])[quarter], Array([y, x, -y, -x])[quarter])
+
+
+class _Ring(wiring.Component):
+    """``rows`` memories of one picture row each (``depth`` words of ``lanes`` pixels), the
+    rows in order round the ring, each with the tag (frame, row) of the row it holds. One
+    write port (a word of the row ``bank`` at ``address``) and, per memory, a read port of
+    its own address."""
+
+    def __init__(self, *, rows, depth, lanes, tag_shape):
+        self.rows, self.depth, self.lanes = rows, depth, lanes
+        word = data.ArrayLayout(PIXEL_BITS, lanes)
+        super().__init__({
+            "write": In(1), "bank": In(range(rows)), "address": In(range(depth)),
+            "word": In(word), "tag": In(tag_shape),
+            "read_addresses": In(data.ArrayLayout(range(depth), rows)),
+            "read_words": Out(data.ArrayLayout(word, rows)),
+            "tags": Out(data.ArrayLayout(tag_shape, rows)),
+        })
+
+    def elaborate(self, platform):
+        m = Module()
+        for row in range(self.rows):
+            m.submodules[f"row{row}"] = memory = Memory(
+                shape=len(self.word.as_value()), depth=self.depth, init=[])
+            writer = memory.write_port()
+            reader = memory.read_port(transparent_for=())
+            chosen = self.write & (self.bank == row)
+            m.d.comb += [writer.addr.eq(self.address), writer.data.eq(self.word),
+                         writer.en.eq(chosen), reader.addr.eq(self.read_addresses[row]),
+                         self.read_words[row].eq(reader.data)]
+            with m.If(chosen):
+                m.d.sync += self.tags[row].eq(self.tag)
+        return m
+
+
+class _Writer:
+    """The raster position of a stream's newest beat, counted from its output SOF tag (the
+    beat whose output position is the frame's first: the newest then ``lag`` lines and
+    ``lag_beats`` beats into the frame), and the ring bank of its row, one more at each line
+    end, across frames too, so that the banks are overwritten in the order their rows came."""
+
+    def __init__(self, m, name, *, valid, tags, lag, lag_beats, rows, max_width, max_height,
+                 lanes):
+        self.next_row = Signal(range(max_height + lag + 2), name=f"{name}_next_row")
+        self.next_column = Signal(range(max_width // lanes + 1), name=f"{name}_next_column")
+        self.next_bank = Signal(range(rows), name=f"{name}_next_bank")
+        self.line_beats = Signal(range(max_width // lanes + 1), name=f"{name}_line_beats")
+        self.frame = Signal(2, name=f"{name}_frame", init=3)
+        self.sof = tags[0].sof & valid
+        self.row = Mux(tags[0].sof, lag, self.next_row)
+        self.column = Mux(tags[0].sof, lag_beats, self.next_column)
+        self.bank = self.next_bank
+        with m.If(valid):
+            with m.If(tags[0].sof):
+                m.d.sync += self.frame.eq(self.frame + 1)
+            with m.If(tags[0].line_end):
+                m.d.sync += [self.next_row.eq(self.row + 1), self.next_column.eq(0),
+                             self.line_beats.eq(self.column + 1),
+                             self.next_bank.eq(Mux(self.bank == rows - 1, 0, self.bank + 1))]
+            with m.Else():
+                m.d.sync += [self.next_row.eq(self.row), self.next_column.eq(self.column + 1)]
+
+
+def _minus(bank, count, rows):
+    """``bank`` - ``count`` round a ring of ``rows``."""
+    return Mux(bank >= count, bank - count, bank + rows - count)
+
+
+class OrbFeatures(wiring.Component):
+    """The ORB features of the keypoint list's keypoints (docs/spec.md, "ORB features"): the
+    keypoints inside the frame's ``edge``, each with its orientation bin (``angle``) and its
+    256-bit descriptor, in order, the frame's end beat after them with their count.
+
+    Beside the pipeline it keeps two rings of the picture's rows, each memory a row: the
+    front end's beats as they come, for the moments, and those beats smoothed by
+    :class:`.orb_blur.OrbBlur`, for the samples. ``beats``, ``beats_valid`` and ``advance``
+    are the front end's output and the pipeline's enable. A keypoint waits in a queue of
+    ``queue_depth`` until the smoothed rows ``REACH`` below it have arrived, then takes its
+    moments a column of 31 rows per cycle, its bin from the 15 bin edges of an octant one per
+    cycle, and its pairs one per cycle (two where both points lie in one row, in different
+    words), ``PAIR_CYCLES`` at most. The rings hold ``ring_rows`` rows: a keypoint whose rows
+    were overwritten meanwhile (the stream ran more than ``ring_rows`` - 40 rows ahead of it)
+    is dropped and counted on ``dropped``.
+
+    A frame's ``width``, ``height`` and ``edge`` are those of the cycle before ``start`` (an
+    SOF taken by the front end), queued for at most ``frames`` frames until the frame's end
+    beat leaves; ``room`` is low while the queue is full, and the next SOF must wait.
+    """
+
+    def __init__(self, keypoint_shape, *, lag, lag_beats, max_width, max_height, lanes=1,
+                 ring_rows=48, queue_depth=16, frames=2):
+        self.lag, self.lag_beats, self.lanes = lag, lag_beats, lanes
+        self.max_width, self.max_height = max_width, max_height
+        self.ring_rows, self.queue_depth, self.frames = ring_rows, queue_depth, frames
+        self.keypoint_shape = keypoint_shape
+        self.edge_least = min_edge(lag)
+        if ring_rows < 2 * _REACH + 6 or ring_rows > 63:
+            raise ValueError(f"ring_rows must be from {2 * _REACH + 6} to 63, not {ring_rows}")
+        size = range(max(max_width, max_height) + 1)
+        super().__init__({
+            "beats": In(beat_layout(lanes)), "beats_valid": In(1), "advance": In(1),
+            "i": In(stream.Signature(keypoint_shape)),
+            "o": Out(stream.Signature(orb_keypoint_layout(keypoint_shape))),
+            "width": In(range(max_width + 1)), "height": In(range(max_height + 1)),
+            "edge": In(size), "start": In(1), "room": Out(1),
+            "dropped": Out(16),
+        })
+
+    def elaborate(self, platform):
+        m = Module()
+        lanes, rows = self.lanes, self.ring_rows
+        depth = self.max_width // lanes
+        tag_shape = data.StructLayout({"frame": 2, "row": range(-4, self.max_height + 64)})
+
+        # The rings and their writers.
+        m.submodules.blur = blur = OrbBlur(max_width=self.max_width, lanes=lanes)
+        m.d.comb += [blur.i.valid.eq(self.beats_valid), blur.i.payload.eq(self.beats),
+                     blur.o.ready.eq(self.advance)]
+        m.submodules.unfiltered = unfiltered = _Ring(rows=rows, depth=depth, lanes=lanes,
+                                                     tag_shape=tag_shape)
+        m.submodules.smoothed = smoothed = _Ring(rows=rows, depth=depth, lanes=lanes,
+                                                 tag_shape=tag_shape)
+        geometry = dict(lag=self.lag, lag_beats=self.lag_beats, rows=rows,
+                        max_width=self.max_width, max_height=self.max_height, lanes=lanes)
+        fresh = _Writer(m, "unfiltered", valid=self.beats_valid & self.advance,
+                        tags=self.beats.tags, **geometry)
+        m.d.comb += [unfiltered.write.eq(self.beats_valid & self.advance),
+                     unfiltered.bank.eq(fresh.bank), unfiltered.address.eq(fresh.column),
+                     unfiltered.word.eq(self.beats.pixels),
+                     unfiltered.tag.frame.eq(fresh.frame + fresh.sof),
+                     unfiltered.tag.row.eq(fresh.row)]
+        # A smoothed beat's pixels are 3 lines and blur_beats beats behind its own: the first
+        # blur_beats beats of a line are the end of the line 4 above.
+        blur_beats = beats_behind(_SMOOTH_LINES, lanes)
+        late = _Writer(m, "smoothed", valid=blur.o.valid & self.advance,
+                       tags=blur.o.payload.tags, **geometry)
+        tail = late.column < blur_beats
+        behind = Mux(tail, _SMOOTH_LINES + 1, _SMOOTH_LINES)
+        m.d.comb += [smoothed.write.eq(blur.o.valid & self.advance),
+                     smoothed.bank.eq(_minus(late.bank, behind, rows)),
+                     smoothed.address.eq(Mux(tail, late.line_beats, 0) + late.column
+                                         - blur_beats),
+                     smoothed.word.eq(blur.o.payload.pixels),
+                     smoothed.tag.frame.eq(late.frame + late.sof),
+                     smoothed.tag.row.eq(late.row - behind)]
+        # The last smoothed row complete, and the frame the smoothed writer is in.
+        done_row = Signal(range(-8, self.max_height + 64))
+        with m.If(blur.o.valid & self.advance):
+            with m.If(late.sof):
+                m.d.sync += done_row.eq(self.lag - _SMOOTH_LINES - 2)
+            with m.Elif(late.column == blur_beats):
+                m.d.sync += done_row.eq(late.row - _SMOOTH_LINES - 1)
+        # Each frame's banks of its first rows (the output SOF's), by frame.
+        unfiltered_base = Array(Signal(range(rows), name=f"unfiltered_base{k}") for k in range(4))
+        smoothed_base = Array(Signal(range(rows), name=f"smoothed_base{k}") for k in range(4))
+        with m.If(fresh.sof):
+            m.d.sync += unfiltered_base[(fresh.frame + 1)[:2]].eq(fresh.bank)
+        with m.If(late.sof):
+            m.d.sync += smoothed_base[(late.frame + 1)[:2]].eq(
+                _minus(late.bank, _SMOOTH_LINES, rows))
+
+        # Each frame's settings, queued from its SOF until its end beat has left.
+        settings = data.StructLayout({"width": range(self.max_width + 1),
+                                      "height": range(self.max_height + 1),
+                                      "edge": len(self.edge)})
+        before = Signal(settings)
+        m.d.sync += before.eq(Cat(self.width, self.height,
+                                  Mux(self.edge < self.edge_least, self.edge_least, self.edge)))
+        m.submodules.settings = queue = SyncFIFOBuffered(width=settings.size, depth=self.frames)
+        frame_settings = Signal(settings)
+        m.d.comb += [queue.w_en.eq(self.start), queue.w_data.eq(before),
+                     self.room.eq(queue.w_rdy), frame_settings.eq(queue.r_data)]
+
+        m.submodules.keypoints = keypoints = SyncFIFOBuffered(
+            width=len(self.i.payload.as_value()), depth=self.queue_depth)
+        m.d.comb += [keypoints.w_en.eq(self.i.valid), keypoints.w_data.eq(self.i.payload),
+                     self.i.ready.eq(keypoints.w_rdy)]
+
+        head = Signal(self.keypoint_shape)
+        frame = Signal(2)                         # of the keypoints now taken
+        listed = Signal.like(head.count)         # keypoints out in this frame
+        # The bank of the keypoint's row less the patch's radius, in each ring; its reach.
+        offset = Signal(range(self.max_height + 1), **DATA)
+        step = Signal(range(16))
+        fresh_top = Signal(range(rows), **DATA)
+        smooth_top = Signal(range(rows), **DATA)
+        edge = frame_settings.edge
+        inside = ((head.x >= edge) & (head.y >= edge)
+                  & (head.x + edge < frame_settings.width)
+                  & (head.y + edge < frame_settings.height))
+        moments = _Moments(m, self, unfiltered, head, fresh_top)
+        turned_bin = Signal(range(orb.BINS))
+        descriptor = Signal(256)
+        sampler = _Sampler(m, self, smoothed, head, smooth_top, turned_bin, descriptor)
+        bins = _AngleBin(m, moments.m01, moments.m10, turned_bin)
+        ahead = Signal(2)
+        m.d.comb += ahead.eq(late.frame - frame)
+
+        with m.FSM():
+            with m.State("take"):
+                with m.If(keypoints.r_rdy):
+                    m.d.comb += keypoints.r_en.eq(1)
+                    m.d.sync += head.eq(keypoints.r_data)
+                    m.next = "place"
+            with m.State("place"):
+                m.d.sync += [offset.eq(head.y - _RADIUS - self.lag), step.eq(
+                    (self.max_height // rows).bit_length())]
+                with m.If(head.end):
+                    m.next = "end"
+                with m.Elif(inside):
+                    m.next = "reduce"
+                with m.Else():
+                    m.next = "take"
+            with m.State("reduce"):
+                # offset mod rows, by subtracting rows * 2 ** step for step down to 0.
+                with m.If(offset >= (Const(rows) << step)):
+                    m.d.sync += offset.eq(offset - (Const(rows) << step))
+                m.d.sync += step.eq(step - 1)
+                with m.If(step == 0):
+                    m.next = "banks"
+            with m.State("banks"):
+                for base, top in ((unfiltered_base, fresh_top), (smoothed_base, smooth_top)):
+                    total = base[frame] + offset[:6]
+                    m.d.sync += top.eq(Mux(total >= rows, total - rows, total))
+                m.next = "wait"
+            with m.State("wait"):
+                with m.If(((ahead == 0) & (done_row >= head.y + _REACH))
+                          | (ahead == 1) | (ahead == 2)):
+                    m.d.comb += moments.start.eq(1)
+                    m.next = "moments"
+            with m.State("moments"):
+                with m.If(moments.done):
+                    m.d.comb += bins.start.eq(1)
+                    m.next = "bin"
+            with m.State("bin"):
+                with m.If(bins.done):
+                    m.d.comb += sampler.start.eq(1)
+                    m.next = "sample"
+            with m.State("sample"):
+                with m.If(sampler.done):
+                    m.next = "verify"
+            with m.State("verify"):
+                fresh_tag = unfiltered.tags[fresh_top]
+                smooth_tag = smoothed.tags[smooth_top]
+                intact = ((fresh_tag.frame == frame) & (fresh_tag.row == head.y - _RADIUS)
+                          & (smooth_tag.frame == frame) & (smooth_tag.row == head.y - _REACH))
+                with m.If(intact):
+                    m.next = "emit"
+                with m.Else():
+                    m.d.sync += self.dropped.eq(self.dropped + 1)
+                    m.next = "take"
+            with m.State("emit"):
+                m.d.comb += self.o.valid.eq(1)
+                with m.If(self.o.ready):
+                    m.d.sync += listed.eq(listed + 1)
+                    m.next = "take"
+            with m.State("end"):
+                m.d.comb += self.o.valid.eq(1)
+                with m.If(self.o.ready):
+                    m.d.comb += queue.r_en.eq(1)
+                    m.d.sync += [listed.eq(0), frame.eq(frame + 1)]
+                    m.next = "take"
+        m.d.comb += [
+            self.o.payload.keypoint.eq(head),
+            self.o.payload.keypoint.count.eq(listed),
+            self.o.payload.angle.eq(Mux(head.end, 0, turned_bin)),
+            self.o.payload.descriptor.eq(Mux(head.end, 0, descriptor)),
+        ]
+        return m
+
+
+class _Moments:
+    """m01 and m10 of the keypoint ``head`` from the unfiltered ring: a column of the patch's
+    31 rows each cycle (``top``, the bank of its first row), its pixels in the patch summed
+    plain and weighted by their row, then the column's sum weighted by its column."""
+
+    def __init__(self, m, unit, ring, head, top):
+        lanes, rows = unit.lanes, unit.ring_rows
+        span = 2 * _RADIUS + 1
+        self.start, self.done = Signal(), Signal()
+        bits = orb.MAX_MOMENT.bit_length() + 1
+        self.m01 = Signal(signed(bits), name="m01")
+        self.m10 = Signal(signed(bits), name="m10")
+        column = Signal(range(span + 1))
+        issuing = Signal()
+        with m.If(self.start):
+            m.d.sync += [column.eq(0), issuing.eq(1), self.m01.eq(0), self.m10.eq(0)]
+        with m.Elif(issuing):
+            m.d.sync += [column.eq(column + 1), issuing.eq(column != span - 1)]
+        word, lane = _word_and_lane(head.x - _RADIUS + column, lanes)
+        for bank in range(rows):
+            m.d.comb += ring.read_addresses[bank].eq(word)
+        # The words arrive a cycle later: each bank's pixel of the column, then the patch's
+        # rows in order from the top (the ring turned by ``top``).
+        lane = delayed(m, lane, 1, "moments_lane")
+        valid = delayed(m, issuing, 1, "moments_read")
+        u = delayed(m, column, 1, "moments_column")
+        pixels = Cat(ring.read_words[bank].as_value().word_select(lane, PIXEL_BITS)
+                     for bank in range(rows))
+        turned = Signal(span * PIXEL_BITS, **DATA)
+        m.d.sync += turned.eq(Cat(pixels, pixels).as_unsigned() >> (top * PIXEL_BITS))
+        valid, u = delayed(m, valid, 1, "moments_turned"), delayed(m, u, 1, "moments_u")
+        plain, weighted = [], []
+        for index in range(span):
+            v = index - _RADIUS
+            half = orb.PATCH_ROWS[abs(v)]
+            inside = (u >= _RADIUS - half) & (u <= _RADIUS + half)
+            pixel = Mux(inside, turned[index * PIXEL_BITS:(index + 1) * PIXEL_BITS], 0)
+            plain.append(pixel)
+            if v:
+                weighted.append(pixel * v)
+        plain_sum, levels = pipelined_tree(m, plain, lambda a, b: a + b, "moments_plain")
+        row_sum, _ = pipelined_tree(m, weighted, lambda a, b: a + b, "moments_rows")
+        valid, u = delayed(m, valid, levels, "moments_sums"), delayed(m, u, levels, "moments_su")
+        with m.If(valid):
+            m.d.sync += [self.m01.eq(self.m01 + row_sum),
+                         self.m10.eq(self.m10 + (Cat(u, 0).as_signed() - _RADIUS) * plain_sum)]
+        m.d.comb += self.done.eq(delayed(m, valid & (u == span - 1), 1, "moments_done"))
+
+
+class _AngleBin:
+    """The bin of (m10, m01) as :func:`cornerpipe.orb.angle_bin` finds it: turned into the
+    first quadrant, then the bin edges of its octant counted one a cycle (each a
+    cross-multiplication with the edge's fraction, a cycle to multiply and one to compare)."""
+
+    def __init__(self, m, m01, m10, result):
+        self.start, self.done = Signal(), Signal()
+        bits = len(m10)
+        quadrant = Signal(2)
+        x, y = Signal(bits), Signal(bits)
+        m.d.comb += quadrant.eq(Mux(m01 >= 0, Mux(m10 > 0, 0, Mux(m01 > 0, 1, 2)),
+                                    Mux(m10 < 0, 2, 3)))
+        turned_x = Array([m10, m01, -m10, -m01])[quadrant]
+        turned_y = Array([m01, -m10, -m01, m10])[quadrant]
+        lower = Signal()
+        p, q = Signal(bits, **DATA), Signal(bits, **DATA)
+        zero = Signal()
+        fractions = orb.EDGE_FRACTIONS
+        edge = Signal(range(len(fractions) + 1))
+        running = Signal()
+        steps = Signal(range(len(fractions) + 1))
+        kept_quadrant = Signal(2)
+        with m.If(self.start):
+            is_lower = (turned_y < turned_x) | ((turned_y == turned_x) & ~quadrant[0])
+            m.d.sync += [
+                lower.eq(is_lower), zero.eq((m10 == 0) & (m01 == 0)),
+                p.eq(Mux(is_lower, turned_y, turned_x)), q.eq(Mux(is_lower, turned_x, turned_y)),
+                edge.eq(0), running.eq(1), steps.eq(0), kept_quadrant.eq(quadrant),
+            ]
+        numerators = Array(Const(f.numerator) for f in fractions)
+        denominators = Array(Const(f.denominator) for f in fractions)
+        scaled_p = Signal(2 * bits + 24, **DATA)
+        scaled_q = Signal(2 * bits + 24, **DATA)
+        measured = Signal()
+        with m.If(running):
+            m.d.sync += [scaled_p.eq(p * denominators[edge]), scaled_q.eq(q * numerators[edge]),
+                         edge.eq(edge + 1), running.eq(edge != len(fractions) - 1)]
+        m.d.sync += measured.eq(running)
+        with m.If(measured):
+            m.d.sync += steps.eq(steps + Mux(lower, scaled_p >= scaled_q, scaled_p <= scaled_q))
+        finished = Signal()
+        m.d.sync += finished.eq(measured & ~running)
+        with m.If(finished):
+            octant_bin = Mux(lower, steps, orb.OCTANT_BINS + steps)
+            m.d.sync += result.eq(Mux(zero, 0, 2 * orb.OCTANT_BINS * kept_quadrant + octant_bin))
+        m.d.comb += self.done.eq(delayed(m, finished, 1, "bin_done"))
+
+
+class _Sampler:
+    """The 256 comparisons of the keypoint's pattern, turned to its bin, on the smoothed
+    ring (``top``, the bank of the row REACH above the keypoint's ... its patch's first):
+    a pair a cycle from the pattern memory, two where both points are in one bank and in
+    different words; each bit shifted into ``descriptor`` from the top."""
+
+    def __init__(self, m, unit, ring, head, top, angle, descriptor):
+        lanes, rows = unit.lanes, unit.ring_rows
+        self.start, self.done = Signal(), Signal()
+        m.submodules.pattern = pattern = Memory(
+            shape=_PAIR.size, depth=_QUARTER * len(orb.PATTERN), init=_quarter_pattern())
+        reader = pattern.read_port(transparent_for=())
+        fetched_pair = data.View(_PAIR, reader.data)
+        pair = Signal(range(len(orb.PATTERN) + 1))
+        running = Signal()
+        hold = Signal()                # the second point of a split pair is read now
+        fetched = Signal()             # the memory's data is a pair to issue
+        centre = Signal(range(rows), **DATA)    # the keypoint row's bank
+        with m.If(self.start):
+            m.d.sync += [pair.eq(0), running.eq(1), hold.eq(0), centre.eq(
+                Mux(top + _REACH >= rows, top + _REACH - rows, top + _REACH))]
+        quarter = angle[-2:]
+        points = []
+        for name in "ab":
+            dx, dy = _turn(getattr(fetched_pair, f"x{name}"), getattr(fetched_pair, f"y{name}"),
+                           quarter)
+            bank = centre + dy
+            bank = Mux(bank < 0, bank + rows, Mux(bank >= rows, bank - rows, bank))
+            points.append((*_word_and_lane(head.x + dx, lanes), bank[:6]))
+        (word_a, lane_a, bank_a), (word_b, lane_b, bank_b) = points
+        split = (bank_a == bank_b) & (word_a != word_b)
+        # ``pair`` is the pair on the memory's read port (once ``fetched``); the port reads
+        # the next one as this one is issued whole, or its second point.
+        issue = Signal()
+        advancing = Signal()
+        m.d.comb += [issue.eq(fetched & running), advancing.eq(issue & ~(split & ~hold)),
+                     reader.addr.eq(angle[:-2] * len(orb.PATTERN)
+                                    + Mux(advancing, pair + 1, pair))]
+        with m.If(issue):
+            m.d.sync += hold.eq(~advancing)
+        with m.If(advancing):
+            m.d.sync += pair.eq(pair + 1)
+        with m.If(self.start):
+            m.d.sync += fetched.eq(0)
+        with m.Elif(running):
+            with m.If(advancing & (pair == len(orb.PATTERN) - 1)):
+                m.d.sync += [running.eq(0), fetched.eq(0)]
+            with m.Else():
+                m.d.sync += fetched.eq(1)
+        for bank in range(rows):
+            m.d.comb += ring.read_addresses[bank].eq(
+                Mux(hold, word_b, Mux(split | (bank_a == bank), word_a, word_b)))
+        # A cycle later the words: the comparison, or the first point kept for the next.
+        kind = Signal(2)    # 1: a whole pair, 2: a split pair's first point, 3: its second
+        m.d.sync += kind.eq(Mux(issue, Mux(hold, 3, Mux(split, 2, 1)), 0))
+        selected = [delayed(m, each, 1, f"sample_{name}", **DATA) for each, name in
+                    ((bank_a, "bank_a"), (lane_a, "lane_a"), (bank_b, "bank_b"),
+                     (lane_b, "lane_b"))]
+        sel_bank_a, sel_lane_a, sel_bank_b, sel_lane_b = selected
+        words = Array(ring.read_words[bank].as_value() for bank in range(rows))
+        sample_a = words[sel_bank_a].word_select(sel_lane_a, PIXEL_BITS)
+        sample_b = words[sel_bank_b].word_select(sel_lane_b, PIXEL_BITS)
+        kept = Signal(PIXEL_BITS, **DATA)
+        bits = Signal(range(len(orb.PATTERN) + 1))
+        with m.If(self.start):
+            m.d.sync += bits.eq(0)
+        with m.If(kind == 2):
+            m.d.sync += kept.eq(sample_a)
+        with m.If((kind == 1) | (kind == 3)):
+            darker = Mux(kind == 1, sample_a, kept) < sample_b
+            m.d.sync += [descriptor.eq(Cat(descriptor[1:], darker)), bits.eq(bits + 1)]
+        m.d.comb += self.done.eq((bits == len(orb.PATTERN)) & ~running & (kind == 0))
