@@ -2,7 +2,8 @@
 //
 // usage: harness IN SETTINGS OUT KEYPOINTS END_BIT STALLS SEED EXPECTED IDLE_LIMIT [VCD]
 //   IN        raw little-endian uint32 words, IN_WORDS per input beat
-//   SETTINGS  text lines "beat threshold width height": runtime inputs from that beat on,
+//   SETTINGS  text lines "beat threshold width height edge": runtime inputs from that beat on
+//             (edge only where the processor has ORB features),
 //             driven a cycle before the beat is offered (a frame takes the size of the cycle
 //             before its SOF is taken)
 //   OUT       written: OUT_WORDS uint32 words per output beat
@@ -35,7 +36,7 @@
 #include "verilated_vcd_c.h"
 #endif
 
-struct Setting { uint64_t beat; uint32_t threshold, width, height; };
+struct Setting { uint64_t beat; uint32_t threshold, width, height, edge; };
 
 // The falling edge of the clock, at which nothing in the model changes: no logic is sensitive
 // to it, and the inputs are registers. Its eval() would only note the clock's new value for
@@ -75,8 +76,8 @@ int main(int argc, char** argv) {
     std::vector<Setting> settings;
     std::FILE* settings_file = std::fopen(argv[2], "r");
     Setting s;
-    while (settings_file && std::fscanf(settings_file, "%lu %u %u %u", &s.beat, &s.threshold,
-                                        &s.width, &s.height) == 4)
+    while (settings_file && std::fscanf(settings_file, "%lu %u %u %u %u", &s.beat, &s.threshold,
+                                        &s.width, &s.height, &s.edge) == 5)
         settings.push_back(s);
     if (settings_file) std::fclose(settings_file);
 
@@ -137,6 +138,9 @@ int main(int argc, char** argv) {
             top->threshold = settings[next_setting].threshold;
             top->width = settings[next_setting].width;
             top->height = settings[next_setting].height;
+#ifdef CORNERPIPE_EDGE
+            top->edge = settings[next_setting].edge;
+#endif
             ++next_setting;
             settling = true;
         }

@@ -289,6 +289,8 @@ def build(config, *, trace=False, progress=None):
         extra += ["--trace", "-CFLAGS", "-DCORNERPIPE_TRACE", "--timescale", TRACE_TIMESCALE]
     if config.keypoints:
         extra += ["-CFLAGS", "-DCORNERPIPE_KEYPOINTS"]
+    if config.orb:
+        extra += ["-CFLAGS", "-DCORNERPIPE_EDGE"]
     return cached_build(target, "harness", description, write_sources, top=TOP,
                         make_flags=" ".join(optimisation()), extra=extra, progress=progress,
                         announce=f"building the Verilator simulation (max_width "
@@ -511,13 +513,12 @@ def run_verilator(config, beats, settings, *, stalls=0.0, seed=0, expected=None,
     Returns the :class:`~cornerpipe.sim.StreamRun` with the outputs, keypoint-list payloads,
     cycles and error count that :func:`~cornerpipe.sim.amaranth.run_amaranth` gives, and
     every cycle the harness clocked and how long it took to simulate them."""
-    from ..gateware.layouts import dense_layout, input_layout, keypoint_layout
+    from ..gateware.layouts import dense_layout, end_bit, input_layout
     executable = build(config, trace=vcd is not None, progress=progress)
     if idle_limit is None:
         idle_limit = (config.lag + 2) * config.max_width + config.latency + 64
-    listing = keypoint_layout(config.options.score, max_width=config.max_width,
-                              max_height=config.max_height, harris=config.harris)
-    end_bit = listing["end"].offset if config.keypoints else 0
+    listing = config.keypoint_layout()
+    end = end_bit(listing) if config.keypoints else 0
     in_words = (input_layout(config.lanes).size + 31) // 32
     out_words = (dense_layout(config.options.score, config.lanes).size + 31) // 32
     keypoint_words = (listing.size + 31) // 32
@@ -526,11 +527,11 @@ def run_verilator(config, beats, settings, *, stalls=0.0, seed=0, expected=None,
         work = Path(work)
         packed.tofile(work / "in.bin")
         (work / "settings.txt").write_text("".join(
-            f"{beat} {threshold} {width} {height}\n"
-            for beat, (threshold, width, height) in sorted(settings.items())))
+            f"{beat} {threshold} {width} {height} {edge[0] if edge else 0}\n"
+            for beat, (threshold, width, height, *edge) in sorted(settings.items())))
         command = [str(executable), str(work / "in.bin"), str(work / "settings.txt"),
                    str(work / "out.bin"), str(work / "keypoints.bin"),
-                   str(end_bit), repr(float(stalls)), str(int(seed)),
+                   str(end), repr(float(stalls)), str(int(seed)),
                    str(expected or 0), str(idle_limit)]
         if vcd is not None:
             command.append(str(Path(vcd).resolve()))

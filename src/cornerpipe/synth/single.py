@@ -12,7 +12,7 @@ def synthesize(target, *, max_width=512, max_height=None, options=None,
                preset=spec.DEFAULT_PRESET, arc_length=None, score=None, nms=None, nms_ties=None,
                prefilter=None, lanes=1, registered_rams=None, keypoints=True, seeds=(1,),
                speed=None, goal_mhz=None, work_dir=None, progress=None, top="processor",
-               router=None, grid_max_per_cell=0):
+               router=None, grid_max_per_cell=0, orb=False):
     """Synthesise (and place and route) the processor for ``target`` (a key of
     :data:`TARGETS`), and simulate one ``max_width`` x ``max_height`` frame for its cycle count.
 
@@ -33,7 +33,8 @@ def synthesize(target, *, max_width=512, max_height=None, options=None,
     ``keypoints``); the cycles per frame are the processor's either way. ``router`` is
     nextpnr's (``"router1"`` or ``"router2"``; default: see :meth:`Design.nextpnr_router`).
     ``grid_max_per_cell`` generates the grid on the keypoint list, with at most that many
-    keypoints per cell (0: none).
+    keypoints per cell (0: none). ``orb`` the ORB features on the keypoint list (with the
+    Harris sums they need).
 
     Raises ValueError for bad arguments (the processor's from
     :meth:`ProcessorConfig.create <cornerpipe.gateware.ProcessorConfig.create>`) and
@@ -45,7 +46,7 @@ def synthesize(target, *, max_width=512, max_height=None, options=None,
             options.prefilter)
     design = Design(target, max_width, max_height, preset, arc_length, score, nms, nms_ties,
                     lanes, registered_rams, keypoints, top, speed, goal_mhz, router, prefilter,
-                    grid_max_per_cell)
+                    grid_max_per_cell, orb)
     outcome, = sweep([design], seeds, work_dir=work_dir, progress=progress)
     if isinstance(outcome, str):
         raise ToolError(outcome)

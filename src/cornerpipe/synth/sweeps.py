@@ -76,6 +76,7 @@ class Design(NamedTuple):
     router: str | None = None
     prefilter: str | None = None
     grid_max_per_cell: int = 0
+    orb: bool = False
 
     def label(self):
         """The design in a few words: for progress messages of several designs at once, and
@@ -84,7 +85,8 @@ class Design(NamedTuple):
                 f"{self.max_width}, {'the IP core' if self.top == 'ip' else 'the processor'}"
                 + (f", a {self.prefilter} prefilter" if self.prefilter else "")
                 + (f", a grid of at most {self.grid_max_per_cell} per cell"
-                   if self.grid_max_per_cell else ""))
+                   if self.grid_max_per_cell else "")
+                + (", ORB features" if self.orb else ""))
 
     def resolved(self):
         """(the target, the ProcessorConfig, the speed grade, nextpnr's goal), the defaults
@@ -121,7 +123,7 @@ class Design(NamedTuple):
             registered_rams=registered_rams,
             keypoints=self.keypoints,
             ecp5_block_rams=registered_rams and target.family == "ecp5",
-            grid_max_per_cell=self.grid_max_per_cell)
+            grid_max_per_cell=self.grid_max_per_cell, harris=self.orb, orb=self.orb)
         return target, config, speed, goal_mhz
 
     def nextpnr_router(self):

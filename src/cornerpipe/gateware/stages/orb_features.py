@@ -146,7 +146,7 @@ class OrbFeatures(wiring.Component):
     """
 
     def __init__(self, keypoint_shape, *, lag, lag_beats, max_width, max_height, lanes=1,
-                 ring_rows=48, queue_depth=16, frames=2):
+                 ring_rows=48, queue_depth=256, frames=2):
         self.lag, self.lag_beats, self.lanes = lag, lag_beats, lanes
         self.max_width, self.max_height = max_width, max_height
         self.ring_rows, self.queue_depth, self.frames = ring_rows, queue_depth, frames
@@ -231,8 +231,14 @@ class OrbFeatures(wiring.Component):
 
         m.submodules.keypoints = keypoints = SyncFIFOBuffered(
             width=len(self.i.payload.as_value()), depth=self.queue_depth)
-        m.d.comb += [keypoints.w_en.eq(self.i.valid), keypoints.w_data.eq(self.i.payload),
-                     self.i.ready.eq(keypoints.w_rdy)]
+        # The keypoints are never held back: the rows they wait for come only while the
+        # pipeline moves on. One that finds the queue full is dropped; the queue keeps room
+        # for the end beats of the frames in flight.
+        fits = self.i.payload.end | (keypoints.w_level < self.queue_depth - self.frames)
+        m.d.comb += [keypoints.w_en.eq(self.i.valid & fits), keypoints.w_data.eq(self.i.payload),
+                     self.i.ready.eq(1)]
+        lost = Signal()
+        m.d.comb += lost.eq(self.i.valid & ~fits)
 
         head = Signal(self.keypoint_shape)
         frame = Signal(2)                         # of the keypoints now taken
@@ -254,6 +260,12 @@ class OrbFeatures(wiring.Component):
         ahead = Signal(2)
         m.d.comb += ahead.eq(late.frame - frame)
 
+        # Whether the keypoint's first rows (the first overwritten) still hold it: the
+        # rings overwrite rows in the order they came.
+        fresh_tag, smooth_tag = unfiltered.tags[fresh_top], smoothed.tags[smooth_top]
+        intact = ((fresh_tag.frame == frame) & (fresh_tag.row == head.y - _RADIUS)
+                  & (smooth_tag.frame == frame) & (smooth_tag.row == head.y - _REACH))
+        overwritten = Signal()
         with m.FSM():
             with m.State("take"):
                 with m.If(keypoints.r_rdy):
@@ -282,8 +294,12 @@ class OrbFeatures(wiring.Component):
                     m.d.sync += top.eq(Mux(total >= rows, total - rows, total))
                 m.next = "wait"
             with m.State("wait"):
-                with m.If(((ahead == 0) & (done_row >= head.y + _REACH))
-                          | (ahead == 1) | (ahead == 2)):
+                # A keypoint whose first rows are gone already is dropped at once.
+                with m.If(~intact):
+                    m.d.comb += overwritten.eq(1)
+                    m.next = "take"
+                with m.Elif(((ahead == 0) & (done_row >= head.y + _REACH))
+                            | (ahead == 1) | (ahead == 2)):
                     m.d.comb += moments.start.eq(1)
                     m.next = "moments"
             with m.State("moments"):
@@ -298,14 +314,10 @@ class OrbFeatures(wiring.Component):
                 with m.If(sampler.done):
                     m.next = "verify"
             with m.State("verify"):
-                fresh_tag = unfiltered.tags[fresh_top]
-                smooth_tag = smoothed.tags[smooth_top]
-                intact = ((fresh_tag.frame == frame) & (fresh_tag.row == head.y - _RADIUS)
-                          & (smooth_tag.frame == frame) & (smooth_tag.row == head.y - _REACH))
                 with m.If(intact):
                     m.next = "emit"
                 with m.Else():
-                    m.d.sync += self.dropped.eq(self.dropped + 1)
+                    m.d.comb += overwritten.eq(1)
                     m.next = "take"
             with m.State("emit"):
                 m.d.comb += self.o.valid.eq(1)
@@ -318,6 +330,7 @@ class OrbFeatures(wiring.Component):
                     m.d.comb += queue.r_en.eq(1)
                     m.d.sync += [listed.eq(0), frame.eq(frame + 1)]
                     m.next = "take"
+        m.d.sync += self.dropped.eq(self.dropped + lost + overwritten)
         m.d.comb += [
             self.o.payload.keypoint.eq(head),
             self.o.payload.keypoint.count.eq(listed),
