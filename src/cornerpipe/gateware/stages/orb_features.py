@@ -38,13 +38,15 @@ def min_edge(lag):
 
 
 def _quarter_pattern():
-    """The pattern memory's words: the pairs of the first quarter turn's bins, bin by bin."""
+    """The pattern memory's words: the pairs of the first quarter turn's bins, bin by bin,
+    two to a word."""
     pattern = orb.ROTATED_PATTERN
     turned = np.stack([-pattern[:-_QUARTER, ..., 1], pattern[:-_QUARTER, ..., 0]], axis=-1)
     assert (pattern[_QUARTER:] == turned).all()
-    return [_PAIR.const({"xa": int(a[0]), "ya": int(a[1]), "xb": int(b[0]),
-                         "yb": int(b[1])}).as_value().value
-            for k in range(_QUARTER) for a, b in pattern[k]]
+    pairs = [_PAIR.const({"xa": int(a[0]), "ya": int(a[1]), "xb": int(b[0]),
+                          "yb": int(b[1])}).as_value().value
+             for k in range(_QUARTER) for a, b in pattern[k]]
+    return [first | second << _PAIR.size for first, second in zip(pairs[::2], pairs[1::2])]
 
 
 def _word_and_lane(x, lanes):
@@ -439,73 +441,121 @@ class _AngleBin:
 
 class _Sampler:
     """The 256 comparisons of the keypoint's pattern, turned to its bin, on the smoothed
-    ring (``top``, the bank of the row REACH above the keypoint's ... its patch's first):
-    a pair a cycle from the pattern memory, two where both points are in one bank and in
-    different words; each bit shifted into ``descriptor`` from the top."""
+    ring (``top``, the bank of the patch's first row, REACH above the keypoint's): the pairs
+    two at a time from the pattern memory, both in one cycle where their four points need no
+    bank at two words, else one after the other, and a pair whose two points need one bank
+    at two words over two cycles (the first point kept); each result shifted into
+    ``descriptor`` from the top, in order."""
 
     def __init__(self, m, unit, ring, head, top, angle, descriptor):
         lanes, rows = unit.lanes, unit.ring_rows
+        groups = len(orb.PATTERN) // 2
         self.start, self.done = Signal(), Signal()
         m.submodules.pattern = pattern = Memory(
-            shape=_PAIR.size, depth=_QUARTER * len(orb.PATTERN), init=_quarter_pattern())
+            shape=2 * _PAIR.size, depth=_QUARTER * groups, init=_quarter_pattern())
         reader = pattern.read_port(transparent_for=())
-        fetched_pair = data.View(_PAIR, reader.data)
-        pair = Signal(range(len(orb.PATTERN) + 1))
+        group = Signal(range(groups + 1))
         running = Signal()
-        hold = Signal()                # the second point of a split pair is read now
-        fetched = Signal()             # the memory's data is a pair to issue
+        fetched = Signal()             # the memory's data is the group to issue
+        # Where in its group the sampler is: both pairs ahead (0), the first pair's second
+        # point (1), the second pair ahead (2), its second point (3).
+        phase = Signal(2)
         centre = Signal(range(rows), **DATA)    # the keypoint row's bank
         with m.If(self.start):
-            m.d.sync += [pair.eq(0), running.eq(1), hold.eq(0), centre.eq(
+            m.d.sync += [group.eq(0), running.eq(1), phase.eq(0), centre.eq(
                 Mux(top + _REACH >= rows, top + _REACH - rows, top + _REACH))]
         quarter = angle[-2:]
         points = []
-        for name in "ab":
-            dx, dy = _turn(getattr(fetched_pair, f"x{name}"), getattr(fetched_pair, f"y{name}"),
-                           quarter)
-            bank = centre + dy
-            bank = Mux(bank < 0, bank + rows, Mux(bank >= rows, bank - rows, bank))
-            points.append((*_word_and_lane(head.x + dx, lanes), bank[:6]))
-        (word_a, lane_a, bank_a), (word_b, lane_b, bank_b) = points
-        split = (bank_a == bank_b) & (word_a != word_b)
-        # ``pair`` is the pair on the memory's read port (once ``fetched``); the port reads
-        # the next one as this one is issued whole, or its second point.
+        for index in range(2):
+            pair = data.View(_PAIR, reader.data[index * _PAIR.size:(index + 1) * _PAIR.size])
+            for name in "ab":
+                dx, dy = _turn(getattr(pair, f"x{name}"), getattr(pair, f"y{name}"), quarter)
+                bank = centre + dy
+                bank = Mux(bank < 0, bank + rows, Mux(bank >= rows, bank - rows, bank))
+                word, lane = _word_and_lane(head.x + dx, lanes)
+                points.append((word, lane, bank[:6]))
+        a0, b0, a1, b1 = points
+
+        def clash(p, q):   # one bank, two words
+            return (p[2] == q[2]) & (p[0] != q[0])
+        split0, split1 = clash(a0, b0), clash(a1, b1)
+        across = clash(a0, a1) | clash(a0, b1) | clash(b0, a1) | clash(b0, b1)
         issue = Signal()
-        advancing = Signal()
-        m.d.comb += [issue.eq(fetched & running), advancing.eq(issue & ~(split & ~hold)),
-                     reader.addr.eq(angle[:-2] * len(orb.PATTERN)
-                                    + Mux(advancing, pair + 1, pair))]
+        m.d.comb += issue.eq(fetched & running)
+        # This cycle's reads (a subset of the four points, first ones first), what the data
+        # then do: keep a first point (1: a0, 2: a1), and the results (0, 1 or 2) and whether
+        # the first compares the kept point.
+        reads = Signal(4)
+        keep = Signal(2)
+        results = Signal(2)
+        kept_first = Signal()
+        second_pair = Signal()     # the first result is the second pair's
+        finishing = Signal()       # the group is done this cycle
         with m.If(issue):
-            m.d.sync += hold.eq(~advancing)
-        with m.If(advancing):
-            m.d.sync += pair.eq(pair + 1)
+            with m.Switch(phase):
+                with m.Case(0):
+                    with m.If(~split0 & ~split1 & ~across):
+                        m.d.comb += [reads.eq(0b1111), results.eq(2), finishing.eq(1)]
+                    with m.Elif(split0):
+                        m.d.comb += [reads.eq(0b0001), keep.eq(1)]
+                        m.d.sync += phase.eq(1)
+                    with m.Else():
+                        m.d.comb += [reads.eq(0b0011), results.eq(1)]
+                        m.d.sync += phase.eq(2)
+                with m.Case(1):
+                    m.d.comb += [reads.eq(0b0010), results.eq(1), kept_first.eq(1)]
+                    m.d.sync += phase.eq(2)
+                with m.Case(2):
+                    with m.If(split1):
+                        m.d.comb += [reads.eq(0b0100), keep.eq(2)]
+                        m.d.sync += phase.eq(3)
+                    with m.Else():
+                        m.d.comb += [reads.eq(0b1100), results.eq(1), second_pair.eq(1),
+                                     finishing.eq(1)]
+                with m.Case(3):
+                    m.d.comb += [reads.eq(0b1000), results.eq(1), second_pair.eq(1),
+                                 kept_first.eq(1), finishing.eq(1)]
+        with m.If(finishing):
+            m.d.sync += [phase.eq(0), group.eq(group + 1)]
+        # ``group`` is the group on the memory's read port (once ``fetched``); the port reads
+        # the next one as this one finishes.
+        m.d.comb += reader.addr.eq(angle[:-2] * groups + Mux(finishing, group + 1, group))
         with m.If(self.start):
             m.d.sync += fetched.eq(0)
         with m.Elif(running):
-            with m.If(advancing & (pair == len(orb.PATTERN) - 1)):
+            with m.If(finishing & (group == groups - 1)):
                 m.d.sync += [running.eq(0), fetched.eq(0)]
             with m.Else():
                 m.d.sync += fetched.eq(1)
         for bank in range(rows):
-            m.d.comb += ring.read_addresses[bank].eq(
-                Mux(hold, word_b, Mux(split | (bank_a == bank), word_a, word_b)))
-        # A cycle later the words: the comparison, or the first point kept for the next.
-        kind = Signal(2)    # 1: a whole pair, 2: a split pair's first point, 3: its second
-        m.d.sync += kind.eq(Mux(issue, Mux(hold, 3, Mux(split, 2, 1)), 0))
-        selected = [delayed(m, each, 1, f"sample_{name}", **DATA) for each, name in
-                    ((bank_a, "bank_a"), (lane_a, "lane_a"), (bank_b, "bank_b"),
-                     (lane_b, "lane_b"))]
-        sel_bank_a, sel_lane_a, sel_bank_b, sel_lane_b = selected
+            address = a0[0]
+            for point, read in reversed(list(zip(points, reads))):
+                address = Mux(read & (point[2] == bank), point[0], address)
+            m.d.comb += ring.read_addresses[bank].eq(address)
+        # A cycle later the words: the comparisons, or the first point kept for the next.
+        selected = [delayed(m, Cat(bank, lane), 1, f"sample_{name}", **DATA)
+                    for (_, lane, bank), name in zip(points, ("a0", "b0", "a1", "b1"))]
         words = Array(ring.read_words[bank].as_value() for bank in range(rows))
-        sample_a = words[sel_bank_a].word_select(sel_lane_a, PIXEL_BITS)
-        sample_b = words[sel_bank_b].word_select(sel_lane_b, PIXEL_BITS)
+        samples = [words[chosen[:6]].word_select(chosen[6:], PIXEL_BITS) if lanes > 1
+                   else words[chosen[:6]][:PIXEL_BITS] for chosen in selected]
+        s_a0, s_b0, s_a1, s_b1 = samples
+        keep_d, results_d, kept_first_d, second_pair_d = (
+            delayed(m, value, 1, f"sample_{name}") for value, name in
+            ((keep, "keep"), (results, "results"), (kept_first, "kept_first"),
+             (second_pair, "second_pair")))
         kept = Signal(PIXEL_BITS, **DATA)
+        with m.If(keep_d == 1):
+            m.d.sync += kept.eq(s_a0)
+        with m.If(keep_d == 2):
+            m.d.sync += kept.eq(s_a1)
+        first = Mux(kept_first_d, kept, Mux(second_pair_d, s_a1, s_a0)) \
+            < Mux(second_pair_d, s_b1, s_b0)
         bits = Signal(range(len(orb.PATTERN) + 1))
         with m.If(self.start):
             m.d.sync += bits.eq(0)
-        with m.If(kind == 2):
-            m.d.sync += kept.eq(sample_a)
-        with m.If((kind == 1) | (kind == 3)):
-            darker = Mux(kind == 1, sample_a, kept) < sample_b
-            m.d.sync += [descriptor.eq(Cat(descriptor[1:], darker)), bits.eq(bits + 1)]
-        m.d.comb += self.done.eq((bits == len(orb.PATTERN)) & ~running & (kind == 0))
+        with m.If(results_d == 1):
+            m.d.sync += [descriptor.eq(Cat(descriptor[1:], first)), bits.eq(bits + 1)]
+        with m.If(results_d == 2):
+            m.d.sync += [descriptor.eq(Cat(descriptor[2:], first, s_a1 < s_b1)),
+                         bits.eq(bits + 2)]
+        m.d.comb += self.done.eq((bits == len(orb.PATTERN)) & ~running & (results_d == 0))
