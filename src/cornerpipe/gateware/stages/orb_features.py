@@ -242,9 +242,11 @@ class OrbFeatures(wiring.Component):
         lost = Signal()
         m.d.comb += lost.eq(self.i.valid & ~fits)
 
+        # The front takes a keypoint from the queue, finds its rows, waits for them and
+        # takes its moments and bin; then hands it to the back, which takes its pairs,
+        # checks its rows and sends it out, while the front goes on with the next.
         head = Signal(self.keypoint_shape)
-        frame = Signal(2)                         # of the keypoints now taken
-        listed = Signal.like(head.count)         # keypoints out in this frame
+        frame = Signal(2)                         # of the keypoints the front takes
         # The bank of the keypoint's row less the patch's radius, in each ring; its reach.
         offset = Signal(range(self.max_height + 1), **DATA)
         step = Signal(range(16))
@@ -256,19 +258,32 @@ class OrbFeatures(wiring.Component):
                   & (head.y + edge < frame_settings.height))
         moments = _Moments(m, self, unfiltered, head, fresh_top)
         turned_bin = Signal(range(orb.BINS))
-        descriptor = Signal(256)
-        sampler = _Sampler(m, self, smoothed, head, smooth_top, turned_bin, descriptor)
         bins = _AngleBin(m, moments.m01, moments.m10, turned_bin)
         ahead = Signal(2)
         m.d.comb += ahead.eq(late.frame - frame)
 
-        # Whether the keypoint's first rows (the first overwritten) still hold it: the
-        # rings overwrite rows in the order they came.
-        fresh_tag, smooth_tag = unfiltered.tags[fresh_top], smoothed.tags[smooth_top]
-        intact = ((fresh_tag.frame == frame) & (fresh_tag.row == head.y - _RADIUS)
-                  & (smooth_tag.frame == frame) & (smooth_tag.row == head.y - _REACH))
-        overwritten = Signal()
-        with m.FSM():
+        back = Signal(self.keypoint_shape)
+        back_frame = Signal(2)
+        back_fresh_top = Signal(range(rows), **DATA)
+        back_smooth_top = Signal(range(rows), **DATA)
+        back_bin = Signal(range(orb.BINS))
+        listed = Signal.like(head.count)         # keypoints out in the back's frame
+        descriptor = Signal(256)
+        sampler = _Sampler(m, self, smoothed, back, back_smooth_top, back_bin, descriptor)
+        hand, back_idle = Signal(), Signal()
+        with m.If(hand):
+            m.d.sync += [back.eq(head), back_frame.eq(frame), back_fresh_top.eq(fresh_top),
+                         back_smooth_top.eq(smooth_top), back_bin.eq(turned_bin)]
+
+        def intact(keypoint, frame, fresh_top, smooth_top):
+            """Whether the keypoint's first rows (the first overwritten) still hold it: the
+            rings overwrite rows in the order they came."""
+            fresh_tag, smooth_tag = unfiltered.tags[fresh_top], smoothed.tags[smooth_top]
+            return ((fresh_tag.frame == frame) & (fresh_tag.row == keypoint.y - _RADIUS)
+                    & (smooth_tag.frame == frame) & (smooth_tag.row == keypoint.y - _REACH))
+
+        overwritten, gone = Signal(), Signal()
+        with m.FSM(name="front"):
             with m.State("take"):
                 with m.If(keypoints.r_rdy):
                     m.d.comb += keypoints.r_en.eq(1)
@@ -278,7 +293,7 @@ class OrbFeatures(wiring.Component):
                 m.d.sync += [offset.eq(head.y - _RADIUS - self.lag), step.eq(
                     (self.max_height // rows).bit_length())]
                 with m.If(head.end):
-                    m.next = "end"
+                    m.next = "hand"
                 with m.Elif(inside):
                     m.next = "reduce"
                 with m.Else():
@@ -297,8 +312,8 @@ class OrbFeatures(wiring.Component):
                 m.next = "wait"
             with m.State("wait"):
                 # A keypoint whose first rows are gone already is dropped at once.
-                with m.If(~intact):
-                    m.d.comb += overwritten.eq(1)
+                with m.If(~intact(head, frame, fresh_top, smooth_top)):
+                    m.d.comb += gone.eq(1)
                     m.next = "take"
                 with m.Elif(((ahead == 0) & (done_row >= head.y + _REACH))
                             | (ahead == 1) | (ahead == 2)):
@@ -310,34 +325,46 @@ class OrbFeatures(wiring.Component):
                     m.next = "bin"
             with m.State("bin"):
                 with m.If(bins.done):
+                    m.next = "hand"
+            with m.State("hand"):
+                with m.If(back_idle):
+                    m.d.comb += hand.eq(1)
+                    with m.If(head.end):
+                        # The frame's settings are the front's: the next frame's are due.
+                        m.d.comb += queue.r_en.eq(1)
+                        m.d.sync += frame.eq(frame + 1)
+                    m.next = "take"
+        with m.FSM(name="back"):
+            with m.State("idle"):
+                m.d.comb += back_idle.eq(1)
+                with m.If(hand):
+                    m.next = "begin"
+            with m.State("begin"):
+                with m.If(back.end):
+                    m.next = "emit"
+                with m.Else():
                     m.d.comb += sampler.start.eq(1)
                     m.next = "sample"
             with m.State("sample"):
                 with m.If(sampler.done):
                     m.next = "verify"
             with m.State("verify"):
-                with m.If(intact):
+                with m.If(intact(back, back_frame, back_fresh_top, back_smooth_top)):
                     m.next = "emit"
                 with m.Else():
                     m.d.comb += overwritten.eq(1)
-                    m.next = "take"
+                    m.next = "idle"
             with m.State("emit"):
                 m.d.comb += self.o.valid.eq(1)
                 with m.If(self.o.ready):
-                    m.d.sync += listed.eq(listed + 1)
-                    m.next = "take"
-            with m.State("end"):
-                m.d.comb += self.o.valid.eq(1)
-                with m.If(self.o.ready):
-                    m.d.comb += queue.r_en.eq(1)
-                    m.d.sync += [listed.eq(0), frame.eq(frame + 1)]
-                    m.next = "take"
-        m.d.sync += self.dropped.eq(self.dropped + lost + overwritten)
+                    m.d.sync += listed.eq(Mux(back.end, 0, listed + 1))
+                    m.next = "idle"
+        m.d.sync += self.dropped.eq(self.dropped + lost + gone + overwritten)
         m.d.comb += [
-            self.o.payload.keypoint.eq(head),
+            self.o.payload.keypoint.eq(back),
             self.o.payload.keypoint.count.eq(listed),
-            self.o.payload.angle.eq(Mux(head.end, 0, turned_bin)),
-            self.o.payload.descriptor.eq(Mux(head.end, 0, descriptor)),
+            self.o.payload.angle.eq(Mux(back.end, 0, back_bin)),
+            self.o.payload.descriptor.eq(Mux(back.end, 0, descriptor)),
         ]
         return m
 
