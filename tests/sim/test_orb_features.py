@@ -3,7 +3,7 @@ against the golden model's ORB features (cornerpipe.model.reference_features, it
 against OpenCV in tests/test_orb.py): every keypoint's position, score, Harris response,
 orientation bin and descriptor, bit for bit, at 1 and 4 lanes, each frame with its own edge.
 
-The unit describes a keypoint in a few hundred cycles (docs/spec.md, "ORB features in the
+The unit describes a keypoint in about 170 cycles (docs/spec.md, "ORB features in the
 processor"), so the frames where every keypoint must come out hold fewer than it keeps up with:
 real crops at a high threshold at 1 lane, and at 4 lanes (four times the pixels per cycle)
 real crops at higher thresholds in wide frames. A dense crop shows what happens past that: the
@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 import skimage.data
 
+import cornerpipe
 from cornerpipe import model, spec
 from cornerpipe.gateware import ProcessorConfig
-from cornerpipe.sim import run_stream
+from cornerpipe.sim import run_stream, simulate
 from cornerpipe.sim.codec import decode_keypoints, frame_beats, split_keypoint_frames
 
 HEIGHT = 96
@@ -53,6 +54,13 @@ def described(config, frames, stalls, seed):
 FIELDS = ("x", "y", "score", "harris", "angle", "descriptors")
 
 
+def one_lane():
+    """The 1-lane processor with ORB features that cornerpipe.simulate builds for the crops:
+    one Verilator build for every test here at 1 lane."""
+    return ProcessorConfig.create(max_width=256, max_height=4096, preset="opencv",
+                                  harris=True, orb=True)
+
+
 def expected(picture, threshold, edge):
     return model.reference_features(picture, spec.resolve_params(threshold, "opencv"), edge)
 
@@ -65,8 +73,9 @@ def test_every_keypoint_described_as_the_model_does(lanes):
     else:
         frames = [(padded(skimage.data.camera()[300:396]), 80, 31),
                   (padded(skimage.data.coins()[100:196]), 100, 21)]
-    config = ProcessorConfig.create(max_width=frames[0][0].shape[1], max_height=HEIGHT,
-                                    preset="opencv", lanes=lanes, harris=True, orb=True)
+    config = one_lane() if lanes == 1 else ProcessorConfig.create(
+        max_width=frames[0][0].shape[1], max_height=HEIGHT, preset="opencv", lanes=lanes,
+        harris=True, orb=True)
     for got, (picture, *settings) in zip(described(config, frames, 0.3, lanes), frames):
         want = expected(picture, *settings)
         assert len(want) >= 4
@@ -76,8 +85,7 @@ def test_every_keypoint_described_as_the_model_does(lanes):
 
 @pytest.mark.verilator
 def test_past_its_rate_the_unit_drops_keypoints_but_describes_the_rest_exactly():
-    config = ProcessorConfig.create(max_width=256, max_height=HEIGHT, preset="opencv",
-                                    harris=True, orb=True)
+    config = one_lane()
     picture = crops()[0]
     got, = described(config, [(picture, 20, 31)], 0.0, 0)
     want = expected(picture, 20, 31)
@@ -95,3 +103,28 @@ def test_past_its_rate_the_unit_drops_keypoints_but_describes_the_rest_exactly()
 def test_orb_features_need_the_harris_sums_and_no_grid(options, message):
     with pytest.raises(spec.ParameterError, match=message):
         ProcessorConfig.create(max_width=64, orb=True, **options)
+
+
+@pytest.mark.verilator
+def test_simulate_gives_the_features_that_features_gives():
+    picture = crops()[1]
+    run = simulate(picture, 60, preset="opencv", orb=True, edge=25, stalls=0.2)
+    want = cornerpipe.features(picture, 60, edge=25)
+    assert len(want) >= 8
+    for field in FIELDS:
+        np.testing.assert_array_equal(getattr(run.corners, field), getattr(want, field), field)
+
+
+@pytest.mark.parametrize("edge, message", [
+    (20, "edge must be an integer of at least 21 (the processor's ORB unit describes no "
+         "keypoint nearer the picture's edge), not 20"),
+    (31.0, "edge must be an integer of at least 21"),
+])
+def test_simulate_refuses_an_edge_the_unit_does_not_take(edge, message):
+    with pytest.raises(spec.ParameterError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        simulate(crops()[1], 60, preset="opencv", orb=True, edge=edge)
+
+
+def test_simulate_takes_an_edge_only_with_orb():
+    with pytest.raises(spec.ParameterError, match="edge is for the ORB features"):
+        simulate(crops()[1], 60, preset="opencv", edge=31)

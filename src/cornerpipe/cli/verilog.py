@@ -60,6 +60,10 @@ def _arguments(parser):
                         help="the line buffers in ECP5 DP16KD blocks, instantiated with their "
                              "output register (implies --registered-rams)")
     add_keypoints_option(parser)
+    parser.add_argument("--orb", action="store_true",
+                        help="ORB features on the keypoint list: each keypoint inside the "
+                             "runtime input edge with its orientation bin and descriptor "
+                             "(implies --harris; see docs/spec.md)")
     parser.add_argument("-o", "--output", required=True, metavar="FILE.v",
                         help="where to write it ('-' for stdout)")
 
@@ -68,9 +72,10 @@ def run(args):
     from amaranth.back import verilog
 
     from ..gateware import FastProcessor
+    args.harris = args.harris or args.orb
     options, config = design_config(
         args, registered_rams=args.registered_rams or args.ecp5_block_rams,
-        ecp5_block_rams=args.ecp5_block_rams, keypoints=args.keypoints)
+        ecp5_block_rams=args.ecp5_block_rams, keypoints=args.keypoints, orb=args.orb)
     check_outputs([], {"--output": [args.output]})
     text = verilog.convert(FastProcessor(config), name=args.name)
     if args.output == "-":
@@ -79,5 +84,6 @@ def run(args):
         write_text(args.output, text)
     where = "standard output" if args.output == "-" else args.output
     say(f"wrote {where}: module {args.name}, max_width {args.max_width}, "
-        f"{args.lanes} pixel(s) per clock, {options.describe()}", to_stderr=True)
+        f"{args.lanes} pixel(s) per clock, {options.describe()}"
+        + (", ORB features" if args.orb else ""), to_stderr=True)
     return ExitStatus.SUCCESS

@@ -67,7 +67,7 @@ def _fitting_width(width):
 def simulate(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRESET,
              arc_length=None, score=None, nms=None, nms_ties=None, prefilter=None,
              simulator="verilator", stalls=0.0, seed=0, max_width=None, lanes=1, vcd=None,
-             progress=None, mask=None, harris=False):
+             progress=None, mask=None, harris=False, orb=False, edge=None):
     """Stream ``image`` through the FAST processor in a simulator.
 
     Takes :func:`cornerpipe.detect`'s detection arguments (a
@@ -80,7 +80,11 @@ def simulate(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRE
     ``max_width`` (default: the smallest power of two of at least 16 that holds the image
     width) and ``lanes`` pixels per clock (1, 2, 4 or 8; the image width must be a multiple);
     with ``harris`` it computes the Harris sums of each keypoint, and the corners carry their
-    responses (``harris``, ``harris_exact``), as ``detect(..., harris=True)``'s do.
+    responses (``harris``, ``harris_exact``), as ``detect(..., harris=True)``'s do. With
+    ``orb`` (the Harris sums with it) the processor has the ORB unit on its keypoint list
+    (docs/spec.md, "ORB features in the processor"), and the corners are the ORB features
+    inside ``edge`` (default ``cornerpipe.orb.DEFAULT_EDGE``), with ``angle`` and
+    ``descriptors``, as :func:`cornerpipe.features`'s are (those the unit keeps up with).
 
     Returns the :class:`StreamRun`, with ``corners`` (read from the processor's keypoint list)
     and ``maps`` (from its dense output) in the same form as :func:`cornerpipe.detect`'s and
@@ -103,7 +107,19 @@ def simulate(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRE
     config = ProcessorConfig.create(
         max_width=_fitting_width(width) if max_width is None else max_width,
         max_height=max(4096, _fitting_width(height)), lanes=lanes, options=params.options,
-        harris=harris)
+        harris=harris or orb, orb=orb)
+    settings = (params.threshold, width, height)
+    if orb:
+        from ..gateware.stages.orb_features import min_edge
+        from ..orb import DEFAULT_EDGE
+        least = min_edge(config.lag)
+        edge = DEFAULT_EDGE if edge is None else spec.check_integer(
+            "edge", edge, least=least,
+            expected=f"an integer of at least {least} (the processor's ORB unit describes "
+                     f"no keypoint nearer the picture's edge)")
+        settings += (edge,)
+    elif edge is not None:
+        raise spec.ParameterError("edge", "is for the ORB features: give it with orb=True")
     try:
         config.check_frame(width, height)
     except spec.ParameterError as problem:
@@ -112,7 +128,7 @@ def simulate(image, threshold=spec.DEFAULT_THRESHOLD, *, preset=spec.DEFAULT_PRE
     if vcd is not None:
         Path(vcd).parent.mkdir(parents=True, exist_ok=True)   # both simulators need it
     run = run_stream(simulator, config, frame_beats(image, lanes),
-                     {0: (params.threshold, width, height)}, stalls=stalls, seed=seed,
+                     {0: settings}, stalls=stalls, seed=seed,
                      expected=width * height // lanes, vcd=vcd, progress=progress)
     maps = decode_frame(run.outputs, image.shape, params, lanes)
     corners = decode_keypoints(run.keypoints, image.shape, config, params)

@@ -15,7 +15,7 @@ from ..layouts import PIXEL_BITS, beat_layout, orb_keypoint_layout
 from ..pipeline import DATA, delayed, pipelined_tree
 from .orb_blur import OrbBlur
 
-__all__ = ["OrbFeatures", "min_edge", "PAIR_CYCLES"]
+__all__ = ["OrbFeatures", "min_edge"]
 
 _RADIUS = orb.PATCH_RADIUS
 _REACH = orb.REACH
@@ -25,9 +25,6 @@ _SMOOTH_LINES = orb.BLUR_RADIUS
 _QUARTER = orb.BINS // 4
 _COORD = signed(6)
 _PAIR = data.StructLayout({"xa": _COORD, "ya": _COORD, "xb": _COORD, "yb": _COORD})
-#: Most cycles a keypoint's pairs take: one each, two where both points are in one row and
-#: in different memory words.
-PAIR_CYCLES = 2 * len(orb.PATTERN)
 
 
 def min_edge(lag):
@@ -135,12 +132,13 @@ class OrbFeatures(wiring.Component):
     front end's beats as they come, for the moments, and those beats smoothed by
     :class:`.orb_blur.OrbBlur`, for the samples. ``beats``, ``beats_valid`` and ``advance``
     are the front end's output and the pipeline's enable. A keypoint waits in a queue of
-    ``queue_depth`` until the smoothed rows ``REACH`` below it have arrived, then takes its
-    moments a column of 31 rows per cycle, its bin from the 15 bin edges of an octant one per
-    cycle, and its pairs one per cycle (two where both points lie in one row, in different
-    words), ``PAIR_CYCLES`` at most. The rings hold ``ring_rows`` rows: a keypoint whose rows
-    were overwritten meanwhile (the stream ran more than ``ring_rows`` - 40 rows ahead of it)
-    is dropped and counted on ``dropped``.
+    ``queue_depth`` until the smoothed rows ``REACH`` below it have arrived; then the front
+    takes its moments, a column of 31 rows a cycle, and its bin, from the 15 bin edges of an
+    octant one a cycle, and hands it to the back, which takes its pairs two at a time
+    (:class:`_Sampler`) while the front goes on with the next keypoint. The stream never
+    waits for the unit: a keypoint that finds the queue full, or whose first rows the rings
+    (``ring_rows`` rows each) have overwritten before its turn, is dropped and counted on
+    ``dropped``.
 
     A frame's ``width``, ``height`` and ``edge`` are those of the cycle before ``start`` (an
     SOF taken by the front end), queued for at most ``frames`` frames until the frame's end
