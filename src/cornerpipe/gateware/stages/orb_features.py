@@ -425,7 +425,6 @@ class _AngleBin:
         self.start, self.done = Signal(), Signal()
         bits = len(m10)
         quadrant = Signal(2)
-        x, y = Signal(bits), Signal(bits)
         m.d.comb += quadrant.eq(Mux(m01 >= 0, Mux(m10 > 0, 0, Mux(m01 > 0, 1, 2)),
                                     Mux(m10 < 0, 2, 3)))
         turned_x = Array([m10, m01, -m10, -m01])[quadrant]
