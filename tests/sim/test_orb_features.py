@@ -16,10 +16,13 @@ import pytest
 import skimage.data
 
 import cornerpipe
-from cornerpipe import model, spec
+from cornerpipe import model, orb, spec
 from cornerpipe.gateware import ProcessorConfig
+from cornerpipe.gateware.axi.registers import register_map
 from cornerpipe.sim import run_stream, simulate
 from cornerpipe.sim.codec import decode_keypoints, frame_beats, split_keypoint_frames
+from cornerpipe.sim.ip_core import run_ip
+from cornerpipe.tools import ToolError
 
 HEIGHT = 96
 
@@ -128,3 +131,33 @@ def test_simulate_refuses_an_edge_the_unit_does_not_take(edge, message):
 def test_simulate_takes_an_edge_only_with_orb():
     with pytest.raises(spec.ParameterError, match="edge is for the ORB features"):
         simulate(crops()[1], 60, preset="opencv", edge=31)
+
+
+def ip_config():
+    return ProcessorConfig.create(max_width=256, max_height=HEIGHT, preset="opencv",
+                                  harris=True, orb=True)
+
+
+@pytest.mark.verilator
+def test_the_ip_core_sends_the_features_and_takes_edge_from_its_register():
+    """Through the IP core's registers (EDGE, FEATURES_DROPPED) and keypoint stream (the bin
+    and the descriptor after the Harris sums), in Verilator with stalls."""
+    frames = [(crops()[0], 60, 0, 31), (crops()[1], 60, 0, 25)]
+    for result, (picture, threshold, _, edge) in zip(run_ip(ip_config(), frames, stalls=0.3),
+                                                     frames):
+        want = expected(picture, threshold, edge)
+        assert len(want) >= 8
+        np.testing.assert_array_equal(result.keypoints,
+                                      np.stack([want.x, want.y, want.score], axis=1))
+        np.testing.assert_array_equal(orb.bin_angle(result.bins), want.angle)
+        np.testing.assert_array_equal(result.descriptors, want.descriptors)
+        assert result.end_count == len(want)
+        assert result.registers["LAST_COUNT"] == len(want)
+
+
+@pytest.mark.verilator
+def test_the_ip_core_refuses_an_edge_its_orb_unit_does_not_take():
+    registers = {register.name: register for register in register_map(ip_config())}
+    assert registers["EDGE"].reset == orb.DEFAULT_EDGE
+    with pytest.raises(ToolError, match="answered the write of EDGE with SLVERR"):
+        run_ip(ip_config(), [(crops()[0], 60, 0, 20)])

@@ -38,5 +38,6 @@ def run(args):
     paths = write_ip(config, args.output, name=args.name, clock_mhz=args.clock_mhz)
     say(f"wrote {len(paths)} files to {args.output}: module {args.name}, max_width "
         f"{args.max_width}, max_height {args.max_height}, {args.lanes} pixel(s) per clock, "
-        f"{options.describe()}, aclk {args.clock_mhz:g} MHz", to_stderr=True)
+        f"{options.describe()}{', ORB features' if args.orb else ''}, aclk "
+        f"{args.clock_mhz:g} MHz", to_stderr=True)
     return ExitStatus.SUCCESS

@@ -35,6 +35,10 @@ def add_design_options(parser, name):
     parser.add_argument("--harris", action="store_true",
                         help="the Harris sums a, b, c of each keypoint on the keypoint list "
                              "(needs it, and an NMS)")
+    parser.add_argument("--orb", action="store_true",
+                        help="ORB features on the keypoint list: each keypoint inside the "
+                             "runtime edge with its orientation bin and descriptor "
+                             "(implies --harris; see docs/spec.md)")
     add_name_option(parser, name)
 
 
@@ -47,7 +51,8 @@ def design_config(args, **structure):
     return options, processor_config(options, max_width=args.max_width,
                                      max_height=args.max_height, lanes=args.lanes,
                                      grid_max_per_cell=args.grid_max_per_cell,
-                                     harris=args.harris, **structure)
+                                     harris=args.harris or args.orb, orb=args.orb,
+                                     **structure)
 
 
 def _arguments(parser):
@@ -60,10 +65,6 @@ def _arguments(parser):
                         help="the line buffers in ECP5 DP16KD blocks, instantiated with their "
                              "output register (implies --registered-rams)")
     add_keypoints_option(parser)
-    parser.add_argument("--orb", action="store_true",
-                        help="ORB features on the keypoint list: each keypoint inside the "
-                             "runtime input edge with its orientation bin and descriptor "
-                             "(implies --harris; see docs/spec.md)")
     parser.add_argument("-o", "--output", required=True, metavar="FILE.v",
                         help="where to write it ('-' for stdout)")
 
@@ -72,10 +73,9 @@ def run(args):
     from amaranth.back import verilog
 
     from ..gateware import FastProcessor
-    args.harris = args.harris or args.orb
     options, config = design_config(
         args, registered_rams=args.registered_rams or args.ecp5_block_rams,
-        ecp5_block_rams=args.ecp5_block_rams, keypoints=args.keypoints, orb=args.orb)
+        ecp5_block_rams=args.ecp5_block_rams, keypoints=args.keypoints)
     check_outputs([], {"--output": [args.output]})
     text = verilog.convert(FastProcessor(config), name=args.name)
     if args.output == "-":

@@ -10,7 +10,7 @@ flags are ``bright`` and ``dark``.
 from amaranth.hdl import Cat, signed
 from amaranth.lib import data
 
-from .. import orb
+from .. import orb as _orb
 from ..spec import CIRCLE, SCORE_BITS
 
 __all__ = ["PIXEL_BITS", "LANES", "BOUND_COPIES", "bound_copy", "complemented", "input_layout",
@@ -18,7 +18,7 @@ __all__ = ["PIXEL_BITS", "LANES", "BOUND_COPIES", "bound_copy", "complemented", 
            "window_layout", "terms_layout", "term", "flags_layout", "segment_layout",
            "score_layout", "candidate_layout", "nms_input_layout", "output_layout",
            "nms_output_layout", "dense_layout", "queued_layout", "keypoint_layout",
-           "HARRIS_SUM_BITS", "harris_layout", "orb_keypoint_layout", "end_bit"]
+           "HARRIS_SUM_BITS", "harris_layout", "orb_fields"]
 
 PIXEL_BITS = 8
 THRESHOLD_BITS = 8
@@ -176,32 +176,25 @@ def queued_layout(score, lanes, harris=False):
                               **sums})
 
 
-def keypoint_layout(score, *, max_width, max_height, harris=False):
+def orb_fields():
+    """What the ORB unit (stages.orb_features) adds to a keypoint beat: the orientation bin
+    ``angle`` (:data:`cornerpipe.orb.BINS` of them) and the 256 bits of the ``descriptor``,
+    bit i pair i's (bit j of byte i of OpenCV's descriptor is bit 8i + j); both 0 on the end
+    beat."""
+    return {"angle": range(_orb.BINS), "descriptor": 8 * _orb.DESCRIPTOR_BYTES}
+
+
+def keypoint_layout(score, *, max_width, max_height, harris=False, orb=False):
     """A beat of the keypoint list: a corner that survived NMS, its position and score, and
     ``count``, the number of keypoints before it in its frame. The frame ends with one beat
     with ``end`` set whose ``count`` is the frame's number of keypoints (its score is 0, its x
     and y those of the frame's last beat). With ``harris``, the corner's Harris sums follow
-    (:data:`harris_layout`; 0 on the end beat)."""
+    (:data:`harris_layout`; 0 on the end beat); with ``orb``, the ORB features
+    (:func:`orb_fields`; ``count`` then counts the keypoints the ORB unit sent)."""
     sums = {"harris": harris_layout} if harris else {}
+    features = orb_fields() if orb else {}
     return data.StructLayout({
         "x": range(max_width), "y": range(max_height), "score": SCORE_BITS[score],
-        "count": range(max_width * max_height + 1), "end": 1, **sums,
+        "count": range(max_width * max_height + 1), "end": 1, **sums, **features,
     })
 
-
-def orb_keypoint_layout(keypoint_shape):
-    """A keypoint with its ORB features (stages.orb_features): the keypoint list's beat
-    ``keypoint_shape`` (its ``count`` now that of the features' keypoints before it), the
-    orientation bin ``angle`` (:data:`cornerpipe.orb.BINS` of them) and the 256 bits of the
-    ``descriptor``, bit i pair i's (byte i // 8, bit i % 8, as OpenCV's); both 0 on the end
-    beat."""
-    return data.StructLayout({"keypoint": keypoint_shape, "angle": range(orb.BINS),
-                              "descriptor": 8 * orb.DESCRIPTOR_BYTES})
-
-
-def end_bit(layout):
-    """The bit of a keypoint beat (of :func:`keypoint_layout` or :func:`orb_keypoint_layout`)
-    that marks a frame's end beat."""
-    if "keypoint" in layout.members:
-        return layout["keypoint"].offset + layout.members["keypoint"]["end"].offset
-    return layout["end"].offset

@@ -15,7 +15,6 @@ from .layouts import (
     dense_layout,
     input_layout,
     keypoint_layout,
-    orb_keypoint_layout,
     queued_layout,
 )
 from .pipeline import KEEP, PerLane
@@ -266,11 +265,10 @@ class ProcessorConfig:
             registered_rams=self.registered_rams, ecp5_block_rams=self.ecp5_block_rams)
 
     def keypoint_layout(self):
-        """The payload of the ``keypoints`` output: the keypoint list's beat, or with
-        ``orb`` that beat with its features (:func:`.layouts.orb_keypoint_layout`)."""
-        listed = keypoint_layout(self.options.score, max_width=self.max_width,
-                                 max_height=self.max_height, harris=self.harris)
-        return orb_keypoint_layout(listed) if self.orb else listed
+        """The payload of the ``keypoints`` output: the keypoint list's beat, with ``orb``
+        its features too (:func:`.layouts.keypoint_layout`)."""
+        return keypoint_layout(self.options.score, max_width=self.max_width,
+                               max_height=self.max_height, harris=self.harris, orb=self.orb)
 
     def orb_features(self):
         """The ORB unit on the keypoint list (``orb``): (its class, its parameters)."""

@@ -18,7 +18,6 @@ import random
 from amaranth.hdl import Value
 from amaranth.sim import Simulator
 
-from ..gateware.layouts import end_bit
 from . import StreamRun
 
 #: The runtime inputs a frame's settings give, in order (``edge`` only with ORB features).
@@ -244,6 +243,6 @@ def run_amaranth(processor, beats, settings, *, stalls=0.0, seed=0, expected=Non
     if hasattr(processor, "keypoints"):
         listing = StreamSink(processor.keypoints, pause=pauses(stalls, seed + 2), after=source,
                              count=None if expected is None else 1, idle=idle_limit,
-                             last=end_bit(processor.keypoints.payload.shape()))
+                             last=processor.keypoints.payload.shape()["end"].offset)
     return run_bench(processor, source, sink, keypoints=listing, errors=processor.errors,
                      max_cycles=max_cycles, vcd=vcd)

@@ -10,7 +10,7 @@ from amaranth.hdl import Shape
 from amaranth.lib import data
 
 from .. import harris, orb
-from ..gateware.layouts import PIXEL_BITS, end_bit, input_layout, output_layout
+from ..gateware.layouts import PIXEL_BITS, input_layout, output_layout
 from ..results import CornerMaps, Corners
 from . import HardwareError
 
@@ -116,7 +116,7 @@ def decode_frame(outputs, shape, params, lanes=1):
 
 def split_keypoint_frames(keypoints, config):
     """The keypoint-list beats of several frames, cut after each end beat."""
-    end = end_bit(config.keypoint_layout())
+    end = config.keypoint_layout()["end"].offset
     frames, current = [], []
     for word in keypoints:
         current.append(word)
@@ -136,9 +136,7 @@ def decode_keypoints(keypoints, shape, config, params):
     the corners then carry the responses computed from them (:mod:`cornerpipe.harris`)."""
     height, width = shape
     beats = [decode(config.keypoint_layout(), int(word)) for word in keypoints]
-    if config.orb:
-        features = [(beat["angle"], beat["descriptor"]) for beat in beats]
-        beats = [beat["keypoint"] for beat in beats]
+
     if not beats or not beats[-1]["end"] or any(beat["end"] for beat in beats[:-1]):
         raise HardwareError("the keypoint list does not end with exactly one end-of-frame beat")
     *listed, end = beats
@@ -153,11 +151,11 @@ def decode_keypoints(keypoints, shape, config, params):
         responses = dict(harris=harris.response(a, b, c),
                          harris_exact=harris.exact_response(a, b, c))
     if config.orb:
-        bins, descriptors = zip(*features[:-1]) if len(features) > 1 else ((), ())
-        responses["angle"] = orb.bin_angle(np.array(bins, dtype=np.int64))
+        responses["angle"] = orb.bin_angle(np.array([beat["angle"] for beat in listed],
+                                                    dtype=np.int64))
         responses["descriptors"] = np.array(
-            [list(descriptor.to_bytes(orb.DESCRIPTOR_BYTES, "little"))
-             for descriptor in descriptors], dtype=np.uint8).reshape(-1, orb.DESCRIPTOR_BYTES)
+            [list(beat["descriptor"].to_bytes(orb.DESCRIPTOR_BYTES, "little"))
+             for beat in listed], dtype=np.uint8).reshape(-1, orb.DESCRIPTOR_BYTES)
     return Corners(x=np.array([beat["x"] for beat in listed], dtype=np.int32),
                    y=np.array([beat["y"] for beat in listed], dtype=np.int32),
                    score=np.array([beat["score"] for beat in listed], dtype=np.int32),

@@ -86,12 +86,15 @@ def video_beats(image, lanes):
 @dataclass(frozen=True)
 class IpFrame:
     """One frame through the core: its keypoint beats' (x, y, score) rows and, with
-    ``harris``, their sums (a, b, c); the count its end beat gave; and the registers read
-    after it (:data:`READ_BACK`), by name."""
+    ``harris``, their sums (a, b, c); the count its end beat gave; the registers read after it
+    (:data:`READ_BACK`), by name; and with ``orb`` each keypoint's orientation bin and its
+    descriptor ((N, 32) uint8, as OpenCV's)."""
     keypoints: np.ndarray
     harris_sums: np.ndarray | None
     end_count: int
     registers: dict
+    bins: np.ndarray | None = None
+    descriptors: np.ndarray | None = None
 
 
 def _field(register, name):
@@ -106,10 +109,11 @@ def _script(registers, frames, beats_per_frame):
     enable = _field(registers["CONTROL"], "enable").mask
     lines = [f"reset {RESET_CYCLES}", f"read {registers['ID'].offset}"]
     start = 0
-    for (image, threshold, max_keypoints), count in zip(frames, beats_per_frame):
+    for (image, threshold, max_keypoints, edge), count in zip(frames, beats_per_frame):
         height, width = image.shape
+        orb = (("EDGE", edge),) if "EDGE" in registers else ()
         for name, value in (("THRESHOLD", threshold), ("WIDTH", width), ("HEIGHT", height),
-                            ("MAX_KEYPOINTS", max_keypoints), ("IRQ_STATUS", events),
+                            ("MAX_KEYPOINTS", max_keypoints), *orb, ("IRQ_STATUS", events),
                             ("IRQ_ENABLE", frame_done), ("CONTROL", enable)):
             lines.append(f"write {registers[name].offset} {value}")
         lines += [f"frame {start} {count}", "irq"]
@@ -120,12 +124,15 @@ def _script(registers, frames, beats_per_frame):
 
 
 def run_ip(config, frames, *, stalls=0.0, seed=0, progress=None):
-    """Each of ``frames`` (``(image, threshold)`` or ``(image, threshold, max_keypoints)``:
-    8-bit pictures the core takes) through the IP core built for ``config``, one after the
-    other; a list of :class:`IpFrame`. ``stalls``: the chance per cycle of a gap on the video
+    """Each of ``frames`` (``(image, threshold)``, ``(image, threshold, max_keypoints)`` or,
+    for a core with ORB features, ``(image, threshold, max_keypoints, edge)``: 8-bit pictures
+    the core takes) through the IP core built for ``config``, one after the other; a list of
+    :class:`IpFrame`. ``stalls``: the chance per cycle of a gap on the video
     stream and of a stall on each output. Raises ToolError when the core answers an access
     with an error, its ID is not the core's, or a frame does not finish."""
     from ..gateware.axi.core import (
+        ANGLE_FIELD_BITS,
+        DESCRIPTOR_BITS,
         HARRIS_FIELD_BITS,
         KEYPOINT_BITS,
         KEYPOINT_FIELD_BITS,
@@ -133,7 +140,9 @@ def run_ip(config, frames, *, stalls=0.0, seed=0, progress=None):
     )
     from ..gateware.axi.lite import OKAY
     from ..gateware.axi.registers import MAGIC, register_map
-    frames = [(image, threshold, *rest) if rest else (image, threshold, 0)
+    from ..orb import DEFAULT_EDGE, DESCRIPTOR_BYTES
+    defaults = (0, DEFAULT_EDGE)         # MAX_KEYPOINTS, EDGE
+    frames = [(image, threshold, *rest, *defaults[len(rest):])
               for image, threshold, *rest in frames]
     for image, *_ in frames:
         config.check_frame(image.shape[1], image.shape[0])
@@ -181,9 +190,20 @@ def run_ip(config, frames, *, stalls=0.0, seed=0, progress=None):
             sums = np.array([[_field_of(value, KEYPOINT_BITS + HARRIS_FIELD_BITS * k,
                                         HARRIS_FIELD_BITS, signed=True) for k in range(3)]
                              for value in listed], dtype=np.int64).reshape(-1, 3)
+        features = {}
+        if config.orb:
+            at = KEYPOINT_BITS + 3 * HARRIS_FIELD_BITS
+            features = dict(
+                bins=np.array([_field_of(value, at, ANGLE_FIELD_BITS) for value in listed],
+                              dtype=np.int64),
+                descriptors=np.array(
+                    [list(_field_of(value, at + ANGLE_FIELD_BITS, DESCRIPTOR_BITS).to_bytes(
+                        DESCRIPTOR_BYTES, "little")) for value in listed],
+                    dtype=np.uint8).reshape(-1, DESCRIPTOR_BYTES))
         after = reads[len(READ_BACK) * number:len(READ_BACK) * (number + 1)]
         read_back = {names[read["read"]]: read["data"] for read in after}
-        results.append(IpFrame(keypoints, sums, values[end] & 0xFFFFFFFF, read_back))
+        results.append(IpFrame(keypoints, sums, values[end] & 0xFFFFFFFF, read_back,
+                               **features))
         start = end + 1
     if len(results) != len(frames):
         raise ToolError(f"the IP core sent {len(results)} end beats for {len(frames)} frames")

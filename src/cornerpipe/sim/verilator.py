@@ -513,12 +513,12 @@ def run_verilator(config, beats, settings, *, stalls=0.0, seed=0, expected=None,
     Returns the :class:`~cornerpipe.sim.StreamRun` with the outputs, keypoint-list payloads,
     cycles and error count that :func:`~cornerpipe.sim.amaranth.run_amaranth` gives, and
     every cycle the harness clocked and how long it took to simulate them."""
-    from ..gateware.layouts import dense_layout, end_bit, input_layout
+    from ..gateware.layouts import dense_layout, input_layout
     executable = build(config, trace=vcd is not None, progress=progress)
     if idle_limit is None:
         idle_limit = (config.lag + 2) * config.max_width + config.latency + 64
     listing = config.keypoint_layout()
-    end = end_bit(listing) if config.keypoints else 0
+    end = listing["end"].offset if config.keypoints else 0
     in_words = (input_layout(config.lanes).size + 31) // 32
     out_words = (dense_layout(config.options.score, config.lanes).size + 31) // 32
     keypoint_words = (listing.size + 31) // 32

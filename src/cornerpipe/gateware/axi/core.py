@@ -22,6 +22,7 @@ from amaranth.lib.wiring import In, Out
 from ..geometry import GRID_MIN_CELL_WIDTH, height_fits, width_fits
 from ..layouts import PIXEL_BITS
 from ..processor import FastProcessor
+from ..stages.orb_features import min_edge
 from .cap import KeypointCap
 from .frame_end import FrameEnd
 from .lite import AXI_LITE_MEMBERS, AxiLiteRegisters
@@ -49,9 +50,16 @@ HARRIS_FIELD_BITS = 32
 FRAMES_IN_FLIGHT = 2
 
 
+#: With the ORB features (ProcessorConfig.orb), the orientation bin [151:144] and the
+#: descriptor [407:152] (bit 152 + i pair i's) follow the sums.
+ANGLE_FIELD_BITS = 8
+DESCRIPTOR_BITS = 256
+
+
 def keypoint_bits(config):
     """The width of a keypoint beat's ``tdata`` for ``config``."""
-    return KEYPOINT_BITS + (3 * HARRIS_FIELD_BITS if config.harris else 0)
+    return (KEYPOINT_BITS + (3 * HARRIS_FIELD_BITS if config.harris else 0)
+            + (ANGLE_FIELD_BITS + DESCRIPTOR_BITS if config.orb else 0))
 
 
 def check_ip_config(config):
@@ -76,6 +84,9 @@ def register_checks(config):
             "GRID_CELL_HEIGHT": lambda value: (value >= 1) & (value <= config.max_height),
             "GRID_PER_CELL": lambda value: (value >= 1) & (value <= config.grid_max_per_cell),
         })
+    if config.orb:
+        least, most = min_edge(config.lag), max(config.max_width, config.max_height)
+        checks["EDGE"] = lambda value: (value >= least) & (value <= most)
     return checks
 
 
@@ -88,7 +99,8 @@ class FastIP(wiring.Component):
     candidate, the score from bit 4; ``tuser``, ``tlast`` as on the input),
     ``m_axis_keypoints_*`` (``tdata``: x [15:0], y [31:16], score [47:32], or on the frame's
     end beat the number of keypoints sent in [31:0]; ``tlast`` on the end beat; with the
-    config's ``harris``, the Harris sums a [79:48], b [111:80] and c [143:112] follow),
+    config's ``harris``, the Harris sums a [79:48], b [111:80] and c [143:112] follow, and
+    with its ``orb`` the orientation bin [151:144] and the descriptor [407:152]),
     ``s_axi_ctrl_*`` (AXI4-Lite, the registers of :func:`.registers.register_map`) and
     ``irq`` (level: IRQ_STATUS & IRQ_ENABLE != 0). It runs in the ``sync`` domain; the
     generated Verilog makes that from ``aclk`` and ``aresetn`` (:class:`AxiTop`).
@@ -213,6 +225,9 @@ class FastIP(wiring.Component):
             processor.width.eq(regs.width.value),
             processor.height.eq(regs.height.value),
         ]
+        if config.orb:
+            datapath.d.comb += processor.edge.eq(regs.edge.value)
+            m.d.comb += regs.features_dropped.value.eq(processor.features_dropped)
         if config.grid_max_per_cell:
             datapath.d.comb += [processor.cell_width.eq(regs.grid_cell_width.value),
                                 processor.cell_height.eq(regs.grid_cell_height.value),
@@ -257,7 +272,7 @@ class FastIP(wiring.Component):
             self.m_axis_keypoints_tvalid.eq(cap.o.valid & passes & ~held),
             cap.o.ready.eq(self.m_axis_keypoints_tready & passes),
             self.m_axis_keypoints_tlast.eq(keypoint.end),
-            self.m_axis_keypoints_tdata.eq(_keypoint_data(keypoint, config.harris)),
+            self.m_axis_keypoints_tdata.eq(_keypoint_data(keypoint, config)),
         ]
         with datapath.If(keypoint.end):
             datapath.d.comb += self.m_axis_keypoints_tdata.eq(keypoint.count)
@@ -302,17 +317,20 @@ def _padded(value, width):
     return Cat(value, C(0, width - len(value)))
 
 
-def _keypoint_data(keypoint, harris):
-    """A keypoint beat's ``tdata``: x, y and the score in 16 bits each, and with ``harris``
-    the sums in HARRIS_FIELD_BITS each, c sign-extended."""
+def _keypoint_data(keypoint, config):
+    """A keypoint beat's ``tdata``: x, y and the score in 16 bits each, with ``harris`` the
+    sums in HARRIS_FIELD_BITS each, c sign-extended, and with ``orb`` the bin and the
+    descriptor."""
     field = KEYPOINT_FIELD_BITS
     position = (_padded(keypoint.x, field), _padded(keypoint.y, field))
-    if not harris:
+    if not config.harris:
         return Cat(*position, keypoint.score)
     sums = keypoint.harris
+    features = (_padded(keypoint.angle, ANGLE_FIELD_BITS), keypoint.descriptor) \
+        if config.orb else ()
     return Cat(*position, _padded(keypoint.score, field), _padded(sums.a, HARRIS_FIELD_BITS),
                _padded(sums.b, HARRIS_FIELD_BITS),
-               Cat(sums.c, sums.c[-1].replicate(HARRIS_FIELD_BITS - len(sums.c))))
+               Cat(sums.c, sums.c[-1].replicate(HARRIS_FIELD_BITS - len(sums.c))), *features)
 
 
 class AxiTop(Elaboratable):

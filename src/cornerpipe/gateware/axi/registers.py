@@ -11,11 +11,13 @@ configuration, so the map is made per build by :func:`register_map`.
 from dataclasses import dataclass
 
 from ... import spec
+from ...orb import DEFAULT_EDGE
 from ..geometry import GRID_MIN_CELL_WIDTH
+from ..stages.orb_features import min_edge
 
 __all__ = ["MAGIC", "VERSION", "DEFAULT_THRESHOLD", "ACCESS", "Field", "Register",
            "most_keypoints", "register_map", "grid_registers", "config_word", "c_header",
-           "python_module", "markdown_table"]
+           "orb_registers", "python_module", "markdown_table"]
 
 #: The ID register's upper half: "FA57", for FAST.
 MAGIC = 0xFA57
@@ -117,6 +119,8 @@ CONFIG_FIELDS = (
     Field("prefilter", 16, 2, "0 none, 1 gauss3, 2 gauss5"),
     Field("grid_max_per_cell", 18, 5, "the grid's most keypoints per cell (0: no grid, "
                                       "no GRID_* registers)"),
+    Field("orb", 23, 1, "the keypoint stream carries ORB features (EDGE and "
+                        "FEATURES_DROPPED present)"),
 )
 
 
@@ -128,7 +132,7 @@ def config_word(config):
               "nms_ties": spec.NMS_TIES.index(options.nms_ties),
               "keypoints": int(config.keypoints),
               "prefilter": (None, *spec.PREFILTERS).index(options.prefilter),
-              "grid_max_per_cell": config.grid_max_per_cell}
+              "grid_max_per_cell": config.grid_max_per_cell, "orb": int(config.orb)}
     for field in CONFIG_FIELDS:
         # A value wider than its field would spill into the next one: 16 lanes did in
         # version 1.
@@ -148,7 +152,7 @@ def register_map(config):
 
     The fields of WIDTH, HEIGHT and MAX_KEYPOINTS are as wide as the build's largest value
     (a write that sets bits outside a register's fields answers SLVERR)."""
-    return _common_registers(config) + grid_registers(config)
+    return _common_registers(config) + grid_registers(config) + orb_registers(config)
 
 
 def grid_registers(config):
@@ -173,6 +177,24 @@ def grid_registers(config):
                                                      most.bit_length()),
                  most, f"sampled at each SOF; 1..{most} (CONFIG.grid_max_per_cell, else "
                        f"SLVERR): the best of each cell by score, ties in raster order"),
+    )
+
+
+def orb_registers(config):
+    """The ORB unit's (none without it): the edge a frame's keypoints keep from the picture's
+    sides, sampled at each SOF as THRESHOLD is, and the keypoints the unit could not keep up
+    with."""
+    if not config.orb:
+        return ()
+    least, most = min_edge(config.lag), max(config.max_width, config.max_height)
+    return (
+        Register("EDGE", 0x4C, "rw", _value("ORB's edgeThreshold", most.bit_length()),
+                 DEFAULT_EDGE, f"sampled at each SOF; {least}..{most} (else SLVERR): the "
+                               "keypoints at least EDGE pixels inside every side of the frame "
+                               "are described"),
+        Register("FEATURES_DROPPED", 0x50, "ro", _value("wraps around", 16), 0,
+                 "keypoints the ORB unit dropped since reset (it found its queue full, or "
+                 "the rows it reads overwritten before its turn)"),
     )
 
 

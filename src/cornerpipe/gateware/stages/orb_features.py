@@ -11,7 +11,7 @@ from amaranth.lib.wiring import In, Out
 
 from ... import orb
 from ..geometry import beats_behind
-from ..layouts import PIXEL_BITS, beat_layout, orb_keypoint_layout
+from ..layouts import PIXEL_BITS, beat_layout, orb_fields
 from ..pipeline import DATA, delayed, pipelined_tree
 from .orb_blur import OrbBlur
 
@@ -158,7 +158,8 @@ class OrbFeatures(wiring.Component):
         super().__init__({
             "beats": In(beat_layout(lanes)), "beats_valid": In(1), "advance": In(1),
             "i": In(stream.Signature(keypoint_shape)),
-            "o": Out(stream.Signature(orb_keypoint_layout(keypoint_shape))),
+            "o": Out(stream.Signature(data.StructLayout(
+                {**dict(keypoint_shape.members), **orb_fields()}))),
             "width": In(range(max_width + 1)), "height": In(range(max_height + 1)),
             "edge": In(size), "start": In(1), "room": Out(1),
             "dropped": Out(16),
@@ -359,8 +360,8 @@ class OrbFeatures(wiring.Component):
                     m.next = "idle"
         m.d.sync += self.dropped.eq(self.dropped + lost + gone + overwritten)
         m.d.comb += [
-            self.o.payload.keypoint.eq(back),
-            self.o.payload.keypoint.count.eq(listed),
+            *(self.o.payload[name].eq(back[name]) for name in self.keypoint_shape.members),
+            self.o.payload.count.eq(listed),
             self.o.payload.angle.eq(Mux(back.end, 0, back_bin)),
             self.o.payload.descriptor.eq(Mux(back.end, 0, descriptor)),
         ]
