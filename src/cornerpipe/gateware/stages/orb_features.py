@@ -394,11 +394,14 @@ class _Moments:
         lane = delayed(m, lane, 1, "moments_lane")
         valid = delayed(m, issuing, 1, "moments_read")
         u = delayed(m, column, 1, "moments_column")
-        pixels = Cat(ring.read_words[bank].as_value().word_select(lane, PIXEL_BITS)
-                     for bank in range(rows))
+        # The ring's words into registers first (ECP5's block RAMs deliver late), then
+        # turned.
+        pixels = Signal(rows * PIXEL_BITS, **DATA)
+        m.d.sync += pixels.eq(Cat(ring.read_words[bank].as_value().word_select(lane, PIXEL_BITS)
+                                  for bank in range(rows)))
         turned = Signal(span * PIXEL_BITS, **DATA)
         m.d.sync += turned.eq(Cat(pixels, pixels).as_unsigned() >> (top * PIXEL_BITS))
-        valid, u = delayed(m, valid, 1, "moments_turned"), delayed(m, u, 1, "moments_u")
+        valid, u = delayed(m, valid, 2, "moments_turned"), delayed(m, u, 2, "moments_u")
         plain, weighted = [], []
         for index in range(span):
             v = index - _RADIUS
@@ -470,7 +473,12 @@ class _Sampler:
     two at a time from the pattern memory, both in one cycle where their four points need no
     bank at two words, else one after the other, and a pair whose two points need one bank
     at two words over two cycles (the first point kept); each result shifted into
-    ``descriptor`` from the top, in order."""
+    ``descriptor`` from the top, in order.
+
+    A pipeline that moves on as each group of two pairs is done: the pattern memory's read,
+    a register of its word, the group's four points (memory word, lane and bank, each bank
+    also decoded) in registers, then the reads; the ring's words come back into registers,
+    the samples too, and are compared a cycle later."""
 
     def __init__(self, m, unit, ring, head, top, angle, descriptor):
         lanes, rows = unit.lanes, unit.ring_rows
@@ -479,34 +487,50 @@ class _Sampler:
         m.submodules.pattern = pattern = Memory(
             shape=2 * _PAIR.size, depth=_QUARTER * groups, init=_quarter_pattern())
         reader = pattern.read_port(transparent_for=())
-        group = Signal(range(groups + 1))
-        running = Signal()
-        fetched = Signal()             # the memory's data is the group to issue
-        # Where in its group the sampler is: both pairs ahead (0), the first pair's second
-        # point (1), the second pair ahead (2), its second point (3).
-        phase = Signal(2)
-        centre = Signal(range(rows), **DATA)    # the keypoint row's bank
+        fetch = Signal(range(groups + 1), init=groups)   # the next group to read
+        centre = Signal(range(rows), **DATA)             # the keypoint row's bank
         with m.If(self.start):
-            m.d.sync += [group.eq(0), running.eq(1), phase.eq(0), centre.eq(
+            m.d.sync += [fetch.eq(0), centre.eq(
                 Mux(top + _REACH >= rows, top + _REACH - rows, top + _REACH))]
+        # The pipeline in front of the reads moves on when the group in ``current`` is done
+        # or there is none.
+        advance, finishing, loaded = Signal(), Signal(), Signal()
+        fetching = fetch < groups
+        in_port, in_word = Signal(), Signal()
+        word = Signal(2 * _PAIR.size, **DATA)
+        point = data.StructLayout({"word": range(unit.max_width // lanes),
+                                   "lane": max(1, (lanes - 1).bit_length()), "bank": 6})
+        current = Signal(data.ArrayLayout(point, 4), **DATA)
+        decoded = Signal(data.ArrayLayout(rows, 4), **DATA)   # each point's bank, one-hot
         quarter = angle[-2:]
-        points = []
-        for index in range(2):
-            pair = data.View(_PAIR, reader.data[index * _PAIR.size:(index + 1) * _PAIR.size])
-            for name in "ab":
+        m.d.comb += [advance.eq(finishing | ~loaded),
+                     reader.addr.eq(angle[:-2] * groups + fetch), reader.en.eq(advance)]
+        with m.If(self.start):
+            m.d.sync += [in_port.eq(0), in_word.eq(0), loaded.eq(0)]
+        with m.Elif(advance):
+            m.d.sync += [in_port.eq(fetching), fetch.eq(fetch + fetching),
+                         in_word.eq(in_port), word.eq(reader.data), loaded.eq(in_word)]
+            for index in range(4):
+                pair = data.View(_PAIR, word[index // 2 * _PAIR.size:][:_PAIR.size])
+                name = "ab"[index % 2]
                 dx, dy = _turn(getattr(pair, f"x{name}"), getattr(pair, f"y{name}"), quarter)
                 bank = centre + dy
                 bank = Mux(bank < 0, bank + rows, Mux(bank >= rows, bank - rows, bank))
-                word, lane = _word_and_lane(head.x + dx, lanes)
-                points.append((word, lane, bank[:6]))
-        a0, b0, a1, b1 = points
+                column, lane = _word_and_lane(head.x + dx, lanes)
+                m.d.sync += [current[index].word.eq(column), current[index].lane.eq(lane),
+                             current[index].bank.eq(bank[:6]),
+                             decoded[index].eq(Const(1, rows) << bank[:6])]
+        a0, b0, a1, b1 = current
 
         def clash(p, q):   # one bank, two words
-            return (p[2] == q[2]) & (p[0] != q[0])
+            return (p.bank == q.bank) & (p.word != q.word)
         split0, split1 = clash(a0, b0), clash(a1, b1)
         across = clash(a0, a1) | clash(a0, b1) | clash(b0, a1) | clash(b0, b1)
-        issue = Signal()
-        m.d.comb += issue.eq(fetched & running)
+        # Where in its group the sampler is: both pairs ahead (0), the first pair's second
+        # point (1), the second pair ahead (2), its second point (3).
+        phase = Signal(2)
+        with m.If(self.start):
+            m.d.sync += phase.eq(0)
         # This cycle's reads (a subset of the four points, first ones first), what the data
         # then do: keep a first point (1: a0, 2: a1), and the results (0, 1 or 2) and whether
         # the first compares the kept point.
@@ -515,8 +539,7 @@ class _Sampler:
         results = Signal(2)
         kept_first = Signal()
         second_pair = Signal()     # the first result is the second pair's
-        finishing = Signal()       # the group is done this cycle
-        with m.If(issue):
+        with m.If(loaded):
             with m.Switch(phase):
                 with m.Case(0):
                     with m.If(~split0 & ~split1 & ~across):
@@ -541,31 +564,28 @@ class _Sampler:
                     m.d.comb += [reads.eq(0b1000), results.eq(1), second_pair.eq(1),
                                  kept_first.eq(1), finishing.eq(1)]
         with m.If(finishing):
-            m.d.sync += [phase.eq(0), group.eq(group + 1)]
-        # ``group`` is the group on the memory's read port (once ``fetched``); the port reads
-        # the next one as this one finishes.
-        m.d.comb += reader.addr.eq(angle[:-2] * groups + Mux(finishing, group + 1, group))
-        with m.If(self.start):
-            m.d.sync += fetched.eq(0)
-        with m.Elif(running):
-            with m.If(finishing & (group == groups - 1)):
-                m.d.sync += [running.eq(0), fetched.eq(0)]
-            with m.Else():
-                m.d.sync += fetched.eq(1)
+            m.d.sync += phase.eq(0)
         for bank in range(rows):
-            address = a0[0]
-            for point, read in reversed(list(zip(points, reads))):
-                address = Mux(read & (point[2] == bank), point[0], address)
+            address = a0.word
+            for index in reversed(range(4)):
+                address = Mux(reads[index] & decoded[index][bank], current[index].word, address)
             m.d.comb += ring.read_addresses[bank].eq(address)
-        # A cycle later the words: the comparisons, or the first point kept for the next.
-        selected = [delayed(m, Cat(bank, lane), 1, f"sample_{name}", **DATA)
-                    for (_, lane, bank), name in zip(points, ("a0", "b0", "a1", "b1"))]
-        words = Array(ring.read_words[bank].as_value() for bank in range(rows))
-        samples = [words[chosen[:6]].word_select(chosen[6:], PIXEL_BITS) if lanes > 1
-                   else words[chosen[:6]][:PIXEL_BITS] for chosen in selected]
+        # The words a cycle later, into registers; the four samples from them into registers;
+        # then the comparisons, or the first point kept for the next.
+        words = Signal.like(ring.read_words, **DATA)
+        m.d.sync += words.eq(ring.read_words)
+        chosen = [delayed(m, Cat(point.bank, point.lane), 2, f"sample_{name}", **DATA)
+                  for point, name in zip(current, ("a0", "b0", "a1", "b1"))]
+        samples = []
+        for index, choice in enumerate(chosen):
+            sample = Signal(PIXEL_BITS, name=f"sample{index}", **DATA)
+            pixels = Array(words[bank].as_value() for bank in range(rows))[choice[:6]]
+            m.d.sync += sample.eq(pixels.word_select(choice[6:], PIXEL_BITS) if lanes > 1
+                                  else pixels[:PIXEL_BITS])
+            samples.append(sample)
         s_a0, s_b0, s_a1, s_b1 = samples
         keep_d, results_d, kept_first_d, second_pair_d = (
-            delayed(m, value, 1, f"sample_{name}") for value, name in
+            delayed(m, value, 3, f"sample_{name}") for value, name in
             ((keep, "keep"), (results, "results"), (kept_first, "kept_first"),
              (second_pair, "second_pair")))
         kept = Signal(PIXEL_BITS, **DATA)
@@ -583,4 +603,4 @@ class _Sampler:
         with m.If(results_d == 2):
             m.d.sync += [descriptor.eq(Cat(descriptor[2:], first, s_a1 < s_b1)),
                          bits.eq(bits + 2)]
-        m.d.comb += self.done.eq((bits == len(orb.PATTERN)) & ~running & (results_d == 0))
+        m.d.comb += self.done.eq(bits == len(orb.PATTERN))
