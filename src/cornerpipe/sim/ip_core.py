@@ -87,8 +87,8 @@ def video_beats(image, lanes):
 class IpFrame:
     """One frame through the core: its keypoint beats' (x, y, score) rows and, with
     ``harris``, their sums (a, b, c); the count its end beat gave; the registers read after it
-    (:data:`READ_BACK`), by name; and with ``orb`` each keypoint's orientation bin and its
-    descriptor ((N, 32) uint8, as OpenCV's)."""
+    (:data:`READ_BACK`, and FEATURES_DROPPED with ``orb``), by name; and with ``orb`` each
+    keypoint's orientation bin and its descriptor ((N, 32) uint8, as OpenCV's)."""
     keypoints: np.ndarray
     harris_sums: np.ndarray | None
     end_count: int
@@ -99,6 +99,11 @@ class IpFrame:
 
 def _field(register, name):
     return next(field for field in register.fields if field.name == name)
+
+
+def _read_back(registers):
+    """:data:`READ_BACK`, and FEATURES_DROPPED where the build has it."""
+    return READ_BACK + tuple(name for name in ("FEATURES_DROPPED",) if name in registers)
 
 
 def _script(registers, frames, beats_per_frame):
@@ -117,7 +122,7 @@ def _script(registers, frames, beats_per_frame):
                             ("IRQ_ENABLE", frame_done), ("CONTROL", enable)):
             lines.append(f"write {registers[name].offset} {value}")
         lines += [f"frame {start} {count}", "irq"]
-        lines += [f"read {registers[name].offset}" for name in READ_BACK]
+        lines += [f"read {registers[name].offset}" for name in _read_back(registers)]
         lines.append(f"write {registers['IRQ_STATUS'].offset} {events}")
         start += count
     return "\n".join(lines) + "\n"
@@ -200,7 +205,8 @@ def run_ip(config, frames, *, stalls=0.0, seed=0, progress=None):
                     [list(_field_of(value, at + ANGLE_FIELD_BITS, DESCRIPTOR_BITS).to_bytes(
                         DESCRIPTOR_BYTES, "little")) for value in listed],
                     dtype=np.uint8).reshape(-1, DESCRIPTOR_BYTES))
-        after = reads[len(READ_BACK) * number:len(READ_BACK) * (number + 1)]
+        per_frame = len(_read_back(registers))
+        after = reads[per_frame * number:per_frame * (number + 1)]
         read_back = {names[read["read"]]: read["data"] for read in after}
         results.append(IpFrame(keypoints, sums, values[end] & 0xFFFFFFFF, read_back,
                                **features))
