@@ -18,8 +18,8 @@ from amaranth.hdl import EnableInserter, Module, Mux, Signal
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
-__all__ = ["Stage", "PerLane", "delayed", "pipelined_tree", "maximum", "minimum", "KEEP",
-           "DATA"]
+__all__ = ["Stage", "PerLane", "delayed", "pipelined_tree", "maximum", "minimum", "times",
+           "KEEP", "DATA"]
 
 #: The attributes of a register that synthesis must not merge with an equal one: a copy of a
 #: flag made so that each copy drives a part of its fanout. Yosys keeps a flip-flop whose cell
@@ -147,6 +147,13 @@ def delayed(m, value, cycles, name, shape=None, reset_less=False):
         m.d.sync += register.eq(value)
         value = register
     return value
+
+
+def times(value, constant):
+    """``value`` times the non-negative integer ``constant`` as a sum of shifts: no
+    multiplier for synthesis to map (a block multiplier's routing costs more than the adds of
+    a small constant)."""
+    return sum(value << bit for bit in range(constant.bit_length()) if constant >> bit & 1)
 
 
 def maximum(a, b):

@@ -12,7 +12,7 @@ from amaranth.lib.wiring import In, Out
 from ... import orb
 from ..geometry import beats_behind
 from ..layouts import PIXEL_BITS, beat_layout, orb_fields
-from ..pipeline import DATA, delayed, pipelined_tree
+from ..pipeline import DATA, delayed, pipelined_tree, times
 from .orb_blur import OrbBlur
 
 __all__ = ["OrbFeatures", "min_edge"]
@@ -402,21 +402,28 @@ class _Moments:
         turned = Signal(span * PIXEL_BITS, **DATA)
         m.d.sync += turned.eq(Cat(pixels, pixels).as_unsigned() >> (top * PIXEL_BITS))
         valid, u = delayed(m, valid, 2, "moments_turned"), delayed(m, u, 2, "moments_u")
-        plain, weighted = [], []
+        # The column's pixels in the patch, in registers; then its sum, and the sum of
+        # v (I(v) - I(-v)) over its rows, each constant v a sum of shifts.
+        masked = []
         for index in range(span):
-            v = index - _RADIUS
-            half = orb.PATCH_ROWS[abs(v)]
-            inside = (u >= _RADIUS - half) & (u <= _RADIUS + half)
-            pixel = Mux(inside, turned[index * PIXEL_BITS:(index + 1) * PIXEL_BITS], 0)
-            plain.append(pixel)
-            if v:
-                weighted.append(pixel * v)
-        plain_sum, levels = pipelined_tree(m, plain, lambda a, b: a + b, "moments_plain")
-        row_sum, _ = pipelined_tree(m, weighted, lambda a, b: a + b, "moments_rows")
+            half = orb.PATCH_ROWS[abs(index - _RADIUS)]
+            pixel = Signal(PIXEL_BITS, name=f"moments_pixel{index}", **DATA)
+            m.d.sync += pixel.eq(Mux((u >= _RADIUS - half) & (u <= _RADIUS + half),
+                                     turned[index * PIXEL_BITS:(index + 1) * PIXEL_BITS], 0))
+            masked.append(pixel)
+        valid, u = delayed(m, valid, 1, "moments_masked"), delayed(m, u, 1, "moments_mu")
+        weighted = [times(masked[_RADIUS + v] - masked[_RADIUS - v], v)
+                    for v in range(1, _RADIUS + 1)]
+        plain_sum, levels = pipelined_tree(m, masked, lambda a, b: a + b, "moments_plain")
+        row_sum, row_levels = pipelined_tree(m, weighted, lambda a, b: a + b, "moments_rows")
         valid, u = delayed(m, valid, levels, "moments_sums"), delayed(m, u, levels, "moments_su")
+        # m10's term, u times the column's sum, a cycle of its own.
+        term = Signal(signed(len(self.m10)), **DATA)
+        m.d.sync += term.eq((Cat(u, 0).as_signed() - _RADIUS) * plain_sum)
+        row_sum = delayed(m, row_sum, levels - row_levels + 1, "moments_row_sum", **DATA)
+        valid, u = delayed(m, valid, 1, "moments_term"), delayed(m, u, 1, "moments_tu")
         with m.If(valid):
-            m.d.sync += [self.m01.eq(self.m01 + row_sum),
-                         self.m10.eq(self.m10 + (Cat(u, 0).as_signed() - _RADIUS) * plain_sum)]
+            m.d.sync += [self.m01.eq(self.m01 + row_sum), self.m10.eq(self.m10 + term)]
         m.d.comb += self.done.eq(delayed(m, valid & (u == span - 1), 1, "moments_done"))
 
 

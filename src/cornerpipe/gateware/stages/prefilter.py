@@ -8,7 +8,7 @@ from amaranth.lib.wiring import In, Out
 from ... import spec
 from ..geometry import beats_behind, pixel_age
 from ..layouts import PIXEL_BITS, beat_layout, beat_rest_layout
-from ..pipeline import DATA, Stage
+from ..pipeline import DATA, Stage, times
 from .line_buffers import LineBuffers
 
 __all__ = ["Prefilter"]
@@ -19,12 +19,6 @@ def _line_buffers(*, name, max_width, lanes, registered_rams, ecp5_block_rams):
     return dict(count=len(spec.PREFILTERS[name]) - 1, depth=max_width // lanes,
                 rest_shape=beat_rest_layout(lanes), registered=registered_rams,
                 ecp5=ecp5_block_rams)
-
-
-def _times(value, tap):
-    """``value`` times the constant ``tap`` as a sum of shifts: no multiplier for synthesis to
-    map (the taps are 1, 2, 4 and 6)."""
-    return sum(value << bit for bit in range(tap.bit_length()) if tap >> bit & 1)
 
 
 class Prefilter(Stage):
@@ -75,7 +69,7 @@ class Prefilter(Stage):
         column = lines.o.payload.column
         # The column pass, per lane of the column just read: at most 255 x 2 ** (k - 1).
         column_sum_bits = PIXEL_BITS + len(taps) - 1
-        column_sums = [sum(_times(column[line][lane], tap) for line, tap in enumerate(taps))
+        column_sums = [sum(times(column[line][lane], tap) for line, tap in enumerate(taps))
                        for lane in range(lanes)]
 
         # sums[age]: the column sum ``age`` pixels behind the newest, as the window's taps.
@@ -93,7 +87,7 @@ class Prefilter(Stage):
         # The row pass and the rounding: (S + 2 ** (shift - 1)) >> shift.
         filtered = Signal(data.ArrayLayout(PIXEL_BITS, lanes), **DATA)
         for lane in range(lanes):
-            total = sum(_times(sums[pixel_age(lanes, lag_beats, lane, dx)], tap)
+            total = sum(times(sums[pixel_age(lanes, lag_beats, lane, dx)], tap)
                         for dx, tap in zip(range(-r, r + 1), taps))
             m.d.sync += filtered[lane].eq((total + (1 << (shift - 1))) >> shift)
         m.d.comb += self.o.payload.pixels.eq(filtered)
