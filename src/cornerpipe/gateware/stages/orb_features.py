@@ -119,8 +119,13 @@ class _Writer:
 
 
 def _minus(bank, count, rows):
-    """``bank`` - ``count`` round a ring of ``rows``."""
+    """``bank`` - ``count`` round a ring of ``rows`` (``count`` at most ``rows``)."""
     return Mux(bank >= count, bank - count, bank + rows - count)
+
+
+def _round(bank, rows):
+    """``bank``, at least -``rows`` and below 2 ``rows``, round a ring of ``rows``."""
+    return Mux(bank < 0, bank + rows, Mux(bank >= rows, bank - rows, bank))
 
 
 class OrbFeatures(wiring.Component):
@@ -306,8 +311,7 @@ class OrbFeatures(wiring.Component):
                     m.next = "banks"
             with m.State("banks"):
                 for base, top in ((unfiltered_base, fresh_top), (smoothed_base, smooth_top)):
-                    total = base[frame] + offset[:6]
-                    m.d.sync += top.eq(Mux(total >= rows, total - rows, total))
+                    m.d.sync += top.eq(_round(base[frame] + offset[:6], rows))
                 m.next = "wait"
             with m.State("wait"):
                 # A keypoint whose first rows are gone already is dropped at once.
@@ -498,7 +502,7 @@ class _Sampler:
         centre = Signal(range(rows), **DATA)             # the keypoint row's bank
         with m.If(self.start):
             m.d.sync += [fetch.eq(0), centre.eq(
-                Mux(top + _REACH >= rows, top + _REACH - rows, top + _REACH))]
+                _round(top + _REACH, rows))]
         # The pipeline in front of the reads moves on when the group in ``current`` is done
         # or there is none.
         advance, finishing, loaded = Signal(), Signal(), Signal()
@@ -521,8 +525,7 @@ class _Sampler:
                 pair = data.View(_PAIR, word[index // 2 * _PAIR.size:][:_PAIR.size])
                 name = "ab"[index % 2]
                 dx, dy = _turn(getattr(pair, f"x{name}"), getattr(pair, f"y{name}"), quarter)
-                bank = centre + dy
-                bank = Mux(bank < 0, bank + rows, Mux(bank >= rows, bank - rows, bank))
+                bank = _round(centre + dy, rows)
                 column, lane = _word_and_lane(head.x + dx, lanes)
                 m.d.sync += [current[index].word.eq(column), current[index].lane.eq(lane),
                              current[index].bank.eq(bank[:6]),
