@@ -488,8 +488,8 @@ class _Sampler:
 
     A pipeline that moves on as each group of two pairs is done: the pattern memory's read,
     a register of its word, the group's four points (memory word, lane and bank, each bank
-    also decoded) in registers, then the reads; the ring's words come back into registers,
-    the samples too, and are compared a cycle later."""
+    also decoded) in registers, then the reads, their addresses in registers; the ring's
+    words come back into registers, the samples too, and are compared a cycle later."""
 
     def __init__(self, m, unit, ring, head, top, angle, descriptor):
         lanes, rows = unit.lanes, unit.ring_rows
@@ -575,16 +575,17 @@ class _Sampler:
                                  kept_first.eq(1), finishing.eq(1)]
         with m.If(finishing):
             m.d.sync += phase.eq(0)
+        # The ring's addresses from registers (the decision of a cycle's reads runs long); its
+        # words a cycle later, into registers; the four samples from them into registers;
+        # then the comparisons, or the first point kept for the next.
         for bank in range(rows):
             address = a0.word
             for index in reversed(range(4)):
                 address = Mux(reads[index] & decoded[index][bank], current[index].word, address)
-            m.d.comb += ring.read_addresses[bank].eq(address)
-        # The words a cycle later, into registers; the four samples from them into registers;
-        # then the comparisons, or the first point kept for the next.
+            m.d.sync += ring.read_addresses[bank].eq(address)
         words = Signal.like(ring.read_words, **DATA)
         m.d.sync += words.eq(ring.read_words)
-        chosen = [delayed(m, Cat(point.bank, point.lane), 2, f"sample_{name}", **DATA)
+        chosen = [delayed(m, Cat(point.bank, point.lane), 3, f"sample_{name}", **DATA)
                   for point, name in zip(current, ("a0", "b0", "a1", "b1"))]
         samples = []
         for index, choice in enumerate(chosen):
@@ -595,7 +596,7 @@ class _Sampler:
             samples.append(sample)
         s_a0, s_b0, s_a1, s_b1 = samples
         keep_d, results_d, kept_first_d, second_pair_d = (
-            delayed(m, value, 3, f"sample_{name}") for value, name in
+            delayed(m, value, 4, f"sample_{name}") for value, name in
             ((keep, "keep"), (results, "results"), (kept_first, "kept_first"),
              (second_pair, "second_pair")))
         kept = Signal(PIXEL_BITS, **DATA)
