@@ -25,6 +25,10 @@ from cornerpipe.sim import simulate
 from cornerpipe.sim.ip_core import run_ip
 from cornerpipe.tools import ToolError
 
+#: On one xdist worker: the tests share two Verilator builds, and a second worker that asked
+#: for a build already being made would stand idle until it is done.
+pytestmark = pytest.mark.xdist_group("orb_features")
+
 HEIGHT = 96
 
 
